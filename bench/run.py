@@ -40,11 +40,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from povballoon import emit, povtext                                        # noqa: E402
-from povballoon.frames import FrameBuilder                                  # noqa: E402
+from povballoon.scene.build import FrameBuilder                                  # noqa: E402
 from povballoon.geometry.surface import triangulate                         # noqa: E402
 from povballoon.pipeline import (LocalBackend, RenderPlan, available_cores, default_plan,  # noqa: E402
                                  render_frames, render_settings)
-from povballoon.render import povray_version, render_frame                  # noqa: E402
+from povballoon.render.povray import povray_version, render_frame                  # noqa: E402
 from povballoon.storyboard import load                                      # noqa: E402
 
 DEFAULT_SPEC = ROOT / "specs" / "puff.yaml"

@@ -20,10 +20,10 @@ from PIL import Image, ImageDraw
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from povballoon.frames import FrameBuilder  # noqa: E402
-from povballoon.render import RenderSettings, render_frame  # noqa: E402
+from povballoon.scene.build import FrameBuilder  # noqa: E402
+from povballoon.render.povray import RenderSettings, render_frame  # noqa: E402
 from povballoon.storyboard import load  # noqa: E402
-from povballoon.textures import default_font, load_font  # noqa: E402
+from povballoon.storyboard.fonts import default_font, load_font  # noqa: E402
 
 #: largest PNG kept in true colour
 MAX_BYTES = 150_000

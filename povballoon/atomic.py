@@ -1,7 +1,10 @@
-"""Atomic file writes: a temporary name in the same folder, then a rename.
+"""Atomic, durable file writes: a temporary name in the same folder, then a rename.
 
 An interrupted run never leaves a half-written file under a final name, so a
-later run cannot take it for finished work.
+later run cannot take it for finished work.  The rename is made durable too
+(:func:`replace_durably`): the file's data is flushed to the disk before the
+rename, and the folder's entry after it, so a power loss leaves the old file
+or the new one — never a zero-length frame or manifest under the final name.
 """
 
 from __future__ import annotations
@@ -16,6 +19,28 @@ from pathlib import Path
 #: the usual 0666 & ~umask, like any file the user's programs write)
 _UMASK = os.umask(0)
 os.umask(_UMASK)
+
+
+def fsync_path(path: Path) -> None:
+    """Flush ``path`` (a file or a folder) to the disk."""
+    flags = os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if Path(path).is_dir() else 0)
+    fd = os.open(path, flags)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def replace_durably(tmp: Path, path: Path) -> None:
+    """Rename the finished file ``tmp`` over ``path``: fsync the file, rename, fsync the folder.
+
+    Without the first fsync a crash after the rename can leave ``path``
+    naming a file whose data never reached the disk (zero length on ext4
+    with delayed allocation); without the second the rename itself may be lost.
+    """
+    fsync_path(tmp)
+    os.replace(tmp, path)
+    fsync_path(Path(path).parent)
 
 
 def temp_path(path: Path, suffix: str = ".tmp") -> Path:
@@ -39,8 +64,11 @@ def write_atomic(path: Path, data: bytes | str) -> None:
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
+        fsync_path(path.parent)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -1,6 +1,6 @@
 """Command line (MISSION section 7).
 
-    povballoon check SPEC.yaml
+    povballoon check SPEC.yaml [--strict]
     povballoon compile SPEC.yaml -o DIR
     povballoon render SPEC.yaml -o DIR [--frames 1-10,20] [--jobs N] [--quality preview|final]
                                        [--force] [--quiet] [--scheduler ADDRESS] [--onion [STAGES]]
@@ -96,13 +96,27 @@ def _check_writable(folder: Path, text: str) -> None:
                          "(expected a folder you can write in)") from None
 
 
-def _load(spec: str):
+def _load(args):
+    """The validated storyboard of ``args.spec``; its warnings printed on stderr.
+
+    With ``--strict`` a warning is an error: they are raised together (exit 2)
+    before anything is written.
+    """
+    from .scene.build import FrameBuilder
+    from .scene.lint import storyboard_warnings
     from .storyboard import load
-    return load(spec)
+
+    sb = load(args.spec)
+    found = storyboard_warnings(FrameBuilder(sb))
+    if found and getattr(args, "strict", False):
+        raise StoryboardError(found)
+    for warning in found:
+        print(warning, file=sys.stderr)
+    return sb
 
 
 def cmd_check(args) -> int:
-    sb = _load(args.spec)
+    sb = _load(args)
     n = len(sb.balloons)
     print(f"{args.spec}: ok ({n} balloon{'s' if n != 1 else ''}, {sb.output.frames} frames)")
     return 0
@@ -111,7 +125,7 @@ def cmd_check(args) -> int:
 def cmd_compile(args) -> int:
     from .pipeline import compile_frames
 
-    sb = _load(args.spec)
+    sb = _load(args)
     frames = parse_frames(args.frames, sb.output.frames)
     paths = compile_frames(sb, output_dir(args.output), frames)
     print(f"wrote {len(paths)} frame(s) to {args.output}")
@@ -127,9 +141,9 @@ def cmd_render(args) -> int:
     if args.onion is not None and args.onion < 2:
         raise UsageError("--onion: needs at least 2 stages")
     if args.scheduler is not None:
-        from .farm import require_dask
+        from .render.farm import require_dask
         require_dask()
-    sb = _load(args.spec)
+    sb = _load(args)
     frames = parse_frames(args.frames, sb.output.frames)
     out_dir = output_dir(args.output)
     with Progress(len(frames), mode="quiet" if args.quiet else "auto") as progress:
@@ -145,9 +159,9 @@ def cmd_render(args) -> int:
 
 
 def cmd_export_mesh(args) -> int:
-    from .export import export_obj
+    from .output.export import export_obj
 
-    sb = _load(args.spec)
+    sb = _load(args)
     total = sb.output.frames
     if not 1 <= args.frame <= total:
         raise UsageError(f"--frame: {args.frame} is outside the storyboard's frames (expected 1-{total})")
@@ -173,8 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="povballoon", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    strict = {"action": "store_true", "help": "treat warnings as errors (exit 2, nothing written)"}
     p = sub.add_parser("check", help="validate a storyboard")
     p.add_argument("spec", metavar="SPEC.yaml")
+    p.add_argument("--strict", **strict)
     p.set_defaults(func=cmd_check)
 
     for name, func, help_ in (("compile", cmd_compile, "write frame_NNNN.pov files, no rendering"),
@@ -183,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("spec", metavar="SPEC.yaml")
         p.add_argument("-o", "--output", required=True, metavar="DIR")
         p.add_argument("--frames", metavar="LIST", help="e.g. 1-10,20 (default: all)")
+        p.add_argument("--strict", **strict)
         if name == "render":
             p.add_argument("--jobs", type=int, metavar="N",
                            help="cores to keep busy with POV-Ray (default and at most: all cores)")
@@ -201,6 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame", type=int, required=True, metavar="N")
     p.add_argument("--balloon", required=True, metavar="ID")
     p.add_argument("-o", "--output", required=True, metavar="FILE.obj")
+    p.add_argument("--strict", **strict)
     p.set_defaults(func=cmd_export_mesh)
 
     p = sub.add_parser("schema", help="print the storyboard's JSON Schema")

@@ -3,12 +3,12 @@
     compile_frames(storyboard, DIR, frames)      DIR/frame_NNNN.pov, scene.inc, textures
     render_frames(storyboard, DIR, frames, ...)  + DIR/frame_NNNN.png, and when the whole
                                                  storyboard is rendered, the animation
-                                                 outputs of :mod:`povballoon.animate`
+                                                 outputs of :mod:`povballoon.output.animate`
 
 Rendering streams: each frame is generated, written, handed to POV-Ray and
 forgotten (a few frames ahead at most), so memory stays flat however many
 frames there are.  A frame whose scene inputs are unchanged is not rendered
-again (:mod:`povballoon.cache`).  Files are written under a temporary name and
+again (:mod:`povballoon.render.cache`).  Files are written under a temporary name and
 renamed when complete, so an interrupted run never leaves a half-written file
 that looks finished.
 
@@ -25,21 +25,20 @@ import contextlib
 import math
 import os
 import queue
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Protocol
 
-from . import animate
+from .output import animate
 from .atomic import FolderBusy, folder_lock, write_atomic, write_if_changed
-from .cache import Manifest, SceneInputs, file_digest, frame_key, source_key, storyboard_digest
+from .render.cache import Manifest, SceneInputs, file_digest, frame_key, source_key, storyboard_digest
 from .errors import RenderError
-from .frames import FrameBuilder
+from .scene.build import FrameBuilder
 from .progress import Progress
-from .render import (BatchJob, ProcessSet, RenderSettings, RenderStats, povray_executable, povray_version,
-                     render_batch, render_frame)
+from .render.povray import (BatchJob, ProcessSet, RenderSettings, RenderStats, povray_executable, povray_version,
+                     render_batch)
 from .storyboard.model import Storyboard
 
 __all__ = ["QUALITIES", "frame_name", "write_atomic", "compile_frames", "render_settings",
@@ -176,7 +175,7 @@ class FrameJob:
 
 class Backend(Protocol):
     """Where frames are rendered: this machine (:class:`LocalBackend`) or a Dask
-    cluster (:class:`povballoon.farm.DaskBackend`)."""
+    cluster (:class:`povballoon.render.farm.DaskBackend`)."""
 
     threads: int
 
@@ -352,7 +351,7 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
     own_backend = backend is None
     if backend is None:
         if scheduler is not None:
-            from .farm import DaskBackend
+            from .render.farm import DaskBackend
             backend = DaskBackend(scheduler)
         else:
             backend = LocalBackend(plan or default_plan(jobs))

@@ -14,8 +14,8 @@ import numpy as np
 import yaml
 from PIL import Image
 
-from povballoon.frames import FrameBuilder
-from povballoon.render import RenderSettings, render_frame
+from povballoon.scene.build import FrameBuilder
+from povballoon.render.povray import RenderSettings, render_frame
 from povballoon.storyboard import load
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from povballoon.render import povray_path
+from povballoon.render.povray import povray_path
 
 TESTS = Path(__file__).resolve().parent
 FIXTURES = TESTS / "fixtures"

@@ -10,7 +10,7 @@ import numpy as np
 from PIL import Image
 
 from povballoon.atomic import write_atomic
-from povballoon.render import RenderStats
+from povballoon.render.povray import RenderStats
 
 STRIP = Path(__file__).parent / "fixtures" / "render" / "strip.yaml"
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from povballoon import animate
+from povballoon.output import animate
 
 
 def _frames(folder: Path, n: int = 7, size: tuple[int, int] = (40, 30)) -> list[Path]:

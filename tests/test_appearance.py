@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from appearance_scenes import balloon, storyboard
-from povballoon import appearance as A
-from povballoon.emit import linear_from_srgb
-from povballoon.frames import FrameBuilder
+from povballoon.look import appearance as A
+from povballoon.scene.emit import linear_from_srgb
+from povballoon.scene.build import FrameBuilder
 from povballoon.geometry.surface import Surface, triangulate
 
 

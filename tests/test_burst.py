@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from povballoon.burst_frame import Burst
+from povballoon.deform.scan import Burst
 from povballoon.cli import main
 from povballoon.deform import cut_pieces, puff, shreds_at
 from povballoon.deform.burst import GONE_AFTER
 from povballoon.errors import BurstError
-from povballoon.frames import FrameBuilder
+from povballoon.scene.build import FrameBuilder
 from povballoon.storyboard import loads
 from test_puff import uv_sphere
 

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from povballoon.cache import MANIFEST_NAME, Manifest, SceneInputs, frame_key, storyboard_digest
+from povballoon.render.cache import MANIFEST_NAME, Manifest, SceneInputs, frame_key, storyboard_digest
 from povballoon.pipeline import render_frames
 from povballoon.storyboard import load, loads
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from povballoon.deform import fill, puff, seed_for, squeeze, twist
-from povballoon.frames import FrameBuilder
+from povballoon.scene.build import FrameBuilder
 from povballoon.geometry import checks
 from povballoon.geometry.surface import triangulate
 from povballoon.storyboard import load, loads

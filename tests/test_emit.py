@@ -10,14 +10,14 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pytest
 from PIL import Image
 
 from appearance_scenes import balloon, compile_into, storyboard
 from conftest import GOLDEN
-from povballoon import emit, povtext
-from povballoon.frames import FrameBuilder
-from povballoon.textures import ASSET_NAME
+from povballoon.scene import emit
+from povballoon.scene import povtext
+from povballoon.scene.build import FrameBuilder
+from povballoon.look.textures import ASSET_NAME
 
 DECAL = {"text": "生日快樂", "color": [1, 0.85, 0.2], "u": [0.1, 0.4], "v": [0.35, 0.65]}
 CAPTION = {"text": {"content": "模擬氣球\n吹氣變形", "color": [0.1, 0.1, 0.1], "paper": [0.95, 0.93, 0.88]}}

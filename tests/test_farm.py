@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from povballoon.farm import _safe_relative, render_scene
+from povballoon.render.farm import _safe_relative, render_scene
 from povballoon.pipeline import RenderPlan, LocalBackend, render_frames
-from povballoon.render import RenderSettings
+from povballoon.render.povray import RenderSettings
 from povballoon.storyboard import load
 
 from render_helpers import STRIP

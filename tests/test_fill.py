@@ -7,7 +7,7 @@ import pytest
 
 from povballoon.deform import fill, seed_for
 from povballoon.deform._mesh import faces_of, surface_volume
-from povballoon.frames import FrameBuilder
+from povballoon.scene.build import FrameBuilder
 from povballoon.geometry import checks
 from povballoon.geometry.surface import triangulate
 from povballoon.storyboard import load, loads

@@ -239,6 +239,9 @@ def track(g: Gen, spans: dict, frames: int) -> dict:
     action = draw(st.sampled_from(actions))
     bid = g(st.sampled_from(sorted(spans)), any_ids)
     lo_at, hi_at = spans.get(bid, (0.0, 1.0))
+    if not (isinstance(lo_at, (int, float)) and isinstance(hi_at, (int, float))
+            and math.isfinite(lo_at) and math.isfinite(hi_at)):
+        lo_at, hi_at = 0.0, 1.0          # a wild keyframe `at` (nan, inf, text): aim anywhere sane
     t = {"balloon": bid, "action": action}
     if action == "burst":
         t["frame"] = g(st.integers(1, frames), st.integers(-2, frames + 2))

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from povballoon.render import png_complete
+from povballoon.render.povray import png_complete
 
 TINY = Path(__file__).parent / "fixtures" / "good" / "tiny.yaml"
 PNGS = [f"frame_{i:04d}.png" for i in (1, 2, 3, 4)]
@@ -177,7 +177,7 @@ MODES = {
 
 
 def fake_povray(tmp_path: Path, mode: str) -> Path:
-    from povballoon.render import povray_path
+    from povballoon.render.povray import povray_path
     real = povray_path()
     script = tmp_path / "bin" / "povray"
     script.parent.mkdir()

@@ -14,7 +14,7 @@ from povballoon.cli import main
 from povballoon.errors import RenderError
 from povballoon.pipeline import LocalBackend, RenderPlan, default_plan, render_frames
 from povballoon.progress import Progress
-from povballoon.render import BatchJob, RenderSettings, render_batch, render_frame, strip_png_metadata
+from povballoon.render.povray import BatchJob, RenderSettings, render_batch, render_frame, strip_png_metadata
 from povballoon.storyboard import load
 
 from render_helpers import STRIP, FakeBackend

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from povballoon.povtext import scalar, vector, vector_list
+from povballoon.scene.povtext import scalar, vector, vector_list
 
 
 def test_vector_list_matches_printf_and_parses_back():
@@ -41,7 +41,7 @@ def test_scalars_refuse_nan_and_bools():
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
-from povballoon import povtext
+from povballoon.scene import povtext
 
 
 def _printf(a: np.ndarray, decimals: int) -> str:

@@ -7,7 +7,7 @@ import pytest
 
 from povballoon.deform import four_neighbour_normals, puff
 from povballoon.geometry.surface import Surface
-from povballoon.timeline import LAWS
+from povballoon.storyboard.timeline import LAWS
 
 
 def uv_sphere(radius=1.0, rings=40, around=64, moduli=1.0):

@@ -10,7 +10,7 @@ from PIL import Image
 
 from povballoon.cli import main
 from povballoon.errors import RenderError
-from povballoon.render import RenderSettings, render_frame
+from povballoon.render.povray import RenderSettings, render_frame
 
 TINY = Path(__file__).parent / "fixtures" / "good" / "tiny.yaml"
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from appearance_scenes import balloon, luminance, render_pixels, storyboard
-from povballoon.frames import FrameBuilder
+from povballoon.scene.build import FrameBuilder
 
 pytestmark = pytest.mark.povray
 

@@ -6,7 +6,7 @@ and POV-Ray cannot write outside the output folder even if a scene tried.
   with located messages;
 * POV-Ray 3.7 as Debian builds it ignores ``povray.conf``'s file I/O
   restrictions (``test_without_the_sandbox_povray_writes_anywhere`` shows it),
-  so POV-Ray runs in a sandbox (:mod:`povballoon.sandbox`): a scene that opens
+  so POV-Ray runs in a sandbox (:mod:`povballoon.render.sandbox`): a scene that opens
   a file outside the output folder for writing fails, inside it works;
 * a ``povray.ini`` left in the output folder is not read; the private HOME's
   ``povray.conf`` forbids shell-outs.
@@ -22,11 +22,11 @@ from pathlib import Path
 
 import pytest
 
-from povballoon import sandbox
+from povballoon.render import sandbox
 from povballoon.cli import main
 from povballoon.errors import RenderError, StoryboardError
 from povballoon.pipeline import compile_frames
-from povballoon.render import RenderSettings, render_frame
+from povballoon.render.povray import RenderSettings, render_frame
 from povballoon.storyboard import load, loads
 
 GOOD = Path(__file__).parent / "fixtures" / "good"

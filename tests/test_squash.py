@@ -9,7 +9,7 @@ import pytest
 from povballoon.deform import dents, puff, squash, squeeze
 from povballoon.deform._mesh import faces_of, surface_volume
 from povballoon.deform.squash import press_direction, press_hit, push_out, reproject
-from povballoon.frames import FrameBuilder
+from povballoon.scene.build import FrameBuilder
 from povballoon.geometry import checks
 from povballoon.geometry.surface import triangulate
 from povballoon.storyboard import load, loads

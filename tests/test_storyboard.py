@@ -136,7 +136,7 @@ def test_absent_keys_take_the_model_defaults():
 
 
 def test_text_background_font_relative_to_the_storyboard(tmp_path):
-    from povballoon.textures import FontNotFound, default_font
+    from povballoon.storyboard.fonts import FontNotFound, default_font
     try:
         real = default_font()
     except FontNotFound:

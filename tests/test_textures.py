@@ -9,9 +9,9 @@ import pytest
 from PIL import Image
 
 from appearance_scenes import balloon, storyboard
-from povballoon import textures as T
+from povballoon.look import textures as T
+from povballoon.storyboard import fonts as F
 from povballoon.errors import Loc, StoryboardError
-from povballoon.frames import FrameBuilder
 
 PAPER = (0.95, 0.93, 0.88)
 INK = (0.1, 0.1, 0.1)
@@ -20,8 +20,8 @@ INK = (0.1, 0.1, 0.1)
 @pytest.fixture(scope="module")
 def font() -> Path:
     try:
-        return T.default_font()
-    except T.FontNotFound as exc:  # pragma: no cover - `make test` installs fonts-wqy-microhei
+        return F.default_font()
+    except F.FontNotFound as exc:  # pragma: no cover - `make test` installs fonts-wqy-microhei
         pytest.skip(str(exc))
 
 
@@ -30,20 +30,20 @@ def font() -> Path:
 
 def test_default_font_is_a_cjk_font(font):
     assert font.is_file()
-    assert T.missing_glyphs(font, "模擬氣球吹氣變形之動畫研究生日快樂") == []
+    assert F.missing_glyphs(font, "模擬氣球吹氣變形之動畫研究生日快樂") == []
 
 
 def test_missing_glyphs_finds_what_the_font_cannot_draw(font):
     # WenQuanYi Micro Hei has no Thai and no emoji; spaces need no glyph
     text = "生日 快樂ก😀"
-    missing = T.missing_glyphs(font, text)
+    missing = F.missing_glyphs(font, text)
     assert [ch for _, ch in missing] == ["ก", "😀"]
     assert [text[i] for i, _ in missing] == ["ก", "😀"]
 
 
 def test_missing_glyph_is_a_located_error_naming_the_character(font):
     with pytest.raises(StoryboardError) as info:
-        T.check_glyphs(font, "生日ก", Loc("s.yaml", 7, 13), "balloons[0].decal.text")
+        F.check_glyphs(font, "生日ก", Loc("s.yaml", 7, 13), "balloons[0].decal.text")
     message = str(info.value)
     assert message.startswith("s.yaml:7:13: balloons[0].decal.text: the font ")
     assert "'ก' (U+0E01 THAI CHARACTER KO KAI) at character 3" in message
@@ -54,7 +54,7 @@ def test_unreadable_font_file_is_a_located_error(tmp_path):
     bad = tmp_path / "not_a_font.ttf"
     bad.write_bytes(b"hello")
     with pytest.raises(StoryboardError, match=r"^s.yaml:2:3: decal.font: cannot read font file .*not_a_font.ttf"):
-        T.resolve_font(bad, Loc("s.yaml", 2, 3), "decal.font")
+        F.resolve_font(bad, Loc("s.yaml", 2, 3), "decal.font")
 
 
 def test_decal_text_missing_glyph_is_reported_at_the_decal_text_key(tmp_path, font):
@@ -203,17 +203,17 @@ def test_backdrop_size_keeps_the_frame_aspect_and_is_legible():
 
 
 def test_default_font_falls_back_to_fontconfig_then_says_how_to_get_one(monkeypatch, font):
-    monkeypatch.setattr(T, "KNOWN_CJK_FONTS", ("/nonexistent/wqy-microhei.ttc",))
+    monkeypatch.setattr(F, "KNOWN_CJK_FONTS", ("/nonexistent/wqy-microhei.ttc",))
     asked = []
-    monkeypatch.setattr(T, "_fc_match", lambda pattern: asked.append(pattern) or str(font))
-    T.default_font.cache_clear()
+    monkeypatch.setattr(F, "_fc_match", lambda pattern: asked.append(pattern) or str(font))
+    F.default_font.cache_clear()
     try:
-        assert T.default_font() == font                     # found through fc-match
-        assert asked[0] == T.FC_PATTERNS[0]
-        T.default_font.cache_clear()
+        assert F.default_font() == font                     # found through fc-match
+        assert asked[0] == F.FC_PATTERNS[0]
+        F.default_font.cache_clear()
         latin = Path("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")
-        monkeypatch.setattr(T, "_fc_match", lambda pattern: str(latin) if latin.is_file() else None)
-        with pytest.raises(T.FontNotFound, match="apt-get install fonts-wqy-microhei"):
-            T.default_font()                                 # a Latin-only fallback is not taken
+        monkeypatch.setattr(F, "_fc_match", lambda pattern: str(latin) if latin.is_file() else None)
+        with pytest.raises(F.FontNotFound, match="apt-get install fonts-wqy-microhei"):
+            F.default_font()                                 # a Latin-only fallback is not taken
     finally:
-        T.default_font.cache_clear()
+        F.default_font.cache_clear()

@@ -5,7 +5,7 @@ import pytest
 from povballoon.storyboard.model import (
     Balloon, BurstTrack, FillTrack, Indenter, Keyframe, PuffTrack, SquashTrack, Storyboard, TwistTrack,
 )
-from povballoon.timeline import LAWS, balloon_state, progress
+from povballoon.storyboard.timeline import LAWS, balloon_state, progress
 
 import numpy as np
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from povballoon.deform import principal_stretches, twist
-from povballoon.deform.twist import axial_fraction, twist_vertices
-from povballoon.frames import FrameBuilder
+from povballoon.deform.twist import axial_fraction, twist_fraction, twist_vertices
+from povballoon.scene.build import FrameBuilder
 from povballoon.geometry import checks
 from povballoon.geometry.surface import triangulate
 from povballoon.storyboard import load
@@ -90,6 +90,69 @@ def test_twist_spec_turns_its_top_by_the_track_angle():
     before, after = builder.skin(balloon, 12), builder.skin(balloon, 50)   # twist 0 -> 240 degrees
     base = np.asarray(balloon.axis.base, float)
     turned = ring_angles(before, after, base, UP)
-    s = axial_fraction(before.rings.reshape(-1, 3), before.poles, base, UP).reshape(turned.shape)
+    s = twist_fraction(before, base, UP)[1:-1].reshape(turned.shape)
     expected = (s * 240.0 + 180.0) % 360.0 - 180.0                   # arctan2 wraps to (-180, 180]
     np.testing.assert_allclose(turned, expected, atol=1e-6)
+
+
+# --- open ends: the keyframe sections set the twist's 0 and 1, not the lips (issue 9) ---
+
+ELLIPSE_TUBE = """\
+version: 1
+output: {width: 32, height: 24, frames: 2, fps: 12}
+camera: {location: [0, 1, -8], look_at: [0, 1, 0], angle: 40}
+lights: [{location: [4, 6, -6], color: [1, 1, 1], intensity: 1}]
+background: {color: [1, 1, 1]}
+balloons:
+  - id: tube
+    resolution: {around: 48, along: 41}
+    keyframes:
+      - {at: 0.0, points: [[0.6, 0], [0, 0.3], [-0.6, 0], [0, -0.3]], moduli: 2}
+      - {at: 1.0, points: [[0.6, 0], [0, 0.3], [-0.6, 0], [0, -0.3]], moduli: 2}
+      - {at: 2.0, points: [[0.6, 0], [0, 0.3], [-0.6, 0], [0, -0.3]], moduli: 2}
+timeline:
+  - {balloon: tube, action: twist, frames: [1, 2], angle: [0, 90]}
+"""
+
+
+def _ring_at(surface, at):
+    heights = surface.rings[..., 1].mean(axis=1)
+    ring = int(np.argmin(np.abs(heights - at)))
+    assert abs(heights[ring] - at) < 1e-9, "the keyframe section is a ring of the mesh"
+    return ring
+
+
+def test_open_ended_twist_turns_the_first_section_0_the_middle_45_the_last_90(tmp_path):
+    spec = tmp_path / "tube.yaml"
+    spec.write_text(ELLIPSE_TUBE)
+    sb = load(spec)
+    builder = FrameBuilder(sb)
+    tube = sb.balloons[0]
+    before, after = builder.skin(tube, 1), builder.skin(tube, 2)
+    assert before.lips == (True, True)
+    turned = ring_angles(before, after, np.zeros(3), UP)
+    first, middle, last = (_ring_at(before, at) for at in (0.0, 1.0, 2.0))
+    np.testing.assert_allclose(turned[first], 0.0, atol=1.0)
+    np.testing.assert_allclose(turned[middle], 45.0, atol=1.0)
+    np.testing.assert_allclose(turned[last], 90.0, atol=1.0)
+    # in between, by distance along the axis between the end sections
+    quarter = _ring_at(before, 0.5) if np.any(np.isclose(before.rings[..., 1].mean(axis=1), 0.5)) else None
+    if quarter is not None:
+        np.testing.assert_allclose(turned[quarter], 22.5, atol=1.0)
+    # the lips turn rigidly with their end ring, their pole vertices stay on the axis line
+    lo, hi = before.body
+    np.testing.assert_allclose(turned[:lo], 0.0, atol=1e-9)
+    np.testing.assert_allclose(turned[hi + 1:], 90.0, atol=1e-9)
+    lip_lengths = np.linalg.norm(np.diff(after.rings[hi:], axis=0), axis=-1)
+    np.testing.assert_allclose(lip_lengths, np.linalg.norm(np.diff(before.rings[hi:], axis=0), axis=-1),
+                               atol=1e-12)
+    checks.assert_valid_skin(triangulate(after))
+
+
+def test_with_poles_the_fraction_still_runs_from_pole_to_pole():
+    import dataclasses
+    s = uv_sphere(1.0)
+    for body in (None, (0, s.n_rings - 1)):              # no lips: poles at both ends
+        skin = dataclasses.replace(s, body=body)
+        np.testing.assert_array_equal(twist_fraction(skin, BASE, UP),
+                                      axial_fraction(skin.vertices, skin.poles, BASE, UP))

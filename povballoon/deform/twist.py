@@ -1,11 +1,14 @@
 """Twist: the balloon wrung about its axis (thesis fig. 6.4), the angle growing along it.
 
-A skin point at axial fraction s — 0 at the base end, 1 at the top end, the
-ends being the axial positions of the two poles — turns about the axis by
+A skin point at axial fraction s — 0 at the first keyframe section, 1 at the
+last, by distance along the axis between them — turns about the axis by
 
     phi(s) = s * angle,                                     (MISSION section 6)
 
-so the base end stays put and the top end turns by the whole ``angle``.  The
+so the base end stays put and the top end turns by the whole ``angle``.  An
+end keyframe that is a pole is itself the end (s measured from the pole); the
+rolled lip closing an open end turns rigidly with its end section (s = 0 or 1
+for all of it), so the lips never take a share of the twist.  The
 rotation is taken point by point (a twist field of space restricted to the
 skin), so a ring that is not quite planar (after fill or puff) still turns as
 one piece, and the poles, on the axis, stay on it.
@@ -51,6 +54,28 @@ def twist_vertices(vertices: np.ndarray, fraction: np.ndarray, angle_deg: float,
     return base + h[:, None] * direction + turned
 
 
+def twist_fraction(surface: Surface, base: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """s of every skin vertex, in :attr:`Surface.vertices` order: (n,) float in [0, 1].
+
+    base: (3,) a point of the axis; direction: (3,) unit.  The ends are the
+    axial positions of the end keyframe sections (their rings' mean) or of
+    the poles where an end keyframe is a pole; lip vertices get their end's s.
+    """
+    R, A = surface.n_rings, surface.n_around
+    lip_base, lip_top = surface.lips
+    first, last = surface.body if surface.body is not None else (0, R - 1)
+    h0 = (surface.rings[first].mean(axis=0) if lip_base else surface.poles[0]) - base
+    h1 = (surface.rings[last].mean(axis=0) if lip_top else surface.poles[1]) - base
+    h, _ = axial_coordinates(surface.vertices, base, direction)
+    s = np.clip((h - h0 @ direction) / ((h1 - h0) @ direction), 0.0, 1.0)
+    ring = np.concatenate([[-1], np.repeat(np.arange(R), A), [R]])   # ring of each vertex; poles -1, R
+    if lip_base:
+        s[ring < first] = 0.0
+    if lip_top:
+        s[ring > last] = 1.0
+    return s
+
+
 def twist(surface: Surface, angle_deg: float, base, direction) -> Surface:
     """The skin twisted by ``angle_deg`` degrees (top relative to base).
 
@@ -62,6 +87,5 @@ def twist(surface: Surface, angle_deg: float, base, direction) -> Surface:
     base = np.asarray(base, dtype=np.float64)
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
-    x = surface.vertices
-    s = axial_fraction(x, surface.poles, base, d)
-    return surface.with_vertices(twist_vertices(x, s, angle_deg, base, d))
+    s = twist_fraction(surface, base, d)
+    return surface.with_vertices(twist_vertices(surface.vertices, s, angle_deg, base, d))

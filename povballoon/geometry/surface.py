@@ -33,6 +33,11 @@ class Surface:
     v:      (R,) float      — v of each ring, in (0, 1), increasing
     moduli: (R, A) float    — elastic modulus M at every ring point, > 0
     pole_moduli: (2,) float — M at the two poles
+    body:   (first, last)   — ring indices of the end keyframe sections; the rings
+                              before ``first`` and after ``last`` (and their pole)
+                              are the rolled lips closing open ends.  Where an end
+                              is a pole keyframe there is no lip: ``first == 0``
+                              or ``last == R - 1``.  None: no lips at all.
     """
 
     rings: np.ndarray
@@ -41,6 +46,15 @@ class Surface:
     v: np.ndarray
     moduli: np.ndarray
     pole_moduli: np.ndarray
+    body: tuple[int, int] | None = None
+
+    @property
+    def lips(self) -> tuple[bool, bool]:
+        """(base end is a lip, top end is a lip)."""
+        if self.body is None:
+            return (False, False)
+        first, last = self.body
+        return (first > 0, last < self.n_rings - 1)
 
     @property
     def n_rings(self) -> int:

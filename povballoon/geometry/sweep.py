@@ -21,14 +21,21 @@ Steps (each a vectorised array stage):
 
 Everything is computed in section coordinates (x, y, s) — s the distance
 along the axis — and mapped to the world once, by ``world_from_section``.
+
+The sweep reads a balloon's keyframes, axis and resolution through the
+structural types below (:class:`SweepKeyframe`, :class:`SweepAxis`,
+:class:`SweepBalloon`); the storyboard's model satisfies them, and geometry
+imports nothing from the storyboard (the loader's own checks use these
+functions, so the dependency runs one way).
 """
 
 from __future__ import annotations
 
+from typing import Protocol, Sequence
+
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ..storyboard.model import Axis, Balloon, Keyframe
 from .splines import hermite_eval, open_profile_slopes, periodic_pchip, resample_section
 from .surface import Surface
 from .tolerances import TOL
@@ -56,11 +63,45 @@ NECK_CAP_DEPTH = 0.8
 #: so the spacing at the pole is (1 - POLE_GRADING) times the mean spacing.
 POLE_GRADING = 0.5
 
+
+
+class SweepKeyframe(Protocol):
+    """A cross-section at distance ``at`` along the axis: ``points`` (k, 2) float,
+    k >= 3, or None for a ``pole``; ``moduli`` (k,) float (k = 1 for a pole)."""
+
+    at: float
+    points: np.ndarray | None
+    moduli: np.ndarray
+    pole: bool
+
+
+class SweepAxis(Protocol):
+    """A straight axis: ``base`` point and (non-zero, unnormalised) ``direction``."""
+
+    base: Sequence[float]
+    direction: Sequence[float]
+
+
+class SweepResolution(Protocol):
+    around: int          # points per ring
+    along: int           # rings from base to top, keyframe rings included
+
+
+class SweepBalloon(Protocol):
+    """What the sweep reads of a balloon (``path``/``id`` only name it in errors)."""
+
+    id: str
+    path: str
+    keyframes: Sequence[SweepKeyframe]
+    axis: SweepAxis
+    resolution: SweepResolution
+
+
 # Cubic Hermite slope magnitude (times the radius) that makes a quarter circle.
 _QUARTER = 4.0 * (np.sqrt(2.0) - 1.0)
 
 
-def axis_frame(axis: Axis) -> np.ndarray:
+def axis_frame(axis: SweepAxis) -> np.ndarray:
     """The section frame of a straight axis: world_from_section, (4, 4) float.
 
     world = world_from_section @ (x, y, s, 1): the columns are the unit section
@@ -111,7 +152,7 @@ def ring_budget(interval_lengths: np.ndarray, extra: int) -> np.ndarray:
     return 1 + np.bincount(owner[chosen], minlength=n)
 
 
-def _section(keyframe: Keyframe, around: int) -> tuple[np.ndarray, np.ndarray]:
+def _section(keyframe: SweepKeyframe, around: int) -> tuple[np.ndarray, np.ndarray]:
     """A keyframe's ring in section (x, y): (A, 2), and its moduli around: (A,).
 
     The ring is counter-clockwise (the sweep's orientation convention); a
@@ -187,7 +228,7 @@ def _neck_lip(
     return h00 * end + h10 * m0 + h01 * pole + h11 * m1, pole
 
 
-def sweep(balloon: Balloon) -> Surface:
+def sweep(balloon: SweepBalloon) -> Surface:
     """The balloon's rest skin: a closed ring grid in world coordinates.
 
     Rings run base -> top; ``n_rings`` = ``resolution.along`` (keyframe rings
@@ -274,4 +315,5 @@ def sweep(balloon: Balloon) -> Surface:
         v=along[1:-1] / along[-1],
         moduli=moduli,
         pole_moduli=pole_moduli,
+        body=(0 if base_pole else NECK_CAP_RINGS, len(grid) - 1 - (0 if top_pole else NECK_CAP_RINGS)),
     )

@@ -95,7 +95,7 @@ def _check_glyphs(e: Entries, key: str) -> None:
     """The font (the default CJK font when none is given) must be readable and draw
     every character of ``key``."""
     if e.given(key) and e.ok(key, "font"):
-        from ..textures import glyph_problem, load_font
+        from .fonts import glyph_problem, load_font
         if e["font"] is not None:
             try:
                 load_font(e["font"], 32)

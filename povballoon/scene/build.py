@@ -10,18 +10,17 @@ emission.
 
 from __future__ import annotations
 
-import numpy as np
 
-from .burst_frame import Burst, find_burst
-from .deform import Dent, cut_pieces, dents, fill, puff, seed_for, shreds_at, squash, twist
-from .deform.burst import Pieces, Shreds
-from .errors import BurstError
-from .appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of
+from ..deform.scan import Burst, find_burst
+from ..deform import Dent, cut_pieces, dents, fill, puff, seed_for, shreds_at, squash, twist
+from ..deform.burst import Pieces, Shreds
+from ..errors import BurstError
+from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of
 from .emit import BalloonView, balloon_view, finger_view, frame_text, linear_from_srgb, scene_include
-from .geometry.surface import Surface, TriMesh, triangulate
-from .geometry.sweep import sweep
-from .storyboard.model import Balloon, Storyboard
-from .timeline import BalloonState, balloon_state
+from ..geometry.surface import Surface, TriMesh, triangulate
+from ..geometry.sweep import sweep
+from ..storyboard.model import Balloon, Storyboard
+from ..storyboard.timeline import BalloonState, balloon_state
 
 
 class FrameBuilder:
@@ -44,6 +43,19 @@ class FrameBuilder:
     def state(self, balloon: Balloon, frame: int) -> BalloonState:
         return balloon_state(self.storyboard, balloon.id, frame)
 
+    def unpressed_skin(self, balloon: Balloon, frame: int) -> Surface:
+        """The skin at ``frame`` before any finger presses it: fill → puff → twist."""
+        state = self.state(balloon, frame)
+        axis = balloon.axis
+        surface = self.rest_surface(balloon)
+        if state.fill < 1.0:                      # only a fill track makes it so
+            track = state.fill_track
+            surface = fill(surface, state.fill, axis.base, axis.direction,
+                           seed=seed_for(balloon.id) if track.seed is None else track.seed,
+                           creases=track.creases)
+        surface = puff(surface, state.pressure)
+        return twist(surface, state.twist, axis.base, axis.direction)
+
     def intact_skin(self, balloon: Balloon, frame: int) -> Surface:
         """The skin at ``frame`` as if it never burst: fill → puff → twist → squash.
 
@@ -51,16 +63,7 @@ class FrameBuilder:
         balloon as it stands in the world, after the twist.
         """
         state = self.state(balloon, frame)
-        base = np.asarray(balloon.axis.base, dtype=np.float64)
-        direction = np.asarray(balloon.axis.direction, dtype=np.float64)
-        surface = self.rest_surface(balloon)
-        if state.fill < 1.0:                      # only a fill track makes it so
-            track = state.fill_track
-            surface = fill(surface, state.fill, base, direction,
-                           seed=seed_for(balloon.id) if track.seed is None else track.seed,
-                           creases=track.creases)
-        surface = puff(surface, state.pressure)
-        surface = twist(surface, state.twist, base, direction)
+        surface = self.unpressed_skin(balloon, frame)
         if state.squeeze is not None:
             dent_list = self._dents(balloon, state, surface)
             surface = squash(surface, dent_list, conserve_volume=state.squeeze.track.conserve_volume)
@@ -133,7 +136,7 @@ class FrameBuilder:
 
     def shreds_views(self, frame: int) -> list:
         """The emitter's views of every burst balloon's shreds still flying at ``frame``."""
-        from .emit_shreds import shreds_view
+        from .shreds import shreds_view
 
         views = []
         for b in self.storyboard.balloons:
@@ -175,6 +178,6 @@ class FrameBuilder:
         The same for every frame of the storyboard; deterministic; computed once.
         """
         if self._assets is None:
-            from .textures import storyboard_assets
+            from ..look.textures import storyboard_assets
             self._assets = storyboard_assets(self.storyboard, self.rest_surface)
         return self._assets

@@ -2,7 +2,7 @@
 
 No shared filesystem: each task carries one frame's scene as bytes — the
 ``frame_NNNN.pov`` text and the files of the output folder it reads
-(``scene.inc``, textures; found by :class:`povballoon.cache.SceneInputs`) —
+(``scene.inc``, textures; found by :class:`povballoon.render.cache.SceneInputs`) —
 and returns the PNG's bytes, which the client writes atomically into the
 output folder.  Shared files are scattered to the cluster once, by content
 hash, not sent with every frame.  The cache works exactly as locally: keys are
@@ -19,9 +19,9 @@ import tempfile
 from pathlib import Path, PurePosixPath
 from typing import Callable, Iterator
 
-from .atomic import write_atomic
-from .errors import PovballoonError, RenderError
-from .render import RenderSettings, RenderStats, povray_version, render_frame
+from ..atomic import write_atomic
+from ..errors import PovballoonError, RenderError
+from .povray import RenderSettings, RenderStats, povray_version, render_frame
 
 INSTALL_HINT = "pip install 'povballoon[dask]'  (or: pip install dask distributed)"
 #: tasks in flight per worker thread: enough to hide the round trip, few enough

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry.surface import Surface, TriMesh
+from ..geometry.surface import Surface, TriMesh
 
 #: thinnest skin the palette represents (a tenth of the rest thickness)
 H_MIN = 0.1
@@ -99,7 +99,7 @@ def areal_stretch(rest: Surface, current: Surface) -> np.ndarray:
     along the grid lines (``deform.stretch.principal_stretches``, the right
     measure for bursting) would overstate the thinning.
     """
-    from .geometry.surface import grid_faces
+    from ..geometry.surface import grid_faces
 
     faces = grid_faces(rest.n_rings, rest.n_around)
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .storyboard.model import (
+from .model import (
     BurstTrack, FillTrack, Indenter, PuffTrack, SquashTrack, Storyboard, Track, TwistTrack,
 )
 

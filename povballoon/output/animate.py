@@ -19,7 +19,6 @@ key is unchanged).
 from __future__ import annotations
 
 import math
-import os
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,8 +27,8 @@ from typing import Callable, Sequence
 import numpy as np
 from PIL import GifImagePlugin, Image, ImageDraw, ImageFilter, ImageFont
 
-from .atomic import temp_path
-from .cache import outputs_key
+from ..atomic import replace_durably, temp_path
+from ..render.cache import outputs_key
 
 #: bump when an output's bytes change for the same frames and options
 ANIMATE_VERSION = 1
@@ -156,7 +155,7 @@ def write_gif(pngs: Sequence[Path], path: Path, fps: float) -> None:
                     f.write(chunk)
                 previous = indices
             f.write(b";")
-        os.replace(tmp, path)
+        replace_durably(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -193,7 +192,7 @@ def write_mp4(pngs: Sequence[Path], path: Path, fps: float, crf: int = 18) -> No
                 pixels = np.pad(pixels, ((0, even_h - height), (0, even_w - width), (0, 0)), mode="edge")
             writer.send(np.ascontiguousarray(pixels))
         writer.close()
-        os.replace(tmp, path)
+        replace_durably(tmp, path)
     except BaseException:
         writer.close()
         tmp.unlink(missing_ok=True)
@@ -308,7 +307,7 @@ def _save_png(image: Image.Image, path: Path) -> None:
     tmp = temp_path(Path(path), ".png")
     try:
         image.save(tmp, format="PNG", optimize=False)
-        os.replace(tmp, path)
+        replace_durably(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise

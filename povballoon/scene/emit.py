@@ -4,7 +4,7 @@ One Jinja environment (StrictUndefined, filters registered once) renders the
 templates in ``templates/``.  Values reach the templates only as numbers
 (through the ``scalar``/``vector`` filters), validated identifiers, file names
 this program made itself (the ``asset`` filter), or blocks of numbers
-preformatted by :mod:`povballoon.povtext`; no storyboard string ever becomes
+preformatted by :mod:`povballoon.scene.povtext`; no storyboard string ever becomes
 POV-Ray syntax.  Output is byte-for-byte deterministic.
 
 Structure of the text (see the templates):
@@ -31,15 +31,13 @@ import jinja2
 import numpy as np
 
 from . import povtext
-from .appearance import SkinAppearance
-from .geometry.surface import TriMesh
-from .storyboard.model import Material, Storyboard, SurfaceMaterial
-from .textures import ASSET_NAME
+from ..look.appearance import SkinAppearance
+from ..geometry.surface import TriMesh
+from ..storyboard.model import Material, Storyboard, SurfaceMaterial
+from ..look.textures import ASSET_NAME, BACKGROUND_ASSET, decal_asset
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
-#: file name of a storyboard's generated or converted background image
-BACKGROUND_ASSET = "tex_background.png"
 #: diffuse of every finish (the thesis' k_d)
 DIFFUSE = 0.7
 #: a balloon skin's diffuse for light arriving from behind it (POV-Ray 3.7's
@@ -51,17 +49,20 @@ DIFFUSE_BACK = 0.3
 BACKGROUND_DEPTH = 3.0
 
 
-def decal_asset(balloon_id: str) -> str:
-    """File name of a balloon's decal image."""
-    return f"tex_{_identifier(balloon_id)}_decal.png"
+def template_sources() -> dict[str, str]:
+    """Every template's text, by file name.
 
-
-def templates_dir() -> Path:
-    """The templates, from a checkout (``../templates``) or an installed wheel."""
-    checkout = Path(__file__).resolve().parent.parent / "templates"
+    From a checkout, the project's ``templates/`` folder; installed, the
+    ``templates`` folder inside the package (wheel, egg or zip alike: read
+    through :mod:`importlib.resources`, never as a directory name).
+    """
+    checkout = Path(__file__).resolve().parents[2] / "templates"
     if (checkout / "frame.pov.j2").is_file():
-        return checkout
-    return Path(str(importlib.resources.files("povballoon.templates")))
+        folder = checkout
+    else:
+        folder = importlib.resources.files("povballoon").joinpath("templates")
+    return {entry.name: entry.read_text(encoding="utf-8")
+            for entry in sorted(folder.iterdir(), key=lambda e: e.name) if entry.name.endswith(".j2")}
 
 
 def _identifier(value: str) -> str:
@@ -81,7 +82,7 @@ def _asset(value: str) -> str:
 def environment() -> jinja2.Environment:
     """The one Jinja environment of povballoon."""
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(templates_dir())),
+        loader=jinja2.DictLoader(template_sources()),
         undefined=jinja2.StrictUndefined,
         autoescape=False,
         keep_trailing_newline=True,
@@ -229,7 +230,7 @@ def faces_with_textures(faces: np.ndarray, corner_textures: np.ndarray) -> str:
 
 
 def _uniform_appearance(material: Material, n_faces: int) -> SkinAppearance:
-    from .appearance import SkinTexture, ThinningParams, ink_opacity, skin_pigment
+    from ..look.appearance import SkinTexture, ThinningParams, ink_opacity, skin_pigment
 
     pigment = skin_pigment(linear_from_srgb(material.color), material.filter, material.transmit,
                            1.0, ThinningParams().silhouette)
@@ -346,7 +347,7 @@ def scene_include(storyboard: Storyboard) -> str:
     elif background.text is not None:
         backdrop, color = backdrop_view(storyboard.camera, aspect), linear_from_srgb(background.text.paper)
     else:   # an image: beyond the rectangle (in reflections) the image's mean colour
-        from .textures import mean_color, open_image
+        from ..look.textures import mean_color, open_image
         image = open_image(background.image, background.loc_of("image"),
                            f"{background.path}.image" if background.path else "image")
         backdrop, color = backdrop_view(storyboard.camera, aspect), linear_from_srgb(mean_color(image))

@@ -284,7 +284,7 @@ def mode(env: dict[str, str] | None = None) -> str:
     """``POVBALLOON_SANDBOX`` (``auto`` when unset); an unknown value is an error."""
     value = (env if env is not None else os.environ).get(ENV, "").strip().lower() or "auto"
     if value not in MODES:
-        from .errors import RenderError
+        from ..errors import RenderError
         raise RenderError(f"{ENV}={value!r} is not a sandbox mode (expected one of: {', '.join(MODES)})")
     return value
 
@@ -326,7 +326,7 @@ def mechanism(env: dict[str, str] | None = None) -> str:
         if available(name):
             return name
     if m != "auto":
-        from .errors import RenderError
+        from ..errors import RenderError
         wanted = m if m in ("landlock", "bwrap") else "Landlock or bubblewrap"
         raise RenderError(f"no sandbox for POV-Ray: {wanted} is not available here ({ENV}={m}); "
                           "install bubblewrap, use a kernel with Landlock, or unset " + ENV)

@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import importlib.resources
 import json
 import re
 import sys
@@ -45,7 +46,7 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
-from .atomic import write_atomic
+from ..atomic import write_atomic
 
 CACHE_FORMAT = 1
 MANIFEST_NAME = "povballoon-manifest.json"
@@ -129,16 +130,28 @@ class SceneInputs:
         return {name: self.digest(name) for name in names}
 
 
+def _package_sources(folder, prefix: str = ""):
+    """(relative name, bytes) of every ``.py`` file under ``folder`` (a Traversable:
+    a directory, or a folder inside a wheel or zip), sorted by name."""
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+        name = prefix + entry.name
+        if entry.is_dir():
+            if entry.name != "__pycache__":
+                yield from _package_sources(entry, name + "/")
+        elif entry.name.endswith(".py"):
+            yield name, entry.read_bytes()
+
+
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """Digest of povballoon's modules and templates, and the numeric libraries' versions."""
-    from .emit import templates_dir
+    from ..scene.emit import template_sources
 
     h = hashlib.sha256()
-    package = Path(__file__).resolve().parent
-    files = sorted(package.rglob("*.py")) + sorted(Path(templates_dir()).glob("*.j2"))
-    for path in files:
-        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    for name, data in _package_sources(importlib.resources.files("povballoon")):
+        h.update(name.encode() + b"\0" + data + b"\0")
+    for name, text in template_sources().items():
+        h.update(name.encode() + b"\0" + text.encode() + b"\0")
     import jinja2
     import PIL
     import scipy
@@ -178,7 +191,7 @@ def _canonical(value, files: dict[str, str]):
 def _default_font_identity() -> list | None:
     """Which default CJK font text textures use (path, size, time; not its 5 MB of bytes)."""
     try:
-        from .textures import default_font
+        from ..storyboard.fonts import default_font
 
         font = default_font()
         st = Path(font).stat()

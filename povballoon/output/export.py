@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import povtext
-from .errors import BurstError
-from .frames import FrameBuilder
-from .pipeline import write_atomic
-from .storyboard.model import Storyboard
+from ..scene import povtext
+from ..errors import BurstError
+from ..scene.build import FrameBuilder
+from ..atomic import write_atomic
+from ..storyboard.model import Storyboard
 
 
 def _lines(prefix: str, block: str) -> str:

@@ -9,7 +9,7 @@ The automatic frame is found by a deterministic scan of the frames in order,
 1, 2, ... up to the explicit burst (if any) or the last frame, stopping at the
 first frame whose largest vertex stretch is strictly above the limit; the
 earlier of the two wins.  The scan needs the intact skin of every frame up to
-the burst, so :class:`~povballoon.frames.FrameBuilder` runs it once per balloon
+the burst, so :class:`~povballoon.scene.build.FrameBuilder` runs it once per balloon
 and caches the answer; it depends on nothing but the storyboard, so a frame
 stays a pure function of (storyboard, frame).
 """
@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .deform.stretch import vertex_stretch
-from .geometry.surface import Surface
+from .stretch import vertex_stretch
+from ..geometry.surface import Surface
 
 
 @dataclass(frozen=True)

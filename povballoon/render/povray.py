@@ -35,7 +35,8 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from . import sandbox
-from .errors import RenderError
+from ..atomic import replace_durably
+from ..errors import RenderError
 
 #: POV-Ray's own CPU accounting, printed with +V after each frame
 _CPU = re.compile(r"(Parse|Trace) Time:.*?\(([\d.]+) seconds\)\s*\n\s*using (\d+) thread\(s\) with ([\d.]+) CPU-seconds")
@@ -187,7 +188,7 @@ def finish_png(partial: Path, png: Path) -> None:
     """Strip ``partial`` of volatile chunks and rename it to ``png``."""
     data = partial.read_bytes()
     partial.write_bytes(strip_png_metadata(data))
-    os.replace(partial, png)
+    replace_durably(partial, png)
 
 
 # --- processes ------------------------------------------------------------------

@@ -7,10 +7,9 @@ no files and reads only fonts and the user's own images.  The emitter refers to
 the results only by file names it makes itself (:func:`asset_name`), never by
 a storyboard string.
 
-Fonts.  ``font: null`` means the default CJK font of the system: Debian's
-``fonts-wqy-microhei`` first, then Noto CJK (known paths, then ``fc-match``).
-Any TTF/OTF/TTC path may be given.  A character the font has no glyph for is a
-located error (:func:`check_glyphs`), never a tofu box in the picture.
+Fonts are found and checked by :mod:`povballoon.storyboard.fonts` (the loader
+checks them at the boundary; a missing glyph is a located error, never a tofu
+box in the picture).
 
 Line breaking (:func:`wrap_lines`) is CJK-aware: a line may break between any
 two wide (CJK) characters and at spaces, never inside a Latin word (unless the
@@ -20,35 +19,17 @@ word alone is wider than the line), never before closing punctuation such as
 
 from __future__ import annotations
 
-import functools
 import io
 import re
-import shutil
-import subprocess
 import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont
+from PIL import Image, ImageDraw
 
-from .errors import Loc, StoryboardError
-
-#: Debian/Ubuntu paths of CJK fonts, in order of preference.
-KNOWN_CJK_FONTS = (
-    "/usr/share/fonts/truetype/wqy/wqy-microhei.ttc",
-    "/usr/share/fonts/truetype/wqy/wqy-zenhei.ttc",
-    "/usr/share/fonts/opentype/noto/NotoSansCJK-Regular.ttc",
-    "/usr/share/fonts/opentype/noto/NotoSerifCJK-Regular.ttc",
-    "/usr/share/fonts/noto-cjk/NotoSansCJK-Regular.ttc",
-    "/usr/share/fonts/google-noto-cjk/NotoSansCJK-Regular.ttc",
-)
-#: fontconfig patterns tried when none of the known paths exists.
-FC_PATTERNS = ("WenQuanYi Micro Hei", "Noto Sans CJK TC", "Noto Sans CJK SC", ":lang=zh-tw", ":lang=zh-cn")
-#: A character every CJK font has; used to tell a CJK font from fontconfig's fallback.
-_CJK_PROBE = "中"
-#: A code point no font maps (plane 16 private use): it renders as .notdef.
-_NOTDEF_PROBE = "\U0010FFFD"
+from ..errors import Loc, StoryboardError
+from ..storyboard.fonts import check_glyphs, load_font, resolve_font
 
 #: Safe names of generated images: the only file names that reach POV-Ray text.
 ASSET_NAME = re.compile(r"tex_[A-Za-z0-9_]+\.png\Z")
@@ -59,6 +40,15 @@ MAX_SIDE = 2048
 # kana, prolonged sound mark) and may not end with (opening punctuation).
 NO_LINE_START = set("、。，．,.!?！？:;：；）)]】〕〉》」』〗〙〛｝}’”»›ー々〻ゝゞヽヾぁぃぅぇぉっゃゅょゎァィゥェォッャュョヮヵヶ…‥・·%％")
 NO_LINE_END = set("（([【〔〈《「『〖〘〚｛{‘“«‹")
+
+
+#: file name of a storyboard's generated or converted background image
+BACKGROUND_ASSET = "tex_background.png"
+
+
+def decal_asset(balloon_id: str) -> str:
+    """File name of a balloon's decal image (the id is a checked identifier)."""
+    return asset_name(balloon_id, "decal")
 
 
 def asset_name(*parts: str) -> str:
@@ -74,155 +64,6 @@ def png_bytes(image: Image.Image) -> bytes:
     buf = io.BytesIO()
     image.save(buf, format="PNG", optimize=False, compress_level=9)
     return buf.getvalue()
-
-
-# --- fonts ------------------------------------------------------------------
-
-
-class FontNotFound(Exception):
-    """No usable CJK font on this system (the message says how to get one)."""
-
-
-def _has_cjk(path: str) -> bool:
-    try:
-        font = ImageFont.truetype(path, 32)
-    except OSError:
-        return False
-    return not _missing_by_rendering(font, _CJK_PROBE)
-
-
-def _fc_match(pattern: str) -> str | None:
-    exe = shutil.which("fc-match")
-    if exe is None:
-        return None
-    try:
-        proc = subprocess.run([exe, "-f", "%{file}", pattern], capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    path = proc.stdout.strip()
-    return path if proc.returncode == 0 and path and Path(path).is_file() else None
-
-
-@functools.lru_cache(maxsize=1)
-def default_font() -> Path:
-    """The system's default CJK font (see the module docstring); raises FontNotFound."""
-    for path in KNOWN_CJK_FONTS:
-        if Path(path).is_file() and _has_cjk(path):
-            return Path(path)
-    for pattern in FC_PATTERNS:
-        path = _fc_match(pattern)
-        if path and _has_cjk(path):
-            return Path(path)
-    raise FontNotFound(
-        "no CJK font found on this system (looked for fonts-wqy-microhei and Noto CJK); "
-        "install one with: sudo apt-get install fonts-wqy-microhei — or give font: PATH"
-    )
-
-
-@functools.lru_cache(maxsize=64)
-def load_font(path: Path, size: int) -> ImageFont.FreeTypeFont:
-    """A font file (TTF, OTF, or the first face of a TTC) at ``size`` pixels."""
-    return ImageFont.truetype(str(path), int(size), index=0)
-
-
-def _skip_check(ch: str) -> bool:
-    """Characters that need no glyph: spaces, controls, format and combining marks."""
-    return ch.isspace() or unicodedata.category(ch) in ("Cc", "Cf", "Mn", "Me", "Zs", "Zl", "Zp")
-
-
-@functools.lru_cache(maxsize=8)
-def _notdef(font: ImageFont.FreeTypeFont) -> tuple:
-    mask = font.getmask(_NOTDEF_PROBE)
-    return mask.size, bytes(mask)
-
-
-def _missing_by_rendering(font: ImageFont.FreeTypeFont, ch: str) -> bool:
-    mask = font.getmask(ch)
-    return (mask.size, bytes(mask)) == _notdef(font)
-
-
-@functools.lru_cache(maxsize=8)
-def _cmap(path: str) -> frozenset[int] | None:
-    """The font's character map by fontTools, or None when fontTools is absent."""
-    try:
-        from fontTools.ttLib import TTFont
-    except ImportError:
-        return None
-    try:
-        font = TTFont(path, fontNumber=0, lazy=True)
-        return frozenset(font.getBestCmap() or {})
-    except Exception:  # noqa: BLE001 - any parse failure: fall back to rendering
-        return None
-
-
-def missing_glyphs(font_path: Path, text: str) -> list[tuple[int, str]]:
-    """(index in ``text``, character) of every character the font cannot draw.
-
-    By the font's cmap when fontTools is installed, else by comparing Pillow's
-    rendering of the character with that of the font's .notdef glyph.
-    """
-    cmap = _cmap(str(font_path))
-    font = None if cmap is not None else load_font(Path(font_path), 48)
-    missing = []
-    for i, ch in enumerate(text):
-        if _skip_check(ch):
-            continue
-        absent = (ord(ch) not in cmap) if cmap is not None else _missing_by_rendering(font, ch)
-        if absent:
-            missing.append((i, ch))
-    return missing
-
-
-def _describe(ch: str) -> str:
-    name = unicodedata.name(ch, "")
-    return f"{ch!r} (U+{ord(ch):04X}{' ' + name if name else ''})"
-
-
-def resolve_font(font: Path | None, loc: Loc, path: str) -> Path:
-    """The font file to use: ``font`` if readable, else the default CJK font.
-
-    Raises StoryboardError located at ``loc`` / ``path`` (the ``font`` key).
-    """
-    if font is None:
-        try:
-            return default_font()
-        except FontNotFound as exc:
-            raise StoryboardError.at(loc, path, str(exc)) from None
-    try:
-        load_font(Path(font), 32)
-    except OSError as exc:
-        raise StoryboardError.at(loc, path, f"cannot read font file {font}: {exc}") from None
-    return Path(font)
-
-
-def glyph_problem(font: Path | None, text: str, *, unreadable: bool = True) -> str | None:
-    """What is wrong with drawing ``text`` in ``font`` (None: the default CJK font), or None.
-
-    No font found, an unreadable font file (unless ``unreadable`` is False:
-    then it is left for the texture stage to report), or the characters the
-    font has no glyph for.
-    """
-    try:
-        font_path = default_font() if font is None else Path(font)
-        load_font(font_path, 32)
-    except FontNotFound as exc:
-        return str(exc)
-    except OSError as exc:
-        return f"cannot read font file {font}: {exc}" if unreadable else None
-    missing = missing_glyphs(font_path, text)
-    if not missing:
-        return None
-    shown = ", ".join(f"{_describe(ch)} at character {i + 1}" for i, ch in missing[:5])
-    more = f" and {len(missing) - 5} more" if len(missing) > 5 else ""
-    return (f"the font {font_path.name} has no glyph for {shown}{more} "
-            f"(choose a font that has them with `font: PATH`)")
-
-
-def check_glyphs(font_path: Path, text: str, loc: Loc, path: str) -> None:
-    """Raise a located StoryboardError naming every character the font lacks."""
-    problem = glyph_problem(font_path, text)
-    if problem is not None:
-        raise StoryboardError.at(loc, path, problem)
 
 
 # --- line breaking ------------------------------------------------------------
@@ -530,7 +371,6 @@ def storyboard_assets(storyboard, rest_surface) -> dict[str, bytes]:
     Names: ``tex_background.png``, ``tex_<balloon id>_decal.png``.
     """
     from .appearance import decal_aspect
-    from .emit import BACKGROUND_ASSET, decal_asset
 
     assets: dict[str, bytes] = {}
     out = storyboard.output

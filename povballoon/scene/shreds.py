@@ -1,7 +1,7 @@
 """Emission of a burst balloon's shreds: a :class:`~povballoon.deform.burst.Shreds`
 mesh in, the numbers of ``templates/shreds.pov.j2`` out.
 
-Like :mod:`povballoon.emit` (whose environment, filters and material view it
+Like :mod:`povballoon.scene.emit` (whose environment, filters and material view it
 reuses), only numbers and validated identifiers reach the template.  The
 shreds wear the balloon's own material; as they fly they fade (their filter
 and transmit rise toward clear), on top of shrinking away.
@@ -12,9 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from . import povtext
-from .deform.burst import GONE_AFTER, Shreds
+from ..deform.burst import GONE_AFTER, Shreds
 from .emit import MaterialView, _identifier, material_view
-from .storyboard.model import Material
+from ..storyboard.model import Material
 
 #: how far the shreds have faded (toward fully transmitting) when the last one goes
 FADE_AT_END = 0.6

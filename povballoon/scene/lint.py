@@ -1,0 +1,101 @@
+"""Warnings: a valid storyboard that does something its author surely did not mean.
+
+MISSION 9.5.  Each is a located :class:`~povballoon.errors.Diagnostic` whose
+message starts with ``warning:``; the command line prints them on stderr as
+``FILE:LINE:COL: key.path: warning: …`` and goes on (exit 0), or with
+``--strict`` stops with exit 2 before writing anything.  Warnings never change
+output: they only read the storyboard and the frames the builder would make.
+
+- a track that starts at or after its balloon has burst (it can change nothing:
+  from the burst frame on there is no intact balloon);
+- a squash whose press line (from ``indenter.direction`` through the axis point
+  at ``indenter.at``; the mirrored finger shares it) misses the skin at the
+  track's first frame: no finger touches the balloon, nothing is pressed;
+- a track whose start and end values are equal (it changes nothing over its frames).
+"""
+
+from __future__ import annotations
+
+from ..errors import Diagnostic
+from ..storyboard.fields import fmt
+from ..storyboard.model import BurstTrack, SquashTrack, Track
+from .build import FrameBuilder
+
+#: the value pair of each kind of track that moves something, and what it is called
+VALUE_KEYS = {"puff": ("pressure", "pressure"), "squash": ("depth", "depth"), "twist": ("angle", "angle")}
+
+WARNING = "warning: "
+
+
+def _warn(track: Track, key: str, message: str) -> Diagnostic:
+    return Diagnostic(track.loc_of(key), f"{track.path}.{key}" if track.path else key, WARNING + message)
+
+
+def _tracks(builder: FrameBuilder, kind: type = Track):
+    """(track, its balloon) for every track of ``kind`` in the timeline."""
+    balloons = {b.id: b for b in builder.storyboard.balloons}
+    for track in builder.storyboard.timeline:
+        if isinstance(track, kind) and track.balloon in balloons:
+            yield track, balloons[track.balloon]
+
+
+def track_after_burst(builder: FrameBuilder) -> list[Diagnostic]:
+    """Tracks (other than burst tracks) that start at or after their balloon's burst."""
+    out = []
+    for track, balloon in _tracks(builder):
+        if isinstance(track, BurstTrack):
+            continue
+        burst = builder.burst(balloon)
+        if burst is not None and track.first >= burst.frame:
+            out.append(_warn(track, "frames", (
+                f"the {track.action} track starts at frame {track.first}, but balloon '{balloon.id}' "
+                f"{burst.describe(balloon.burst_stretch)}: the track changes nothing "
+                f"(expected it to start before frame {burst.frame})")))
+    return out
+
+
+def press_misses(builder: FrameBuilder) -> list[Diagnostic]:
+    """Squash tracks whose finger finds no skin on its press line at the track's first frame."""
+    from ..deform.squash import dents
+
+    out = []
+    for track, balloon in _tracks(builder, SquashTrack):
+        if builder.is_burst(balloon, track.first):
+            continue                                # the burst warning says it already
+        ind = track.indenter
+        skin = builder.unpressed_skin(balloon, track.first)
+        found = dents(skin, ind.radius, ind.direction, ind.at, 0.0, track.mirror,
+                      balloon.axis.base, balloon.axis.direction)
+        if found:
+            continue
+        out.append(_warn(track, "indenter", (
+            f"the finger's press line misses the skin of balloon '{balloon.id}' at frame {track.first} "
+            f"(the line from [{', '.join(fmt(x) for x in ind.direction)}] through the axis point at "
+            f"{fmt(ind.at)}), so nothing is pressed (expected a line that crosses the balloon)")))
+    return out
+
+
+def constant_tracks(builder: FrameBuilder) -> list[Diagnostic]:
+    """Tracks whose start and end values are equal."""
+    out = []
+    for track in builder.storyboard.timeline:
+        keys = VALUE_KEYS.get(track.action)
+        if keys is None:
+            continue
+        key, noun = keys
+        start, end = getattr(track, key)
+        if start == end:
+            out.append(_warn(track, key, (
+                f"the {track.action} track's {noun} starts and ends at {fmt(start)}: it changes nothing "
+                f"over frames {track.first}-{track.last} (expected two different values; "
+                "a value holds after its track ends without a track of its own)")))
+    return out
+
+
+CHECKS = (track_after_burst, press_misses, constant_tracks)
+
+
+def storyboard_warnings(builder: FrameBuilder) -> list[Diagnostic]:
+    """Every warning of the builder's storyboard, sorted by position in the file."""
+    found = [d for check in CHECKS for d in check(builder)]
+    return sorted(found, key=lambda d: (d.loc.file, d.loc.line, d.loc.col, d.path, d.message))

@@ -1,0 +1,107 @@
+"""The package's folders are the pipeline's stages, and imports only run down it.
+
+Every ``import`` in ``povballoon/`` — at module level or inside a function —
+is read with :mod:`ast` and resolved to the stage it names.  A stage may import
+from itself and from the stages before it in :data:`STAGES`, never from one
+after it; so there is no import cycle between stages and a newcomer can read
+the pipeline from ``ls povballoon/``.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "povballoon"
+
+#: The stages, first to last.  One entry per top-level module or folder of the
+#: package; names on one row share a rank.  geometry is pure maths (arrays in,
+#: arrays out) that the loader's own section checks use, so it comes before
+#: the storyboard; pipeline.py and cli.py compose the stages.
+STAGES: list[tuple[str, ...]] = [
+    ("errors", "atomic", "progress"),
+    ("geometry",),
+    ("storyboard",),
+    ("deform",),
+    ("physics",),
+    ("look",),
+    ("scene",),
+    ("render",),
+    ("output",),
+    ("pipeline",),
+    ("editor",),
+    ("cli", "__main__", "__init__"),
+]
+RANK = {name: rank for rank, names in enumerate(STAGES) for name in names}
+
+
+def stage_of_file(path: Path) -> str:
+    rel = path.relative_to(PACKAGE)
+    return rel.parts[0].removesuffix(".py")
+
+
+def _module_of(path: Path) -> list[str]:
+    rel = path.relative_to(PACKAGE).with_suffix("")
+    parts = ["povballoon", *rel.parts]
+    return parts[:-1] if parts[-1] == "__init__" else parts
+
+
+def imported_stages(path: Path) -> list[tuple[int, str]]:
+    """(line, stage) of every povballoon stage that ``path`` imports."""
+    here = _module_of(path)
+    package = here if path.name == "__init__.py" else here[:-1]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        targets: list[list[str]] = []
+        if isinstance(node, ast.Import):
+            targets = [alias.name.split(".") for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - (node.level - 1)]
+                module = base + (node.module.split(".") if node.module else [])
+            else:
+                module = node.module.split(".")
+            # `from povballoon import render` names a stage by the imported name
+            targets = ([module + [alias.name] for alias in node.names]
+                       if module == ["povballoon"] else [module])
+        for target in targets:
+            if target[0] == "povballoon" and len(target) > 1:
+                out.append((node.lineno, target[1]))
+    return out
+
+
+def python_files() -> list[Path]:
+    return sorted(p for p in PACKAGE.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def test_every_module_is_in_a_known_stage():
+    unknown = sorted({stage_of_file(p) for p in python_files()} - set(RANK))
+    assert not unknown, f"add these to STAGES in tests/test_layout.py (and the README tree): {unknown}"
+
+
+@pytest.mark.parametrize("path", python_files(), ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_imports_run_down_the_pipeline(path):
+    own = stage_of_file(path)
+    upward = [f"{path.relative_to(PACKAGE.parent)}:{line}: {own} imports {stage} (a later stage)"
+              for line, stage in imported_stages(path)
+              if stage in RANK and RANK[stage] > RANK[own]]
+    assert not upward, "\n".join(upward)
+
+
+def test_the_checker_sees_an_upward_import(tmp_path, monkeypatch):
+    """The rule can fail: a geometry module importing the scene is caught."""
+    fake = tmp_path / "povballoon"
+    (fake / "geometry").mkdir(parents=True)
+    bad = fake / "geometry" / "bad.py"
+    bad.write_text("def f():\n    from ..scene.emit import environment\n    from povballoon import render\n")
+    monkeypatch.setattr(__import__(__name__), "PACKAGE", fake)
+    assert [s for _, s in imported_stages(bad)] == ["scene", "render"]
+
+
+def test_readme_tree_names_every_stage():
+    readme = (PACKAGE.parent / "README.md").read_text(encoding="utf-8")
+    tree = readme.split("<!-- layout -->")[1]
+    missing = [name for name in RANK if (PACKAGE / name).is_dir() and f"{name}/" not in tree]
+    assert not missing, f"README's layout tree lacks {missing}"

@@ -1,0 +1,120 @@
+"""Warnings (MISSION 9.5): located `warning:` lines on stderr, exit 0; `--strict` makes them errors.
+
+One test per kind of warning, each with the exact line, and a check that a
+warning never changes what is written.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+HEAD = """\
+version: 1
+output: {width: 32, height: 24, frames: 20, fps: 12, antialias: null}
+camera: {location: [0, 1.2, -6], look_at: [0, 1.2, 0], angle: 40}
+lights: [{location: [-4, 6, -6], color: [1, 1, 1], intensity: 1.0}]
+background: {color: [0.2, 0.6, 0.9]}
+balloons:
+  - id: ball
+    resolution: {around: 12, along: 8}
+    keyframes:
+      - {at: 0.0, points: [[0.1, 0], [0, 0.1], [-0.1, 0], [0, -0.1]], moduli: 10}
+      - {at: 0.6, points: [[0.9, 0], [0, 0.9], [-0.9, 0], [0, -0.9]], moduli: 1.5}
+      - {at: 1.6, points: [[0.8, 0], [0, 0.8], [-0.8, 0], [0, -0.8]], moduli: 1.5}
+      - {at: 2.2, pole: true, moduli: 2}
+"""
+#: a balloon standing beside its axis, off to the section's +y: a press line
+#: along x through the axis misses it
+BESIDE = """\
+  - id: aside
+    resolution: {around: 12, along: 8}
+    keyframes:
+      - {at: 0.0, points: [[0.5, 2], [0, 2.5], [-0.5, 2], [0, 1.5]], moduli: 2}
+      - {at: 1.0, points: [[0.5, 2], [0, 2.5], [-0.5, 2], [0, 1.5]], moduli: 2}
+"""
+
+
+def povballoon(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "povballoon", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def spec(tmp_path: Path, timeline: str) -> Path:
+    path = tmp_path / "s.yaml"
+    path.write_text(HEAD + (BESIDE if "aside" in timeline else "") + "timeline:\n" + timeline)
+    return path
+
+
+CASES = {
+    "after_burst": (
+        "  - {balloon: ball, action: puff, frames: [1, 8], pressure: [0, 0.5]}\n"
+        "  - {balloon: ball, action: burst, frame: 10}\n"
+        "  - {balloon: ball, action: twist, frames: [12, 16], angle: [0, 90]}\n",
+        "s.yaml:17:44: timeline[2].frames: warning: the twist track starts at frame 12, but balloon 'ball' "
+        "bursts at frame 10 (its burst track): the track changes nothing (expected it to start before frame 10)",
+    ),
+    "press_misses": (
+        "  - {balloon: aside, action: squash, frames: [1, 8], depth: [0, 0.2],\n"
+        "     indenter: {radius: 0.3, direction: [1, 0, 0], at: 0.5}}\n",
+        "s.yaml:21:16: timeline[0].indenter: warning: the finger's press line misses the skin of balloon "
+        "'aside' at frame 1 (the line from [1, 0, 0] through the axis point at 0.5), so nothing is pressed "
+        "(expected a line that crosses the balloon)",
+    ),
+    "constant": (
+        "  - {balloon: ball, action: puff, frames: [3, 9], pressure: [0.4, 0.4]}\n",
+        "s.yaml:15:61: timeline[0].pressure: warning: the puff track's pressure starts and ends at 0.4: it "
+        "changes nothing over frames 3-9 (expected two different values; a value holds after its track "
+        "ends without a track of its own)",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_each_warning_is_one_located_line_and_check_still_passes(tmp_path, case):
+    timeline, expected = CASES[case]
+    path = spec(tmp_path, timeline)
+    result = povballoon("check", path.name, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.splitlines() == [expected]
+    assert "ok" in result.stdout
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_strict_makes_the_warning_an_error(tmp_path, case):
+    timeline, expected = CASES[case]
+    path = spec(tmp_path, timeline)
+    result = povballoon("compile", path.name, "-o", "out", "--strict", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [expected]
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists(), "nothing is written"
+
+
+def test_a_warning_changes_no_output(tmp_path):
+    from povballoon.scene.build import FrameBuilder
+    from povballoon.storyboard import load
+
+    path = spec(tmp_path, CASES["constant"][0])
+    result = povballoon("compile", path.name, "-o", "out", "--frames", "5", cwd=tmp_path)
+    assert result.returncode == 0 and "warning:" in result.stderr
+    assert (tmp_path / "out" / "frame_0005.pov").read_text() == FrameBuilder(load(path)).frame_pov(5)
+
+
+def test_a_storyboard_that_means_what_it_says_has_no_warnings(tmp_path):
+    path = spec(tmp_path, "  - {balloon: ball, action: puff, frames: [1, 8], pressure: [0, 0.5]}\n"
+                          "  - {balloon: ball, action: squash, frames: [9, 12], depth: [0, 0.2],\n"
+                          "     indenter: {radius: 0.3, direction: [1, 0, 0], at: 1.1}}\n")
+    result = povballoon("check", path.name, "--strict", cwd=tmp_path)
+    assert result.returncode == 0 and result.stderr == ""
+
+
+def test_the_shipped_storyboards_have_no_warnings():
+    from povballoon.scene.build import FrameBuilder
+    from povballoon.scene.lint import storyboard_warnings
+    from povballoon.storyboard import load
+
+    for path in sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.yaml")):
+        assert storyboard_warnings(FrameBuilder(load(path))) == [], path.name
