@@ -87,8 +87,11 @@ def test_a_render_killed_mid_frame_resumes_to_byte_identical_pngs(tmp_path, slow
     spec, clean = slow_clean
     killed = tmp_path / "killed"
 
+    # a test run started in the background by a shell inherits SIGINT ignored, and Python
+    # keeps an inherited SIG_IGN: give the render the default disposition, as a terminal would
     proc = subprocess.Popen([sys.executable, "-m", "povballoon", "render", str(spec), "-o", str(killed),
-                             "--jobs", "1", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--jobs", "1", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     povrays: set[int] = set()
     deadline = time.monotonic() + 120
     try:
