@@ -8,13 +8,15 @@ BIN    := $(VENV)/bin
 SPEC   ?= specs/puff.yaml
 OUT    ?= out/$(basename $(notdir $(SPEC)))
 APT_PACKAGES := povray fonts-wqy-microhei
+# the export tests' independent readers: three.js in Chromium, the Khronos glTF validator (node)
+WEB := tests/web
 
-.PHONY: render test bench system-deps venv clean golden docs
+.PHONY: render test bench system-deps test-deps venv clean golden docs
 
 render: venv system-deps
 	$(BIN)/povballoon render $(SPEC) -o $(OUT)
 
-test: venv system-deps
+test: venv system-deps test-deps
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
 
 bench: venv system-deps
@@ -37,18 +39,28 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/python -m pip install -q -e '.[test]'
 	touch $@
 
-system-deps:
-	@missing=""; \
-	command -v povray >/dev/null 2>&1 || missing="$$missing povray"; \
-	[ -e /usr/share/fonts/truetype/wqy/wqy-microhei.ttc ] || missing="$$missing fonts-wqy-microhei"; \
-	if [ -n "$$missing" ]; then \
+# apt-get install the Debian packages named in $(1) (as root, or through sudo).
+define apt_install
+	if [ -n "$(strip $(1))" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then SUDO=""; \
 	  elif command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null; then SUDO="sudo"; \
-	  else echo "povballoon needs:$$missing"; \
-	       echo "install them with:  sudo apt-get update && sudo apt-get install -y$$missing"; exit 1; fi; \
-	  echo "installing$$missing with apt-get"; \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq$$missing >/dev/null; \
+	  else echo "povballoon needs: $(strip $(1))"; \
+	       echo "install them with:  sudo apt-get update && sudo apt-get install -y $(strip $(1))"; exit 1; fi; \
+	  echo "installing $(strip $(1)) with apt-get"; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $(1) >/dev/null; \
 	fi
+endef
+
+system-deps:
+	@$(call apt_install,$(if $(shell command -v povray),,povray) \
+	  $(if $(wildcard /usr/share/fonts/truetype/wqy/wqy-microhei.ttc),,fonts-wqy-microhei))
+
+# Chromium and node/npm from Debian, then three.js and gltf-validator from the npm
+# registry at the versions of $(WEB)/package-lock.json (npm ci; again when the lock changes).
+test-deps:
+	@$(call apt_install,$(if $(shell command -v chromium),,chromium) $(if $(shell command -v npm),,npm))
+	@[ $(WEB)/node_modules/.package-lock.json -nt $(WEB)/package-lock.json ] || \
+	  npm ci --prefix $(WEB) --no-audit --no-fund --loglevel=error
 
 clean:
 	rm -rf out build dist *.egg-info

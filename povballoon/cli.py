@@ -4,7 +4,8 @@
     povballoon compile SPEC.yaml -o DIR
     povballoon render SPEC.yaml -o DIR [--frames 1-10,20] [--jobs N] [--quality preview|final]
                                        [--force] [--quiet] [--scheduler ADDRESS] [--onion [STAGES]]
-    povballoon export-mesh SPEC.yaml --frame N --balloon ID -o FILE.obj
+    povballoon export-mesh SPEC.yaml --frame N --balloon ID -o FILE.obj   (+ FILE.mtl, FILE_skin.png)
+    povballoon export-mesh SPEC.yaml (--frame N | --all-frames) --balloon ID -o FILE.glb
     povballoon schema
 
 Errors a user can cause are printed as messages (never tracebacks): storyboard
@@ -159,19 +160,35 @@ def cmd_render(args) -> int:
 
 
 def cmd_export_mesh(args) -> int:
-    from .output.export import export_obj
-
     sb = _load(args)
     total = sb.output.frames
-    if not 1 <= args.frame <= total:
+    if args.all_frames and args.frame is not None:
+        raise UsageError("--frame and --all-frames: give one of them (a frame, or the whole animation)")
+    if not args.all_frames and args.frame is None:
+        raise UsageError("--frame: missing (expected --frame N, or --all-frames with -o FILE.glb)")
+    if args.frame is not None and not 1 <= args.frame <= total:
         raise UsageError(f"--frame: {args.frame} is outside the storyboard's frames (expected 1-{total})")
     ids = [b.id for b in sb.balloons]
     if args.balloon not in ids:
         close = difflib.get_close_matches(args.balloon, ids, n=1)
         hint = f"did you mean '{close[0]}'?" if close else "expected one of: " + ", ".join(ids)
         raise UsageError(f"--balloon: no balloon '{args.balloon}' ({hint})")
-    export_obj(sb, args.balloon, args.frame, output_file(args.output))
-    print(f"wrote {args.output}")
+    path = output_file(args.output)
+    kind = path.suffix.lower()
+    if kind not in (".obj", ".glb"):
+        raise UsageError(f"-o: {args.output!r} is neither .obj nor .glb (expected FILE.obj or FILE.glb)")
+    if args.all_frames and kind != ".glb":
+        raise UsageError("--all-frames: an OBJ holds one frame (expected -o FILE.glb for the animation)")
+    if kind == ".obj":
+        from .output.export import export_obj
+
+        written = export_obj(sb, args.balloon, args.frame, path)
+        print("wrote " + ", ".join(str(p) for p in written))
+        return 0
+    from .output.gltf import export_glb
+
+    note = export_glb(sb, args.balloon, None if args.all_frames else args.frame, path)
+    print(f"wrote {args.output}" + (f" ({note})" if note else ""))
     return 0
 
 
@@ -213,11 +230,13 @@ def build_parser() -> argparse.ArgumentParser:
                            help="also write onion_skin.png: STAGES stages overlaid, fading (default 5)")
         p.set_defaults(func=func)
 
-    p = sub.add_parser("export-mesh", help="write one balloon at one frame as OBJ")
+    p = sub.add_parser("export-mesh", help="write one balloon as OBJ (+ MTL) or glTF binary (GLB)")
     p.add_argument("spec", metavar="SPEC.yaml")
-    p.add_argument("--frame", type=int, required=True, metavar="N")
+    p.add_argument("--frame", type=int, metavar="N")
+    p.add_argument("--all-frames", action="store_true",
+                   help="the whole animation (GLB only): morph targets played at the storyboard's fps")
     p.add_argument("--balloon", required=True, metavar="ID")
-    p.add_argument("-o", "--output", required=True, metavar="FILE.obj")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.obj|FILE.glb")
     p.add_argument("--strict", **strict)
     p.set_defaults(func=cmd_export_mesh)
 
