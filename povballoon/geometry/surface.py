@@ -38,6 +38,9 @@ class Surface:
                               are the rolled lips closing open ends.  Where an end
                               is a pole keyframe there is no lip: ``first == 0``
                               or ``last == R - 1``.  None: no lips at all.
+    spine_s: (R*A + 2,) float or None — on a curved spine, the arc length s at which
+                              the sweep placed each vertex (vertex order), kept through
+                              every deformation; None for a straight axis.
     """
 
     rings: np.ndarray
@@ -47,6 +50,7 @@ class Surface:
     moduli: np.ndarray
     pole_moduli: np.ndarray
     body: tuple[int, int] | None = None
+    spine_s: np.ndarray | None = None
 
     @property
     def lips(self) -> tuple[bool, bool]:

@@ -20,7 +20,9 @@ Steps (each a vectorised array stage):
    positions, then along by PCHIP at the keyframes) complete the :class:`Surface`.
 
 Everything is computed in section coordinates (x, y, s) — s the distance
-along the axis — and mapped to the world once, by ``world_from_section``.
+along the axis — and mapped to the world once: by ``world_from_section`` for a
+straight axis, or point by point through the frames of a curved spine,
+C(s) + x N(s) + y B(s) (:mod:`.spine`; ``Surface.spine_s`` keeps each vertex's s).
 
 The sweep reads a balloon's keyframes, axis and resolution through the
 structural types below (:class:`SweepKeyframe`, :class:`SweepAxis`,
@@ -31,14 +33,15 @@ functions, so the dependency runs one way).
 
 from __future__ import annotations
 
+import functools
 from typing import Protocol, Sequence
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from .spine import Spine, first_normal
 from .splines import hermite_eval, open_profile_slopes, periodic_pchip, resample_section
 from .surface import Surface
-from .tolerances import TOL
 
 __all__ = [
     "NECK_CAP_RINGS",
@@ -47,6 +50,7 @@ __all__ = [
     "axis_frame",
     "to_world",
     "ring_budget",
+    "spine_of",
     "sweep",
 ]
 
@@ -76,10 +80,13 @@ class SweepKeyframe(Protocol):
 
 
 class SweepAxis(Protocol):
-    """A straight axis: ``base`` point and (non-zero, unnormalised) ``direction``."""
+    """A straight axis — ``base`` point and (non-zero, unnormalised) ``direction`` —
+    or, where ``points`` is not None, a curved spine through those (n, 3) points
+    (:class:`~povballoon.geometry.spine.Spine`; base and direction are then unused)."""
 
     base: Sequence[float]
     direction: Sequence[float]
+    points: Sequence[Sequence[float]] | None
 
 
 class SweepResolution(Protocol):
@@ -112,14 +119,25 @@ def axis_frame(axis: SweepAxis) -> np.ndarray:
     """
     d = np.asarray(axis.direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
-    ref = np.array([1.0, 0.0, 0.0]) if abs(d[0]) <= TOL.axis_near_x else np.array([0.0, 0.0, 1.0])
-    x = ref - np.dot(ref, d) * d
-    x /= np.linalg.norm(x)
+    x = first_normal(d)
     y = np.cross(d, x)
     world_from_section = np.eye(4)
     world_from_section[:3, 0], world_from_section[:3, 1], world_from_section[:3, 2] = x, y, d
     world_from_section[:3, 3] = np.asarray(axis.base, dtype=np.float64)
     return world_from_section
+
+
+@functools.lru_cache(maxsize=64)
+def _spine(points: tuple) -> Spine:
+    return Spine(points)
+
+
+def spine_of(axis: SweepAxis) -> Spine | None:
+    """The curved spine of ``axis`` (cached by its points), or None for a straight axis."""
+    points = getattr(axis, "points", None)
+    if points is None:
+        return None
+    return _spine(tuple(tuple(float(c) for c in p) for p in points))
 
 
 def to_world(world_from_section: np.ndarray, section_points: np.ndarray) -> np.ndarray:
@@ -242,7 +260,7 @@ def sweep(balloon: SweepBalloon) -> Surface:
     sections = keyframes[int(base_pole):len(keyframes) - int(top_pole)]
     if not sections or any(kf.pole for kf in sections):
         raise ValueError(f"{balloon.path or balloon.id}: poles only at the ends, and at least one section")
-    world_from_section = axis_frame(balloon.axis)
+    spine = spine_of(balloon.axis)
 
     # 1. sections: rings (S, A, 2) and moduli around (S, A); knots in (x, y, s)
     ring_list, moduli_list = zip(*(_section(kf, A) for kf in sections))
@@ -308,12 +326,19 @@ def sweep(balloon: SweepBalloon) -> Surface:
     chain = np.concatenate([np.broadcast_to(poles[0], (1, A, 3)), grid,
                             np.broadcast_to(poles[1], (1, A, 3))])
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(chain, axis=0), axis=2).mean(axis=1))])
+    if spine is None:
+        world_from_section = axis_frame(balloon.axis)
+        rings, pole_points, spine_s = to_world(world_from_section, grid), to_world(world_from_section, poles), None
+    else:       # per-point frames along the curved spine: C(s) + x N(s) + y B(s)
+        rings, pole_points = spine.to_world(grid), spine.to_world(poles)
+        spine_s = np.concatenate([poles[:1, 2], grid[..., 2].ravel(), poles[1:, 2]])
     return Surface(
-        rings=to_world(world_from_section, grid),
-        poles=to_world(world_from_section, poles),
+        rings=rings,
+        poles=pole_points,
         u=np.arange(A) / A,
         v=along[1:-1] / along[-1],
         moduli=moduli,
         pole_moduli=pole_moduli,
         body=(0 if base_pole else NECK_CAP_RINGS, len(grid) - 1 - (0 if top_pole else NECK_CAP_RINGS)),
+        spine_s=spine_s,
     )

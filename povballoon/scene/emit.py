@@ -342,22 +342,25 @@ def scene_include(storyboard: Storyboard) -> str:
         for light in storyboard.lights
     ]
     background = storyboard.background
+    still = storyboard.camera.keys is None     # a moving camera is in each frame, with the backdrop
     if background.color is not None:
         backdrop, color = None, linear_from_srgb(background.color)
     elif background.text is not None:
-        backdrop, color = backdrop_view(storyboard.camera, aspect), linear_from_srgb(background.text.paper)
+        backdrop = backdrop_view(storyboard.camera, aspect) if still else None
+        color = linear_from_srgb(background.text.paper)
     else:   # an image: beyond the rectangle (in reflections) the image's mean colour
         from ..look.textures import mean_color, open_image
         image = open_image(background.image, background.loc_of("image"),
                            f"{background.path}.image" if background.path else "image")
-        backdrop, color = backdrop_view(storyboard.camera, aspect), linear_from_srgb(mean_color(image))
+        backdrop = backdrop_view(storyboard.camera, aspect) if still else None
+        color = linear_from_srgb(mean_color(image))
     scene = storyboard.scene
     floor = None if scene.floor is None else {
         "height": scene.floor.height, "material": material_view(scene.floor.material, skin=False)}
     return environment().get_template("scene.inc.j2").render(
         ambient=(scene.ambient,) * 3,
         max_trace_level=16,
-        camera=storyboard.camera,
+        camera=storyboard.camera if still else None,
         aspect=aspect,
         lights=lights,
         background={"color": color, "backdrop": backdrop},
@@ -388,6 +391,15 @@ def finger_view(balloon_id: str, centre, radius: float) -> FingerView:
 def frame_text(storyboard: Storyboard, frame: int, balloons: list[BalloonView], **extra) -> str:
     """Text of ``frame_NNNN.pov``.  ``extra`` reaches the template as is
     (e.g. the deformation stage's burst shreds)."""
+    camera = backdrop = None
+    if storyboard.camera.keys is not None:       # the camera moves: this frame's camera (and backdrop)
+        from ..storyboard.timeline import camera_at
+        out = storyboard.output
+        camera = camera_at(storyboard, frame)
+        if storyboard.background.color is None:
+            backdrop = backdrop_view(camera, out.width / out.height)
+        extra = {**extra, "aspect": out.width / out.height}
     return environment().get_template("frame.pov.j2").render(
-        frame=frame, frames=storyboard.output.frames, balloons=balloons, **extra,
+        frame=frame, frames=storyboard.output.frames, balloons=balloons, camera=camera,
+        backdrop=backdrop, **extra,
     )

@@ -19,7 +19,7 @@ from . import checks
 from .fields import (Boolean, Choice, Color, Discriminator, Entries, File, Identifier, ImageFile, Integer, Keys,
                      ListOf, Nullable, Number, OneOrMany, Pair, Section, String, Tagged, Text, Vector,
                      fmt, index_path, json_schema, key_path, reference_markdown as _reference)
-from .model import (Axis, Background, Balloon, BurstTrack, Camera, Decal, FillTrack, Indenter, Keyframe,
+from .model import (Axis, Background, Balloon, BurstTrack, Camera, CameraKey, Decal, FillTrack, Indenter, Keyframe,
                     Law, Light, Material, Output, PuffTrack, Resolution, SquashTrack, Storyboard,
                     TextBackground, TwistTrack)
 from .model import (Box, Cylinder, Floor, Plane, Prop, Region, Scene, Sphere, SurfaceMaterial,
@@ -37,6 +37,11 @@ MIN_ALONG, MAX_ALONG = 2, 4096
 MAX_MESH_POINTS = 4_000_000
 #: most control points in one keyframe
 MAX_SECTION_POINTS = 1024
+#: most points of a curved spine, and most camera keys
+MAX_SPINE_POINTS = 256
+MAX_CAMERA_KEYS = 1024
+#: control points of a pinch's round waist
+PINCH_POINTS = 8
 #: longest free text (titles, decal text, background text)
 MAX_TEXT = 10_000
 #: largest decal or background image read, in pixels (decoded as RGBA: 128 MiB)
@@ -66,17 +71,53 @@ class OutputKeys(Keys, model=Output):
             e.error(None, f"too large: {w} x {h} = {w * h} pixels (limit {MAX_PIXELS})")
 
 
-class CameraKeys(Keys, model=Camera):
-    """The camera (POV-Ray coordinates: left-handed, y up)."""
+class CameraKeyKeys(Keys, model=CameraKey):
+    """The camera at one frame of a camera move."""
 
+    frame = Integer("The frame at which the camera stands exactly so; strictly increasing from key to key.",
+                    ge=1)
     location = Vector("Where the camera stands.")
     look_at = Vector("The point the camera looks at.")
     angle = Number("Horizontal field of view in degrees.", gt=0, lt=180)
 
     @classmethod
     def check(cls, e: Entries) -> None:
-        if e.ok("location", "look_at") and np.allclose(e["location"], e["look_at"], rtol=0, atol=1e-12):
-            e.error("look_at", "must differ from location (expected a point the camera looks towards)")
+        _check_look_at(e)
+
+
+def _check_look_at(e: Entries) -> None:
+    if e.ok("location", "look_at") and np.allclose(e["location"], e["look_at"], rtol=0, atol=1e-12):
+        e.error("look_at", "must differ from location (expected a point the camera looks towards)")
+
+
+class CameraKeys(Keys, model=Camera):
+    """The camera (POV-Ray coordinates: left-handed, y up): still, or moving through `keys`."""
+
+    location = Vector("Where the camera stands.")
+    look_at = Vector("The point the camera looks at.")
+    angle = Number("Horizontal field of view in degrees.", gt=0, lt=180)
+    keys = Nullable(ListOf(item=Section(CameraKeyKeys), noun="keys", min_items=1, max_items=MAX_CAMERA_KEYS),
+                    "A camera move instead of `location`/`look_at`/`angle`: the camera at given frames. "
+                    "Between keys location, look_at and angle follow C2 cubic splines through the keys "
+                    "(not-a-knot; two keys: a straight move); at a key frame the camera is exactly the "
+                    "key; before the first key and after the last it holds still.")
+
+    @classmethod
+    def check(cls, e: Entries) -> None:
+        if e.given("keys") and e["keys"] is not None:
+            for key in ("location", "look_at", "angle"):
+                if e.given(key):
+                    e.error(key, f"'{key}' cannot be combined with 'keys' (expected a still camera, "
+                                 "or keys)")
+            if e.ok("keys"):
+                previous = None
+                for i, k in enumerate(e["keys"]):
+                    if previous is not None and not k.frame > previous:
+                        e.error(None, f"must increase (previous {previous}, got {k.frame})",
+                                loc=k.loc_of("frame"), path=key_path(k.path, "frame"))
+                    previous = k.frame
+            return
+        _check_look_at(e)
 
 
 class LightKeys(Keys, model=Light):
@@ -136,10 +177,32 @@ class BackgroundKeys(Keys, model=Background):
 
 
 class AxisKeys(Keys, model=Axis):
-    """The straight line the balloon is swept along."""
+    """The line the balloon is swept along: straight (`base`, `direction`) or a curved spine (`points`)."""
 
     base = Vector("Where the balloon starts (the neck end); keyframe `at` is measured from here.")
     direction = Vector("Direction from the base towards the top; any length but zero.", nonzero=True)
+    points = Nullable(ListOf(item=Vector(), noun="points", min_items=2, max_items=MAX_SPINE_POINTS),
+                      "A curved spine instead of `base`/`direction`: a C2 cubic spline through these "
+                      "points `[x, y, z]` (not-a-knot); keyframe `at` is the arc length from the first "
+                      "point. Section frames are rotation-minimising along it (no spin where the curve "
+                      "twists in space); section x starts along world x made perpendicular to the first "
+                      "tangent (world z where that is nearly along x), as for a straight axis. The spine "
+                      "may run on past the keyframes; past its ends it continues straight.")
+
+    @classmethod
+    def check(cls, e: Entries) -> None:
+        if not (e.given("points") and e["points"] is not None):
+            return
+        for key in ("base", "direction"):
+            if e.given(key):
+                e.error(key, f"'{key}' cannot be combined with 'points' (expected a straight axis, "
+                             "or points)")
+        if e.ok("points"):
+            items = e.nodes["points"].items
+            for i in range(1, len(e["points"])):
+                if np.allclose(e["points"][i], e["points"][i - 1], rtol=0, atol=1e-9):
+                    e.error(None, f"coincides with point {i - 1} (expected distinct consecutive points)",
+                            loc=items[i].loc, path=index_path(e.key_path("points"), i))
 
 
 class ResolutionKeys(Keys, model=Resolution):
@@ -156,20 +219,33 @@ class ResolutionKeys(Keys, model=Resolution):
 
 
 class KeyframeKeys(Keys, model=Keyframe):
-    """A keyframe cross-section: a closed curve through control points, at a distance along the axis."""
+    """A keyframe cross-section: a closed curve through control points, at a distance along the axis.
+    Exactly one of `points`, `pole: true`, `pinch` or `svg` says what the section is."""
 
-    schema_extra = {"if": {"properties": {"pole": {"const": True}}, "required": ["pole"]},
-                    "then": {"not": {"required": ["points"]}},
-                    "else": {"required": ["points"]}}
+    schema_extra = {"oneOf": [{"required": ["points"]}, {"required": ["pinch"]}, {"required": ["svg"]},
+                              {"properties": {"pole": {"const": True}}, "required": ["pole"]}]}
 
-    at = Number("Distance along the axis from its base; strictly increasing from keyframe to keyframe.")
+    at = Number("Distance along the axis from its base (on a curved spine: arc length from its first "
+                "point); strictly increasing from keyframe to keyframe.")
     points = ListOf("Control points `[x, y]` in the section's plane (x along a fixed direction "
                     "across the axis, y = axis × x); the closed curve passes through them in order. "
-                    "Not with `pole`.",
+                    "Not with `pole`, `pinch` or `svg`.",
                     item=Vector(names=("x", "y")), noun="points", min_items=3,
-                    max_items=MAX_SECTION_POINTS, required=False, requirement="required unless `pole`")
+                    max_items=MAX_SECTION_POINTS, required=False,
+                    requirement="required unless `pole`, `pinch` or `svg`")
     pole = Boolean("The section is a point on the axis where the surface closes smoothly; "
                    "only the first or last keyframe.")
+    pinch = Nullable(Number(gt=0), "A modelling balloon's twist joint: the section is squeezed nearly "
+                                   f"shut to a round waist of this radius ({PINCH_POINTS} control points "
+                                   "on a circle, the first along x), so the sections either side "
+                                   "become separate lobes. Instead of `points`.")
+    svg = Nullable(File(), "An SVG file (relative to the storyboard) whose first closed path "
+                           "(path ending in Z, circle, ellipse, rect or polygon; transforms applied) is "
+                           "the section: sampled into control points (every corner, and "
+                           "12 points per curved segment), centred on its centroid, y flipped "
+                           "(SVG's y runs down), scaled by `scale`. Instead of `points`; "
+                           "`povballoon import-svg FILE` prints the points.")
+    scale = Number("Storyboard units per SVG unit, for `svg`.", gt=0)
     moduli = OneOrMany("Elastic modulus of the skin: one number for the whole section or one per "
                        "control point; lower gives more when puffed.",
                        item=Number(gt=0), noun="moduli", default=1.0)
@@ -177,15 +253,30 @@ class KeyframeKeys(Keys, model=Keyframe):
     @classmethod
     def check(cls, e: Entries) -> None:
         pole, moduli = e["pole"], e["moduli"]
+        kinds = [k for k in ("points", "pinch", "svg") if e.given(k) and e[k] is not None]
+        for extra in kinds[1:]:
+            e.error(extra, f"'{extra}' cannot be combined with '{kinds[0]}' (expected one of: points, "
+                           "pinch, svg, pole: true)")
+        if e.given("scale") and "svg" not in kinds:
+            e.error("scale", "'scale' only goes with 'svg' (expected svg: FILE beside it)")
         if pole is True:
-            if e.given("points"):
-                e.error("points", "a pole has no points (remove 'points' or 'pole')")
+            for k in kinds:
+                e.error(k, f"a pole has no {k} (remove '{k}' or 'pole')")
             if isinstance(moduli, tuple) and len(moduli) != 1:
                 e.error("moduli", f"wrong length: got {len(moduli)} moduli for a pole (expected one number)")
         elif pole is False:
-            if not e.given("points"):
+            if not kinds:
                 e.error(None, "missing required key 'points' (expected points: a list of points, "
-                              "or pole: true)")
+                              "pole: true, pinch: RADIUS or svg: FILE)")
+            elif kinds[0] != "points":
+                if isinstance(moduli, tuple) and len(moduli) != 1:
+                    e.error("moduli", f"wrong length: got {len(moduli)} moduli for a {kinds[0]} "
+                                      "section (expected a single number)")
+                if kinds[0] == "svg" and e.ok("svg", "scale") and len(kinds) == 1:
+                    points = _svg_points(e)
+                    if points is not None:
+                        for _, message in checks.section_problems(points):
+                            e.error("svg", f"its first closed path: {message}")
             elif e.ok("points"):
                 points = e["points"]
                 if isinstance(moduli, tuple) and len(moduli) != len(points):
@@ -201,10 +292,41 @@ class KeyframeKeys(Keys, model=Keyframe):
 
     @classmethod
     def build(cls, e: Entries) -> dict[str, Any]:
-        points = None if e["pole"] else _frozen(np.array(e["points"], dtype=float).reshape(-1, 2))
+        if e["pole"]:
+            points = None
+        elif e["pinch"] is not None:
+            angle = 2.0 * np.pi * np.arange(PINCH_POINTS) / PINCH_POINTS
+            points = _frozen(e["pinch"] * np.column_stack([np.cos(angle), np.sin(angle)]))
+        elif e["svg"] is not None:
+            points = _frozen(_svg_points(e))
+        else:
+            points = _frozen(np.array(e["points"], dtype=float).reshape(-1, 2))
         k = 1 if points is None else len(points)
         moduli = np.broadcast_to(np.asarray(e["moduli"], dtype=float), (k,))
-        return {"at": e["at"], "points": points, "moduli": _frozen(moduli), "pole": e["pole"]}
+        return {"at": e["at"], "points": points, "moduli": _frozen(moduli), "pole": e["pole"],
+                "pinch": e["pinch"], "svg": e["svg"], "scale": e["scale"]}
+
+
+def _svg_points(e: Entries) -> np.ndarray | None:
+    """The control points of a keyframe's ``svg`` (read once per keyframe); None after reporting."""
+    from .svg import SvgError, svg_section
+
+    cache = e.values.setdefault("_svg", {})
+    if "points" not in cache:
+        try:
+            cache["points"] = svg_section(e["svg"], e["scale"], max_points=MAX_SECTION_POINTS)
+        except SvgError as exc:
+            e.error("svg", str(exc))
+            cache["points"] = None
+    return cache["points"]
+
+
+def _spine_length(e: Entries) -> float | None:
+    """Arc length of the balloon's curved spine, or None (straight, or not valid)."""
+    if not (e.given("axis") and e.ok("axis")) or e["axis"].points is None:
+        return None
+    from ..geometry.sweep import spine_of
+    return spine_of(e["axis"]).length
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -294,7 +416,7 @@ class BalloonKeys(Keys, model=Balloon):
     """A balloon: cross-sections swept along an axis, with its skin."""
 
     id = Identifier("Name of the balloon, used by the timeline's tracks.", max_length=64)
-    axis = Section(AxisKeys, "The straight sweep axis.")
+    axis = Section(AxisKeys, "The sweep axis: a straight line, or a curved spine through points.")
     resolution = Section(ResolutionKeys, "Mesh resolution.")
     keyframes = ListOf("Cross-sections ordered from the base to the top.",
                        item=Section(KeyframeKeys), noun="keyframes", min_items=2)
@@ -317,12 +439,17 @@ class BalloonKeys(Keys, model=Balloon):
         n = len(node.items)
         path = e.key_path("keyframes")
         previous = None
+        length = _spine_length(e)
         for i in range(n):
             kf = index_path(path, i)
             at, pole = e.ctx.value(kf, "at"), e.ctx.value(kf, "pole")
             if at is not None:
                 if previous is not None and not at > previous:
                     e.error(None, f"must increase (previous {fmt(previous)}, got {fmt(at)})",
+                            loc=e.ctx.entries[kf].loc("at"), path=key_path(kf, "at"))
+                elif length is not None and not -1e-9 <= at <= length * (1 + 1e-9):
+                    e.error(None, f"off the spine: {fmt(at)} (expected an arc length within "
+                                  f"[0, {length:.6g}], the length of axis.points)",
                             loc=e.ctx.entries[kf].loc("at"), path=key_path(kf, "at"))
                 previous = at
             if pole and 0 < i < n - 1:

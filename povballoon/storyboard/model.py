@@ -48,10 +48,23 @@ class Output(Node):
 
 
 @dataclass(frozen=True)
+class CameraKey(Node):
+    """The camera exactly as it stands at ``frame`` (MISSION 9.3)."""
+
+    frame: int
+    location: Vec3
+    look_at: Vec3
+    angle: float = 38.0
+
+
+@dataclass(frozen=True)
 class Camera(Node):
+    """A still camera, or (``keys`` not None) one moving smoothly through its keys."""
+
     location: Vec3 = (0.0, 1.5, -9.0)
     look_at: Vec3 = (0.0, 1.3, 0.0)
     angle: float = 38.0
+    keys: tuple[CameraKey, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -82,8 +95,11 @@ class Background(Node):
 
 @dataclass(frozen=True)
 class Axis(Node):
+    """A straight axis (base, direction), or a curved spine through ``points``."""
+
     base: Vec3 = (0.0, 0.0, 0.0)
     direction: Vec3 = (0.0, 1.0, 0.0)    # not normalised by the loader; non-zero
+    points: tuple[Vec3, ...] | None = None   # a curved spine (MISSION 9.3); then base/direction unused
 
 
 @dataclass(frozen=True)
@@ -105,6 +121,9 @@ class Keyframe(Node):
     points: np.ndarray | None
     moduli: np.ndarray
     pole: bool = False
+    pinch: float | None = None           # a waist this round: ``points`` is its circle
+    svg: Path | None = None              # the section was read from this SVG file into ``points``
+    scale: float = 1.0                   # storyboard units per SVG unit
 
 
 @dataclass(frozen=True)

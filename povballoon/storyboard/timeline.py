@@ -109,3 +109,54 @@ def balloon_state(storyboard: Storyboard, balloon_id: str, frame: int) -> Balloo
     bursts = by_kind[BurstTrack]
     burst_at = min(t.first for t in bursts) if bursts else None
     return BalloonState(frame, fill, pressure, twist, squeeze, burst_at, fill_track)
+
+
+# --- the camera ---------------------------------------------------------------------
+
+
+#: the field of view a camera spline is held within (degrees)
+MIN_ANGLE, MAX_ANGLE = 0.1, 179.0
+
+
+@dataclass(frozen=True)
+class CameraState:
+    """Where the camera stands at one frame."""
+
+    location: tuple[float, float, float]
+    look_at: tuple[float, float, float]
+    angle: float
+
+
+def camera_at(storyboard: Storyboard, frame: int) -> CameraState:
+    """The camera at ``frame``: the still camera, or the move through ``camera.keys``.
+
+    Through the keys' frames f_k, location, look_at and angle are each a cubic
+    spline in the frame number, C2 (not-a-knot; two keys: the straight line
+    between them, ``CubicSpline``'s own reading of two points).  At a key's
+    frame the key's own numbers are returned (not the spline's rounding of
+    them), before the first key and after the last the end key holds.
+    """
+    cam = storyboard.camera
+    if cam.keys is None:
+        return CameraState(tuple(cam.location), tuple(cam.look_at), float(cam.angle))
+    keys = cam.keys
+    for k in keys:
+        if k.frame == frame:
+            return CameraState(tuple(k.location), tuple(k.look_at), float(k.angle))
+    if frame <= keys[0].frame or frame >= keys[-1].frame:
+        k = keys[0] if frame <= keys[0].frame else keys[-1]
+        return CameraState(tuple(k.location), tuple(k.look_at), float(k.angle))
+    spline = camera_spline(keys)
+    v = spline(float(frame))
+    angle = min(max(float(v[6]), MIN_ANGLE), MAX_ANGLE)        # a spline may overshoot between keys
+    return CameraState(tuple(float(x) for x in v[:3]), tuple(float(x) for x in v[3:6]), angle)
+
+
+def camera_spline(keys):
+    """The C2 cubic spline (frame -> [location, look_at, angle], 7 numbers) through the keys."""
+    import numpy as np
+    from scipy.interpolate import CubicSpline
+
+    f = np.array([k.frame for k in keys], dtype=np.float64)
+    y = np.array([[*k.location, *k.look_at, k.angle] for k in keys], dtype=np.float64)
+    return CubicSpline(f, y, bc_type="not-a-knot", axis=0)
