@@ -7,6 +7,7 @@
     povballoon export-mesh SPEC.yaml --frame N --balloon ID -o FILE.obj   (+ FILE.mtl, FILE_skin.png)
     povballoon export-mesh SPEC.yaml (--frame N | --all-frames) --balloon ID -o FILE.glb
     povballoon schema
+    povballoon import-svg FILE.svg [--scale S] [--at A] [--moduli M]
 
 Errors a user can cause are printed as messages (never tracebacks): storyboard
 errors as ``FILE:LINE:COL: key.path: message`` with exit status 2.
@@ -200,6 +201,28 @@ def cmd_schema(args) -> int:
     return 0
 
 
+def cmd_import_svg(args) -> int:
+    """Print the keyframe of an SVG file's first closed path as storyboard YAML."""
+    from .errors import Loc
+    from .storyboard.svg import SvgError, keyframe_yaml, svg_section
+
+    path = Path(args.svg)
+    if not path.is_file():
+        why = "not a file" if path.exists() else "file not found"
+        raise StoryboardError.at(Loc(args.svg, 1, 1), "", f"{why}: {args.svg!r} (expected an SVG file)")
+    if not args.scale > 0:
+        raise UsageError(f"--scale: must be > 0 (got {args.scale:g})")
+    if not args.moduli > 0:
+        raise UsageError(f"--moduli: must be > 0 (got {args.moduli:g})")
+    try:
+        points = svg_section(path, args.scale)
+    except SvgError as err:
+        raise StoryboardError.at(Loc(args.svg, *err.position), "", str(err)) from None
+    sys.stdout.write(f"# from {path.name}: its first closed path, centred, y up, scale {args.scale:g}\n")
+    sys.stdout.write(keyframe_yaml(points, args.at, args.moduli))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="povballoon", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -242,6 +265,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("schema", help="print the storyboard's JSON Schema")
     p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("import-svg", help="print an SVG's first closed path as a keyframe (YAML)")
+    p.add_argument("svg", metavar="FILE.svg")
+    p.add_argument("--scale", type=float, default=1.0, help="storyboard units per SVG unit (default 1)")
+    p.add_argument("--at", type=float, default=0.0, help="the keyframe's `at` (default 0)")
+    p.add_argument("--moduli", type=float, default=1.0, help="the keyframe's modulus (default 1)")
+    p.set_defaults(func=cmd_import_svg)
     return parser
 
 

@@ -106,17 +106,27 @@ def _crease_field(u: np.ndarray, v: np.ndarray, creases: int, rng: np.random.Gen
 
 
 def limp_vertices(surface: Surface, deflation: float, base: np.ndarray, direction: np.ndarray,
-                      seed: int, creases: int = DEFAULT_CREASES) -> np.ndarray:
+                      seed: int, creases: int = DEFAULT_CREASES, spine=None) -> np.ndarray:
     """Vertex positions of the limp skin at deflation a = 1 - fill in [0, 1]: (R*A + 2, 3) float.
 
     base: (3,) the axis' base point; direction: (3,) unit axis direction.
+    spine: a curved spine instead: h is then each vertex's arc length
+    (``Surface.spine_s``), the radial part its offset in the section frame there,
+    carried to the frame at h' (the sag stays along world -y; the flop is
+    across the line from pole to pole).
     """
     a = float(deflation)
     rng = np.random.default_rng(seed)
     R, A = surface.n_rings, surface.n_around
     x = surface.vertices
-    h, radial = axial_coordinates(x, base, direction)
-    h0, h1 = (surface.poles - base) @ direction
+    if spine is None:
+        h, radial = axial_coordinates(x, base, direction)
+        h0, h1 = (surface.poles - base) @ direction
+    else:
+        h = surface.spine_s
+        local = spine.from_world(x, h)[:, :2]                      # (n, 2) section x, y
+        h0, h1 = h[0], h[-1]
+        direction = unit(surface.poles[1] - surface.poles[0])
     length = h1 - h0
     s = np.clip((h - h0) / length, 0.0, 1.0)                      # (n,)
 
@@ -146,11 +156,14 @@ def limp_vertices(surface: Surface, deflation: float, base: np.ndarray, directio
     e = unit(e)
     droop = a * length * s[:, None] ** 2 * (SAG * GRAVITY + FLOP * e)
 
+    if spine is not None:
+        foot, _, n, b = spine.frames(h_new)
+        return foot + radial_factor[:, None] * (local[:, :1] * n + local[:, 1:] * b) + droop
     return base + h_new[:, None] * direction + radial * radial_factor[:, None] + droop
 
 
 def fill(surface: Surface, fill_amount: float, base, direction, *, seed: int,
-         creases: int = DEFAULT_CREASES) -> Surface:
+         creases: int = DEFAULT_CREASES, spine=None) -> Surface:
     """The skin at fill ``fill_amount`` in [0, 1] (0 limp, 1 the smooth ``surface``).
 
     base: (3,) the axis' base point; direction: (3,) axis direction (any length).
@@ -163,4 +176,4 @@ def fill(surface: Surface, fill_amount: float, base, direction, *, seed: int,
     d = np.asarray(direction, dtype=np.float64)
     d = d / np.linalg.norm(d)
     deflation = 1.0 - max(0.0, float(fill_amount))
-    return surface.with_vertices(limp_vertices(surface, deflation, base, d, seed, creases))
+    return surface.with_vertices(limp_vertices(surface, deflation, base, d, seed, creases, spine))

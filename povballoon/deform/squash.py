@@ -104,6 +104,18 @@ def press_direction(direction, axis_direction) -> np.ndarray:
     return u / n
 
 
+def press_line(at: float, base, axis_direction, spine=None) -> tuple[np.ndarray, np.ndarray]:
+    """(base, unit direction) of the straight line :func:`dents` measures ``at`` along:
+    the axis itself, or on a curved spine the tangent line at arc length ``at``,
+    placed so that base + at * direction is the spine point there (MISSION 9.3:
+    the finger comes from across the local tangent)."""
+    if spine is None:
+        d = np.asarray(axis_direction, dtype=np.float64)
+        return np.asarray(base, dtype=np.float64), d / np.linalg.norm(d)
+    point, tangent, _, _ = spine.frames(float(at))
+    return point - float(at) * tangent, tangent
+
+
 def press_hit(vertices: np.ndarray, faces: np.ndarray, point: np.ndarray, u: np.ndarray) -> float | None:
     """Distance t from ``point`` along +u where a ray coming from far out on +u
     first meets the mesh (so the hit is point + t u), or None if it misses.

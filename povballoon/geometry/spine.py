@@ -166,3 +166,60 @@ class Spine:
             best[take] = d[take]
             out[take] = (self._s[a] + f * (self._s[b] - self._s[a]))[take]
         return out
+
+
+def fold_problem(spine: Spine, vertices: np.ndarray, along: np.ndarray) -> tuple[float, str] | None:
+    """Where a skin swept along ``spine`` folds onto itself, or None.
+
+    vertices: (n, 3) the rest skin; along: (n,) each vertex's arc length
+    (``Surface.spine_s``).  Returns (arc length, what is wrong) for
+
+    * a **local fold**: the map (x, y, s) -> C(s) + x N + y B turns inside out
+      where the section reaches past the centre of curvature, i.e. where
+      (x N + y B) . k >= 1 with k = dT/ds the curvature vector — sections of
+      neighbouring s then cross;
+    * a **fold back**: a skin point lies inside the skin of a part of the
+      spine more than ``FAR`` times the skin's largest radius away along it
+      (the spine came back onto itself).
+    """
+    s = np.asarray(along, dtype=np.float64)
+    local = spine.from_world(vertices, s)
+    offset = vertices - spine.point(s)
+    inside = (s >= 0.0) & (s <= spine.length)
+    t = spine._t_of_s(np.clip(s, 0.0, spine.length))
+    d1, d2 = spine._speed(t), spine._curve.derivative(2)(t)
+    speed2 = np.sum(d1 * d1, axis=1, keepdims=True)
+    tangent = d1 / np.sqrt(speed2)
+    k = (d2 - np.sum(d2 * tangent, axis=1, keepdims=True) * tangent) / speed2
+    reach = np.sum(offset * k, axis=1)
+    bad = inside & (reach >= 1.0)
+    if bad.any():
+        i = int(np.argmax(np.where(bad, reach, -np.inf)))
+        return float(s[i]), (f"the spine bends too tightly for the balloon near arc length {s[i]:.3g}: "
+                             f"the skin reaches {reach[i]:.3g} times past the centre of curvature, so "
+                             "neighbouring sections intersect (expected a gentler bend, or a thinner section)")
+    radius = np.hypot(local[:, 0], local[:, 1])
+    largest = float(radius.max())
+    order = np.argsort(s, kind="stable")
+    s_sorted = s[order]
+    # the skin's radius along the spine: the largest radius within each bin of arc length
+    bins = np.linspace(s_sorted[0], s_sorted[-1], 257)
+    which = np.clip(np.searchsorted(bins, s, side="right") - 1, 0, 255)
+    bin_radius = np.zeros(256)
+    np.maximum.at(bin_radius, which, radius)
+    nearest = spine.project(vertices)
+    other = np.abs(nearest - s) > FAR * largest
+    if other.any():
+        j = np.clip(np.searchsorted(bins, nearest, side="right") - 1, 0, 255)
+        dist = np.linalg.norm(vertices - spine.point(nearest), axis=1)
+        crossing = other & (dist < bin_radius[j]) & (nearest >= bins[0]) & (nearest <= bins[-1])
+        if crossing.any():
+            i = int(np.flatnonzero(crossing)[0])
+            return float(s[i]), (f"the spine folds back onto itself: the skin near arc length {s[i]:.3g} "
+                                 f"runs into the skin near arc length {nearest[i]:.3g} (expected the "
+                                 "spine's parts to stay farther apart than the balloon is thick)")
+    return None
+
+
+#: a part of the spine this many largest radii away along it is "another part" (fold-back check)
+FAR = 3.0

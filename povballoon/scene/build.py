@@ -14,11 +14,12 @@ from __future__ import annotations
 from ..deform.scan import Burst, find_burst
 from ..deform import Dent, cut_pieces, dents, fill, puff, seed_for, shreds_at, squash, twist
 from ..deform.burst import Pieces, Shreds
+from ..deform.squash import press_line
 from ..errors import BurstError
 from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of
 from .emit import BalloonView, balloon_view, finger_view, frame_text, linear_from_srgb, scene_include
 from ..geometry.surface import Surface, TriMesh, triangulate
-from ..geometry.sweep import sweep
+from ..geometry.sweep import spine_of, sweep
 from ..storyboard.model import Balloon, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state
 
@@ -52,9 +53,9 @@ class FrameBuilder:
             track = state.fill_track
             surface = fill(surface, state.fill, axis.base, axis.direction,
                            seed=seed_for(balloon.id) if track.seed is None else track.seed,
-                           creases=track.creases)
+                           creases=track.creases, spine=spine_of(axis))
         surface = puff(surface, state.pressure)
-        return twist(surface, state.twist, axis.base, axis.direction)
+        return twist(surface, state.twist, axis.base, axis.direction, spine=spine_of(axis))
 
     def intact_skin(self, balloon: Balloon, frame: int) -> Surface:
         """The skin at ``frame`` as if it never burst: fill → puff → twist → squash.
@@ -75,9 +76,10 @@ class FrameBuilder:
         key = (balloon.id, state.frame)
         if self._last_dents[0] != key:
             sq = state.squeeze
+            base, direction = press_line(sq.indenter.at, balloon.axis.base, balloon.axis.direction,
+                                         spine_of(balloon.axis))
             self._last_dents = (key, dents(surface, sq.indenter.radius, sq.indenter.direction,
-                                           sq.indenter.at, sq.depth, sq.mirror,
-                                           balloon.axis.base, balloon.axis.direction))
+                                           sq.indenter.at, sq.depth, sq.mirror, base, direction))
         return self._last_dents[1]
 
     def fingers(self, frame: int) -> list[tuple[str, Dent]]:

@@ -56,7 +56,8 @@ def track_after_burst(builder: FrameBuilder) -> list[Diagnostic]:
 
 def press_misses(builder: FrameBuilder) -> list[Diagnostic]:
     """Squash tracks whose finger finds no skin on its press line at the track's first frame."""
-    from ..deform.squash import dents
+    from ..deform.squash import dents, press_line
+    from ..geometry.sweep import spine_of
 
     out = []
     for track, balloon in _tracks(builder, SquashTrack):
@@ -64,8 +65,9 @@ def press_misses(builder: FrameBuilder) -> list[Diagnostic]:
             continue                                # the burst warning says it already
         ind = track.indenter
         skin = builder.unpressed_skin(balloon, track.first)
-        found = dents(skin, ind.radius, ind.direction, ind.at, 0.0, track.mirror,
-                      balloon.axis.base, balloon.axis.direction)
+        base, direction = press_line(ind.at, balloon.axis.base, balloon.axis.direction,
+                                     spine_of(balloon.axis))
+        found = dents(skin, ind.radius, ind.direction, ind.at, 0.0, track.mirror, base, direction)
         if found:
             continue
         out.append(_warn(track, "indenter", (

@@ -217,6 +217,14 @@ def _check_indenter(e: Entries, path: str, balloon: str, balloon_path: str) -> N
     ctx = e.ctx
     direction = ctx.value(path, "direction")
     axis = ctx.value(key_path(balloon_path, "axis"), "direction")
+    spine_points = ctx.value(key_path(balloon_path, "axis"), "points")
+    if spine_points is not None:             # a curved spine: across its tangent at ``at``
+        from ..geometry.spine import Spine
+        at = ctx.value(path, "at")
+        try:
+            axis = None if at is None else Spine(spine_points).frames(float(at))[1]
+        except ValueError:                   # coincident points: reported at the axis
+            axis = None
     if direction is not None and axis is not None:
         a, d = np.asarray(axis, dtype=float), np.asarray(direction, dtype=float)
         sin = np.linalg.norm(np.cross(a, d)) / (np.linalg.norm(a) * np.linalg.norm(d))
@@ -248,19 +256,25 @@ def _skin_reach(balloon, at: float) -> tuple[float, float] | None:
     across the axis there) on a coarse sweep; None when ``at`` is beyond the rings."""
     import dataclasses
 
-    from ..geometry.sweep import sweep
+    from ..geometry.sweep import spine_of, sweep
 
     res = balloon.resolution
     coarse = dataclasses.replace(balloon, resolution=dataclasses.replace(
         res, around=min(res.around, DEPTH_CHECK_AROUND),
         along=max(len(balloon.keyframes), min(res.along, DEPTH_CHECK_ALONG))))
-    rings = sweep(coarse).rings                                  # (R, A, 3)
-    base = np.asarray(balloon.axis.base, dtype=float)
-    d = np.asarray(balloon.axis.direction, dtype=float)
-    d = d / np.linalg.norm(d)
-    rel = rings - base
-    s = rel @ d                                                  # (R, A) along the axis
-    radial = np.linalg.norm(rel - s[..., None] * d, axis=-1)     # (R, A) from the axis
+    skin = sweep(coarse)
+    rings = skin.rings                                           # (R, A, 3)
+    if skin.spine_s is not None:                                 # a curved spine: the sweep's own s
+        s = skin.spine_s[1:-1].reshape(rings.shape[:2])
+        local = spine_of(balloon.axis).from_world(rings.reshape(-1, 3), s.ravel())
+        radial = np.hypot(local[:, 0], local[:, 1]).reshape(s.shape)
+    else:
+        base = np.asarray(balloon.axis.base, dtype=float)
+        d = np.asarray(balloon.axis.direction, dtype=float)
+        d = d / np.linalg.norm(d)
+        rel = rings - base
+        s = rel @ d                                              # (R, A) along the axis
+        radial = np.linalg.norm(rel - s[..., None] * d, axis=-1)  # (R, A) from the axis
     ring_s = s.mean(axis=1)
     order = np.argsort(ring_s, kind="stable")
     ring_s, ring_reach = ring_s[order], radial.max(axis=1)[order]
@@ -270,6 +284,26 @@ def _skin_reach(balloon, at: float) -> tuple[float, float] | None:
     # interpolated between the rings either side of ``at``
     reach = float(np.interp(at, ring_s, ring_reach))
     return reach, 2.0 * reach
+
+
+def _spine_fold(balloon):
+    """A located problem where a curved spine folds the balloon's rest skin onto itself, or None."""
+    if balloon.axis.points is None:
+        return None
+    import dataclasses
+
+    from ..errors import Diagnostic
+    from ..geometry.spine import fold_problem
+    from ..geometry.sweep import spine_of, sweep
+
+    res = balloon.resolution
+    coarse = dataclasses.replace(balloon, resolution=dataclasses.replace(
+        res, around=min(res.around, DEPTH_CHECK_AROUND), along=max(len(balloon.keyframes), res.along)))
+    skin = sweep(coarse)
+    found = fold_problem(spine_of(balloon.axis), skin.vertices, skin.spine_s)
+    if found is None:
+        return None
+    return Diagnostic(balloon.axis.loc_of("points"), key_path(balloon.axis.path, "points"), found[1])
 
 
 def geometry_problems(board) -> list:
@@ -286,7 +320,7 @@ def geometry_problems(board) -> list:
     from ..errors import Diagnostic
     from .model import PuffTrack
 
-    out = []
+    out = [problem for b in board.balloons if (problem := _spine_fold(b)) is not None]
     balloons = {b.id: b for b in board.balloons}
     for track in board.timeline:
         if not isinstance(track, SquashTrack) or track.balloon not in balloons:

@@ -33,7 +33,11 @@ _MERGE = 1e-9
 
 
 class SvgError(ValueError):
-    """Why an SVG file gives no section."""
+    """Why an SVG file gives no section; ``position`` (line, column) in the SVG where known."""
+
+    def __init__(self, message: str, position: tuple[int, int] = (1, 1)):
+        super().__init__(message)
+        self.position = position
 
 
 def _closed_subpaths(path):
@@ -93,7 +97,9 @@ def svg_section(file: Path | str, scale: float = 1.0, max_points: int | None = N
     try:
         svg = se.SVG.parse(str(file), reify=True)
     except ParseError as exc:
-        raise SvgError(f"cannot read SVG {file.name!r}: bad XML: {exc} (expected an SVG file)") from None
+        line, col = getattr(exc, "position", (1, 0))
+        raise SvgError(f"cannot read SVG {file.name!r}: bad XML: {exc} (expected an SVG file)",
+                       (line, col + 1)) from None
     except Exception as exc:           # svgelements parses untrusted text: any failure means unusable
         raise SvgError(f"cannot read SVG {file.name!r}: {type(exc).__name__}: {exc} "
                        "(expected an SVG file)") from None
