@@ -716,6 +716,9 @@ class Nullable(Option):
     def describe(self) -> str:
         return f"{self.inner.describe()}, or null"
 
+    def sections(self) -> list[tuple[str, type["Keys"], str]]:
+        return self.inner.sections()
+
 
 class Section(Option):
     """A nested mapping declared by a :class:`Keys` class (and built into its model)."""
