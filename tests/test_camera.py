@@ -111,3 +111,62 @@ balloons:
       - {at: 1, pole: true}
 """, "c.yaml")
     assert str(err.value) == "c.yaml:4:15: camera.keys[1].frame: must increase (previous 5, got 4)"
+
+
+def test_a_key_law_eases_the_move_along_the_same_path():
+    def board(law):
+        return loads(f"""
+output: {{frames: 30}}
+camera: {{keys: [{{frame: 1, location: [0, 1, -9], look_at: [0, 1, 0], law: {law}}},
+                {{frame: 11, location: [5, 2, -9], look_at: [0, 1, 0]}},
+                {{frame: 21, location: [9, 1, 0], look_at: [0, 1, 0]}}]}}
+balloons:
+  - id: b
+    keyframes:
+      - {{at: 0, points: [[0.1, 0], [0, 0.1], [-0.1, 0], [0, -0.1]]}}
+      - {{at: 1, pole: true}}
+""")
+    linear, eased = board("linear"), board("acceleration")
+    spline = camera_spline(linear.camera.keys)
+    # at frame 6 the eased camera is where the linear one was at 1 + 10 (1 - cos(pi/4))
+    np.testing.assert_allclose(camera_at(eased, 6).location,
+                               spline(1 + 10 * (1 - np.cos(np.pi / 4)))[:3], atol=1e-12)
+    np.testing.assert_allclose(camera_at(linear, 6).location, spline(6.0)[:3], atol=1e-12)
+    assert camera_at(eased, 16) == camera_at(linear, 16)       # the next move is not eased
+    assert camera_at(eased, 11) == camera_at(linear, 11)
+
+
+def test_a_camera_key_past_the_last_frame_is_a_warning():
+    from povballoon.scene.lint import storyboard_warnings
+
+    board = loads("""output: {frames: 10}
+camera: {keys: [{frame: 1, location: [0, 1, -9], look_at: [0, 1, 0]},
+                {frame: 20, location: [5, 2, -9], look_at: [0, 1, 0]}]}
+balloons:
+  - id: b
+    keyframes:
+      - {at: 0, points: [[0.1, 0], [0, 0.1], [-0.1, 0], [0, -0.1]]}
+      - {at: 1, pole: true}
+""", "w.yaml")
+    assert [str(w) for w in storyboard_warnings(FrameBuilder(board))] == [
+        "w.yaml:3:25: camera.keys[1].frame: warning: camera key at frame 20, after the last frame (10): "
+        "the camera only heads for it (expected a frame within 1-10)"]
+
+
+def test_a_moving_camera_carries_its_backdrop_into_each_frame(tmp_path):
+    board = loads("""output: {frames: 10, width: 64, height: 48}
+background: {text: {content: 氣球}}
+camera: {keys: [{frame: 1, location: [0, 1, -9], look_at: [0, 1, 0]},
+                {frame: 10, location: [9, 1, 0], look_at: [0, 1, 0]}]}
+balloons:
+  - id: b
+    keyframes:
+      - {at: 0, points: [[0.1, 0], [0, 0.1], [-0.1, 0], [0, -0.1]]}
+      - {at: 1, pole: true}
+""")
+    builder = FrameBuilder(board)
+    assert "polygon {" not in builder.scene_include()
+    first, last = builder.frame_pov(1), builder.frame_pov(10)
+    assert "// the background image" in first and "// the background image" in last
+    matrix = lambda text: text.split("matrix <")[1].split(">")[0]
+    assert matrix(first) != matrix(last)                   # it turned with the camera

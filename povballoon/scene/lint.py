@@ -11,7 +11,8 @@ output: they only read the storyboard and the frames the builder would make.
 - a squash whose press line (from ``indenter.direction`` through the axis point
   at ``indenter.at``; the mirrored finger shares it) misses the skin at the
   track's first frame: no finger touches the balloon, nothing is pressed;
-- a track whose start and end values are equal (it changes nothing over its frames).
+- a track whose start and end values are equal (it changes nothing over its frames);
+- a camera key after the storyboard's last frame (the camera never gets there).
 """
 
 from __future__ import annotations
@@ -94,7 +95,21 @@ def constant_tracks(builder: FrameBuilder) -> list[Diagnostic]:
     return out
 
 
-CHECKS = (track_after_burst, press_misses, constant_tracks)
+def camera_keys_past_the_end(builder: FrameBuilder) -> list[Diagnostic]:
+    """Camera keys at frames the storyboard does not have."""
+    board = builder.storyboard
+    frames = board.output.frames
+    out = []
+    for key in board.camera.keys or ():
+        if key.frame > frames:
+            out.append(Diagnostic(key.loc_of("frame"), f"{key.path}.frame" if key.path else "frame",
+                                  WARNING + f"camera key at frame {key.frame}, after the last frame "
+                                  f"({frames}): the camera only heads for it (expected a frame within "
+                                  f"1-{frames})"))
+    return out
+
+
+CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end)
 
 
 def storyboard_warnings(builder: FrameBuilder) -> list[Diagnostic]:

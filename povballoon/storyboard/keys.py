@@ -79,6 +79,10 @@ class CameraKeyKeys(Keys, model=CameraKey):
     location = Vector("Where the camera stands.")
     look_at = Vector("The point the camera looks at.")
     angle = Number("Horizontal field of view in degrees.", gt=0, lt=180)
+    law = Choice("How the move from this key to the next runs in time, along the same smooth path: "
+                 "`linear` (the C2 spline in frame time), `acceleration` (starts slowly from this key), "
+                 "`deceleration` (arrives slowly at the next key); a law other than linear trades the "
+                 "C2 timing at this key for the ease.", choices=LAWS)
 
     @classmethod
     def check(cls, e: Entries) -> None:

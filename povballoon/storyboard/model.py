@@ -55,6 +55,7 @@ class CameraKey(Node):
     location: Vec3
     look_at: Vec3
     angle: float = 38.0
+    law: Law = "linear"                  # how the move from this key to the next runs in time
 
 
 @dataclass(frozen=True)

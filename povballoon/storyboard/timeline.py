@@ -134,7 +134,9 @@ def camera_at(storyboard: Storyboard, frame: int) -> CameraState:
     spline in the frame number, C2 (not-a-knot; two keys: the straight line
     between them, ``CubicSpline``'s own reading of two points).  At a key's
     frame the key's own numbers are returned (not the spline's rounding of
-    them), before the first key and after the last the end key holds.
+    them), before the first key and after the last the end key holds.  A key's
+    ``law`` reads the spline between it and the next key at the law-mapped time
+    a + (b - a) law((f - a) / (b - a)) (linear: f itself).
     """
     cam = storyboard.camera
     if cam.keys is None:
@@ -147,7 +149,9 @@ def camera_at(storyboard: Storyboard, frame: int) -> CameraState:
         k = keys[0] if frame <= keys[0].frame else keys[-1]
         return CameraState(tuple(k.location), tuple(k.look_at), float(k.angle))
     spline = camera_spline(keys)
-    v = spline(float(frame))
+    k = next(i for i in range(len(keys) - 1) if keys[i].frame < frame < keys[i + 1].frame)
+    a, b = keys[k].frame, keys[k + 1].frame
+    v = spline(a + (b - a) * LAWS[keys[k].law]((frame - a) / (b - a)))     # linear: frame itself
     angle = min(max(float(v[6]), MIN_ANGLE), MAX_ANGLE)        # a spline may overshoot between keys
     return CameraState(tuple(float(x) for x in v[:3]), tuple(float(x) for x in v[3:6]), angle)
 
