@@ -2,6 +2,7 @@
 
     .venv/bin/python docs/make_gallery.py            # all figures
     .venv/bin/python docs/make_gallery.py 6_2 6_4    # some of them
+    .venv/bin/python docs/make_gallery.py spines     # curved spines, the dog, the orbit
 
 Each figure is a row of stages of its storyboard (specs/gallery_*.yaml), like
 the thesis' photographs "several successive still images in one picture",
@@ -35,6 +36,11 @@ FIGURES = {
     "6_4": ("gallery_6_4_twisted.yaml", (1, 20, 36, 60), (220, 260)),
     "6_5": ("gallery_6_5_squeezed.yaml", (1, 22, 30, 44), (280, 280)),
 }
+#: figures whose stages come from several storyboards: figure -> ((storyboard, frame), ...), stage size
+MIXED = {
+    "spines": ((("curved.yaml", 1), ("curved.yaml", 24), ("balloon_dog.yaml", 24),
+                ("orbit.yaml", 13), ("orbit.yaml", 37)), (240, 180)),
+}
 
 
 def render_stage(builder: FrameBuilder, out: Path, frame: int, size: tuple[int, int]) -> Image.Image:
@@ -45,16 +51,28 @@ def render_stage(builder: FrameBuilder, out: Path, frame: int, size: tuple[int, 
     return Image.open(png).convert("RGB")
 
 
+def _builder(spec: str, cache: dict) -> tuple[FrameBuilder, Path]:
+    """The frame builder of ``spec`` and its folder under out/gallery/ (scene and assets written)."""
+    if spec not in cache:
+        builder = FrameBuilder(load(ROOT / "specs" / spec))
+        out = ROOT / "out" / "gallery" / Path(spec).stem
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "scene.inc").write_text(builder.scene_include(), encoding="utf-8")
+        for name, data in builder.assets().items():
+            (out / name).write_bytes(data)
+        cache[spec] = (builder, out)
+    return cache[spec]
+
+
 def figure(key: str) -> Path:
-    spec, frames, size = FIGURES[key]
-    sb = load(ROOT / "specs" / spec)
-    builder = FrameBuilder(sb)
-    out = ROOT / "out" / "gallery" / Path(spec).stem
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "scene.inc").write_text(builder.scene_include(), encoding="utf-8")
-    for name, data in builder.assets().items():
-        (out / name).write_bytes(data)
-    stages = [render_stage(builder, out, f, size) for f in frames]
+    if key in MIXED:
+        shown, size = MIXED[key]
+    else:
+        spec, frames, size = FIGURES[key]
+        shown = tuple((spec, f) for f in frames)
+    cache: dict = {}
+    stages = [render_stage(*_builder(spec, cache), f, size) for spec, f in shown]
+    frames = [f for _, f in shown]
     gap = 4
     sheet = Image.new("RGB", (len(stages) * size[0] + (len(stages) - 1) * gap, size[1]), (40, 40, 40))
     font = load_font(default_font(), 13)
@@ -75,7 +93,7 @@ def figure(key: str) -> Path:
 
 
 def main(argv: list[str]) -> int:
-    for key in argv or list(FIGURES):
+    for key in argv or [*FIGURES, *MIXED]:
         path = figure(key)
         print(f"{path.relative_to(ROOT)}: {path.stat().st_size // 1024} KB")
     return 0

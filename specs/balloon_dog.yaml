@@ -5,7 +5,7 @@
 version: 1
 title: balloon dog
 output: {width: 480, height: 360, frames: 24, fps: 12, antialias: 0.3}
-camera: {location: [1.2, 2.1, -4.6], look_at: [0.25, 1.05, 0], angle: 36}
+camera: {location: [1.3, 2.1, -4.8], look_at: [0.3, 1.12, 0], angle: 38}
 lights:
   - {location: [-4, 7, -6], color: [1, 1, 1], intensity: 1.0}
   - {location: [5, 3, -3], color: [0.8, 0.85, 1.0], intensity: 0.4}

@@ -314,3 +314,23 @@ def test_the_specs_with_spines_load_and_the_dog_has_its_pinches():
     assert all(b.axis.points is not None for b in dog.balloons)
     pinches = [kf for b in dog.balloons for kf in b.keyframes if kf.pinch is not None]
     assert len(pinches) >= len(dog.balloons)
+
+
+def test_a_curved_balloon_bursts_into_shreds_and_exports(tmp_path):
+    text = (SPECS / "curved.yaml").read_text(encoding="utf-8") + \
+        "  - {balloon: snake, action: burst, frame: 30}\n"
+    spec = tmp_path / "curved_burst.yaml"
+    spec.write_text(text.replace("sections/star.svg", str(SPECS / "sections" / "star.svg")), encoding="utf-8")
+    board = load(spec)
+    builder = FrameBuilder(board)
+    balloon = board.balloons[0]
+    assert not builder.is_burst(balloon, 29) and builder.is_burst(balloon, 30)
+    shreds = builder.shreds(balloon, 31)
+    assert shreds is not None
+    pov = builder.frame_pov(31)
+    assert "mesh2" in pov and "snake" in pov
+    from povballoon.output.export import export_obj
+    out = tmp_path / "snake.obj"
+    export_obj(board, "snake", 12, out)
+    lines = out.read_text().splitlines()
+    assert sum(line.startswith("v ") for line in lines) == sweep(balloon).vertices.shape[0]
