@@ -170,3 +170,18 @@ balloons:
     assert "// the background image" in first and "// the background image" in last
     matrix = lambda text: text.split("matrix <")[1].split(">")[0]
     assert matrix(first) != matrix(last)                   # it turned with the camera
+
+
+def test_gltf_export_takes_the_moving_camera_at_the_first_exported_frame(orbit, tmp_path):
+    import json
+    import struct
+
+    from povballoon.output.gltf import glb_bytes
+
+    data = glb_bytes(orbit, "red", [13])
+    length = struct.unpack_from("<I", data, 12)[0]
+    gltf = json.loads(data[20:20 + length])
+    node = next(n for n in gltf["nodes"] if n.get("camera") == 0)
+    key = orbit.camera.keys[1]                       # frame 13
+    np.testing.assert_allclose(node["translation"], [key.location[0], key.location[1], -key.location[2]],
+                               atol=1e-6)

@@ -47,6 +47,7 @@ import pygltflib as g
 from ..scene.build import FrameBuilder
 from .interchange import Corners, corners, gltf_from_pov, skin_look
 from ..storyboard.model import Storyboard
+from ..storyboard.timeline import camera_at
 from ..look.textures import png_bytes
 
 TRANSMISSION = "KHR_materials_transmission"
@@ -202,7 +203,7 @@ def glb_bytes(storyboard: Storyboard, balloon_id: str, frames: list[int],
         mesh.extras = {"targetNames": [f"frame_{f:04d}" for f in frames[1:]]}
 
     out = storyboard.output
-    cam = storyboard.camera
+    cam = camera_at(storyboard, frames[0])      # a moving camera (camera.keys): where it is at the first frame
     location, look_at = (gltf_from_pov(np.asarray([p], dtype=np.float64))[0] for p in (cam.location, cam.look_at))
     aspect = out.width / out.height
     camera = g.Camera(type=g.PERSPECTIVE, name="storyboard camera", perspective=g.Perspective(
