@@ -1,7 +1,7 @@
 # A balloon dog: nine modelling balloons on curved spines, each squeezed nearly
 # shut at its joints by `pinch` keyframes, so the sections between become lobes
 # (MISSION 9.3; the keyframes were laid out by lobe: pinch, shoulder, body, shoulder, pinch).
-# The dog is blown up a little and turns its head (a twist about the curved neck).
+# The dog is blown up a little more (the stiff pinches stay shut while the lobes fill).
 version: 1
 title: balloon dog
 output: {width: 480, height: 360, frames: 24, fps: 12, antialias: 0.3}
@@ -17,23 +17,23 @@ balloons:
     axis: {points: [[0.55, 1.0, 0.0], [0.0, 1.04, 0.0], [-0.55, 1.0, 0.0]]}   # arc length 1.104
     resolution: {around: 40, along: 99}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.130, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.972, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 1.067, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
-      - {at: 1.102, pinch: 0.014}
+      - {at: 1.102, pinch: 0.014, moduli: 20}
     material: &rubber {color: [0.15, 0.45, 0.95], filter: 0.15, phong: 0.9, phong_size: 90, reflection: 0.05}
   - id: neck_head
     axis: {points: [[0.56, 1.0, 0.0], [0.68, 1.3, 0.0], [0.82, 1.58, 0.0], [1.05, 1.66, 0.0], [1.32, 1.6, 0.0]]}   # arc length 1.172
     resolution: {around: 40, along: 105}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.130, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.490, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.585, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
-      - {at: 0.620, pinch: 0.014}
+      - {at: 0.620, pinch: 0.014, moduli: 20}
       - {at: 0.655, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.750, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.982, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
@@ -44,7 +44,7 @@ balloons:
     axis: {points: [[0.86, 1.68, -0.08], [0.78, 1.9, -0.16], [0.62, 2.0, -0.19]]}   # arc length 0.446
     resolution: {around: 40, along: 40}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.116, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.270, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
@@ -55,7 +55,7 @@ balloons:
     axis: {points: [[0.86, 1.68, 0.08], [0.78, 1.9, 0.16], [0.62, 2.0, 0.19]]}   # arc length 0.446
     resolution: {around: 40, along: 40}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.116, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.270, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
@@ -66,7 +66,7 @@ balloons:
     axis: {points: [[0.55, 0.98, -0.02], [0.56, 0.5, -0.14], [0.58, 0.1, -0.18]]}   # arc length 0.898
     resolution: {around: 40, along: 80}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.130, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.708, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
@@ -77,7 +77,7 @@ balloons:
     axis: {points: [[0.55, 0.98, 0.02], [0.56, 0.5, 0.14], [0.58, 0.1, 0.18]]}   # arc length 0.898
     resolution: {around: 40, along: 80}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.130, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.708, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
@@ -88,7 +88,7 @@ balloons:
     axis: {points: [[-0.55, 0.98, -0.02], [-0.56, 0.5, -0.14], [-0.58, 0.1, -0.18]]}   # arc length 0.898
     resolution: {around: 40, along: 80}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.130, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.708, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
@@ -99,7 +99,7 @@ balloons:
     axis: {points: [[-0.55, 0.98, 0.02], [-0.56, 0.5, 0.14], [-0.58, 0.1, 0.18]]}   # arc length 0.898
     resolution: {around: 40, along: 80}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.130, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.708, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
@@ -110,7 +110,7 @@ balloons:
     axis: {points: [[-0.56, 1.0, 0.0], [-0.74, 1.25, 0.0], [-0.82, 1.55, 0.0]]}   # arc length 0.622
     resolution: {around: 40, along: 55}
     keyframes:
-      - {at: 0.000, pinch: 0.014}
+      - {at: 0.000, pinch: 0.014, moduli: 20}
       - {at: 0.035, points: [[0.065, 0], [0, 0.065], [-0.065, 0], [0, -0.065]]}
       - {at: 0.130, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
       - {at: 0.432, points: [[0.105, 0], [0, 0.105], [-0.105, 0], [0, -0.105]]}
@@ -118,4 +118,12 @@ balloons:
       - {at: 0.602, pole: true}
     material: *rubber
 timeline:
-  - {balloon: neck_head, action: twist, frames: [1, 24], angle: [0, 20], law: linear}
+  - {balloon: body, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}
+  - {balloon: neck_head, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}
+  - {balloon: ear_l, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}
+  - {balloon: ear_r, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}
+  - {balloon: leg_fl, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}
+  - {balloon: leg_fr, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}
+  - {balloon: leg_bl, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}
+  - {balloon: leg_br, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}
+  - {balloon: tail, action: puff, frames: [1, 24], pressure: [0, 0.03], law: deceleration}

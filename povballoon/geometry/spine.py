@@ -137,14 +137,6 @@ class Spine:
         rel = np.asarray(points, dtype=np.float64) - c
         return np.column_stack([np.sum(rel * n, axis=1), np.sum(rel * b, axis=1), s])
 
-    def curvature(self, s) -> np.ndarray:
-        """|C' x C''| / |C'|^3 at arc lengths ``s`` (...,) (0 past the ends)."""
-        s = np.asarray(s, dtype=np.float64)
-        t = self._t_of_s(np.clip(s, 0.0, self.length))
-        d1, d2 = self._speed(t), self._curve.derivative(2)(t)
-        k = np.linalg.norm(np.cross(d1, d2), axis=-1) / np.linalg.norm(d1, axis=-1) ** 3
-        return np.where((s < 0) | (s > self.length), 0.0, k)
-
     @functools.cached_property
     def _tree(self) -> cKDTree:
         return cKDTree(self._x)
