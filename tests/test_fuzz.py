@@ -206,7 +206,18 @@ def balloon(g: Gen, bid) -> dict:
     kfs = keyframes(g)
     b = {"id": bid, "keyframes": kfs,
          "resolution": {"around": g(st.integers(3, 14)), "along": g(st.integers(max(2, len(kfs)), 12))}}
-    if draw(st.booleans()):
+    if draw(st.integers(0, 3)) == 0:           # a curved spine (MISSION 9.3), sane or wild
+        n = draw(st.integers(2, 5))
+        b["axis"] = {"points": g(st.lists(st.lists(st.floats(-3, 3), min_size=3, max_size=3),
+                                          min_size=n, max_size=n),
+                                 st.one_of(st.just([[0, 0, 0], [0, 0, 0]]), st.lists(numbers, max_size=3)))}
+        if draw(st.booleans()):
+            for kf in kfs:
+                if isinstance(kf.get("at"), (int, float)) and math.isfinite(kf["at"]):
+                    kf["at"] = abs(kf["at"])       # arc lengths start at 0
+        if draw(st.integers(0, 3)) == 0 and kfs and "points" in kfs[0]:
+            kfs[0] = {"at": kfs[0]["at"], "pinch": g(st.floats(0.001, 0.5), st.sampled_from([0, -1, "x"]))}
+    elif draw(st.booleans()):
         b["axis"] = {"base": g.vec(3), "direction": g(st.sampled_from([[0, 1, 0], [1, 0, 0], [0, -1, 0],
                                                                          [1, 1, 1], [0.2, 1, -0.3]]),
                                                         st.one_of(st.sampled_from([[0, 0, 0], [0, 1e-13, 0]]),
@@ -278,7 +289,13 @@ def storyboards(draw):
                       "antialias": g(st.one_of(st.none(), st.floats(0.01, 3)))}}
     if draw(st.booleans()):
         doc["title"] = draw(texts)
-    if draw(st.booleans()):
+    if draw(st.integers(0, 3)) == 0:           # a moving camera: keys, increasing or not
+        doc["camera"] = {"keys": [
+            {"frame": g(st.integers(1, n + 2), st.sampled_from([0, -1, "1"])),
+             "location": g.vec(3, st.floats(-20, 20)), "look_at": g.vec(3), "angle": g(st.floats(1, 170)),
+             "law": g(st.sampled_from(["linear", "acceleration", "deceleration"]), st.just("cubic"))}
+            for _ in range(draw(st.integers(1, 4)))]}
+    elif draw(st.booleans()):
         doc["camera"] = {"location": g.vec(3, st.floats(-20, 20)), "look_at": g.vec(3),
                          "angle": g(st.floats(1, 170))}
     if draw(st.booleans()):
