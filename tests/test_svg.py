@@ -183,3 +183,8 @@ def test_a_pinch_squeezes_the_section_to_a_round_waist():
     np.testing.assert_allclose(np.hypot(skin.rings[waist, :, 0], skin.rings[waist, :, 2]), 0.01, rtol=2e-3)
     radius = np.hypot(skin.rings[..., 0], skin.rings[..., 2]).max(axis=1)
     assert radius[waist] < 0.15 * radius.max()            # two lobes either side of a near-shut waist
+
+
+def test_a_polyline_back_at_its_start_is_closed(tmp_path):
+    points = svg_section(write(tmp_path, '<polyline points="0,0 40,0 40,20 0,20 0,0"/>'), scale=1.0)
+    np.testing.assert_allclose(np.abs(points), [[20, 10]] * 4)

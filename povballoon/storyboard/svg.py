@@ -2,7 +2,8 @@
 
 A keyframe's ``svg: FILE`` (with ``scale:``) becomes its control points:
 
-1. the file is parsed by svgelements (paths, circles, ellipses, rects, polygons;
+1. the file is parsed by svgelements (paths, circles, ellipses, rects, polygons,
+   polylines;
    group and element transforms applied, units resolved);
 2. the first closed subpath in document order is taken — a subpath ending in
    ``Z``, or whose end meets its start, of at least three distinct points;
@@ -106,7 +107,7 @@ def svg_section(file: Path | str, scale: float = 1.0, max_points: int | None = N
     if not isinstance(svg, se.SVG):
         raise SvgError(f"cannot read SVG {file.name!r}: no <svg> root element (expected an SVG file)")
     for element in svg.elements():
-        if not isinstance(element, se.Shape) or isinstance(element, (se.SimpleLine, se.Polyline)):
+        if not isinstance(element, se.Shape) or isinstance(element, se.SimpleLine):
             continue
         try:
             path = se.Path(element)
