@@ -11,7 +11,7 @@ APT_PACKAGES := povray fonts-wqy-microhei
 # the export tests' independent readers: three.js in Chromium, the Khronos glTF validator (node)
 WEB := tests/web
 
-.PHONY: render test bench system-deps test-deps venv clean golden docs
+.PHONY: render test bench system-deps test-deps venv clean golden docs editor-screenshot
 
 render: venv system-deps
 	$(BIN)/povballoon render $(SPEC) -o $(OUT)
@@ -22,6 +22,12 @@ test: venv system-deps test-deps
 bench: venv system-deps
 	$(BIN)/pip install -q -e '.[bench]'
 	$(BIN)/python bench/run.py
+	$(BIN)/python bench/editor.py
+
+# The README's picture of the editor, taken by its browser test (a small palette PNG).
+editor-screenshot: venv system-deps test-deps
+	POVBALLOON_EDITOR_SCREENSHOT=$(CURDIR)/docs/editor.png $(BIN)/python -m pytest -q tests/test_editor_browser.py
+	$(BIN)/python -c "from PIL import Image; p='docs/editor.png'; Image.open(p).convert('RGB').resize((960, 570), Image.LANCZOS).quantize(96).save(p, optimize=True)"
 
 # Regenerate the golden .pov files under tests/golden (review the diff!).
 golden: venv

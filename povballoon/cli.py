@@ -8,6 +8,8 @@
     povballoon export-mesh SPEC.yaml (--frame N | --all-frames) --balloon ID -o FILE.glb
     povballoon schema
     povballoon import-svg FILE.svg [--scale S] [--at A] [--moduli M]
+    povballoon edit SPEC.yaml [--port N] [--no-browser]
+    povballoon render SPEC.yaml -o DIR --watch            (re-render on every save)
 
 Errors a user can cause are printed as messages (never tracebacks): storyboard
 errors as ``FILE:LINE:COL: key.path: message`` with exit status 2.
@@ -145,19 +147,33 @@ def cmd_render(args) -> int:
     if args.scheduler is not None:
         from .render.farm import require_dask
         require_dask()
-    sb = _load(args)
-    frames = parse_frames(args.frames, sb.output.frames)
     out_dir = output_dir(args.output)
-    with Progress(len(frames), mode="quiet" if args.quiet else "auto") as progress:
-        report = render_frames(sb, out_dir, frames, jobs=args.jobs, quality=args.quality,
-                               force=args.force, progress=progress, scheduler=args.scheduler,
-                               onion=args.onion)
-    if not args.quiet:
-        made = [p.name for p in report.outputs] + [f"{p.name} (unchanged)" for p in report.outputs_cached]
-        tail = f"; {', '.join(made)}" if made else ""
-        print(f"rendered {len(report.rendered)} frame(s), {len(report.cached)} unchanged, "
-              f"in {args.output}{tail}")
+
+    def render_once(sb) -> None:
+        frames = parse_frames(args.frames, sb.output.frames)
+        with Progress(len(frames), mode="quiet" if args.quiet else "auto") as progress:
+            report = render_frames(sb, out_dir, frames, jobs=args.jobs, quality=args.quality,
+                                   force=args.force, progress=progress, scheduler=args.scheduler,
+                                   onion=args.onion)
+        if not args.quiet:
+            made = [p.name for p in report.outputs] + [f"{p.name} (unchanged)" for p in report.outputs_cached]
+            tail = f"; {', '.join(made)}" if made else ""
+            print(f"rendered {len(report.rendered)} frame(s), {len(report.cached)} unchanged, "
+                  f"in {args.output}{tail}", flush=True)
+
+    if args.watch:
+        from .editor.watch import watch
+        return watch(args.spec, lambda: _load(args), render_once)
+    render_once(_load(args))
     return 0
+
+
+def cmd_edit(args) -> int:
+    from .editor import serve
+
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port: {args.port} is not a port (expected 0-65535; 0 = any free port)")
+    return serve(args.spec, port=args.port, open_browser=not args.no_browser)
 
 
 def cmd_export_mesh(args) -> int:
@@ -251,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
                            help="render on a Dask distributed cluster, e.g. tcp://host:8786 (docs/farm.md)")
             p.add_argument("--onion", type=int, nargs="?", const=5, metavar="STAGES",
                            help="also write onion_skin.png: STAGES stages overlaid, fading (default 5)")
+            p.add_argument("--watch", action="store_true",
+                           help="keep running: re-render the changed frames whenever SPEC.yaml is saved")
         p.set_defaults(func=func)
 
     p = sub.add_parser("export-mesh", help="write one balloon as OBJ (+ MTL) or glTF binary (GLB)")
@@ -262,6 +280,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="FILE.obj|FILE.glb")
     p.add_argument("--strict", **strict)
     p.set_defaults(func=cmd_export_mesh)
+
+    p = sub.add_parser("edit", help="shape the balloons in the browser (a local editor)")
+    p.add_argument("spec", metavar="SPEC.yaml")
+    p.add_argument("--port", type=int, default=0, metavar="N", help="port on 127.0.0.1 (default: any free one)")
+    p.add_argument("--no-browser", action="store_true", help="only print the URL")
+    p.set_defaults(func=cmd_edit)
 
     p = sub.add_parser("schema", help="print the storyboard's JSON Schema")
     p.set_defaults(func=cmd_schema)

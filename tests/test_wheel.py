@@ -38,6 +38,7 @@ def installed(tmp_path_factory) -> Path:
     wheel = next((work / "dist").glob("povballoon-*.whl"))
     with zipfile.ZipFile(wheel) as zf:
         assert "povballoon/templates/frame.pov.j2" in zf.namelist()
+        assert "povballoon/editor/static/editor.js" in zf.namelist()
 
     env_dir = work / "venv"
     venv.create(env_dir, with_pip=False)
@@ -93,3 +94,29 @@ def test_the_installed_wheel_renders_a_frame(installed, tmp_path):
         assert r > 2 * b and r > 2 * g
         r, g, b = image.convert("RGB").getpixel((0, 0))
         assert b > r
+
+
+def test_the_installed_wheel_serves_the_editor_page(installed, tmp_path):
+    """The page's files come out of the installed package (povballoon/editor/static)."""
+    import http.client
+    import re
+    import signal
+
+    spec = tmp_path / "strip.yaml"
+    shutil.copy(ROOT / "tests" / "fixtures" / "render" / "strip.yaml", spec)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    proc = subprocess.Popen([str(installed), "edit", str(spec), "--no-browser"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
+    try:
+        m = re.match(r"povballoon editor: http://127\.0\.0\.1:([0-9]+)/\?token=(\S+)", proc.stdout.readline())
+        assert m
+        for path in ("/", "/static/editor.js", "/static/view3d.js", "/static/editor.css"):
+            conn = http.client.HTTPConnection("127.0.0.1", int(m.group(1)), timeout=10)
+            conn.request("GET", path, headers={"X-Povballoon-Token": m.group(2)})
+            response = conn.getresponse()
+            assert response.status == 200 and len(response.read()) > 500, path
+            conn.close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=20)
+    assert proc.returncode == 0

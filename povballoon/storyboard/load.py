@@ -15,12 +15,12 @@ from pathlib import Path
 
 import yaml
 
-from ..errors import Loc, StoryboardError
+from ..errors import Diagnostic, Loc, StoryboardError
 from .checks import geometry_problems
 from .fields import Ctx, validate_keys
 from .keys import StoryboardKeys
 from .model import Storyboard
-from .yamlloc import MAX_BYTES, parse
+from .yamlloc import MAX_BYTES, YMap, parse
 
 
 def _decode(data: bytes, file: str) -> str:
@@ -52,18 +52,32 @@ def loads(text: str, file: str = "<string>", base: str | Path | None = None) -> 
 
     ``base`` defaults to the folder of ``file`` (the current folder for ``<string>``).
     """
+    _root, board, diagnostics = check_text(text, file, base)
+    if diagnostics:
+        raise StoryboardError(diagnostics)
+    return board
+
+
+def check_text(text: str, file: str = "<string>", base: str | Path | None = None
+               ) -> tuple[YMap | None, Storyboard | None, list[Diagnostic]]:
+    """:func:`loads` without raising, for tools that show the text beside its problems
+    (the editor): (located tree or None when the text does not parse, storyboard or
+    None, every diagnostic)."""
     source = Path(os.path.abspath(file))
     base_dir = Path(os.path.abspath(base)) if base is not None else source.parent
-    _check_printable(text, file)
-    root, diagnostics = parse(text, file)
+    try:
+        _check_printable(text, file)
+        root, diagnostics = parse(text, file)
+    except StoryboardError as err:
+        return None, None, list(err.diagnostics)
     ctx = Ctx(file=file, base=base_dir, source=source, diagnostics=list(diagnostics))
     board = validate_keys(StoryboardKeys, root, ctx, "")
     if ctx.diagnostics:
-        raise StoryboardError(ctx.diagnostics)
+        return root, None, StoryboardError(ctx.diagnostics).diagnostics
     problems = geometry_problems(board)          # needs the built balloons
     if problems:
-        raise StoryboardError(problems)
-    return board
+        return root, None, StoryboardError(problems).diagnostics
+    return root, board, []
 
 
 def load(path: str | Path) -> Storyboard:

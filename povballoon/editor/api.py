@@ -1,0 +1,131 @@
+"""What the editor's page asks, answered by the compiler's own stage functions.
+
+Nothing here models a balloon a second way: a section's curve is
+``geometry.splines.closed_section``, the validation messages are the storyboard
+loader's, the 3-D mesh at a frame is the :class:`~povballoon.frames.FrameBuilder`'s
+(sweep, then fill → puff → twist → squash, burst), and the in-page render is
+``pipeline.render_frames`` at preview quality (sandboxed POV-Ray, cached by the
+content-hash manifest).  So the page cannot disagree with ``make render``.
+Every function takes data and returns JSON-ready data.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..scene.build import FrameBuilder
+from ..geometry.splines import closed_section
+from ..storyboard.model import Storyboard
+
+__all__ = ["SAMPLES_PER_SPAN", "section_curve", "sections", "timeline", "mesh", "render_preview"]
+
+#: points of the drawn curve per span between two control points
+SAMPLES_PER_SPAN = 24
+
+
+def section_curve(points) -> dict | None:
+    """The closed C2 chord-length spline through ``points`` (k, 2), sampled for drawing.
+
+    Returns {"curve": [[x, y], ...] (k * SAMPLES_PER_SPAN + 1 points, closed: the last
+    is the first), "span": [i, ...] (the span each sample lies in)}, or None when no
+    spline goes through these points (fewer than 3, or two consecutive ones equal —
+    the loader says which).
+    """
+    try:
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 3 or not np.all(np.isfinite(pts)):
+            return None
+        spline = closed_section(pts)
+    except (ValueError, TypeError, ZeroDivisionError):
+        return None
+    t = section_parameters(spline.x)
+    xy = spline(t)
+    k = len(pts)
+    span = np.minimum(np.arange(len(t)) // SAMPLES_PER_SPAN, k - 1)
+    return {"curve": xy.tolist(), "span": span.tolist()}
+
+
+def section_parameters(knots: np.ndarray) -> np.ndarray:
+    """SAMPLES_PER_SPAN equal steps inside every span of the spline, then the closing knot."""
+    frac = np.arange(SAMPLES_PER_SPAN) / SAMPLES_PER_SPAN
+    t = knots[:-1, None] + np.diff(knots)[:, None] * frac[None, :]
+    return np.append(t.ravel(), knots[-1])
+
+
+def sections(values) -> list[list[dict | None]]:
+    """The drawn curve of every keyframe of every balloon in the document's values
+    (plain data, so an invalid draft is still drawn); None for a pole or an unusable one."""
+    out = []
+    balloons = values.get("balloons") if isinstance(values, dict) else None
+    for balloon in balloons if isinstance(balloons, list) else []:
+        keyframes = balloon.get("keyframes") if isinstance(balloon, dict) else None
+        row = []
+        for kf in keyframes if isinstance(keyframes, list) else []:
+            points = kf.get("points") if isinstance(kf, dict) else None
+            row.append(section_curve(points) if isinstance(points, list) else None)
+        out.append(row)
+    return out
+
+
+def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
+    """Frames, tracks ({balloon, action, first, last}) and each balloon's burst frame."""
+    tracks = []
+    for track in storyboard.timeline:
+        first = getattr(track, "first", None)
+        last = getattr(track, "last", first)
+        if first is None:                       # a burst track: one frame
+            first = last = getattr(track, "frame", None)
+        tracks.append({"balloon": track.balloon, "action": track.action, "first": first, "last": last})
+    bursts = {}
+    for balloon in storyboard.balloons:
+        burst = builder.burst(balloon)
+        bursts[balloon.id] = None if burst is None else burst.frame
+    return {"frames": storyboard.output.frames, "fps": storyboard.output.fps,
+            "tracks": tracks, "bursts": bursts}
+
+
+#: decimals of the mesh coordinates sent to the page (1e-5 scene units: far below a pixel)
+MESH_DECIMALS = 5
+
+
+def mesh(builder: FrameBuilder, frame: int) -> dict:
+    """Every balloon's deformed, triangulated skin at ``frame`` (POV-Ray coordinates).
+
+    {"frame": f, "balloons": [{"id", "burst": bool, "color": [r, g, b],
+    "vertices": [x0, y0, z0, x1, ...], "faces": [a0, b0, c0, ...]}]}; from its
+    burst frame on a balloon's arrays are its flying shreds (an open mesh; empty
+    once they are all gone).
+    """
+    out = []
+    for balloon in builder.storyboard.balloons:
+        entry = {"id": balloon.id, "color": list(balloon.material.color), "burst": False}
+        if builder.is_burst(balloon, frame):
+            entry["burst"] = True
+            shreds = builder.shreds(balloon, frame)
+            vertices, faces = ((np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)) if shreds is None
+                               else (shreds.vertices, shreds.faces))
+        else:
+            tri = builder.mesh(balloon, frame)
+            vertices, faces = tri.vertices, tri.faces
+        entry["vertices"] = np.round(vertices, MESH_DECIMALS).ravel().tolist()
+        entry["faces"] = faces.astype(np.int64).ravel().tolist()
+        out.append(entry)
+    return {"frame": frame, "balloons": out}
+
+
+def render_preview(storyboard: Storyboard, work_dir: Path, frame: int) -> dict:
+    """Render ``frame`` at preview quality into ``work_dir`` through the normal pipeline.
+
+    Returns {"frame", "seconds", "cached": bool, "png": Path}.  A frame whose scene
+    is unchanged since the last render is not rendered again (the manifest cache).
+    """
+    from ..pipeline import frame_name, render_frames
+
+    start = time.perf_counter()
+    report = render_frames(storyboard, work_dir, [frame], quality="preview", assemble=False,
+                           progress="quiet", jobs=1)
+    return {"frame": frame, "seconds": time.perf_counter() - start,
+            "cached": frame in report.cached, "png": work_dir / frame_name(frame, ".png")}

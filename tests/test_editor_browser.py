@@ -1,0 +1,252 @@
+"""The editor in a real browser: Debian's chromium driven by Playwright.
+
+One editor and one page for the module (starting chromium costs seconds); the
+tests run in file order on the same storyboard copy, each leaving it valid.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from browser_helpers import EditorSession, chromium_missing
+from povballoon.editor.api import section_parameters
+from povballoon.geometry.splines import closed_section
+from povballoon.storyboard import load
+
+SPECS = Path(__file__).resolve().parent.parent / "specs"
+NUMBER = re.compile(r"(-?[0-9]+(?:\.[0-9]*)?)")
+
+_missing = chromium_missing()
+if _missing and os.environ.get("CI"):
+    raise RuntimeError(f"CI=true but the browser tests cannot run: {_missing}")
+pytestmark = [pytest.mark.browser, pytest.mark.skipif(_missing is not None, reason=_missing or "")]
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("editor") / "puff.yaml"
+    shutil.copy(SPECS / "puff.yaml", path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def session(spec):
+    s = EditorSession(spec)
+    s.open()
+    yield s
+    s.close()
+
+
+def select_keyframe(session, index: int) -> None:
+    session.page.click(f"#keyframes li:nth-child({index + 1})")
+    session.page.wait_for_selector(f"#keyframes li.sel:nth-child({index + 1})")
+
+
+def python_curve(points) -> np.ndarray:
+    spline = closed_section(np.asarray(points, dtype=float))
+    return spline(section_parameters(spline.x))
+
+
+def test_page_shows_the_storyboard(session):
+    state = session.state()
+    assert state["problems"] == [] and state["file"].endswith("puff.yaml")
+    assert session.page.locator("#keyframes li").count() == 8
+    assert session.page.text_content("#status") == "saved"
+    assert session.errors == []
+
+
+def test_drag_a_point_redraws_the_spline_and_save_changes_only_that_point(session, spec):
+    before = spec.read_text()
+    select_keyframe(session, 5)                                # at 1.5, points at radius 0.8
+    drawn_before = session.curve()
+    np.testing.assert_allclose(drawn_before, python_curve([[0.8, 0], [0, 0.8], [-0.8, 0], [0, -0.8]]), atol=1e-12)
+    start = session.screen_of(0.8, 0.0)
+    end = session.screen_of(0.95, 0.12)
+    mouse = session.page.mouse
+    mouse.move(*start)
+    mouse.down()
+    mouse.move(*end, steps=8)
+    # mid-drag (button still down) the curve already follows the point
+    session.page.wait_for_function("() => !window.editorBusy()")
+    live = session.page.evaluate("() => window.editorUI.drag.value")
+    np.testing.assert_allclose(session.curve(), python_curve([live, [0, 0.8], [-0.8, 0], [0, -0.8]]), atol=1e-9)
+    mouse.up()
+    session.settle()
+    state = session.state()
+    moved = state["values"]["balloons"][0]["keyframes"][5]["points"]
+    assert moved[1:] == [[0, 0.8], [-0.8, 0], [0, -0.8]]
+    assert abs(moved[0][0] - 0.95) < 0.01 and abs(moved[0][1] - 0.12) < 0.01, moved
+    # the drawn path is the Python spline through the moved points
+    np.testing.assert_allclose(session.curve(), python_curve(moved), atol=1e-9)
+    assert state["dirty"] is True and session.page.text_content("#status") == "unsaved edits"
+    assert spec.read_text() == before
+
+    session.page.click("#save")
+    session.page.wait_for_function("() => document.getElementById('status').textContent === 'saved'")
+    after = spec.read_text()
+    a, b = before.splitlines(), after.splitlines()
+    assert len(a) == len(b)
+    changed = [(x, y) for x, y in zip(a, b) if x != y]
+    assert len(changed) == 1
+    old_tokens, new_tokens = NUMBER.split(changed[0][0]), NUMBER.split(changed[0][1])
+    differ = [(i, x, y) for i, (x, y) in enumerate(zip(old_tokens, new_tokens)) if x != y]
+    # exactly the two numbers of point 0 changed: "[[0.80, 0]" -> "[[x, y]"
+    assert [(x, y) for _, x, y in differ] == [("0.80", f"{moved[0][0]:g}"), ("0", f"{moved[0][1]:g}")]
+    assert "# base (the neck) → top; the neck is stiff, the body soft" in after
+    assert load(spec).balloons[0].keyframes[5].points[0].tolist() == moved[0]
+
+
+def test_an_invalid_drag_shows_the_loaders_error_and_save_is_refused(session, spec):
+    on_disk = spec.read_bytes()
+    select_keyframe(session, 4)                                # at 0.95, radius 0.7
+    session.drag(session.screen_of(0.0, 0.7), session.screen_of(-0.3, -1.0), steps=10)
+    session.settle()
+    problems = session.page.locator("#problems li").all_text_contents()
+    assert len(problems) == 1 and "balloons[0].keyframes[4].points: cross-section crosses itself" in problems[0]
+    assert problems[0].startswith(str(spec) + ":")
+    assert "bad" in session.page.get_attribute("#status", "class")
+    assert "bad" in session.page.get_attribute("#curve", "class")
+    session.page.click("#save")
+    session.page.wait_for_selector("#banner:not([hidden])")
+    assert session.page.text_content("#banner").startswith("not saved")
+    assert spec.read_bytes() == on_disk
+    # drag it back: valid again (the draft is unsaved, but clean of errors)
+    session.drag(session.screen_of(-0.3, -1.0), session.screen_of(0.0, 0.7), steps=10)
+    session.settle()
+    assert session.page.locator("#problems li").count() == 0
+
+
+def test_click_the_curve_to_add_a_point_then_delete_it(session):
+    select_keyframe(session, 3)                                # at 0.45: 4 points, radius 0.33
+    before = session.state()["values"]["balloons"][0]["keyframes"][3]
+    sec = session.state()["sections"][0][3]
+    x, y = sec["curve"][len(sec["curve"]) // 8]              # half way along span 0 -> 1
+    session.page.mouse.click(*session.screen_of(x, y))
+    session.settle()
+    after = session.state()["values"]["balloons"][0]["keyframes"][3]
+    assert len(after["points"]) == 5 and after["points"][0] == before["points"][0]
+    assert after["points"][2:] == before["points"][1:]
+    assert abs(after["points"][1][0] - x) < 0.01 and abs(after["points"][1][1] - y) < 0.01
+    assert session.page.evaluate("() => window.editorUI.point") == 1
+    session.page.keyboard.press("Delete")
+    session.settle()
+    assert session.state()["values"]["balloons"][0]["keyframes"][3] == before
+    assert session.page.locator("#problems li").count() == 0
+
+
+def test_keyframe_operations_and_their_undoing_give_back_the_same_bytes(session, spec):
+    page = session.page
+    page.click("#reload")
+    session.settle()
+    before = spec.read_bytes()
+    kfs = lambda: session.state()["values"]["balloons"][0]["keyframes"]  # noqa: E731
+    original = kfs()
+    select_keyframe(session, 7)                                # the pole at the top
+    page.uncheck("#kf-pole")
+    session.settle()
+    assert "pole" not in kfs()[7] and len(kfs()[7]["points"]) == 4
+    assert session.page.locator("#problems li").count() == 0
+    page.check("#kf-pole")
+    session.settle()
+    assert kfs() == original
+    select_keyframe(session, 3)
+    page.click("#kf-add")                                      # between at 0.45 and 0.95
+    session.settle()
+    assert [k["at"] for k in kfs()][3:6] == [0.45, 0.7, 0.95]
+    page.click("#kf-del")                                      # the new one is selected
+    session.settle()
+    page.fill("#kf-at", "0.5")
+    page.dispatch_event("#kf-at", "change")
+    session.settle()
+    assert kfs()[3]["at"] == 0.5
+    page.fill("#kf-at", "0.45")
+    page.dispatch_event("#kf-at", "change")
+    session.settle()
+    assert kfs() == original
+    page.click("#save")
+    page.wait_for_function("() => document.getElementById('status').textContent === 'saved'")
+    assert spec.read_bytes() == before
+    assert session.errors == []
+
+
+def test_the_scrubber_changes_the_3d_mesh(session):
+    page = session.page
+    picture = lambda: page.evaluate("() => document.getElementById('view3d').toDataURL()")  # noqa: E731
+    first = picture()
+    assert session.state()["timeline"]["frames"] == 48
+    page.focus("#frame")
+    page.keyboard.press("End")                                  # frame 48: fully puffed
+    page.wait_for_function("() => (window.editorUI.meshVersion || '').endsWith(':48')")
+    session.settle()
+    assert page.text_content("#frame-no") == "48"
+    assert picture() != first
+    drawn = page.evaluate("() => window.editorUI.stats.meshes.length")
+    page.check("#wire")
+    assert picture() != first and drawn >= 2
+
+
+@pytest.mark.povray
+def test_the_render_button_shows_the_frame_png(session):
+    page = session.page
+    page.click("#render")
+    page.wait_for_function("() => document.getElementById('png').naturalWidth > 0", timeout=60_000)
+    assert page.evaluate("() => [document.getElementById('png').naturalWidth, document.getElementById('png').naturalHeight]") == [240, 180]
+    assert re.match(r"frame 48: [0-9]+ ms", page.text_content("#render-info"))
+    # "on every pause": the scrubber stops, the frame renders by itself
+    page.check("#render-pause")
+    page.evaluate("() => { const f = document.getElementById('frame'); f.value = 40;"
+                  " f.dispatchEvent(new Event('input')); }")
+    page.wait_for_function("() => /^frame 40: [0-9]+ ms/.test(document.getElementById('render-info').textContent)",
+                           timeout=60_000)
+    page.uncheck("#render-pause")
+
+
+def test_an_outside_edit_reloads_the_page(session, spec):
+    session.page.click("#reload")                               # drop the unsaved drag-back draft
+    session.settle()
+    text = spec.read_text()
+    spec.write_text(text.replace("- {at: 2.05, points: [[0.62, 0]", "- {at: 2.1, points: [[0.62, 0]"))
+    session.page.wait_for_function(
+        "() => (window.editorUI.state.values.balloons[0].keyframes[6].at === 2.1)", timeout=10_000)
+    assert "changed on disk: reloaded" in session.page.text_content("#banner")
+    assert session.page.text_content("#status") == "saved"
+
+
+def test_screenshot(session, tmp_path):
+    """The README's picture (``make editor-screenshot`` writes docs/editor.png)."""
+    page = session.page
+    page.click("#reload")                                      # clears the banner
+    session.settle()
+    select_keyframe(session, 5)
+    page.uncheck("#wire")
+    page.evaluate("() => { const f = document.getElementById('frame'); f.value = 36;"
+                  " f.dispatchEvent(new Event('input')); }")
+    session.settle()
+    x, y = session.screen_of(0.0, 0.8)
+    page.mouse.click(x, y)                                     # select point 1: its modulus shows
+    page.wait_for_function("() => window.editorUI.point === 1")
+    from povballoon.render.povray import povray_path
+    if povray_path() is not None:
+        page.click("#render")
+        page.wait_for_function("() => /frame 36: /.test(document.getElementById('render-info').textContent)",
+                               timeout=60_000)
+    session.settle()
+    target = Path(os.environ.get("POVBALLOON_EDITOR_SCREENSHOT", tmp_path / "editor.png"))
+    page.screenshot(path=str(target))
+    from PIL import Image
+    img = Image.open(target).convert("RGB")
+    assert img.size == (1280, 760)
+    assert len(img.resize((64, 38)).getcolors(maxcolors=1 << 16)) > 50     # not a blank page
+
+
+def test_no_request_left_127_0_0_1(session):
+    assert session.requests, "no requests recorded"
+    outside = [u for u in session.requests if not u.startswith(session.origin)]
+    assert outside == []
+    assert session.errors == []

@@ -1,0 +1,360 @@
+"""The editor's server: the guard (token, Host, Origin, sizes) and the API round trips."""
+
+from __future__ import annotations
+
+import http.client
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import warnings
+
+import numpy as np
+import pytest
+
+with warnings.catch_warnings():              # Starlette 1.x would rather have httpx2; httpx works
+    warnings.simplefilter("ignore")
+    from starlette.testclient import TestClient
+
+from povballoon.editor import api
+from povballoon.editor.server import MAX_BODY, TOKEN_COOKIE, Editor, make_app
+from povballoon.scene.build import FrameBuilder
+from povballoon.geometry.splines import closed_section
+from povballoon.storyboard import load
+
+SPECS = Path(__file__).resolve().parent.parent / "specs"
+PORT = 48151
+TOKEN = "test-token-0123456789"
+KF = ["balloons", 0, "keyframes"]
+
+
+@pytest.fixture
+def spec(tmp_path) -> Path:
+    path = tmp_path / "puff.yaml"
+    shutil.copy(SPECS / "puff.yaml", path)
+    return path
+
+
+@pytest.fixture
+def client(spec, tmp_path):
+    work = tmp_path / "work"
+    work.mkdir()
+    editor = Editor(spec, "puff.yaml", work)
+    with TestClient(make_app(editor, TOKEN, PORT), base_url=f"http://127.0.0.1:{PORT}") as c:
+        c.headers["X-Povballoon-Token"] = TOKEN
+        yield c
+
+
+# --- the guard -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("url", ["/", "/api/state", "/static/editor.js", "/api/mesh?frame=1",
+                                 "/api/frame.png?frame=1", "/nonexistent"])
+def test_no_token_is_403_everywhere(client, url):
+    del client.headers["X-Povballoon-Token"]
+    assert client.get(url).status_code == 403
+    assert client.get(url, headers={"X-Povballoon-Token": "wrong"}).status_code == 403
+    assert client.get(url + ("&" if "?" in url else "?") + "token=" + TOKEN[:-1]).status_code == 403
+
+
+def test_token_by_query_header_or_cookie(client):
+    del client.headers["X-Povballoon-Token"]
+    page = client.get(f"/?token={TOKEN}")
+    assert page.status_code == 200 and "<title>povballoon editor</title>" in page.text
+    assert page.cookies.get(f"{TOKEN_COOKIE}_{PORT}") == TOKEN      # the page's own later requests
+    assert "httponly" in page.headers["set-cookie"].lower()
+    assert "samesite=strict" in page.headers["set-cookie"].lower()
+    assert client.get("/static/editor.js").status_code == 200       # by the cookie now
+    client.cookies.clear()
+    assert client.get("/static/editor.js").status_code == 403
+    # another editor's cookie (another port) is not this one's
+    other = {"Cookie": f"{TOKEN_COOKIE}_{PORT + 1}={TOKEN}"}
+    assert client.get("/static/editor.js", headers=other).status_code == 403
+    assert client.get("/api/state", headers={"X-Povballoon-Token": TOKEN}).status_code == 200
+
+
+@pytest.mark.parametrize("host", ["evil.example:48151", "127.0.0.1", "localhost", "127.0.0.1:1",
+                                  "127.0.0.2:48151", "localhost.evil.example:48151"])
+def test_foreign_host_is_403_even_with_the_token(client, host):
+    assert client.get(f"/?token={TOKEN}", headers={"Host": host}).status_code == 403
+    assert client.get("/api/state", headers={"Host": host}).status_code == 403
+
+
+def test_websockets_are_guarded_too(client):
+    from starlette.websockets import WebSocketDisconnect
+    del client.headers["X-Povballoon-Token"]
+    with pytest.raises(WebSocketDisconnect) as closed:
+        with client.websocket_connect("/api/ws") as ws:
+            ws.receive_text()
+    assert closed.value.code == 1008
+
+
+def test_localhost_name_is_accepted(client):
+    assert client.get("/api/state", headers={"Host": f"localhost:{PORT}"}).status_code == 200
+
+
+@pytest.mark.parametrize("origin", ["http://evil.example", f"http://127.0.0.1:{PORT + 1}",
+                                    f"https://127.0.0.1:{PORT}", "null"])
+def test_foreign_origin_is_403(client, origin):
+    r = client.post("/api/edit", headers={"Origin": origin},
+                    json={"ops": [{"op": "set", "path": KF + [4, "at"], "value": 1.0}]})
+    assert r.status_code == 403
+    assert client.get("/api/state").json()["dirty"] is False
+
+
+def test_own_origin_is_accepted(client):
+    r = client.get("/api/state", headers={"Origin": f"http://localhost:{PORT}"})
+    assert r.status_code == 200
+
+
+def test_request_size_is_bounded(client):
+    big = json.dumps({"ops": [], "pad": "x" * (MAX_BODY + 10)})
+    assert client.post("/api/edit", content=big, headers={"Content-Type": "application/json"}).status_code == 413
+
+    def chunks():                             # no Content-Length: counted while read
+        for _ in range(MAX_BODY // 65536 + 2):
+            yield b" " * 65536
+    assert client.post("/api/edit", content=chunks()).status_code == 413
+
+
+def test_responses_forbid_outside_loads(client):
+    csp = client.get("/").headers["content-security-policy"]
+    assert "default-src 'self'" in csp and "connect-src 'self'" in csp
+
+
+def test_static_files_are_a_fixed_table(client):
+    assert client.get("/static/..%2f..%2fdocument.py").status_code == 404
+    assert client.get("/static/index.html").status_code == 404       # served only at /
+    assert client.get("/api/frame.png?frame=../../etc/passwd").status_code == 400
+
+
+def test_page_loads_nothing_from_outside(client):
+    """Every src/href of the page is this server's (a CDN would break offline use)."""
+    page = client.get("/").text
+    refs = re.findall(r'(?:src|href)="([^"]*)"', page)
+    assert refs and all(r.startswith("/static/") or r.startswith("data:") for r in refs), refs
+    for name in ("editor.js", "view3d.js", "editor.css"):
+        text = client.get(f"/static/{name}").text
+        assert not re.search(r"https?://(?!www\.w3\.org/2000/svg)", text), name
+
+
+# --- the API ---------------------------------------------------------------------------
+
+
+def test_state_curves_are_the_geometry_stage_splines(client):
+    state = client.get("/api/state").json()
+    assert state["problems"] == [] and state["dirty"] is False
+    sb = load(SPECS / "puff.yaml")
+    for k, kf in enumerate(sb.balloons[0].keyframes):
+        drawn = state["sections"][0][k]
+        if kf.pole:
+            assert drawn is None
+            continue
+        spline = closed_section(kf.points)
+        t = api.section_parameters(spline.x)
+        np.testing.assert_allclose(np.array(drawn["curve"]), spline(t), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.array(drawn["curve"])[:: api.SAMPLES_PER_SPAN][:-1], kf.points, atol=1e-12)
+    tl = state["timeline"]
+    assert tl["frames"] == 48 and tl["tracks"] == [{"balloon": "red", "action": "puff", "first": 1, "last": 48}]
+
+
+def test_edit_then_curve_then_mesh_then_save_round_trip(client, spec):
+    before = spec.read_text()
+    r = client.post("/api/edit", json={"ops": [{"op": "set", "path": KF + [5, "points", 0], "value": [0.95, 0.05]}]})
+    assert r.status_code == 200
+    state = r.json()
+    assert state["dirty"] is True and state["problems"] == []
+    pts = np.array(state["values"]["balloons"][0]["keyframes"][5]["points"], dtype=float)
+    spline = closed_section(pts)
+    np.testing.assert_allclose(state["sections"][0][5]["curve"], spline(api.section_parameters(spline.x)), atol=1e-12)
+    assert spec.read_text() == before                          # a draft until saved
+
+    mesh = client.get("/api/mesh?frame=30").json()
+    draft = load(spec)                                        # the file, not the draft...
+    assert draft.balloons[0].keyframes[5].points[0].tolist() == [0.8, 0.0]
+    from povballoon.storyboard import loads
+    edited = loads(before.replace("[[0.80, 0], [0, 0.80]", "[[0.95, 0.05], [0, 0.80]"), str(spec))
+    tri = FrameBuilder(edited).mesh(edited.balloons[0], 30)   # ...the mesh is the draft's
+    np.testing.assert_allclose(np.array(mesh["balloons"][0]["vertices"]).reshape(-1, 3), tri.vertices, atol=6e-6)
+    assert mesh["balloons"][0]["faces"] == tri.faces.ravel().tolist()
+
+    saved = client.post("/api/save", json={"version": state["version"]})
+    assert saved.status_code == 200 and saved.json()["dirty"] is False
+    after = spec.read_text()
+    changed = [(a, b) for a, b in zip(before.splitlines(), after.splitlines()) if a != b]
+    assert len(before.splitlines()) == len(after.splitlines())
+    assert changed == [(
+        "      - {at: 1.50, points: [[0.80, 0], [0, 0.80], [-0.80, 0], [0, -0.80]], moduli: [2.0, 2.2, 2.0, 2.2]}",
+        "      - {at: 1.50, points: [[0.95, 0.05], [0, 0.80], [-0.80, 0], [0, -0.80]], moduli: [2.0, 2.2, 2.0, 2.2]}")]
+
+
+def test_the_mesh_changes_with_the_frame(client):
+    a = np.array(client.get("/api/mesh?frame=1").json()["balloons"][0]["vertices"])
+    b = np.array(client.get("/api/mesh?frame=48").json()["balloons"][0]["vertices"])
+    assert a.shape == b.shape and np.abs(a - b).max() > 0.05   # puffed up
+    assert client.get("/api/mesh?frame=49").status_code == 400
+    assert client.get("/api/mesh?frame=x").status_code == 400
+
+
+def test_invalid_draft_is_shown_and_not_saved(client, spec):
+    before = spec.read_bytes()
+    r = client.post("/api/edit", json={"ops": [{"op": "set", "path": KF + [4, "points", 1], "value": [-0.3, -1.0]}]})
+    state = r.json()
+    assert r.status_code == 200
+    assert [p["text"] for p in state["problems"]] == [
+        "puff.yaml:26:28: balloons[0].keyframes[4].points: cross-section crosses itself near (0.57, -0.23)"]
+    assert state["sections"][0][4]["curve"]                # still drawn, to see the crossing
+    assert client.get("/api/mesh?frame=1").status_code == 409
+    refused = client.post("/api/save", json={})
+    assert refused.status_code == 422
+    assert "crosses itself" in refused.json()["problems"][0]
+    assert spec.read_bytes() == before
+
+
+def test_outside_edit_is_seen_and_never_overwritten(client, spec):
+    client.post("/api/edit", json={"ops": [{"op": "set", "path": KF + [4, "at"], "value": 0.96}]})
+    assert client.get("/api/disk").json()["changed"] is False
+    outside = spec.read_text().replace("title: 紅氣球", "title: 藍氣球")
+    spec.write_text(outside)
+    assert client.get("/api/disk").json()["changed"] is True
+    r = client.post("/api/save", json={})
+    assert r.status_code == 409 and r.json()["conflict"] is True
+    assert spec.read_text() == outside
+    state = client.post("/api/reload", json={}).json()
+    assert state["values"]["title"] == "藍氣球" and state["dirty"] is False
+    assert state["values"]["balloons"][0]["keyframes"][4]["at"] == 0.95
+    assert client.get("/api/disk").json()["changed"] is False
+
+
+def test_stale_version_is_refused(client):
+    r = client.post("/api/edit", json={"version": "0" * 64,
+                                       "ops": [{"op": "set", "path": KF + [4, "at"], "value": 0.96}]})
+    assert r.status_code == 409
+
+
+def test_bad_bodies(client):
+    assert client.post("/api/edit", content=b"not json").status_code == 400
+    assert client.post("/api/edit", json=[1, 2]).status_code == 400
+    assert client.post("/api/edit", json={"ops": [{"op": "set", "path": ["nope", 3], "value": 1}]}).status_code == 400
+    assert client.post("/api/render", json={"frame": 0}).status_code == 400
+
+
+@pytest.mark.povray
+def test_render_button_renders_the_frame_through_the_pipeline(client, tmp_path):
+    r = client.post("/api/render", json={"frame": 24})
+    assert r.status_code == 200, r.text
+    done = r.json()
+    assert done["cached"] is False
+    png = client.get(done["url"])
+    assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    from PIL import Image
+    import io
+    img = Image.open(io.BytesIO(png.content)).convert("RGB")
+    assert img.size == (240, 180)                             # preview: half of 480x360
+    r, g, b = img.getpixel((120, 80))                         # the red balloon in the middle
+    assert r > 120 and g < 90 and b < 90, (r, g, b)
+    again = client.post("/api/render", json={"frame": 24}).json()
+    assert again["cached"] is True                            # the manifest cache
+
+
+# --- the command ------------------------------------------------------------------------
+
+
+def _start(spec: Path, *extra: str) -> tuple[subprocess.Popen, str]:
+    proc = subprocess.Popen([sys.executable, "-m", "povballoon", "edit", str(spec), "--no-browser", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    return proc, line
+
+
+def test_edit_prints_one_url_line_and_stops_cleanly_on_sigterm(spec):
+    proc, line = _start(spec)
+    try:
+        m = re.fullmatch(r"povballoon editor: http://127\.0\.0\.1:([0-9]+)/\?token=([A-Za-z0-9_-]{20,})\n", line)
+        assert m, line
+        port, token = int(m.group(1)), m.group(2)
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+        conn.request("GET", f"/api/state?token={token}")
+        assert conn.getresponse().status == 200
+        conn.close()
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+        conn.request("GET", f"/api/state?token={token}", headers={"Host": f"attacker.example:{port}"})
+        assert conn.getresponse().status == 403
+        conn.close()
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+        conn.request("GET", "/api/state")
+        assert conn.getresponse().status == 403
+        conn.close()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    assert out == ""                                          # the URL line was the only one
+    assert "Traceback" not in err
+
+
+def test_edit_stops_cleanly_on_ctrl_c(spec):
+    proc, line = _start(spec)
+    assert line.startswith("povballoon editor: http://127.0.0.1:")
+    proc.send_signal(signal.SIGINT)
+    _out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0 and "Traceback" not in err
+
+
+def test_edit_port_in_use_is_a_message(spec):
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        port = s.getsockname()[1]
+        proc = subprocess.run([sys.executable, "-m", "povballoon", "edit", str(spec), "--no-browser",
+                               "--port", str(port)], capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith(f"povballoon: --port: cannot listen on 127.0.0.1:{port}")
+    assert proc.stdout == ""
+
+
+def test_edit_missing_file_is_a_message(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "povballoon", "edit", str(tmp_path / "none.yaml"),
+                           "--no-browser"], capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2 and "not a storyboard file" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_timeline_marks_the_burst_frame_and_the_mesh_is_gone_after_it(tmp_path):
+    spec = tmp_path / "burst.yaml"
+    shutil.copy(SPECS / "burst.yaml", spec)
+    work = tmp_path / "work"
+    work.mkdir()
+    sb = load(spec)
+    burst_frame = FrameBuilder(sb).burst(sb.balloons[0]).frame
+    with TestClient(make_app(Editor(spec, "burst.yaml", work), TOKEN, PORT),
+                    base_url=f"http://127.0.0.1:{PORT}", headers={"X-Povballoon-Token": TOKEN}) as c:
+        tl = c.get("/api/state").json()["timeline"]
+        assert tl["bursts"] == {"red": burst_frame}
+        before = c.get(f"/api/mesh?frame={burst_frame - 1}").json()["balloons"][0]
+        after = c.get(f"/api/mesh?frame={burst_frame}").json()["balloons"][0]
+    assert before["burst"] is False and len(before["faces"]) > 0
+    assert after["burst"] is True                                  # the shreds fly
+    builder = FrameBuilder(sb)
+    shreds = builder.shreds(sb.balloons[0], burst_frame)
+    np.testing.assert_allclose(np.reshape(after["vertices"], (-1, 3)), shreds.vertices, atol=6e-6)
+    assert after["faces"] == shreds.faces.ravel().tolist()
+
+
+def test_curve_of_dragged_points_leaves_the_draft_alone(client):
+    version = client.get("/api/state").json()["version"]
+    pts = [[0.8, 0.1], [0, 0.8], [-0.8, 0], [0, -0.8]]
+    section = client.post("/api/curve", json={"points": pts}).json()["section"]
+    spline = closed_section(np.array(pts))
+    np.testing.assert_allclose(section["curve"], spline(api.section_parameters(spline.x)), atol=1e-12)
+    assert section["span"][:api.SAMPLES_PER_SPAN] == [0] * api.SAMPLES_PER_SPAN
+    assert client.post("/api/curve", json={"points": [[0, 0], [0, 0], [1, 1]]}).json()["section"] is None
+    assert client.post("/api/curve", json={"points": [[0, 0], [1, 0]]}).json()["section"] is None
+    assert client.post("/api/curve", json={"points": "no"}).status_code == 400
+    assert client.get("/api/state").json()["version"] == version
