@@ -15,9 +15,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-CHROMIUM = os.environ.get("POVBALLOON_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+from web.three_view import CHROMIUM_ARGS, chromium_path   # one launch recipe for the test browsers
+
+CHROMIUM = os.environ.get("POVBALLOON_CHROMIUM") or chromium_path() or "/usr/bin/chromium"
 URL_LINE = re.compile(r"povballoon editor: (http://127\.0\.0\.1:([0-9]+)/\?token=[A-Za-z0-9_-]+)\n")
 
 
