@@ -24,6 +24,7 @@ storyboard loader itself, so the editor's errors are the compiler's errors.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -93,7 +94,6 @@ def _scalar_text(value) -> str:
 
 def _quoted(text: str) -> str:
     """A YAML double-quoted string (JSON's escapes are YAML's)."""
-    import json
     return json.dumps(text, ensure_ascii=False)
 
 
