@@ -291,7 +291,11 @@ def test_edit_prints_one_url_line_and_stops_cleanly_on_sigterm(spec):
         conn.close()
     finally:
         proc.send_signal(signal.SIGTERM)
-        out, err = proc.communicate(timeout=20)
+        try:
+            out, err = proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
     assert proc.returncode == 0, err
     assert out == ""                                          # the URL line was the only one
     assert "Traceback" not in err
@@ -299,9 +303,14 @@ def test_edit_prints_one_url_line_and_stops_cleanly_on_sigterm(spec):
 
 def test_edit_stops_cleanly_on_ctrl_c(spec):
     proc, line = _start(spec)
-    assert line.startswith("povballoon editor: http://127.0.0.1:")
-    proc.send_signal(signal.SIGINT)
-    _out, err = proc.communicate(timeout=20)
+    try:
+        assert line.startswith("povballoon editor: http://127.0.0.1:")
+        proc.send_signal(signal.SIGINT)            # at once: before uvicorn listens for it
+        _out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 0 and "Traceback" not in err
 
 

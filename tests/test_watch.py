@@ -56,7 +56,11 @@ def test_watch_rerenders_changed_frames_on_save_and_stops_on_sigterm(tmp_path):
         _wait_for(proc, lines, "rendered 2 frame(s), 1 unchanged")
     finally:
         proc.send_signal(signal.SIGTERM)
-        rest, err = proc.communicate(timeout=30)
+        try:
+            rest, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            rest, err = proc.communicate()
     assert proc.returncode == 0, err
     assert "timeline[0].pressure" in err and "Traceback" not in err
     assert err.rstrip().endswith("povballoon: stopped watching")

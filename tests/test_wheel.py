@@ -118,5 +118,9 @@ def test_the_installed_wheel_serves_the_editor_page(installed, tmp_path):
             conn.close()
     finally:
         proc.send_signal(signal.SIGTERM)
-        proc.communicate(timeout=20)
+        try:
+            proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 0
