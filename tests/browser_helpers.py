@@ -45,8 +45,13 @@ class EditorSession:
         self.url, self.port = m.group(1), int(m.group(2))
         self.origin = f"http://127.0.0.1:{self.port}/"
         from playwright.sync_api import sync_playwright
-        self._pw = sync_playwright().start()
-        self.browser = self._pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            self._pw = sync_playwright().start()
+            self.browser = self._pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        except BaseException:
+            self.proc.kill()
+            self.proc.communicate()
+            raise
         self.context = self.browser.new_context(viewport={"width": viewport[0], "height": viewport[1]})
         self.requests: list[str] = []
         self.errors: list[str] = []

@@ -38,9 +38,11 @@ def spec(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def session(spec):
     s = EditorSession(spec)
-    s.open()
-    yield s
-    s.close()
+    try:
+        s.open()
+        yield s
+    finally:
+        s.close()
 
 
 def select_keyframe(session, index: int) -> None:
