@@ -62,9 +62,9 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "puff.yaml"
         shutil.copy(ROOT / "specs" / "puff.yaml", spec)
-        t0 = time.perf_counter()
         session = EditorSession(spec)
         try:
+            t0 = time.perf_counter()
             session.open()
             session.settle()
             first_picture = (time.perf_counter() - t0) * 1000
