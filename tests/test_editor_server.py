@@ -365,3 +365,28 @@ def test_curve_of_dragged_points_leaves_the_draft_alone(client):
     assert client.post("/api/curve", json={"points": [[0, 0], [1, 0]]}).json()["section"] is None
     assert client.post("/api/curve", json={"points": "no"}).status_code == 400
     assert client.get("/api/state").json()["version"] == version
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in SPECS.glob("*.yaml")))
+def test_the_editor_opens_every_shipped_spec(name, tmp_path):
+    """Curved spines, SVG and pinch keyframes, several balloons: state, curves and a mesh."""
+    spec = tmp_path / name
+    shutil.copy(SPECS / name, spec)
+    for extra in SPECS.iterdir():                      # the files a spec names (SVG sections, images)
+        if extra.is_dir():
+            shutil.copytree(extra, tmp_path / extra.name, dirs_exist_ok=True)
+    work = tmp_path / "work"
+    work.mkdir()
+    with TestClient(make_app(Editor(spec, name, work), TOKEN, PORT),
+                    base_url=f"http://127.0.0.1:{PORT}", headers={"X-Povballoon-Token": TOKEN}) as c:
+        state = c.get("/api/state").json()
+        assert state["problems"] == [], state["problems"]
+        sb = load(spec)
+        for b, balloon in enumerate(sb.balloons):
+            raw = state["values"]["balloons"][b]["keyframes"]
+            for k, kf in enumerate(raw):
+                drawn = state["sections"][b][k]
+                assert (drawn is not None) == isinstance(kf.get("points"), list)
+        mesh = c.get("/api/mesh?frame=1")
+        assert mesh.status_code == 200
+        assert [m["id"] for m in mesh.json()["balloons"]] == [b.id for b in sb.balloons]

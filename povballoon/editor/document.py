@@ -129,12 +129,15 @@ Splice = tuple[int, int, str]       # replace text[start:end] by the string
 class Document:
     """One version of the storyboard text (immutable; an edit makes a new one).
 
-    file: the name used in messages (as the user wrote it on the command line).
+    file: the name used in messages (as the user wrote it on the command line);
+    base: the folder its relative paths (images, fonts, SVG sections) start from
+    (default: the folder of ``file``).
     """
 
     text: str
     file: str
     bom: bool = False
+    base: str | None = None
 
     @classmethod
     def read(cls, path: str | Path, file: str | None = None) -> "Document":
@@ -143,7 +146,7 @@ class Document:
             raise EditError(f"{path}: file too large for the editor (limit {MAX_BYTES} bytes)")
         bom = data.startswith(b"\xef\xbb\xbf")
         text = data[3:].decode("utf-8") if bom else data.decode("utf-8")
-        return cls(text, str(path) if file is None else file, bom)
+        return cls(text, str(path) if file is None else file, bom, base=str(Path(path).resolve().parent))
 
     @property
     def data(self) -> bytes:
@@ -158,7 +161,7 @@ class Document:
     @cached_property
     def _checked(self):
         """One parse and validation by the storyboard loader: (tree, storyboard, problems)."""
-        return check_text(self.text, self.file)
+        return check_text(self.text, self.file, self.base)
 
     @property
     def storyboard(self) -> Storyboard | None:
@@ -226,7 +229,7 @@ class Document:
                 splices = doc._delete(path)
             else:
                 raise EditError(f"edit {op!r}: op must be set, insert or delete")
-            doc = Document(_spliced(doc.text, splices), doc.file, doc.bom)
+            doc = Document(_spliced(doc.text, splices), doc.file, doc.bom, doc.base)
         return doc
 
     def _set(self, path: list, value) -> list[Splice]:
