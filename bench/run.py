@@ -11,7 +11,9 @@ Prints, with the machine it ran on:
    POV-Ray's parse and trace CPU, for the default storyboard and the stress
    storyboard (the default at resolution 400 x 250, ~200k triangles);
 4. an unchanged re-render's time as a fraction of the first render's;
-5. peak memory of compiling a 100- and a 1,000-frame storyboard.
+5. peak memory of compiling a 100- and a 1,000-frame storyboard;
+6. issue 14's figures (bench/cost.py): POV-Ray CPU and PSNR per frame against
+   the scene before issue 14, own CPU at 200k triangles, start-up, disk.
 
 Wall times are only as good as the machine is quiet: the CPU other processes
 used during each measurement is printed beside it.  Runs in a few minutes.
@@ -39,7 +41,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from povballoon import emit, povtext                                        # noqa: E402
+from povballoon.scene import emit, povtext                                  # noqa: E402
 from povballoon.scene.build import FrameBuilder                                  # noqa: E402
 from povballoon.geometry.surface import triangulate                         # noqa: E402
 from povballoon.pipeline import (LocalBackend, RenderPlan, available_cores, default_plan,  # noqa: E402
@@ -388,7 +390,11 @@ def bench_memory(work: Path) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--skip-strategies", action="store_true", help="do not compare the parallel strategies")
+    parser.add_argument("--only-cost", action="store_true", help="only issue 14's figures (bench/cost.py)")
     args = parser.parse_args()
+    if args.only_cost:
+        import cost
+        return cost.main([])
     start = time.perf_counter()
     print("povballoon bench (issue 5)")
     print(f"  machine: {cpu_model()}, {available_cores()} cores, {platform.system()} {platform.release()}")
@@ -414,6 +420,8 @@ def main() -> int:
                       (first["parse"], first["trace"]), work)
         bench_rerender(first)
         bench_memory(work)
+    import cost                                  # bench/cost.py, beside this file
+    cost.main([])
     print(f"\nbench finished in {time.perf_counter() - start:.0f} s")
     return 0
 

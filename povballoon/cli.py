@@ -4,6 +4,7 @@
     povballoon compile SPEC.yaml -o DIR
     povballoon render SPEC.yaml -o DIR [--frames 1-10,20] [--jobs N] [--quality preview|final]
                                        [--force] [--quiet] [--scheduler ADDRESS] [--onion [STAGES]]
+                                       [--pov-files keep|gzip|drop]
     povballoon export-mesh SPEC.yaml --frame N --balloon ID -o FILE.obj   (+ FILE.mtl, FILE_skin.png)
     povballoon export-mesh SPEC.yaml (--frame N | --all-frames) --balloon ID -o FILE.glb
     povballoon schema
@@ -106,12 +107,11 @@ def _load(args):
     With ``--strict`` a warning is an error: they are raised together (exit 2)
     before anything is written.
     """
-    from .scene.build import FrameBuilder
     from .scene.lint import storyboard_warnings
     from .storyboard import load
 
     sb = load(args.spec)
-    found = storyboard_warnings(FrameBuilder(sb))
+    found = storyboard_warnings(sb)
     if found and getattr(args, "strict", False):
         raise StoryboardError(found)
     for warning in found:
@@ -154,7 +154,7 @@ def cmd_render(args) -> int:
         with Progress(len(frames), mode="quiet" if args.quiet else "auto") as progress:
             report = render_frames(sb, out_dir, frames, jobs=args.jobs, quality=args.quality,
                                    force=args.force, progress=progress, scheduler=args.scheduler,
-                                   onion=args.onion)
+                                   onion=args.onion, pov_files=args.pov_files)
         if not args.quiet:
             made = [p.name for p in report.outputs] + [f"{p.name} (unchanged)" for p in report.outputs_cached]
             tail = f"; {', '.join(made)}" if made else ""
@@ -269,6 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
                            help="also write onion_skin.png: STAGES stages overlaid, fading (default 5)")
             p.add_argument("--watch", action="store_true",
                            help="keep running: re-render the changed frames whenever SPEC.yaml is saved")
+            p.add_argument("--pov-files", choices=("keep", "gzip", "drop"), default="keep",
+                           help="what to keep of each frame's .pov once it is rendered: keep it (default), "
+                                "gzip it to frame_NNNN.pov.gz, or drop it; unchanged frames stay cached")
         p.set_defaults(func=func)
 
     p = sub.add_parser("export-mesh", help="write one balloon as OBJ (+ MTL) or glTF binary (GLB)")

@@ -22,6 +22,7 @@ the default.
 from __future__ import annotations
 
 import contextlib
+import gzip
 import math
 import os
 import queue
@@ -29,22 +30,32 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, Protocol
+from typing import TYPE_CHECKING, Callable, Iterable, Iterator, Protocol
 
-from .output import animate
 from .atomic import FolderBusy, folder_lock, write_atomic, write_if_changed
 from .render.cache import Manifest, SceneInputs, file_digest, frame_key, source_key, storyboard_digest
 from .errors import RenderError
-from .scene.build import FrameBuilder
 from .progress import Progress
 from .render.povray import (BatchJob, ProcessSet, RenderSettings, RenderStats, povray_executable, povray_version,
                      render_batch)
 from .storyboard.model import Storyboard
 
-__all__ = ["QUALITIES", "frame_name", "write_atomic", "compile_frames", "render_settings",
+if TYPE_CHECKING:    # imported where needed: an unchanged re-render builds no frame
+    from .scene.build import FrameBuilder
+
+__all__ = ["QUALITIES", "POV_FILES", "frame_name", "write_atomic", "compile_frames", "render_settings",
            "RenderPlan", "default_plan", "render_frames", "RenderReport"]
 
 QUALITIES = ("preview", "final")
+#: what ``render`` leaves of each frame's ``.pov`` once the frame is rendered: ``keep``
+#: it, ``gzip`` it to ``frame_NNNN.pov.gz`` (about a quarter of the size; ``zcat``
+#: reads it back), or ``drop`` it.  The cache keys on the text's digest kept in the
+#: manifest, so unchanged frames stay cached either way; a frame rendered again gets
+#: its text back from the ``.gz``, or generates it.  ``compile`` always writes ``.pov``.
+POV_FILES = ("keep", "gzip", "drop")
+#: gzip level of ``--pov-files gzip``: level 1 packs the default storyboard's scenes to 26%
+#: in 12 ms a frame; level 6 to 21% in 86 ms (6% of the frame's POV-Ray time)
+GZIP_LEVEL = 1
 SCENE_INCLUDE = "scene.inc"
 
 
@@ -72,6 +83,8 @@ def _frame_texts(builder: FrameBuilder, out_dir: Path, frames: Iterable[int]) ->
 
 def compile_frames(storyboard: Storyboard, out_dir: Path, frames: Iterable[int]) -> list[Path]:
     """Write ``scene.inc``, textures and ``frame_NNNN.pov`` for ``frames``; return the .pov paths."""
+    from .scene.build import FrameBuilder
+
     builder = FrameBuilder(storyboard)
     out_dir = Path(out_dir)
     with _exclusive(out_dir):
@@ -331,7 +344,7 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
                   jobs: int | None = None, quality: str = "final", force: bool = False,
                   progress: Progress | str = "quiet", scheduler: str | None = None,
                   plan: RenderPlan | None = None, backend: Backend | None = None,
-                  assemble: bool = True, onion: int | None = None) -> RenderReport:
+                  assemble: bool = True, onion: int | None = None, pov_files: str = "keep") -> RenderReport:
     """Compile then render ``frames`` (default: all) into ``out_dir/frame_NNNN.png``.
 
     jobs: cores to use (default all); plan: override the measured default plan;
@@ -341,8 +354,11 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
     assemble: write the animation outputs when every frame of the storyboard is
     rendered (with a ``frames`` subset they are skipped: a GIF made of some new
     and some stale frames would mislead); onion: also an onion-skin still of
-    that many stages.
+    that many stages; pov_files: what to keep of each frame's scene once it is rendered
+    (:data:`POV_FILES`).
     """
+    if pov_files not in POV_FILES:
+        raise ValueError(f"pov_files: one of {', '.join(POV_FILES)} (got {pov_files!r})")
     out_dir = Path(out_dir)
     total = storyboard.output.frames
     frames = list(range(1, total + 1)) if frames is None else sorted(set(frames))
@@ -358,22 +374,95 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
     try:
         with _exclusive(out_dir):
             return _render(storyboard, out_dir, frames, backend, quality=quality, force=force,
-                           progress=progress, assemble=assemble, onion=onion, start=start)
+                           progress=progress, assemble=assemble, onion=onion, start=start,
+                           pov_files=pov_files)
     finally:
         if own_backend and hasattr(backend, "close"):
             backend.close()
 
 
+class _LazyBuilder:
+    """A FrameBuilder made on first use: a render whose frames are all known builds none
+    (and so imports neither the deformation nor the emission stage)."""
+
+    def __init__(self, storyboard: Storyboard):
+        self.storyboard = storyboard
+        self._builder: FrameBuilder | None = None
+
+    def __getattr__(self, name: str):
+        if self._builder is None:
+            from .scene.build import FrameBuilder
+
+            self._builder = FrameBuilder(self.storyboard)
+        return getattr(self._builder, name)
+
+
+def _gzipped(pov: Path) -> Path:
+    return pov.with_name(pov.name + ".gz")
+
+
+def _restore_pov(pov: Path, expected: str) -> bool:
+    """Make sure ``pov`` holds the text of digest ``expected`` (from its ``.gz`` if need be);
+    False when neither file has it (the caller generates it again)."""
+    from .render.cache import digest
+
+    try:
+        if pov.stat().st_size > 0 and file_digest(pov) == expected:
+            return True
+    except OSError:
+        pass
+    try:
+        text = gzip.decompress(_gzipped(pov).read_bytes())
+    except (OSError, EOFError, gzip.BadGzipFile):
+        return False
+    if digest(text) != expected:
+        return False
+    write_atomic(pov, text)
+    return True
+
+
+def _store_pov(pov: Path, expected: str, pov_files: str, manifest: Manifest) -> bool:
+    """Leave a rendered frame's scene on disk as ``pov_files`` says (see POV_FILES).
+
+    Cheap when it already is: a kept ``.pov`` whose size and modification time
+    are those the manifest noted when it last held the expected text is not
+    read again (one edited by hand changes them, and is made again).  False
+    when the text must be generated again (a ``.pov`` that is missing or not
+    the expected text, and no good ``.gz``).
+    """
+    gz = _gzipped(pov)
+    if pov_files == "drop":
+        pov.unlink(missing_ok=True)
+        gz.unlink(missing_ok=True)
+        return True
+    if pov_files == "keep":
+        if not gz.exists() and manifest.same_stat(pov):
+            return True
+        if not _restore_pov(pov, expected):
+            return False
+        gz.unlink(missing_ok=True)
+        manifest.note_stat(pov)
+        return True
+    # gzip: deterministic bytes (no time stamp, no name), so the same text gives the same file
+    if gz.is_file() and not pov.exists():
+        return True
+    if not _restore_pov(pov, expected):
+        return False
+    write_atomic(gz, gzip.compress(pov.read_bytes(), compresslevel=GZIP_LEVEL, mtime=0))
+    pov.unlink()
+    return True
+
+
 def _render(storyboard: Storyboard, out_dir: Path, frames: list[int], backend: Backend, *,
             quality: str, force: bool, progress: Progress | str, assemble: bool, onion: int | None,
-            start: float) -> RenderReport:
+            start: float, pov_files: str = "keep") -> RenderReport:
     total = storyboard.output.frames
     settings = replace(render_settings(storyboard, quality), threads=backend.threads)
     options = settings.image_options()
     manifest = Manifest.load(out_dir)
     version = backend.povray_version(manifest)          # no POV-Ray: fails before writing anything
     out_dir.mkdir(parents=True, exist_ok=True)
-    builder = FrameBuilder(storyboard)
+    builder = _LazyBuilder(storyboard)
     board = storyboard_digest(storyboard)
     scene_source = source_key(board, 0)               # "frame 0": what all frames share
     if manifest.known_files("scene", scene_source, out_dir) is None:
@@ -384,29 +473,33 @@ def _render(storyboard: Storyboard, out_dir: Path, frames: list[int], backend: B
     bar = Progress(len(frames), mode=progress) if own_progress else progress
     last_save = [time.monotonic()]
 
-    def texts() -> Iterator[tuple[int, Path, bytes]]:
-        """Each frame's text: read back when made from the same source before, else generated."""
+    def generate(frame: int, pov: Path, source: str) -> bytes:
+        text = builder.frame_pov(frame).encode("utf-8")
+        write_if_changed(pov, text)
+        _gzipped(pov).unlink(missing_ok=True)          # a stale compressed copy
+        manifest.record_files(pov.stem, source, {pov.name: text}, inputs.of(text))
+        return text
+
+    def jobs_to_render() -> Iterator[FrameJob]:
+        """Frames to render.  A frame made from the same source before is decided on the
+        digest and inputs the manifest remembers, without reading (or having) its .pov;
+        its text is only needed when it is rendered again."""
         for frame in frames:
             pov = out_dir / frame_name(frame, ".pov")
             source = source_key(board, frame)
-            known = manifest.known_files(pov.stem, source, out_dir)
-            if known is not None:
-                text = known[pov.name]
-            else:
-                text = builder.frame_pov(frame).encode("utf-8")
-                write_if_changed(pov, text)
-                manifest.record_files(pov.stem, source, {pov.name: text})
-            yield frame, pov, text
-
-    def jobs_to_render() -> Iterator[FrameJob]:
-        for frame, pov, text in texts():
-            names = inputs.of(text)
-            key = frame_key(text, inputs.digests(names), options, version)
+            known = manifest.made_from(pov.stem, source)
+            if known is None:
+                generate(frame, pov, source)
+                known = manifest.made_from(pov.stem, source)
+            files, names = known
+            key = frame_key(files[pov.name], inputs.digests(names), options, version)
             png = pov.with_suffix(".png")
             if not force and manifest.is_current(frame, key, png):
                 report.cached.append(frame)
                 bar.add_cached()
                 continue
+            if not _restore_pov(pov, files[pov.name]):
+                generate(frame, pov, source)
             yield FrameJob(frame, pov, png, key, tuple(names))
 
     def on_done(job: FrameJob, stats: RenderStats) -> None:
@@ -420,6 +513,12 @@ def _render(storyboard: Storyboard, out_dir: Path, frames: list[int], backend: B
 
     try:
         backend.run(jobs_to_render(), settings, on_done, bar.started, expected=len(frames))
+        for frame in frames:
+            pov = out_dir / frame_name(frame, ".pov")
+            files = manifest.made_from(pov.stem, source_key(board, frame))[0]
+            if not _store_pov(pov, files[pov.name], pov_files, manifest):
+                generate(frame, pov, source_key(board, frame))
+                _store_pov(pov, files[pov.name], pov_files, manifest)
     finally:
         manifest.save()
         if own_progress:
@@ -441,6 +540,8 @@ def _render(storyboard: Storyboard, out_dir: Path, frames: list[int], backend: B
 def _assemble(storyboard: Storyboard, out_dir: Path, manifest: Manifest, report: RenderReport,
               onion: int | None, bar: Progress) -> None:
     """The animation outputs, each skipped when its key (frame PNGs + options) is unchanged."""
+    from .output import animate
+
     total = storyboard.output.frames
     pngs = [out_dir / frame_name(f, ".png") for f in range(1, total + 1)]
     digests = [manifest.frames[f].png for f in range(1, total + 1)]

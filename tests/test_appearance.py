@@ -178,12 +178,12 @@ def test_regions_paint_faces_by_their_uv_centroid_later_ones_on_top():
     assert inside_tri.any() and np.all(r[inside_tri] == 4)
 
 
-def test_palette_holds_only_used_textures_and_corners_index_it():
+def test_blended_palette_holds_only_used_textures_and_corners_index_it():
     s = sphere()
     mesh = triangulate(s)
     thickness = np.linspace(1.0, 0.3, len(s.vertices))
     material = SimpleNamespace(color=(0.85, 0.05, 0.1), filter=0.3, transmit=0.0)
-    params = A.ThinningParams(levels=8)
+    params = A.ThinningParams(levels=8, blend=True)   # per-corner textures
     app = A.skin_appearance(material, [region(v=(0.0, 0.5))], mesh, thickness, params, linear_from_srgb)
     assert app.corner_textures.shape == mesh.faces.shape
     assert app.corner_textures.min() == 0 and app.corner_textures.max() == len(app.textures) - 1
@@ -218,3 +218,24 @@ def test_decal_aspect_on_a_sphere():
     aspect = A.decal_aspect(s, (0.0, 0.5), (0.4, 0.6))
     expected = (0.5 * 2 * np.pi * 0.98) / (0.2 * np.pi)
     assert aspect == pytest.approx(expected, rel=0.05)
+
+
+def test_by_default_each_face_wears_the_texture_of_its_corners_mean_level_gh14():
+    s = sphere()
+    mesh = triangulate(s)
+    thickness = np.linspace(1.0, 0.3, len(s.vertices))
+    material = SimpleNamespace(color=(0.85, 0.05, 0.1), filter=0.3, transmit=0.0)
+    app = A.skin_appearance(material, [], mesh, thickness, A.ThinningParams(levels=8), linear_from_srgb)
+    assert np.all(app.corner_textures == app.corner_textures[:, :1])          # one texture per face
+    level, _ = A.quantise(thickness, 8)
+    tex = np.array([t.level for t in app.textures])[app.corner_textures[:, 0]]
+    np.testing.assert_array_equal(tex, np.rint(level[mesh.faces].mean(axis=1)))
+    assert len({(t.region, t.level) for t in app.textures}) == len(app.textures)
+
+
+def test_vertex_areas_sum_to_three_times_the_surface_area_of_a_sphere():
+    s = sphere()
+    faces = triangulate(s).faces
+    a, b, c = (s.vertices[faces[:, k]] for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
+    np.testing.assert_allclose(A.vertex_areas(s).sum(), 3 * area, rtol=1e-12)

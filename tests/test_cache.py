@@ -6,7 +6,8 @@ import json
 
 import pytest
 
-from povballoon.render.cache import MANIFEST_NAME, Manifest, SceneInputs, frame_key, storyboard_digest
+from povballoon.render.cache import (CACHE_FORMAT, MANIFEST_NAME, Manifest, SceneInputs, digest, frame_key,
+                                     storyboard_digest)
 from povballoon.pipeline import render_frames
 from povballoon.storyboard import load, loads
 
@@ -89,7 +90,7 @@ def test_corrupt_or_foreign_manifest_means_render_everything(tmp_path):
     render_frames(load(STRIP), tmp_path, backend=backend)
     assert backend.rendered == [1, 2, 3, 4, 5, 6]
     data = json.loads((tmp_path / MANIFEST_NAME).read_text())
-    assert data["format"] == 1 and sorted(data["frames"]) == [f"{f:04d}" for f in range(1, 7)]
+    assert data["format"] == CACHE_FORMAT and sorted(data["frames"]) == [f"{f:04d}" for f in range(1, 7)]
     assert not list(tmp_path.glob(f".{MANIFEST_NAME}.*"))                  # written atomically
 
 
@@ -117,10 +118,11 @@ def test_scene_inputs_follow_includes_and_textures(tmp_path):
     text = b'#include "scene.inc"\ntext { ttf "nonexistent.ttf" "Hi" 1, 0 }\n#include "../escape.inc"\n'
     inputs = SceneInputs(tmp_path)
     assert inputs.of(text) == ["colors_x.inc", "scene.inc", "tex_a.png"]
-    key = frame_key(text, inputs.digests(inputs.of(text)), ["+W32"], "v")
+    key = frame_key(digest(text), inputs.digests(inputs.of(text)), ["+W32"], "v")
     (tmp_path / "tex_a.png").write_bytes(b"png2")
     fresh = SceneInputs(tmp_path)
-    assert frame_key(text, fresh.digests(fresh.of(text)), ["+W32"], "v") != key
+    assert frame_key(digest(text), fresh.digests(fresh.of(text)), ["+W32"], "v") != key
+    assert frame_key(digest(text + b" "), inputs.digests(inputs.of(text)), ["+W32"], "v") != key
 
 
 def test_storyboard_digest_sees_values_not_locations():
@@ -129,3 +131,40 @@ def test_storyboard_digest_sees_values_not_locations():
     assert storyboard_digest(a) == storyboard_digest(b)
     c = _edited("pressure: [0, 0.6]", "pressure: [0, 0.61]")
     assert storyboard_digest(c) != storyboard_digest(a)
+
+
+@pytest.mark.parametrize("mode", ["gzip", "drop"])
+def test_pov_files_gzipped_or_dropped_keep_the_cache_gh14(tmp_path, mode):
+    import gzip
+
+    from povballoon.pipeline import compile_frames
+
+    board = load(STRIP)
+    compile_frames(board, tmp_path / "compiled", range(1, 7))
+    render_frames(board, tmp_path / "out", backend=FakeBackend(), pov_files=mode)
+    out = tmp_path / "out"
+    assert not list(out.glob("frame_*.pov"))                              # nothing left as .pov
+    gz = sorted(out.glob("frame_*.pov.gz"))
+    if mode == "gzip":
+        assert [p.name for p in gz] == [f"frame_{f:04d}.pov.gz" for f in range(1, 7)]
+        for p in gz:                                                       # compile's text, exactly
+            assert gzip.decompress(p.read_bytes()) == (tmp_path / "compiled" / p.name[:-3]).read_bytes()
+        first = [p.read_bytes() for p in gz]
+    else:
+        assert gz == []
+    again = FakeBackend()
+    report = render_frames(board, out, backend=again, pov_files=mode)
+    assert again.rendered == [] and report.cached == [1, 2, 3, 4, 5, 6]   # still cached
+    if mode == "gzip":
+        assert [p.read_bytes() for p in sorted(out.glob("frame_*.pov.gz"))] == first   # deterministic
+    (out / "frame_0004.png").unlink()                                      # one frame to render again
+    again = FakeBackend()
+    render_frames(board, out, backend=again, pov_files=mode)
+    assert again.rendered == [4]
+    # back to keeping them: the .pov files are compile's again, nothing re-rendered
+    again = FakeBackend()
+    render_frames(board, out, backend=again)
+    assert again.rendered == [] and not list(out.glob("*.gz"))
+    for f in range(1, 7):
+        name = f"frame_{f:04d}.pov"
+        assert (out / name).read_bytes() == (tmp_path / "compiled" / name).read_bytes()

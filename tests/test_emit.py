@@ -192,3 +192,28 @@ def test_no_storyboard_string_becomes_pov_syntax(tmp_path):
     names = re.findall(r'"([^"]*)"', text)
     assert names and all(ASSET_NAME.match(n) or n == "scene.inc" for n in names), names
     assert set(names) <= {p.name for p in out.iterdir()}
+
+
+def test_adc_bailout_is_half_the_smallest_reflection_within_bounds_gh14():
+    import dataclasses
+
+    from povballoon.scene.emit import ADC_BAILOUT_MAX, POVRAY_ADC_BAILOUT, adc_bailout
+
+    from povballoon.scene.emit import scene_include
+    from povballoon.storyboard import load
+
+    board = load(Path(__file__).resolve().parent.parent / "specs" / "puff.yaml")
+
+    def with_reflection(r):
+        b = board.balloons[0]
+        return dataclasses.replace(board, balloons=(dataclasses.replace(
+            b, material=dataclasses.replace(b.material, reflection=r)),))
+
+    assert adc_bailout(with_reflection(0.04)) == 0.02
+    assert adc_bailout(with_reflection(0.01)) == 0.005
+    assert adc_bailout(with_reflection(0.5)) == ADC_BAILOUT_MAX
+    assert adc_bailout(with_reflection(0.0)) == ADC_BAILOUT_MAX          # nothing reflects
+    assert adc_bailout(with_reflection(0.001)) == round(POVRAY_ADC_BAILOUT, 6)
+    explicit = dataclasses.replace(board, output=dataclasses.replace(board.output, adc_bailout=0.1))
+    assert adc_bailout(explicit) == 0.1
+    assert "adc_bailout 0.1\n" in scene_include(explicit)

@@ -417,3 +417,27 @@ def test_checks_catch_holes_flips_and_degenerate_triangles():
     assert checks.volume(vertices, faces) == pytest.approx(4 / 3 * np.pi, rel=0.1)
     assert checks.edge_lengths(vertices, faces).shape == (3 * len(faces) // 2,)
     assert checks.euler_characteristic((vertices, faces)) == 2
+
+
+def test_vertex_normals_are_the_normalised_sum_of_face_cross_products_gh14():
+    from povballoon.geometry.surface import grid_faces, vertex_normals
+
+    rng = np.random.default_rng(14)
+    vertices = rng.standard_normal((6 * 9 + 2, 3))
+    faces = grid_faces(6, 9)
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    face_n = np.cross(b - a, c - a)
+    n = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(n, faces[:, k], face_n)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    np.testing.assert_allclose(vertex_normals(vertices, faces), n, atol=1e-12)
+    # the memo of read-only arrays answers for the same arrays only
+    vertices.flags.writeable = False
+    first = vertex_normals(vertices, faces)
+    moved = vertices + 1.0
+    moved.flags.writeable = False
+    np.testing.assert_allclose(vertex_normals(moved, faces), first, atol=1e-12)    # translation
+    scaled = np.array(vertices * [1.0, 2.0, 1.0])
+    scaled.flags.writeable = False
+    assert not np.allclose(vertex_normals(scaled, faces), first)

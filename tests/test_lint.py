@@ -118,3 +118,29 @@ def test_the_shipped_storyboards_have_no_warnings():
 
     for path in sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.yaml")):
         assert storyboard_warnings(FrameBuilder(load(path))) == [], path.name
+
+
+def test_check_of_the_default_storyboard_imports_no_scipy_and_builds_nothing_gh14():
+    """`povballoon check` stays quick (issue 14): scipy.interpolate alone takes ~0.7 s to
+    import, and the warnings of a storyboard without bursts or squashes need no frames."""
+    spec = Path(__file__).resolve().parent.parent / "specs" / "puff.yaml"
+    code = ("import sys\nfrom povballoon.cli import main\n"
+            f"assert main(['check', {str(spec)!r}]) == 0\n"
+            "print(sorted(m for m in sys.modules if m.startswith('scipy') or m == 'povballoon.scene.build'))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_adc_bailout_above_a_reflection_is_a_warning_gh14(tmp_path):
+    path = tmp_path / "s.yaml"
+    text = HEAD.replace("antialias: null}", "antialias: null, adc_bailout: 0.1}")
+    text += "    material: {color: [0.8, 0.1, 0.1], reflection: 0.04}\ntimeline: []\n"
+    path.write_text(text)
+    proc = povballoon("check", "s.yaml", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.strip() == (
+        "s.yaml:2:84: output.adc_bailout: warning: adc_bailout 0.1 is above the reflection 0.04 of "
+        "balloon 'ball': POV-Ray never traces that reflection (expected a value below 0.04, or null "
+        "for the automatic one)")
+    path.write_text(text.replace("adc_bailout: 0.1}", "adc_bailout: 0.03}"))
+    assert povballoon("check", "s.yaml", cwd=tmp_path).stderr == ""

@@ -25,13 +25,15 @@ from render_helpers import STRIP, FakeBackend
 
 def test_frames_stream_through_generation_and_rendering(tmp_path, monkeypatch):
     generated = []
-    real = pipeline.FrameBuilder.frame_pov
+    from povballoon.scene.build import FrameBuilder
+
+    real = FrameBuilder.frame_pov
 
     def spy(self, frame):
         generated.append(frame)
         return real(self, frame)
 
-    monkeypatch.setattr(pipeline.FrameBuilder, "frame_pov", spy)
+    monkeypatch.setattr(FrameBuilder, "frame_pov", spy)
     backend = FakeBackend(ahead=2)
     render_frames(load(STRIP), tmp_path, backend=backend)
     assert generated == [1, 2, 3, 4, 5, 6]

@@ -46,3 +46,19 @@ def test_softer_skin_gives_first():
     soft = Surface(s.rings, s.poles, s.u, s.v, moduli, s.pole_moduli)
     r = np.linalg.norm(puff(soft, 0.8).rings, axis=-1)
     assert r[:, : s.n_around // 2].min() > r[:, s.n_around // 2:].max()
+
+
+def test_four_neighbour_normals_are_the_thesis_sum_of_four_cross_products_gh14():
+    """N ∝ QA×QB + QB×QC + QC×QD + QD×QA, computed as the one product (A − C)×(B − D)."""
+    rng = np.random.default_rng(14)
+    s = uv_sphere(1.0, rings=10, around=12)
+    s = s.with_vertices(s.vertices + 0.05 * rng.standard_normal(s.vertices.shape))
+    rings, poles = s.rings, s.poles
+    R, A = rings.shape[:2]
+    up = np.concatenate([rings[1:], np.broadcast_to(poles[1], (1, A, 3))])
+    down = np.concatenate([np.broadcast_to(poles[0], (1, A, 3)), rings[:-1]])
+    qa, qb = np.roll(rings, -1, axis=1) - rings, up - rings
+    qc, qd = np.roll(rings, 1, axis=1) - rings, down - rings
+    n = np.cross(qa, qb) + np.cross(qb, qc) + np.cross(qc, qd) + np.cross(qd, qa)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    np.testing.assert_allclose(four_neighbour_normals(s)[1:-1], n.reshape(-1, 3), atol=1e-12)

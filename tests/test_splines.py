@@ -365,3 +365,20 @@ def test_periodic_pchip_interpolates_stays_in_range_and_wraps():
     between = values[(u > 0.45) & (u < 0.8)]
     assert between.min() >= 0.5 - 1e-14 and between.max() <= 2.0 + 1e-14
     np.testing.assert_array_equal(periodic_pchip(x, np.full(4, 2.5), u), 2.5)
+
+
+@pytest.mark.parametrize("points", SECTIONS, ids=IDS)
+def test_numpy_closed_section_is_scipys_periodic_spline_gh14(points):
+    """closed_section solves the periodic system itself (issue 14: `check` must not
+    import scipy.interpolate); it is scipy's CubicSpline(periodic) to rounding."""
+    from scipy.interpolate import CubicSpline
+
+    ours = closed_section(points)
+    t = chord_parameters(points)
+    theirs = CubicSpline(t, np.concatenate([points, points[:1]]), bc_type="periodic")
+    np.testing.assert_array_equal(ours.x, theirs.x)
+    np.testing.assert_allclose(ours.c, theirs.c, rtol=1e-10, atol=1e-12 * t[-1] ** -3)
+    s = np.linspace(-0.5 * t[-1], 2.3 * t[-1], 301)            # periodic beyond one turn too
+    for nu in range(4):
+        np.testing.assert_allclose(ours(s, nu), theirs(s, nu), rtol=1e-9, atol=1e-9)
+    assert ours(s.reshape(7, 43)).shape == (7, 43, 2)

@@ -9,11 +9,15 @@ from __future__ import annotations
 
 import functools
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse
 
 from ..geometry.checks import triangle_areas, volume
 from ..geometry.surface import Surface, grid_faces
+
+if TYPE_CHECKING:        # scipy.sparse is imported where it is used (start-up time)
+    import scipy.sparse
 
 
 def unit(v: np.ndarray) -> np.ndarray:
@@ -62,6 +66,8 @@ def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def edge_graph(vertices: np.ndarray, edges: np.ndarray) -> scipy.sparse.csr_matrix:
     """Symmetric sparse (n, n) matrix of Euclidean edge lengths, for Dijkstra."""
+    import scipy.sparse
+
     n = len(vertices)
     length = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
     length = np.maximum(length, 1e-15)               # a zero weight would read as "no edge"

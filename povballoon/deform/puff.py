@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.surface import Surface
+from ..geometry.surface import Surface, cross3
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -32,14 +32,13 @@ def four_neighbour_normals(surface: Surface) -> np.ndarray:
     """
     rings, poles = surface.rings, surface.poles
     R, A = rings.shape[:2]
-    q = rings
     up = np.concatenate([rings[1:], np.broadcast_to(poles[1], (1, A, 3))])
     down = np.concatenate([np.broadcast_to(poles[0], (1, A, 3)), rings[:-1]])
-    qa = np.roll(rings, -1, axis=1) - q
-    qb = up - q
-    qc = np.roll(rings, 1, axis=1) - q
-    qd = down - q
-    n = np.cross(qa, qb) + np.cross(qb, qc) + np.cross(qc, qd) + np.cross(qd, qa)
+    # QA x QB + QB x QC + QC x QD + QD x QA = (QA - QC) x (QB - QD) = (A - C) x (B - D):
+    # Q itself drops out, so one cross product of the two diagonals
+    across = (np.roll(rings, -1, axis=1) - np.roll(rings, 1, axis=1)).reshape(-1, 3)
+    along = (up - down).reshape(-1, 3)
+    n = cross3(across, along)
 
     # Poles: the fan of the nearest ring, taken so that the normal points away
     # from the body (base: ring points in reverse turn order seen from below).

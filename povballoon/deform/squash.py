@@ -52,7 +52,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse.csgraph
 
 from ..geometry.checks import volume
 from ..geometry.surface import Surface
@@ -209,6 +208,8 @@ def dent_displacement(surface: Surface, dent: Dent, gain: float = 1.0,
         return np.zeros(n), np.full(n, np.inf)
     if graph is None:
         graph = edge_graph(x, edges_of(surface))
+    import scipy.sparse.csgraph          # here: start-up time
+
     g = scipy.sparse.csgraph.dijkstra(graph, directed=False, indices=contact, limit=2.0 * h,
                                       min_only=True)
     near = np.flatnonzero(np.isfinite(g))

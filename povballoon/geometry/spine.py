@@ -34,11 +34,14 @@ from __future__ import annotations
 
 import functools
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.interpolate import CubicSpline, PchipInterpolator
-from scipy.spatial import cKDTree
 
 from .tolerances import TOL
+
+if TYPE_CHECKING:       # scipy is imported where a spine is made (a straight axis needs none)
+    from scipy.spatial import cKDTree
 
 __all__ = ["SAMPLES_PER_SPAN", "Spine", "first_normal"]
 
@@ -74,6 +77,8 @@ class Spine:
         t = np.concatenate([[0.0], np.cumsum(chord)])
         self.points = P
         self.knots = t
+        from scipy.interpolate import CubicSpline, PchipInterpolator
+
         # n == 2 with not-a-knot is the straight segment; n == 3 a parabola (scipy)
         self._curve = CubicSpline(t, P, bc_type="not-a-knot")
         self._speed = self._curve.derivative()
@@ -139,6 +144,8 @@ class Spine:
 
     @functools.cached_property
     def _tree(self) -> cKDTree:
+        from scipy.spatial import cKDTree
+
         return cKDTree(self._x)
 
     def project(self, points: np.ndarray) -> np.ndarray:

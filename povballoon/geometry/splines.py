@@ -5,7 +5,11 @@ continuity, the span parameters in proportion to the chord lengths
 (k_i = |A_{i-1}| / |A_i|, thesis 4.2.2).  That is exactly the C2 cubic spline
 on cumulative chord length, so the library does the solving:
 
-* closed cross-section (thesis 4.2.2)  -> ``CubicSpline(t, P, bc_type="periodic")``
+* closed cross-section (thesis 4.2.2)  -> ``CubicSpline(t, P, bc_type="periodic")``,
+  solved here in numpy (:class:`ClosedSpline`, the same equations; a test
+  holds it to scipy's to rounding): ``povballoon check`` tests every section
+  for self-intersection, and importing ``scipy.interpolate`` would cost it
+  ~0.7 CPU-s, longer than all the rest of the command
 * open profile (thesis 4.2.3, third-derivative continuity at the second and
   second-to-last joints)               -> ``CubicSpline(t, P, bc_type="not-a-knot")``
 
@@ -19,14 +23,18 @@ repeated at the end); a spline parameter ``t`` is float, increasing.
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PchipInterpolator
 
 from .tolerances import TOL
 
+if TYPE_CHECKING:        # scipy.interpolate is imported where it is used (it takes ~0.7 s)
+    from scipy.interpolate import CubicSpline
+
 __all__ = [
     "chord_parameters",
+    "ClosedSpline",
     "closed_section",
     "bezier_controls",
     "arc_length",
@@ -56,7 +64,39 @@ def chord_parameters(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
 
 
-def closed_section(points: np.ndarray) -> CubicSpline:
+class ClosedSpline:
+    """A periodic piecewise cubic, read like scipy's ``CubicSpline`` (``x``, ``c``, ``S(t, nu)``).
+
+    x: (k + 1,) knots; c: (4, k, D) coefficients of span i in powers of
+    (t - x_i), highest first (scipy's PPoly layout).  Evaluation wraps t into
+    [x_0, x_k) (scipy's ``extrapolate="periodic"``).
+    """
+
+    def __init__(self, x: np.ndarray, c: np.ndarray):
+        self.x = x
+        self.c = c
+
+    def __call__(self, t, nu: int = 0) -> np.ndarray:
+        t = np.asarray(t, dtype=np.float64)
+        x0, period = self.x[0], self.x[-1] - self.x[0]
+        flat = x0 + np.mod(t.ravel() - x0, period)
+        i = np.clip(np.searchsorted(self.x, flat, side="right") - 1, 0, len(self.x) - 2)
+        s = (flat - self.x[i])[:, None]
+        c0, c1, c2, c3 = self.c[:, i]                       # each (m, D)
+        if nu == 0:
+            out = ((c0 * s + c1) * s + c2) * s + c3
+        elif nu == 1:
+            out = (3.0 * c0 * s + 2.0 * c1) * s + c2
+        elif nu == 2:
+            out = 6.0 * c0 * s + 2.0 * c1
+        elif nu == 3:
+            out = 6.0 * c0 + 0.0 * s
+        else:
+            raise ValueError(f"nu: derivative order 0..3 (got {nu})")
+        return out.reshape(t.shape + (self.c.shape[2],))
+
+
+def closed_section(points: np.ndarray) -> ClosedSpline:
     """The closed C2 cubic spline through a section's control points.
 
     points: (k, 2) float, k >= 3, no two consecutive points equal.
@@ -66,10 +106,29 @@ def closed_section(points: np.ndarray) -> CubicSpline:
     thesis eq. 4-3 with k_i = h_{i-1} / h_i (thesis 4.2.2: k_i = |A_{i-1}|/|A_i|,
     cyclic) is the C2 joint condition of cubic spans of parameter lengths h_i,
     i.e. this periodic spline; the Bezier controls are :func:`bezier_controls`.
+    In the knot slopes m_i (indices mod k), C2 at joint i reads
+
+        h_i m_{i-1} + 2 (h_{i-1} + h_i) m_i + h_{i-1} m_{i+1} = 3 (h_i d_{i-1} + h_{i-1} d_i),
+        d_i = (P_{i+1} - P_i) / h_i,
+
+    a cyclic system solved densely (k is the number of control points).
     """
     points = np.asarray(points, dtype=np.float64)
     t = chord_parameters(points)
-    return CubicSpline(t, np.concatenate([points, points[:1]]), bc_type="periodic")
+    k = len(points)
+    h = np.diff(t)                                               # (k,)
+    d = (np.roll(points, -1, axis=0) - points) / h[:, None]      # (k, 2)
+    i = np.arange(k)
+    prev = (i - 1) % k
+    A = np.zeros((k, k))
+    A[i, prev] += h
+    A[i, i] += 2.0 * (h[prev] + h)
+    A[i, (i + 1) % k] += h[prev]
+    m = np.linalg.solve(A, 3.0 * (h[:, None] * d[prev] + h[prev][:, None] * d))   # (k, 2)
+    m1 = np.roll(m, -1, axis=0)
+    hh = h[:, None]
+    c = np.stack([(m + m1 - 2.0 * d) / hh ** 2, (3.0 * d - 2.0 * m - m1) / hh, m, points])
+    return ClosedSpline(t, c)
 
 
 def bezier_controls(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -103,7 +162,7 @@ def _gauss_rule() -> tuple[np.ndarray, np.ndarray]:
     return (x + 1.0) / 2.0, w / 2.0
 
 
-def arc_length(spline: CubicSpline, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def arc_length(spline: ClosedSpline, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Arc length of the curve S between parameters a and b, elementwise.
 
     a, b: (m,) float, each pair inside one panel of :func:`arc_table` (there
@@ -119,7 +178,7 @@ def arc_length(spline: CubicSpline, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return d * (speed @ weights)
 
 
-def arc_table(spline: CubicSpline) -> tuple[np.ndarray, np.ndarray]:
+def arc_table(spline: ClosedSpline) -> tuple[np.ndarray, np.ndarray]:
     """Cumulative arc length of a spline on a fine panel grid.
 
     Every span is cut into TOL.arc_panels equal panels (a span between
@@ -136,13 +195,13 @@ def arc_table(spline: CubicSpline) -> tuple[np.ndarray, np.ndarray]:
     return edges, cum
 
 
-def span_arc_lengths(spline: CubicSpline) -> np.ndarray:
+def span_arc_lengths(spline: ClosedSpline) -> np.ndarray:
     """Arc length of every span of a spline: (k,) float."""
     return np.diff(arc_table(spline)[1][:: TOL.arc_panels])
 
 
 def equal_arc_parameters(
-    spline: CubicSpline, n: int, table: tuple[np.ndarray, np.ndarray] | None = None
+    spline: ClosedSpline, n: int, table: tuple[np.ndarray, np.ndarray] | None = None
 ) -> np.ndarray:
     """Parameters of n points at equal arc length around a closed spline.
 
@@ -246,6 +305,8 @@ def open_profile(
             end_slope = 2.0 * chord - np.asarray(start_slope, dtype=np.float64)
     bc = tuple("not-a-knot" if s is None else (1, np.asarray(s, dtype=np.float64))
                for s in (start_slope, end_slope))
+    from scipy.interpolate import CubicSpline
+
     return CubicSpline(t, values, bc_type=bc)
 
 
@@ -360,6 +421,8 @@ def periodic_pchip(x: np.ndarray, y: np.ndarray, u: np.ndarray) -> np.ndarray:
     x, y = x[order], y[order]
     if len(x) == 1:
         return np.broadcast_to(y[0], (len(u),) + y.shape[1:]).copy()
+    from scipy.interpolate import PchipInterpolator
+
     xx = np.concatenate([x - 1.0, x, x + 1.0])
     yy = np.concatenate([y, y, y])
     return PchipInterpolator(xx, yy, axis=0)(np.asarray(u, dtype=np.float64) % 1.0)

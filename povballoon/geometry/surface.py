@@ -18,6 +18,9 @@ happens anywhere (``pov_from_world`` is the identity by contract).
 
 from __future__ import annotations
 
+import functools
+import weakref
+
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -68,10 +71,13 @@ class Surface:
     def n_around(self) -> int:
         return self.rings.shape[1]
 
-    @property
+    @functools.cached_property
     def vertices(self) -> np.ndarray:
-        """(R*A + 2, 3) float, in the vertex order of this module."""
-        return np.concatenate([self.poles[:1], self.rings.reshape(-1, 3), self.poles[1:]])
+        """(R*A + 2, 3) float, in the vertex order of this module; read-only, made once
+        (the normals, the thinning and the emitter of a frame all read it)."""
+        out = np.concatenate([self.poles[:1], self.rings.reshape(-1, 3), self.poles[1:]])
+        out.flags.writeable = False
+        return out
 
     @property
     def vertex_moduli(self) -> np.ndarray:
@@ -107,12 +113,14 @@ class TriMesh:
     uv_faces: np.ndarray
 
 
+@functools.lru_cache(maxsize=8)
 def grid_faces(n_rings: int, n_around: int) -> np.ndarray:
-    """Triangles of a closed R x A ring grid with two poles: (2*A*R, 3) int.
+    """Triangles of a closed R x A ring grid with two poles: (2*A*R, 3) int, read-only.
 
     Outward by the module's convention when rings go base -> top and the points
     of a ring go counter-clockwise seen from the top in a right-handed reading
-    of the numbers (section x, y with y = axis x x).
+    of the numbers (section x, y with y = axis x x).  The same for every frame
+    of a balloon, so computed once per grid size.
     """
     R, A = n_rings, n_around
     j = np.arange(A)
@@ -128,18 +136,28 @@ def grid_faces(n_rings: int, n_around: int) -> np.ndarray:
     quads_1 = np.stack([a, b, d], axis=-1).reshape(-1, 3)
     quads_2 = np.stack([a, d, c], axis=-1).reshape(-1, 3)
     quads = np.stack([quads_1, quads_2], axis=1).reshape(-1, 3)
-    return np.concatenate([base_fan, quads, top_fan]).astype(np.int64)
+    faces = np.concatenate([base_fan, quads, top_fan]).astype(np.int64)
+    faces.flags.writeable = False
+    return faces
 
 
 def grid_uv(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
-    """uv table and per-corner uv indices matching :func:`grid_faces`.
+    """uv table and per-corner uv indices matching :func:`grid_faces` (read-only: every
+    frame of a balloon has the same, so they are made once per column and ring layout).
 
     uv: (R*(A+1) + 2*A, 2) — ring points with the seam column duplicated at u = 1,
         then A base-pole corners and A top-pole corners (u at the fan's middle).
     """
-    R, A = surface.n_rings, surface.n_around
-    u_col = np.append(surface.u, 1.0)                      # (A+1,)
-    uu, vv = np.meshgrid(u_col, surface.v)                 # (R, A+1)
+    u, v = np.asarray(surface.u, dtype=np.float64), np.asarray(surface.v, dtype=np.float64)
+    return _grid_uv(u.tobytes(), v.tobytes())
+
+
+@functools.lru_cache(maxsize=8)
+def _grid_uv(u_bytes: bytes, v_bytes: bytes) -> tuple[np.ndarray, np.ndarray]:
+    u, v = np.frombuffer(u_bytes), np.frombuffer(v_bytes)
+    R, A = len(v), len(u)
+    u_col = np.append(u, 1.0)                      # (A+1,)
+    uu, vv = np.meshgrid(u_col, v)                 # (R, A+1)
     ring_uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
     u_mid = 0.5 * (u_col[:-1] + u_col[1:])
     base_uv = np.stack([u_mid, np.zeros(A)], axis=1)
@@ -158,18 +176,84 @@ def grid_uv(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
     q1 = np.stack([a, b, d], axis=-1).reshape(-1, 3)
     q2 = np.stack([a, d, c], axis=-1).reshape(-1, 3)
     quads = np.stack([q1, q2], axis=1).reshape(-1, 3)
-    return uv, np.concatenate([base_fan, quads, top_fan]).astype(np.int64)
+    uv_faces = np.concatenate([base_fan, quads, top_fan]).astype(np.int64)
+    uv.flags.writeable = uv_faces.flags.writeable = False
+    return uv, uv_faces
+
+
+def cross3(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """p x q row by row for (m, 3) arrays: (m, 3), as np.cross but ~3x faster on big arrays."""
+    p0, p1, p2 = p[:, 0], p[:, 1], p[:, 2]
+    q0, q1, q2 = q[:, 0], q[:, 1], q[:, 2]
+    return np.stack([p1 * q2 - p2 * q1, p2 * q0 - p0 * q2, p0 * q1 - p1 * q0], axis=1)
+
+
+#: results computed from read-only arrays, by the arrays (see _memo)
+_MEMO: dict[tuple, tuple[tuple, object]] = {}
+
+
+def _memo(kind: str, arrays: tuple[np.ndarray, ...], make):
+    """``make()``, computed once while ``arrays`` are the same read-only arrays.
+
+    A frame's skin is built once and then read by the normals, the thinning and
+    the emitter; each asks for the same face products.  Writable arrays (which
+    could change under the memo) are never memoised.
+    """
+    if any(a.flags.writeable for a in arrays):
+        return make()
+    key = (kind,) + tuple(id(a) for a in arrays)
+    hit = _MEMO.get(key)
+    if hit is not None and all(ref() is a for ref, a in zip(hit[0], arrays)):
+        return hit[1]
+    value = make()
+    if len(_MEMO) >= 32:
+        _MEMO.clear()
+    # an entry goes as soon as one of its arrays does (a frame's skin lives for one frame)
+    forget = lambda _ref, key=key: _MEMO.pop(key, None)  # noqa: E731
+    _MEMO[key] = (tuple(weakref.ref(a, forget) for a in arrays), value)
+    return value
+
+
+def _columns(faces: np.ndarray) -> np.ndarray:
+    """faces.T as a contiguous (3, m) array (memoised for the read-only grid faces)."""
+    return _memo("columns", (faces,), lambda: np.ascontiguousarray(faces.T))
+
+
+def face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(b - a) x (c - a) of every face: (3, m) -- components first --, outward, of length
+    twice the face's area.
+
+    Worked in rows of one component over all faces (contiguous gathers and
+    products: ~4x faster than fancy-indexing (m, 3) rows and ``np.cross``).
+    """
+    def make() -> np.ndarray:
+        v = np.ascontiguousarray(vertices.T)                        # (3, n)
+        ia, ib, ic = _columns(faces)                                # (m,) each
+        a = np.take(v, ia, axis=1)
+        e1 = np.take(v, ib, axis=1) - a
+        e2 = np.take(v, ic, axis=1) - a
+        out = np.stack([e1[1] * e2[2] - e1[2] * e2[1],
+                        e1[2] * e2[0] - e1[0] * e2[2],
+                        e1[0] * e2[1] - e1[1] * e2[0]])
+        out.flags.writeable = False
+        return out
+
+    return _memo("cross", (vertices, faces), make)
+
+
+def corner_sums(faces: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """Sum over the faces around each vertex of a per-face value: (m,) -> (n,); (d, m) -> (d, n)."""
+    if values.ndim == 2:
+        return np.stack([corner_sums(faces, row, n) for row in values])
+    ia, ib, ic = _columns(faces)
+    return np.bincount(ia, values, n) + np.bincount(ib, values, n) + np.bincount(ic, values, n)
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Smooth unit vertex normals, area-weighted face normals summed: (n, 3)."""
-    a, b, c = (vertices[faces[:, k]] for k in range(3))
-    face_n = np.cross(b - a, c - a)                         # length = 2 * area
-    corners = faces.ravel()                                 # (3m,)
-    weights = np.repeat(face_n, 3, axis=0)                  # (3m, 3), one row per corner
-    n = np.stack([np.bincount(corners, weights[:, c], minlength=len(vertices)) for c in range(3)], axis=1)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return n / np.where(length > 0, length, 1.0)
+    n = corner_sums(faces, face_cross(vertices, faces), len(vertices))   # (3, n); |cross| = 2 * area
+    length = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    return (n / np.where(length > 0, length, 1.0)).T
 
 
 def triangulate(surface: Surface) -> TriMesh:

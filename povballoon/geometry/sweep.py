@@ -37,7 +37,6 @@ import functools
 from typing import Protocol, Sequence
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from .spine import Spine, first_normal
 from .splines import hermite_eval, open_profile_slopes, periodic_pchip, resample_section
@@ -300,6 +299,8 @@ def sweep(balloon: SweepBalloon) -> Surface:
             rings.append(hermite_eval(t, Q, slopes, k, f))
             x_rings.append(x_knots[k] + f * lengths[k])
     x_rings = np.concatenate(x_rings)
+    from scipy.interpolate import PchipInterpolator     # here: importing it takes ~0.7 s
+
     moduli = (PchipInterpolator(x_knots, M, axis=0)(x_rings) if K > 1 else M.copy())  # thesis: around, then along
 
     # 4. poles, or neck lips closing the open ends

@@ -2,8 +2,8 @@
 
 A deformed skin (and its rest shape) in; a small palette of textures and, for
 every face corner, which texture it wears, out.  The emitter writes these as a
-``mesh2`` ``texture_list`` with per-vertex texture indices; POV-Ray blends the
-three corner textures across each triangle.
+``mesh2`` ``texture_list`` with texture indices per face (or, with
+``thinning.blend``, per corner, which POV-Ray blends across each triangle).
 
 The one law behind it is the thesis' Kay–Greenberg transparency (3.3.1)
 
@@ -39,14 +39,17 @@ Per-vertex thickness is quantised to ``levels`` values of h, evenly spaced in
 small.  A face whose three corners share a texture is emitted with one index;
 only faces across a level boundary get three, which POV-Ray blends across the
 face -- evaluating each of the three textures, secondary rays included, so
-such faces cost about three times as much (``blend: false`` gives every face
-the texture of its mean level instead: faster, with faint steps between
-levels).  Per-region colours (stripes and polygons in uv) are per face: a
+such faces cost about three times as much.  By default (``blend: false``)
+every face wears the texture of its corners' mean level instead: at 24 levels
+the steps between levels stay within a grey level or two (PSNR 60 dB against
+the blended picture) and the default storyboard renders in 61% of the CPU
+(docs/rendering.md).  Per-region colours (stripes and polygons in uv) are per face: a
 face takes the last region containing its uv centroid.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,7 +80,7 @@ class ThinningParams:
     strength: float = 1.0       # exponent on 1/(λ1 λ2); 0 = never thins
     levels: int = DEFAULT_LEVELS
     silhouette: float = 1.0     # exponent k on 1/cos θ; 0 = no view dependence
-    blend: bool = True          # per-vertex textures blended across faces; False: one per face
+    blend: bool = False         # True: per-vertex textures blended across faces; False: one per face
 
 
 def thinning_of(balloon) -> ThinningParams:
@@ -89,7 +92,16 @@ def thinning_of(balloon) -> ThinningParams:
 # --- stretch and thickness -----------------------------------------------------
 
 
-def areal_stretch(rest: Surface, current: Surface) -> np.ndarray:
+def vertex_areas(surface: Surface) -> np.ndarray:
+    """Area of every vertex's fan of faces: (R*A + 2,) float (each face counted at its three corners)."""
+    from ..geometry.surface import corner_sums, face_cross, grid_faces
+
+    faces = grid_faces(surface.n_rings, surface.n_around)
+    x, y, z = face_cross(surface.vertices, faces)                  # twice each face's area
+    return corner_sums(faces, 0.5 * np.sqrt(x * x + y * y + z * z), len(surface.vertices))
+
+
+def areal_stretch(rest: Surface, current: Surface, rest_areas: np.ndarray | None = None) -> np.ndarray:
     """λ1 λ2 at every vertex: current over rest area of its fan of faces, (R*A + 2,) float.
 
     The product of the two principal stretches is the determinant of the
@@ -97,22 +109,16 @@ def areal_stretch(rest: Surface, current: Surface) -> np.ndarray:
     faces it stays right under shear (a twist turns rings rigidly and shears
     the meridians, stretching no area), where the product of the stretches
     along the grid lines (``deform.stretch.principal_stretches``, the right
-    measure for bursting) would overstate the thinning.
+    measure for bursting) would overstate the thinning.  ``rest_areas``:
+    :func:`vertex_areas` of ``rest``, if already known (it is the same every frame).
     """
-    from ..geometry.surface import grid_faces
-
-    faces = grid_faces(rest.n_rings, rest.n_around)
-
-    def vertex_area(vertices: np.ndarray) -> np.ndarray:
-        a, b, c = (vertices[faces[:, k]] for k in range(3))
-        area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-        n = len(vertices)
-        return sum(np.bincount(faces[:, k], area, n) for k in range(3))
-
-    return vertex_area(current.vertices) / np.maximum(vertex_area(rest.vertices), 1e-300)
+    if rest_areas is None:
+        rest_areas = vertex_areas(rest)
+    return vertex_areas(current) / np.maximum(rest_areas, 1e-300)
 
 
-def skin_thickness(rest: Surface, current: Surface, strength: float = 1.0) -> np.ndarray:
+def skin_thickness(rest: Surface, current: Surface, strength: float = 1.0,
+                   rest_areas: np.ndarray | None = None) -> np.ndarray:
     """Relative thickness h^strength in [H_MIN, 1] at every vertex: (R*A + 2,) float.
 
     h = 1 / (λ1 λ2) (incompressible rubber).  Slack skin (λ1 λ2 < 1, as in a
@@ -120,7 +126,7 @@ def skin_thickness(rest: Surface, current: Surface, strength: float = 1.0) -> np
     """
     if strength == 0.0 or current is rest:
         return np.ones(len(rest.vertices))
-    h = 1.0 / np.maximum(areal_stretch(rest, current), 1e-12)
+    h = 1.0 / np.maximum(areal_stretch(rest, current, rest_areas), 1e-12)
     return np.clip(h ** strength, H_MIN, 1.0)
 
 
@@ -206,6 +212,7 @@ def skin_rgbft(color_linear, filter_: float, transmit: float, h: float, path: fl
     return tuple(float(x) for x in np.round(np.concatenate([c, [f, t]]), 6))
 
 
+@functools.lru_cache(maxsize=4096)       # the same few levels every frame
 def skin_pigment(color_linear, filter_: float, transmit: float, h: float,
                  silhouette: float) -> tuple[tuple[float, tuple[float, ...]], ...]:
     """The aoi pigment_map of skin of thickness h: ((aoi value, rgbft), ...) increasing.
@@ -294,11 +301,18 @@ def skin_appearance(material, regions, mesh: TriMesh, thickness: np.ndarray,
     region = face_regions(regions, mesh)                                    # (m,)
     with_decal = (decal_faces(mesh, decal.u, decal.v) if decal is not None
                   else np.zeros(len(mesh.faces), dtype=bool)).astype(np.int64)
-    corner_level = level[mesh.faces]                                                   # (m, 3)
-    if not params.blend:          # one texture per face (see the module docstring)
-        corner_level = np.repeat(np.rint(corner_level.mean(axis=1)).astype(np.int64)[:, None], 3, axis=1)
-    keys = (region[:, None] * 2 + with_decal[:, None]) * n_levels + corner_level        # (m, 3)
-    used, inverse = np.unique(keys, return_inverse=True)
+    if params.blend:
+        corner_level = level[mesh.faces]                                               # (m, 3)
+    else:                         # one texture per face (see the module docstring):
+        # rint of the mean of three integers s / 3 (never a half) = (2 s + 3) // 6
+        s = level[mesh.faces[:, 0]] + level[mesh.faces[:, 1]] + level[mesh.faces[:, 2]]
+        corner_level = ((2 * s + 3) // 6)[:, None]                                     # (m, 1)
+    keys = (region[:, None] * 2 + with_decal[:, None]) * n_levels + corner_level        # (m, 3) or (m, 1)
+    # np.unique(keys, return_inverse=True), by counting: the keys are small integers
+    present = np.bincount(keys.ravel(), minlength=1) > 0
+    used = np.flatnonzero(present)
+    index = np.cumsum(present) - 1
+    inverse = np.broadcast_to(index[keys], (len(keys), 3))
     looks = [_region_look(material, None if r == 0 else regions[r - 1], linear_from_srgb)
              for r in range(len(regions or ()) + 1)]
     textures = []
@@ -309,7 +323,7 @@ def skin_appearance(material, regions, mesh: TriMesh, thickness: np.ndarray,
         color, f, t = looks[r]
         textures.append(SkinTexture(r, k, h, skin_pigment(color, f, t, h, params.silhouette),
                                     bool(d), ink_opacity(h)))
-    return SkinAppearance(tuple(textures), inverse.reshape(keys.shape).astype(np.int64))
+    return SkinAppearance(tuple(textures), np.ascontiguousarray(inverse, dtype=np.int64))
 
 
 # --- decal geometry -------------------------------------------------------------------

@@ -28,7 +28,11 @@ fingerprint of povballoon's own code and templates — and the digest of the
 text made from it.  When the source key is unchanged and the ``.pov`` on disk
 still has that digest, the text is read back instead of generated (a frame is
 a pure function of storyboard and frame number, so it would come out the
-same).  The render decision is still made on the text's own key above.
+same).  The render decision is still made on the text's own key above, computed
+from the text's digest and the files it reads (both remembered with the source
+key): an unchanged frame is decided without reading its ``.pov`` at all, so a
+render whose ``.pov`` files were compressed or dropped (``--pov-files``) keeps
+its cache.
 """
 
 from __future__ import annotations
@@ -48,7 +52,7 @@ import numpy as np
 
 from ..atomic import write_atomic
 
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2
 MANIFEST_NAME = "povballoon-manifest.json"
 
 #: a POV-Ray string literal: "..." without escapes or line breaks
@@ -145,17 +149,18 @@ def _package_sources(folder, prefix: str = ""):
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """Digest of povballoon's modules and templates, and the numeric libraries' versions."""
-    from ..scene.emit import template_sources
+    from ..scene.templates import template_sources
 
     h = hashlib.sha256()
     for name, data in _package_sources(importlib.resources.files("povballoon")):
         h.update(name.encode() + b"\0" + data + b"\0")
     for name, text in template_sources().items():
         h.update(name.encode() + b"\0" + text.encode() + b"\0")
-    import jinja2
-    import PIL
-    import scipy
-    versions = [sys.version, np.__version__, scipy.__version__, jinja2.__version__, PIL.__version__]
+    # from the installed distributions: importing scipy and jinja2 for their
+    # __version__ would cost an unchanged re-render ~0.15 s
+    from importlib.metadata import version
+
+    versions = [sys.version, np.__version__, version("scipy"), version("jinja2"), version("pillow")]
     h.update(json.dumps(versions).encode())
     return h.hexdigest()
 
@@ -214,15 +219,12 @@ def source_key(storyboard_digest_: str, frame: int) -> str:
     return digest(f"{storyboard_digest_}:{frame}".encode("ascii"))
 
 
-def frame_key(pov_text: bytes, inputs: Mapping[str, str], options: Iterable[str],
+def frame_key(pov_digest: str, inputs: Mapping[str, str], options: Iterable[str],
               povray_version: str) -> str:
-    """The cache key of one frame (see the module docstring)."""
+    """The cache key of one frame (see the module docstring); ``pov_digest``: the text's :func:`digest`."""
     head = json.dumps({"format": CACHE_FORMAT, "povray": povray_version, "options": list(options),
-                       "inputs": sorted(inputs.items())}, sort_keys=True).encode("utf-8")
-    h = hashlib.sha256(head)
-    h.update(b"\0")
-    h.update(pov_text)
-    return h.hexdigest()
+                       "inputs": sorted(inputs.items()), "pov": pov_digest}, sort_keys=True)
+    return digest(head.encode("utf-8"))
 
 
 def outputs_key(frame_pngs: Iterable[str], options: Mapping[str, object]) -> str:
@@ -253,6 +255,10 @@ class Manifest:
         #: generated files by what made them: name ("frame_0001", "scene") ->
         #: (source key, {file name: digest})
         self.made: dict[str, tuple[str, dict[str, str]]] = made or {}
+        #: the output-folder files each generated frame text reads (SceneInputs.of)
+        self.inputs: dict[str, tuple[str, ...]] = {}
+        #: [size, mtime_ns] of kept .pov files when last known to hold their text
+        self.stats: dict[str, list[int]] = {}
         #: POV-Ray versions by binary ("path|mtime_ns|size"): asking costs ~0.2 s
         self.povray: dict[str, str] = povray or {}
         self._dirty = False
@@ -270,7 +276,11 @@ class Manifest:
             made = {str(k): (str(e["source"]), {str(n): str(d) for n, d in e["files"].items()})
                     for k, e in data.get("made", {}).items()}
             povray = {str(k): str(v) for k, v in data.get("povray", {}).items()}
-            return cls(path, frames, outputs, made, povray)
+            manifest = cls(path, frames, outputs, made, povray)
+            manifest.inputs = {str(k): tuple(str(n) for n in e["inputs"])
+                               for k, e in data.get("made", {}).items() if "inputs" in e}
+            manifest.stats = {str(k): [int(x) for x in v] for k, v in data.get("stats", {}).items()}
+            return manifest
         except (OSError, ValueError, KeyError, TypeError, AttributeError):
             return cls(path)
 
@@ -291,11 +301,40 @@ class Manifest:
             found[file] = data
         return found
 
-    def record_files(self, name: str, source: str, files: Mapping[str, bytes]) -> None:
+    def record_files(self, name: str, source: str, files: Mapping[str, bytes],
+                     inputs: Iterable[str] | None = None) -> None:
+        """Remember what ``files`` were made from; ``inputs``: the folder's files they read."""
         entry = (source, {file: digest(data) for file, data in sorted(files.items())})
         if self.made.get(name) != entry:
             self.made[name] = entry
             self._dirty = True
+        if inputs is not None and self.inputs.get(name) != tuple(inputs):
+            self.inputs[name] = tuple(inputs)
+            self._dirty = True
+
+    def made_from(self, name: str, source: str) -> tuple[dict[str, str], tuple[str, ...]] | None:
+        """({file: digest}, inputs) of what was made as ``name`` from ``source``, without
+        looking at the files (they may since have been compressed or dropped)."""
+        entry = self.made.get(name)
+        if entry is None or entry[0] != source or name not in self.inputs:
+            return None
+        return entry[1], self.inputs[name]
+
+    def note_stat(self, path: Path) -> None:
+        """Remember ``path``'s size and modification time (it holds what it should)."""
+        st = Path(path).stat()
+        value = [st.st_size, st.st_mtime_ns]
+        if self.stats.get(Path(path).name) != value:
+            self.stats[Path(path).name] = value
+            self._dirty = True
+
+    def same_stat(self, path: Path) -> bool:
+        """Has ``path`` the size and modification time noted by :meth:`note_stat`?"""
+        try:
+            st = Path(path).stat()
+        except OSError:
+            return False
+        return self.stats.get(Path(path).name) == [st.st_size, st.st_mtime_ns]
 
     def povray_version(self, exe: str, ask: Callable[[], str]) -> str:
         """POV-Ray's version, asked only when the binary changed since it was last asked."""
@@ -342,8 +381,11 @@ class Manifest:
             "format": CACHE_FORMAT,
             "frames": {f"{f:04d}": {"key": e.key, "png": e.png} for f, e in sorted(self.frames.items())},
             "outputs": dict(sorted(self.outputs.items())),
-            "made": {k: {"source": src, "files": files} for k, (src, files) in sorted(self.made.items())},
+            "made": {k: {"source": src, "files": files,
+                         **({"inputs": list(self.inputs[k])} if k in self.inputs else {})}
+                     for k, (src, files) in sorted(self.made.items())},
             "povray": dict(sorted(self.povray.items())),
+            "stats": dict(sorted(self.stats.items())),
         }
         write_atomic(self.path, json.dumps(data, indent=1, sort_keys=True) + "\n")
         self._dirty = False

@@ -10,13 +10,14 @@ emission.
 
 from __future__ import annotations
 
+import numpy as np
 
 from ..deform.scan import Burst, find_burst
 from ..deform import Dent, cut_pieces, dents, fill, puff, seed_for, shreds_at, squash, twist
 from ..deform.burst import Pieces, Shreds
 from ..deform.squash import press_line
 from ..errors import BurstError
-from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of
+from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of, vertex_areas
 from .emit import BalloonView, balloon_view, finger_view, frame_text, linear_from_srgb, scene_include
 from ..geometry.surface import Surface, TriMesh, triangulate
 from ..geometry.sweep import spine_of, sweep
@@ -30,6 +31,7 @@ class FrameBuilder:
     def __init__(self, storyboard: Storyboard):
         self.storyboard = storyboard
         self._rest: dict[str, Surface] = {}
+        self._rest_areas: dict[str, np.ndarray] = {}
         self._burst: dict[str, Burst | None] = {}
         self._pieces: dict[str, tuple[Surface, Pieces]] = {}
         self._assets: dict[str, bytes] | None = None
@@ -99,6 +101,9 @@ class FrameBuilder:
         """The balloon's burst (explicit track or stretch limit), found once and cached."""
         if balloon.id not in self._burst:
             explicit = self.state(balloon, 1).burst_at
+            if explicit is None and balloon.burst_stretch is None:
+                self._burst[balloon.id] = None        # nothing can burst it: no sweep needed
+                return None
             self._burst[balloon.id] = find_burst(
                 explicit, balloon.burst_stretch, self.storyboard.output.frames,
                 lambda f: self.intact_skin(balloon, f), self.rest_surface(balloon))
@@ -158,7 +163,10 @@ class FrameBuilder:
     def appearance(self, balloon: Balloon, skin: Surface, mesh: TriMesh) -> SkinAppearance:
         """Palette and per-corner textures of ``skin`` (thinning against the rest skin)."""
         params = thinning_of(balloon)
-        thickness = skin_thickness(self.rest_surface(balloon), skin, params.strength)
+        rest = self.rest_surface(balloon)
+        if balloon.id not in self._rest_areas:
+            self._rest_areas[balloon.id] = vertex_areas(rest)
+        thickness = skin_thickness(rest, skin, params.strength, self._rest_areas[balloon.id])
         return skin_appearance(balloon.material, balloon.regions, mesh, thickness,
                                params, linear_from_srgb, decal=balloon.decal)
 

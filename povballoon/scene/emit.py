@@ -15,15 +15,16 @@ Structure of the text (see the templates):
 * ``frame_NNNN.pov`` — per balloon: a finish, a palette of textures (skin at
   each thickness level, each an ``aoi`` pigment_map for the view-dependent
   transparency, with the decal layered on top by uv mapping), and a ``mesh2``
-  whose ``face_indices`` carry three texture indices per face.
+  whose ``face_indices`` carry a texture index per face (three, blended, with
+  ``thinning.blend``).
 """
 
 from __future__ import annotations
 
 import functools
-import importlib.resources
 import math
 import re
+import weakref
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -31,6 +32,7 @@ import jinja2
 import numpy as np
 
 from . import povtext
+from .templates import template_sources
 from ..look.appearance import SkinAppearance
 from ..geometry.surface import TriMesh
 from ..storyboard.model import Material, Storyboard, SurfaceMaterial
@@ -47,22 +49,6 @@ DIFFUSE_BACK = 0.3
 #: how far behind the camera the background plane stands, in camera distances
 #: (camera to look_at) — behind anything the scene is likely to hold
 BACKGROUND_DEPTH = 3.0
-
-
-def template_sources() -> dict[str, str]:
-    """Every template's text, by file name.
-
-    From a checkout, the project's ``templates/`` folder; installed, the
-    ``templates`` folder inside the package (wheel, egg or zip alike: read
-    through :mod:`importlib.resources`, never as a directory name).
-    """
-    checkout = Path(__file__).resolve().parents[2] / "templates"
-    if (checkout / "frame.pov.j2").is_file():
-        folder = checkout
-    else:
-        folder = importlib.resources.files("povballoon").joinpath("templates")
-    return {entry.name: entry.read_text(encoding="utf-8")
-            for entry in sorted(folder.iterdir(), key=lambda e: e.name) if entry.name.endswith(".j2")}
 
 
 def _identifier(value: str) -> str:
@@ -202,6 +188,30 @@ class BalloonView:
     decal: DecalView | None
 
 
+#: formatted blocks of read-only arrays, by the array (see _block)
+_BLOCKS: dict[int, tuple[weakref.ref, int | None, str]] = {}
+
+
+def _block(array: np.ndarray, digits: int | None = None) -> str:
+    """``povtext.vector_list(array, digits)``, made once for a read-only array.
+
+    The grid's faces, uv table and uv indices are the same (cached, read-only)
+    arrays in every frame of a balloon, so their text is too; a writable array
+    is formatted every time.
+    """
+    if array.flags.writeable:
+        return povtext.vector_list(array, digits)
+    hit = _BLOCKS.get(id(array))
+    if hit is not None and hit[0]() is array and hit[1] == digits:
+        return hit[2]
+    text = povtext.vector_list(array, digits)
+    if len(_BLOCKS) >= 16:
+        _BLOCKS.clear()
+    key = id(array)
+    _BLOCKS[key] = (weakref.ref(array, lambda _ref: _BLOCKS.pop(key, None)), digits, text)
+    return text
+
+
 def faces_with_textures(faces: np.ndarray, corner_textures: np.ndarray) -> str:
     """Face lines of a mesh2 with a texture_list, built from fixed-width rows.
 
@@ -216,14 +226,20 @@ def faces_with_textures(faces: np.ndarray, corner_textures: np.ndarray) -> str:
     m = len(faces)
     if m == 0:
         return ""
-    f_rows = np.frombuffer((povtext.vector_list(faces) + ",\n").encode("ascii"), np.uint8).reshape(m, -1)
+    f_rows = np.frombuffer((_block(faces) + ",\n").encode("ascii"), np.uint8).reshape(m, -1)
+    same = (corner_textures[:, 0] == corner_textures[:, 1]) & (corner_textures[:, 0] == corner_textures[:, 2])
+    if same.all():                  # one texture per face (thinning.blend false): no trimming
+        t_rows = np.frombuffer((povtext.vector_list(corner_textures[:, :1]) + ",\n").encode("ascii"),
+                               np.uint8).reshape(m, -1)
+        sep = np.broadcast_to(np.frombuffer(b", ", np.uint8), (m, 2))
+        rows = np.concatenate([f_rows[:, :-2], sep, t_rows[:, 1:-3], f_rows[:, -2:]], axis=1)
+        return rows.tobytes()[:-2].decode("ascii")
     t_rows = np.frombuffer((povtext.vector_list(corner_textures) + ",\n").encode("ascii"), np.uint8).reshape(m, -1)
     t_cells = t_rows[:, 1:-3]                        # "ta,tb,tc", each index W wide
     width = (t_cells.shape[1] - 2) // 3
     sep = np.broadcast_to(np.frombuffer(b", ", np.uint8), (m, 2))
     rows = np.concatenate([f_rows[:, :-2], sep, t_cells, f_rows[:, -2:]], axis=1)
     keep = np.ones(rows.shape, dtype=bool)
-    same = (corner_textures[:, 0] == corner_textures[:, 1]) & (corner_textures[:, 0] == corner_textures[:, 2])
     start = f_rows.shape[1] - 2 + 2 + width          # just after ta
     keep[np.ix_(same, np.arange(start, start + 2 * width + 2))] = False
     return rows[keep].tobytes()[:-2].decode("ascii")
@@ -256,7 +272,7 @@ def balloon_view(balloon_id: str, mesh: TriMesh, material: Material, *,
     )
     texture_list = len(textures) > 1
     faces = (faces_with_textures(mesh.faces, appearance.corner_textures) if texture_list
-             else povtext.vector_list(mesh.faces))
+             else _block(mesh.faces))
     return BalloonView(
         id=balloon_id,
         n_vertices=len(mesh.vertices),
@@ -264,9 +280,9 @@ def balloon_view(balloon_id: str, mesh: TriMesh, material: Material, *,
         n_uv=len(mesh.uv),
         vertices=povtext.vector_list(mesh.vertices, 6),
         normals=povtext.vector_list(mesh.normals, 5),
-        uv=povtext.vector_list(mesh.uv, 6),
+        uv=_block(mesh.uv, 6),
         faces=faces,
-        uv_faces=povtext.vector_list(mesh.uv_faces),
+        uv_faces=_block(mesh.uv_faces),
         # any direction works for a closed mesh; one unlikely to graze a face
         inside_vector=(0.0, 0.0, 1.0),
         material=material_view(material),
@@ -328,6 +344,42 @@ def _prop_view(prop) -> dict:
     return view
 
 
+#: POV-Ray's own adc_bailout (a ray that would add less than one 8-bit level is not traced)
+POVRAY_ADC_BAILOUT = 1.0 / 255.0
+#: the largest automatic adc_bailout (a ray that would add under 2% is not traced)
+ADC_BAILOUT_MAX = 0.02
+
+
+def adc_bailout(storyboard: Storyboard) -> float:
+    """The scene's ``adc_bailout``: ``output.adc_bailout``, or automatic.
+
+    POV-Ray traces a secondary ray only while its weight in the pixel (the
+    product of the reflection and filter/transmit amounts along its path) is
+    at least ``adc_bailout``.  A balloon's skin seen face-on sends a reflected
+    ray of weight r (its ``reflection``) and a transmitted one; inside, every
+    further reflection is r times the transmitted weight (r * 0.25 for the
+    default skin), and those rays -- the inner walls mirrored in each other --
+    are most of the render time and none of the picture.  Automatic:
+
+        adc_bailout = clip(r_min / 2, 1/255, ADC_BAILOUT_MAX)
+
+    with r_min the smallest non-zero reflection of the scene's materials, so
+    every reflection seen directly is still traced.  Measured on the default
+    storyboard (docs/rendering.md): 0.02 takes 54% of the CPU of 1/255 at
+    PSNR 55.7 dB.
+    """
+    if storyboard.output.adc_bailout is not None:
+        return float(storyboard.output.adc_bailout)
+    scene = storyboard.scene
+    materials = [b.material for b in storyboard.balloons] + [p.material for p in scene.props]
+    if scene.floor is not None:
+        materials.append(scene.floor.material)
+    reflections = [float(m.reflection) for m in materials if m.reflection > 0]
+    if not reflections:
+        return ADC_BAILOUT_MAX
+    return round(min(ADC_BAILOUT_MAX, max(POVRAY_ADC_BAILOUT, 0.5 * min(reflections))), 6)
+
+
 def scene_include(storyboard: Storyboard) -> str:
     """Text of ``scene.inc``: global settings, camera, lights, background, floor, props."""
     out = storyboard.output
@@ -360,6 +412,7 @@ def scene_include(storyboard: Storyboard) -> str:
     return environment().get_template("scene.inc.j2").render(
         ambient=(scene.ambient,) * 3,
         max_trace_level=16,
+        adc_bailout=adc_bailout(storyboard),
         camera=storyboard.camera if still else None,
         aspect=aspect,
         lights=lights,

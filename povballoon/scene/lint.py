@@ -12,15 +12,22 @@ output: they only read the storyboard and the frames the builder would make.
   at ``indenter.at``; the mirrored finger shares it) misses the skin at the
   track's first frame: no finger touches the balloon, nothing is pressed;
 - a track whose start and end values are equal (it changes nothing over its frames);
-- a camera key after the storyboard's last frame (the camera never gets there).
+- a camera key after the storyboard's last frame (the camera never gets there);
+- an ``output.adc_bailout`` above a material's ``reflection`` (that reflection is
+  never traced).
 """
 
 from __future__ import annotations
 
+import functools
+from typing import TYPE_CHECKING
+
 from ..errors import Diagnostic
 from ..storyboard.fields import fmt
-from ..storyboard.model import BurstTrack, SquashTrack, Track
-from .build import FrameBuilder
+from ..storyboard.model import BurstTrack, SquashTrack, Storyboard, Track
+
+if TYPE_CHECKING:
+    from .build import FrameBuilder
 
 #: the value pair of each kind of track that moves something, and what it is called
 VALUE_KEYS = {"puff": ("pressure", "pressure"), "squash": ("depth", "depth"), "twist": ("angle", "angle")}
@@ -32,21 +39,40 @@ def _warn(track: Track, key: str, message: str) -> Diagnostic:
     return Diagnostic(track.loc_of(key), f"{track.path}.{key}" if track.path else key, WARNING + message)
 
 
-def _tracks(builder: FrameBuilder, kind: type = Track):
+class Lint:
+    """What the checks read: the storyboard, and a frame builder made only when a check needs
+    the built balloons (``povballoon check`` stays quick: building imports the deformation
+    and emission stages, and a sweep imports scipy)."""
+
+    def __init__(self, storyboard: Storyboard, builder: FrameBuilder | None = None):
+        self.storyboard = storyboard
+        if builder is not None:
+            self.__dict__["builder"] = builder
+
+    @functools.cached_property
+    def builder(self) -> FrameBuilder:
+        from .build import FrameBuilder
+
+        return FrameBuilder(self.storyboard)
+
+
+def _tracks(lint: Lint, kind: type = Track):
     """(track, its balloon) for every track of ``kind`` in the timeline."""
-    balloons = {b.id: b for b in builder.storyboard.balloons}
-    for track in builder.storyboard.timeline:
+    balloons = {b.id: b for b in lint.storyboard.balloons}
+    for track in lint.storyboard.timeline:
         if isinstance(track, kind) and track.balloon in balloons:
             yield track, balloons[track.balloon]
 
 
-def track_after_burst(builder: FrameBuilder) -> list[Diagnostic]:
+def track_after_burst(lint: Lint) -> list[Diagnostic]:
     """Tracks (other than burst tracks) that start at or after their balloon's burst."""
     out = []
-    for track, balloon in _tracks(builder):
-        if isinstance(track, BurstTrack):
+    can_burst = {b.id for b in lint.storyboard.balloons if b.burst_stretch is not None} | {
+        t.balloon for t in lint.storyboard.timeline if isinstance(t, BurstTrack)}
+    for track, balloon in _tracks(lint):
+        if isinstance(track, BurstTrack) or balloon.id not in can_burst:
             continue
-        burst = builder.burst(balloon)
+        burst = lint.builder.burst(balloon)
         if burst is not None and track.first >= burst.frame:
             out.append(_warn(track, "frames", (
                 f"the {track.action} track starts at frame {track.first}, but balloon '{balloon.id}' "
@@ -55,13 +81,14 @@ def track_after_burst(builder: FrameBuilder) -> list[Diagnostic]:
     return out
 
 
-def press_misses(builder: FrameBuilder) -> list[Diagnostic]:
+def press_misses(lint: Lint) -> list[Diagnostic]:
     """Squash tracks whose finger finds no skin on its press line at the track's first frame."""
     from ..deform.squash import dents, press_line
     from ..geometry.sweep import spine_of
 
     out = []
-    for track, balloon in _tracks(builder, SquashTrack):
+    for track, balloon in _tracks(lint, SquashTrack):
+        builder = lint.builder
         if builder.is_burst(balloon, track.first):
             continue                                # the burst warning says it already
         ind = track.indenter
@@ -78,10 +105,10 @@ def press_misses(builder: FrameBuilder) -> list[Diagnostic]:
     return out
 
 
-def constant_tracks(builder: FrameBuilder) -> list[Diagnostic]:
+def constant_tracks(lint: Lint) -> list[Diagnostic]:
     """Tracks whose start and end values are equal."""
     out = []
-    for track in builder.storyboard.timeline:
+    for track in lint.storyboard.timeline:
         keys = VALUE_KEYS.get(track.action)
         if keys is None:
             continue
@@ -95,9 +122,9 @@ def constant_tracks(builder: FrameBuilder) -> list[Diagnostic]:
     return out
 
 
-def camera_keys_past_the_end(builder: FrameBuilder) -> list[Diagnostic]:
+def camera_keys_past_the_end(lint: Lint) -> list[Diagnostic]:
     """Camera keys at frames the storyboard does not have."""
-    board = builder.storyboard
+    board = lint.storyboard
     frames = board.output.frames
     out = []
     for key in board.camera.keys or ():
@@ -109,10 +136,32 @@ def camera_keys_past_the_end(builder: FrameBuilder) -> list[Diagnostic]:
     return out
 
 
-CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end)
+def bailout_hides_reflection(lint: Lint) -> list[Diagnostic]:
+    """An ``output.adc_bailout`` above a material's reflection: POV-Ray never traces it."""
+    board = lint.storyboard
+    limit = board.output.adc_bailout
+    if limit is None:
+        return []
+    scene = board.scene
+    named = ([(f"balloon '{b.id}'", b.material) for b in board.balloons]
+             + [(f"prop {i}", p.material) for i, p in enumerate(scene.props, start=1)]
+             + ([("the floor", scene.floor.material)] if scene.floor is not None else []))
+    hidden = [(name, m.reflection) for name, m in named if 0 < m.reflection < limit]
+    if not hidden:
+        return []
+    name, r = min(hidden, key=lambda h: h[1])
+    out = board.output
+    return [Diagnostic(out.loc_of("adc_bailout"), f"{out.path}.adc_bailout" if out.path else "adc_bailout",
+                       WARNING + f"adc_bailout {fmt(limit)} is above the reflection {fmt(r)} of {name}: "
+                       "POV-Ray never traces that reflection (expected a value below "
+                       f"{fmt(r)}, or null for the automatic one)")]
 
 
-def storyboard_warnings(builder: FrameBuilder) -> list[Diagnostic]:
-    """Every warning of the builder's storyboard, sorted by position in the file."""
-    found = [d for check in CHECKS for d in check(builder)]
+CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection)
+
+
+def storyboard_warnings(source: Storyboard | FrameBuilder) -> list[Diagnostic]:
+    """Every warning of a storyboard (or a frame builder's), sorted by position in the file."""
+    lint = Lint(source) if isinstance(source, Storyboard) else Lint(source.storyboard, source)
+    found = [d for check in CHECKS for d in check(lint)]
     return sorted(found, key=lambda d: (d.loc.file, d.loc.line, d.loc.col, d.path, d.message))

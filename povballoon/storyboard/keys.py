@@ -63,6 +63,12 @@ class OutputKeys(Keys, model=Output):
                  "at most 655 s).", ge=0.01, le=1000)
     antialias = Nullable(Number(gt=0, le=3), "POV-Ray antialiasing threshold (`+A`); smaller is "
                                              "smoother and slower; null for no antialiasing.")
+    adc_bailout = Nullable(Number(gt=0, le=1), "POV-Ray `adc_bailout`: a ray whose weight in the pixel "
+                           "falls below this is not traced.  null (the default): half the smallest "
+                           "non-zero `reflection` in the scene, at most 0.02 and at least 1/255 — it "
+                           "drops the skin's reflections seen through the skin, which nobody sees, at "
+                           "about half the render time; 0.00392 (1/255) traces what POV-Ray traces "
+                           "by default (see docs/rendering.md).")
 
     @classmethod
     def check(cls, e: Entries) -> None:
@@ -388,8 +394,10 @@ class ThinningKeys(Keys, model=Thinning):
                      ge=1, le=256)
     silhouette = Number("View dependence: light crosses the skin along thickness / cos(θ)^silhouette, "
                         "so it is clearest face-on and opaque at the rim; 0 turns it off.", ge=0, le=4)
-    blend = Boolean("Blend the textures of a face's three corners (smooth; faces across a level "
-                    "boundary cost about three times as much to render); false: one per face.")
+    blend = Boolean("Blend the textures of a face's three corners (faces across a level boundary "
+                    "cost about three times as much to render); false (the default): each face "
+                    "wears the texture of its corners' mean level, which looks the same at 24 "
+                    "levels (PSNR 60 dB, see docs/rendering.md) for 61% of the render time.")
 
 
 class RegionKeys(Keys, model=Region):

@@ -45,6 +45,7 @@ class Output(Node):
     frames: int = 48
     fps: float = 24.0
     antialias: float | None = 0.3
+    adc_bailout: float | None = None     # POV-Ray adc_bailout; None = automatic (scene.emit.adc_bailout)
 
 
 @dataclass(frozen=True)
@@ -162,7 +163,7 @@ class Thinning(Node):
     strength: float = 1.0                # thickness (1/(λ1 λ2))**strength; 0 = never thins
     levels: int = 24                     # thickness levels in the mesh2 texture_list
     silhouette: float = 1.0              # path through the skin h / cos(θ)**silhouette
-    blend: bool = True                   # per-vertex textures blended across faces
+    blend: bool = False                  # True: per-vertex textures blended across faces
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ global_settings {
   assumed_gamma 1.0
   ambient_light rgb <0.1, 0.1, 0.1>
   max_trace_level 16
+  adc_bailout 0.02
 }
 
 camera {
