@@ -1,0 +1,15 @@
+"""Membrane physics (MISSION 9.2): the skin as a thin incompressible hyperelastic
+membrane around a prescribed volume of gas.
+
+    laws.py      strain-energy densities (neo-Hookean, Mooney-Rivlin, Gent) and
+                 their closed-form sphere curves
+    membrane.py  constant-strain triangles: energy, gradient, sparse Hessian; the volume
+    ordering.py  nested-dissection ordering for the sparse factorisation
+    solver.py    Newton on (x, p) with the volume constraint, continuation in volume
+"""
+
+from .laws import MODELS, Law
+from .membrane import Membrane
+from .solver import Equilibrium, SolveError, VolumeSolver
+
+__all__ = ["MODELS", "Law", "Membrane", "Equilibrium", "SolveError", "VolumeSolver"]

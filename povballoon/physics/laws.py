@@ -1,0 +1,113 @@
+"""Rubber laws: strain-energy densities of a thin incompressible membrane.
+
+A law is a strain energy per unit rest volume psi(I1, I2) of the right
+Cauchy-Green invariants of the 3-D stretch, the thickness stretch fixed by
+incompressibility (lambda3 = 1 / (lambda1 lambda2)):
+
+    I1 = l1^2 + l2^2 + l3^2            I2 = l1^-2 + l2^-2 + l3^-2
+
+    neo-Hookean     psi = mu/2 (I1 - 3)
+    Mooney-Rivlin   psi = C1 (I1 - 3) + C2 (I2 - 3),  C2 = alpha C1,  mu = 2 (C1 + C2)
+    Gent            psi = -mu Jm/2 ln(1 - (I1 - 3)/Jm)
+
+Each law returns psi and its first and second partial derivatives in
+(I1, I2), so the element code (``membrane.py``) can chain them to the nodes
+exactly.  ``sphere_pressure`` is each law's closed-form thin-sphere curve,
+from P dV = dE for a uniformly stretched sphere of rest radius R, thickness H:
+
+    P(l) = H / (R l^2) dpsi/dl,   I1 = 2 l^2 + l^-4,   I2 = l^4 + 2 l^-2
+
+    neo-Hookean     P = 2 mu (H/R) (l^-1 - l^-7)                       (peak at l = 7^(1/6))
+    Mooney-Rivlin   P = 2 mu/(1+alpha) (H/R) (l^-1 - l^-7) (1 + alpha l^2)
+    Gent            P = 2 mu (H/R) (l^-1 - l^-7) / (1 - (2 l^2 + l^-4 - 3)/Jm)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+MODELS = ("neo-hookean", "mooney-rivlin", "gent")
+
+
+@dataclass(frozen=True)
+class Law:
+    """One rubber law with its constants.
+
+    model:  'neo-hookean' | 'mooney-rivlin' | 'gent'
+    mu:     initial shear modulus (the storyboard's shear_modulus), > 0
+    alpha:  Mooney-Rivlin C2/C1 (>= 0); unused by the others
+    jm:     Gent's limiting value of I1 - 3 (> 0); unused by the others
+    """
+
+    model: str = "neo-hookean"
+    mu: float = 1.0
+    alpha: float = 0.0
+    jm: float = 50.0
+
+    def __post_init__(self):
+        if self.model not in MODELS:
+            raise ValueError(f"unknown rubber model {self.model!r} (expected one of {', '.join(MODELS)})")
+
+    def admissible(self, i1: np.ndarray) -> bool:
+        """False where the energy is undefined (Gent past its stretch limit)."""
+        return self.model != "gent" or bool(np.all(i1 - 3.0 < self.jm))
+
+    def energy(self, i1: np.ndarray, i2: np.ndarray):
+        """psi, (psi_1, psi_2), (psi_11, psi_12, psi_22): each an array shaped like i1."""
+        zero = np.zeros_like(i1)
+        if self.model == "neo-hookean":
+            return 0.5 * self.mu * (i1 - 3.0), (np.full_like(i1, 0.5 * self.mu), zero), (zero, zero, zero)
+        if self.model == "mooney-rivlin":
+            c1 = self.mu / (2.0 * (1.0 + self.alpha))
+            c2 = self.alpha * c1
+            psi = c1 * (i1 - 3.0) + c2 * (i2 - 3.0)
+            return psi, (np.full_like(i1, c1), np.full_like(i1, c2)), (zero, zero, zero)
+        # Gent: with s = 1 - (I1 - 3)/Jm, psi = -mu Jm/2 ln s, psi_1 = mu/(2 s), psi_11 = mu/(2 Jm s^2)
+        s = 1.0 - (i1 - 3.0) / self.jm
+        psi = -0.5 * self.mu * self.jm * np.log(s)
+        return psi, (0.5 * self.mu / s, zero), (0.5 * self.mu / (self.jm * s * s), zero, zero)
+
+    def sphere_pressure(self, stretch: np.ndarray, thickness_over_radius: float) -> np.ndarray:
+        """Closed-form gauge pressure of a thin sphere at uniform stretch (module docstring)."""
+        l = np.asarray(stretch, dtype=np.float64)
+        base = 2.0 * self.mu * thickness_over_radius * (1.0 / l - l ** -7)
+        if self.model == "neo-hookean":
+            return base
+        if self.model == "mooney-rivlin":
+            return base * (1.0 + self.alpha * l * l) / (1.0 + self.alpha)
+        return base / (1.0 - (2.0 * l * l + l ** -4 - 3.0) / self.jm)
+
+
+def invariants(t: np.ndarray, d: np.ndarray):
+    """I1, I2 and their derivatives in (t, d) = (tr C, det C) of the in-plane C.
+
+    With l3^2 = 1/d:  I1 = t + 1/d,  I2 = d + t/d.
+    Returns (I1, I2), dI1 = (dt, dd), dI2 = (dt, dd), d2I1 = (tt, td, dd), d2I2 = (tt, td, dd).
+    """
+    inv = 1.0 / d
+    inv2 = inv * inv
+    zero = np.zeros_like(t)
+    i1 = t + inv
+    i2 = d + t * inv
+    return ((i1, i2), (np.ones_like(t), -inv2), (inv, 1.0 - t * inv2),
+            (zero, zero, 2.0 * inv2 * inv), (zero, -inv2, 2.0 * t * inv2 * inv))
+
+
+def energy_td(law: Law, t: np.ndarray, d: np.ndarray):
+    """psi and its derivatives in (t, d): psi, (W_t, W_d), (W_tt, W_td, W_dd).
+
+    Chain rule: W_x = psi_1 I1_x + psi_2 I2_x;
+    W_xy = sum_ab psi_ab Ia_x Ib_y + psi_1 I1_xy + psi_2 I2_xy.
+    """
+    (i1, i2), g1, g2, h1, h2 = invariants(t, d)
+    psi, (p1, p2), (p11, p12, p22) = law.energy(i1, i2)
+    wt = p1 * g1[0] + p2 * g2[0]
+    wd = p1 * g1[1] + p2 * g2[1]
+
+    def second(x: int, y: int, k: int) -> np.ndarray:
+        return (p11 * g1[x] * g1[y] + p12 * (g1[x] * g2[y] + g2[x] * g1[y]) + p22 * g2[x] * g2[y]
+                + p1 * h1[k] + p2 * h2[k])
+
+    return psi, (wt, wd), (second(0, 0, 0), second(0, 1, 1), second(1, 1, 2))

@@ -1,0 +1,179 @@
+"""Quasi-static equilibrium of a membrane enclosing a prescribed gas volume.
+
+The gas is a constraint: minimise the elastic energy E(x) subject to
+V(x) = V*, whose Lagrange multiplier is the gauge pressure p.  Stationarity of
+L = E - p (V - V*) is the system
+
+    r_x = dE/dx - p dV/dx = 0,        r_p = V(x) - V* = 0,
+
+solved by Newton's method on (x, p) with the sparse Lagrangian Hessian
+K = d2E - p d2V (scipy.sparse, one SuperLU factorisation per iteration,
+the bordered system eliminated through two solves with K):
+
+    K a = r_x,   K b = dV,   dp = (dV . a - r_p) / (dV . b),   dx = -a + dp b.
+
+Prescribing the volume rather than the pressure lets the solve walk through
+the pressure peak a balloon blown by mouth goes over (the pressure-volume curve
+is single-valued in V, not in p).  Rigid motions carry no energy: the base
+pole (the neck held by the hand) is pinned, which removes translations, and
+a tiny Levenberg term eps*D on the diagonal (raised on failure) removes the
+remaining rotations without moving the equilibrium.  Each step is globalised by
+a backtracking line search on the scaled residual norm, rejecting states where
+an element collapses or a Gent skin passes its limit.  Consecutive targets are
+warm-started along the path's tangent dx/dV* = b / (dV . b).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.linalg import splu
+
+from .membrane import Membrane
+
+#: converged when |r_x|_inf <= FORCE_TOL * force scale and |r_p| <= VOLUME_TOL * V*
+FORCE_TOL = 1e-9
+VOLUME_TOL = 1e-10
+MAX_ITERATIONS = 60
+#: largest relative volume change of one continuation step (targets further apart are substepped)
+MAX_VOLUME_STEP = 0.12
+
+
+class SolveError(RuntimeError):
+    """The Newton iteration did not converge."""
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """One solved state.
+
+    x:          (n, 3) float — vertex positions
+    pressure:   gauge pressure (units of the shear modulus)
+    volume:     the enclosed volume (= the target, to tolerance)
+    iterations: Newton iterations spent reaching it (all substeps)
+    tangent:    (n, 3) float — dx/dV* at x (for the next warm start)
+    """
+
+    x: np.ndarray
+    pressure: float
+    volume: float
+    iterations: int
+    tangent: np.ndarray | None = None
+
+
+class VolumeSolver:
+    """Newton solver for one membrane with pinned vertices ``fixed`` ((n,) bool)."""
+
+    def __init__(self, membrane: Membrane, fixed: np.ndarray | None = None):
+        self.membrane = membrane
+        n = len(membrane.rest)
+        fixed = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
+        self.free = np.repeat(~fixed, 3).astype(np.float64)          # (3n,) 1 free, 0 pinned
+        edges = membrane.rest[membrane.faces[:, 1]] - membrane.rest[membrane.faces[:, 0]]
+        self.length = float(np.mean(np.linalg.norm(edges, axis=1)))
+        thickness = membrane.weight / membrane.rest_area
+        self.force_scale = membrane.law.mu * float(np.mean(thickness)) * self.length
+        # Levenberg scale: a vertex's share of the elastic stiffness mu H A / L^2
+        vertex_weight = np.bincount(membrane.faces.ravel(), np.repeat(membrane.weight, 3), minlength=n) / 3.0
+        self.diag = np.repeat(membrane.law.mu * vertex_weight / self.length ** 2, 3)
+
+    def _residual(self, x: np.ndarray, p: float, target: float):
+        m = self.membrane
+        gv = m.volume_gradient(x).ravel() * self.free
+        rx = (m.energy_gradient(x).ravel() * self.free) - p * gv
+        return rx, m.volume(x) - target, gv
+
+    def _merit(self, rx: np.ndarray, rp: float, target: float) -> float:
+        return float(np.dot(rx, rx) / self.force_scale ** 2 + (rp / target) ** 2)
+
+    def _converged(self, rx: np.ndarray, rp: float, target: float) -> bool:
+        return np.max(np.abs(rx)) <= FORCE_TOL * self.force_scale and abs(rp) <= VOLUME_TOL * target
+
+    def _factor(self, x: np.ndarray, p: float, eps: float):
+        """A solver for K (pinned dofs as identity, Levenberg shift eps*D): rhs (3n,) -> (3n,).
+
+        The matrix comes in nested-dissection order; SuperLU keeps it (NATURAL,
+        symmetric mode, diagonal pivots preferred) — its own orderings fill badly.
+        """
+        order = self.membrane.solve_order
+        lu = splu(self.membrane.newton_matrix(x, p, self.free, eps * self.diag), permc_spec="NATURAL",
+                  diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+
+        def solve(rhs: np.ndarray) -> np.ndarray:
+            out = np.empty_like(rhs)
+            out[order] = lu.solve(rhs[order])
+            return out
+        return solve
+
+    def solve(self, x: np.ndarray, p: float, target: float) -> Equilibrium:
+        """Equilibrium at volume ``target`` starting from (x, p)."""
+        m = self.membrane
+        x = np.array(x, dtype=np.float64)
+        rx, rp, gv = self._residual(x, p, target)
+        merit = self._merit(rx, rp, target)
+        eps = 1e-9
+        tangent = None
+        for iteration in range(1, MAX_ITERATIONS + 1):
+            lu = self._factor(x, p, eps)
+            a = lu(rx)
+            b = lu(gv)
+            gb = float(np.dot(gv, b))
+            dp = (float(np.dot(gv, a)) - rp) / gb
+            dx = (dp * b - a).reshape(-1, 3)
+            tangent = (b / gb).reshape(-1, 3)
+            step, accepted = 1.0, False
+            for _ in range(30):
+                xt, pt = x + step * dx, p + step * dp
+                if m.admissible(xt):
+                    rxt, rpt, gvt = self._residual(xt, pt, target)
+                    merit_t = self._merit(rxt, rpt, target)
+                    if merit_t < (1.0 - 1e-4 * step) * merit or self._converged(rxt, rpt, target):
+                        accepted = True
+                        break
+                step *= 0.5
+            if not accepted:
+                eps *= 100.0
+                if eps > 1e3:
+                    raise SolveError(f"no descent at volume {target:.6g} after {iteration} iterations")
+                continue
+            x, p, rx, rp, gv, merit = xt, pt, rxt, rpt, gvt, merit_t
+            if self._converged(rx, rp, target):
+                return Equilibrium(x, p, m.volume(x), iteration, tangent)
+            if step == 1.0:
+                eps = max(eps * 0.1, 1e-12)
+        raise SolveError(f"Newton did not converge at volume {target:.6g} in {MAX_ITERATIONS} iterations")
+
+    def rest_state(self) -> Equilibrium:
+        m = self.membrane
+        return Equilibrium(m.rest.copy(), 0.0, m.volume(m.rest), 0, None)
+
+    def advance(self, state: Equilibrium, target: float) -> Equilibrium:
+        """From a solved state to volume ``target``, in continuation substeps.
+
+        Each substep changes the volume by at most MAX_VOLUME_STEP (relative) and
+        starts from the tangent predictor (or, from the rest state, a uniform
+        push along the unit vertex normals that adds the wanted volume).
+        """
+        if abs(target - state.volume) <= VOLUME_TOL * target:
+            return state
+        steps = int(np.ceil(abs(np.log(target / state.volume)) / np.log1p(MAX_VOLUME_STEP)))
+        volumes = state.volume * (target / state.volume) ** (np.arange(1, steps + 1) / steps)
+        iterations = 0
+        for v in volumes:
+            state = self._substep(state, float(v))
+            iterations += state.iterations
+        return Equilibrium(state.x, state.pressure, state.volume, iterations, state.tangent)
+
+    def _substep(self, state: Equilibrium, target: float) -> Equilibrium:
+        m = self.membrane
+        dv = target - state.volume
+        if state.tangent is not None:
+            guess = state.x + dv * state.tangent
+        else:
+            gv = m.volume_gradient(state.x) * self.free.reshape(-1, 3)
+            normals = gv / np.maximum(np.linalg.norm(gv, axis=1, keepdims=True), 1e-300)
+            guess = state.x + normals * (dv / float(np.sum(gv * normals)))
+        if not m.admissible(guess):
+            guess = state.x
+        return self.solve(guess, state.pressure, target)

@@ -1,0 +1,154 @@
+"""Membrane physics: laws by finite differences, elements by finite differences,
+the inflated sphere against its closed-form pressure curves, mesh refinement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from povballoon.geometry.surface import grid_faces
+from povballoon.physics import Law, Membrane, VolumeSolver
+from povballoon.physics.laws import energy_td
+
+LAWS = [Law("neo-hookean", 1.3), Law("mooney-rivlin", 1.3, alpha=0.1), Law("gent", 1.3, jm=30.0)]
+
+
+def uv_sphere(rings: int, around: int, radius: float = 1.0):
+    """(vertices, faces) of a ring-grid sphere in the surface module's vertex order."""
+    theta = np.linspace(0.0, np.pi, rings + 2)[1:-1]
+    phi = np.linspace(0.0, 2.0 * np.pi, around, endpoint=False)
+    ring_points = np.stack([np.sin(theta)[:, None] * np.cos(phi), np.sin(theta)[:, None] * np.sin(phi),
+                            np.broadcast_to(-np.cos(theta)[:, None], (rings, around))], axis=-1)
+    vertices = radius * np.concatenate([[[0.0, 0.0, -1.0]], ring_points.reshape(-1, 3), [[0.0, 0.0, 1.0]]])
+    return vertices, grid_faces(rings, around)
+
+
+@pytest.mark.parametrize("law", LAWS, ids=lambda l: l.model)
+def test_law_derivatives_match_finite_differences(law):
+    rng = np.random.default_rng(1)
+    t = rng.uniform(2.1, 4.0, 20)
+    d = rng.uniform(1.05, 3.0, 20)          # t >= 2 sqrt(d) is not needed for the algebra
+    h = 1e-6
+    psi, (wt, wd), (wtt, wtd, wdd) = energy_td(law, t, d)
+    f = lambda tt, dd: energy_td(law, tt, dd)  # noqa: E731
+    np.testing.assert_allclose(wt, (f(t + h, d)[0] - f(t - h, d)[0]) / (2 * h), rtol=1e-6)
+    np.testing.assert_allclose(wd, (f(t, d + h)[0] - f(t, d - h)[0]) / (2 * h), rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(wtt, (f(t + h, d)[1][0] - f(t - h, d)[1][0]) / (2 * h), rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(wtd, (f(t, d + h)[1][0] - f(t, d - h)[1][0]) / (2 * h), rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(wdd, (f(t, d + h)[1][1] - f(t, d - h)[1][1]) / (2 * h), rtol=1e-5, atol=1e-8)
+
+
+def test_neo_hookean_law_is_the_textbook_energy():
+    # equibiaxial stretch l: I1 = 2 l^2 + l^-4
+    law = Law("neo-hookean", 2.0)
+    l = 1.3
+    psi, _, _ = energy_td(law, np.array([2 * l * l]), np.array([l ** 4]))
+    assert psi[0] == pytest.approx(0.5 * 2.0 * (2 * l * l + l ** -4 - 3.0), rel=1e-14)
+
+
+@pytest.fixture(scope="module")
+def perturbed():
+    vertices, faces = uv_sphere(4, 6)
+    rng = np.random.default_rng(7)
+    x = vertices * 1.3 + rng.normal(scale=0.05, size=vertices.shape)
+    return vertices, faces, x
+
+
+@pytest.mark.parametrize("law", LAWS, ids=lambda l: l.model)
+def test_element_gradient_and_hessian_match_finite_differences(law, perturbed):
+    rest, faces, x = perturbed
+    m = Membrane(rest, faces, np.linspace(0.01, 0.02, len(faces)), law)
+    g = m.energy_gradient(x).ravel()
+    k = m.energy_hessian(x).toarray()
+    h = 1e-6
+    fd_g = np.empty_like(g)
+    fd_k = np.empty_like(k)
+    for i in range(len(g)):
+        e = np.zeros(len(g))
+        e[i] = h
+        xp, xm = x + e.reshape(-1, 3), x - e.reshape(-1, 3)
+        fd_g[i] = (m.energy(xp) - m.energy(xm)) / (2 * h)
+        fd_k[:, i] = (m.energy_gradient(xp).ravel() - m.energy_gradient(xm).ravel()) / (2 * h)
+    scale = np.max(np.abs(g))
+    np.testing.assert_allclose(g, fd_g, atol=1e-7 * scale)
+    np.testing.assert_allclose(k, fd_k, atol=1e-6 * np.max(np.abs(k)))
+    np.testing.assert_allclose(k, k.T, atol=1e-12 * np.max(np.abs(k)))
+
+
+def test_volume_gradient_and_hessian_match_finite_differences(perturbed):
+    rest, faces, x = perturbed
+    m = Membrane(rest, faces, 0.01, LAWS[0])
+    g = m.volume_gradient(x).ravel()
+    k = m.volume_hessian(x).toarray()
+    h = 1e-6
+    for i in range(len(g)):
+        e = np.zeros(len(g))
+        e[i] = h
+        xp, xm = x + e.reshape(-1, 3), x - e.reshape(-1, 3)
+        assert g[i] == pytest.approx((m.volume(xp) - m.volume(xm)) / (2 * h), abs=1e-8)
+        np.testing.assert_allclose(k[:, i], (m.volume_gradient(xp).ravel() - m.volume_gradient(xm).ravel())
+                                   / (2 * h), atol=1e-8)
+
+
+def test_unit_sphere_volume_and_rest_is_stress_free():
+    rest, faces = uv_sphere(24, 48)
+    m = Membrane(rest, faces, 0.01, LAWS[0])
+    assert m.volume(rest) == pytest.approx(4.0 / 3.0 * np.pi, rel=0.01)
+    assert np.max(np.abs(m.energy_gradient(rest))) < 1e-14
+    np.testing.assert_allclose(m.principal_stretches(1.7 * rest), 1.7, rtol=1e-7)  # sqrt of a ~0 discriminant
+
+
+def sphere_curve(law: Law, rings: int, around: int, stretches, thickness: float = 0.01, stretch_rtol=0.02):
+    """FEM (stretch, pressure) of a sphere inflated by volume, and its H/R.
+
+    The stretch is the volume's, l = (V / V0)^(1/3), and R the radius of the
+    sphere of the mesh's rest volume (the mesh's own sphere)."""
+    rest, faces = uv_sphere(rings, around)
+    m = Membrane(rest, faces, thickness, law)
+    fixed = np.zeros(len(rest), dtype=bool)
+    fixed[0] = True
+    solver = VolumeSolver(m, fixed)
+    state = solver.rest_state()
+    v0 = state.volume
+    radius = (3.0 * v0 / (4.0 * np.pi)) ** (1.0 / 3.0)
+    out = []
+    for l in stretches:
+        state = solver.advance(state, v0 * l ** 3)
+        out.append(state.pressure)
+        # the solve stays a sphere: every element stretched by l in both directions
+        np.testing.assert_allclose(m.principal_stretches(state.x), l, rtol=stretch_rtol)
+    return np.array(out), thickness / radius
+
+
+STRETCHES = np.array([1.05, 1.1, 1.2, 1.3, 1.383, 1.5, 1.75, 2.0, 2.5, 3.0])
+
+
+@pytest.mark.parametrize("law", [Law("neo-hookean", 1.0), Law("mooney-rivlin", 1.0, alpha=0.12),
+                                 Law("gent", 1.0, jm=40.0)], ids=lambda l: l.model)
+def test_sphere_pressure_curve_matches_closed_form(law):
+    pressure, h_over_r = sphere_curve(law, 16, 32, STRETCHES)
+    exact = law.sphere_pressure(STRETCHES, h_over_r)
+    np.testing.assert_allclose(pressure, exact, rtol=0.02)
+    if law.model == "neo-hookean":     # the contract's formula, written out
+        np.testing.assert_allclose(exact, 2.0 * h_over_r * (1 / STRETCHES - STRETCHES ** -7), rtol=1e-14)
+
+
+def test_neo_hookean_sphere_pressure_peaks_at_seventh_root():
+    stretches = np.linspace(1.30, 1.47, 12)
+    pressure, _ = sphere_curve(Law("neo-hookean", 1.0), 16, 32, stretches)
+    a, b, _ = np.polyfit(stretches, pressure, 2)
+    peak = -b / (2 * a)
+    assert peak == pytest.approx(7 ** (1 / 6), rel=0.02)
+    assert np.argmax(pressure) not in (0, len(pressure) - 1)   # the solve went through the peak
+
+
+def test_sphere_mesh_refinement_converges():
+    law = Law("neo-hookean", 1.0)
+    l = np.array([1.2, 2.0])
+    errors = []
+    for rings, around in ((6, 12), (12, 24), (24, 48)):
+        pressure, h_over_r = sphere_curve(law, rings, around, l, stretch_rtol=0.05)
+        errors.append(np.max(np.abs(pressure / law.sphere_pressure(l, h_over_r) - 1.0)))
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 0.005
+    assert errors[1] / errors[2] > 2.5          # about second order in the mesh size
