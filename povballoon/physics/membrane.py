@@ -31,6 +31,10 @@ from .laws import Law, energy_td
 from .ordering import dof_order, nested_dissection
 
 
+#: elements whose smaller principal stretch is below this get their Hessian projected
+SLACK_STRETCH = 1.0 + 1e-3
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     """[v]x for every row of v: (m, 3) -> (m, 3, 3), [v]x w = v x w."""
     z = np.zeros(len(v))
@@ -202,11 +206,24 @@ class Membrane:
         """d2(E - p V)/dx2, assembled in one pass (natural dof order)."""
         return self._assemble(self.element_hessians(x) - pressure * self.element_volume_hessians(x))
 
-    def newton_matrix(self, x: np.ndarray, pressure: float, free: np.ndarray, shift: np.ndarray) -> sp.csc_matrix:
+    def newton_matrix(self, x: np.ndarray, pressure: float, free: np.ndarray, shift: np.ndarray,
+                      project: bool = False) -> sp.csc_matrix:
         """d2(E - p V) + diag(shift), pinned dofs (free == 0) replaced by identity rows and
         columns, in :attr:`solve_order` (row/column k is dof solve_order[k])."""
         pattern = self.ordered_pattern
-        blocks = self.element_hessians(x) - pressure * self.element_volume_hessians(x)
+        blocks = self.element_hessians(x)
+        if project:
+            # Projected Newton (Teran et al. 2005): each element's Hessian with its negative
+            # eigenvalues clamped to zero.  Slack or compressed skin (a membrane has no bending
+            # stiffness) then cannot turn the step uphill; the equilibrium is the same.
+            # Only elements not stretched both ways can have negative eigenvalues (in
+            # biaxial tension the membrane tangent and the geometric stiffness are positive).
+            slack = np.flatnonzero(self.principal_stretches(x)[:, 1] < SLACK_STRETCH)
+            if len(slack):
+                w, v = np.linalg.eigh(blocks[slack])
+                blocks = blocks.copy()
+                blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+        blocks = blocks - pressure * self.element_volume_hessians(x)
         return pattern.matrix(blocks, free, shift).tocsc()
 
 

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.linalg import splu
 
+from ..errors import PovballoonError
 from .membrane import Membrane
 
 #: converged when |r_x|_inf <= FORCE_TOL * force scale and |r_p| <= VOLUME_TOL * V*
@@ -40,8 +41,8 @@ MAX_ITERATIONS = 60
 MAX_VOLUME_STEP = 0.12
 
 
-class SolveError(RuntimeError):
-    """The Newton iteration did not converge."""
+class SolveError(PovballoonError):
+    """The Newton iteration did not converge (reported without a traceback)."""
 
 
 @dataclass(frozen=True)
@@ -90,14 +91,14 @@ class VolumeSolver:
     def _converged(self, rx: np.ndarray, rp: float, target: float) -> bool:
         return np.max(np.abs(rx)) <= FORCE_TOL * self.force_scale and abs(rp) <= VOLUME_TOL * target
 
-    def _factor(self, x: np.ndarray, p: float, eps: float):
+    def _factor(self, x: np.ndarray, p: float, eps: float, project: bool = False):
         """A solver for K (pinned dofs as identity, Levenberg shift eps*D): rhs (3n,) -> (3n,).
 
         The matrix comes in nested-dissection order; SuperLU keeps it (NATURAL,
         symmetric mode, diagonal pivots preferred) — its own orderings fill badly.
         """
         order = self.membrane.solve_order
-        lu = splu(self.membrane.newton_matrix(x, p, self.free, eps * self.diag), permc_spec="NATURAL",
+        lu = splu(self.membrane.newton_matrix(x, p, self.free, eps * self.diag, project), permc_spec="NATURAL",
                   diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
         def solve(rhs: np.ndarray) -> np.ndarray:
@@ -115,7 +116,7 @@ class VolumeSolver:
         eps = 1e-9
         tangent = None
         for iteration in range(1, MAX_ITERATIONS + 1):
-            lu = self._factor(x, p, eps)
+            lu = self._factor(x, p, eps, project=True)
             a = lu(rx)
             b = lu(gv)
             gb = float(np.dot(gv, b))

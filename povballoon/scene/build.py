@@ -4,7 +4,7 @@
 frame to frame (each balloon's smooth swept skin, its burst frame — found once
 by a deterministic scan of the frames — and the pieces its skin tears into);
 everything else is computed afresh for each frame by the stage functions:
-timeline → sweep → deformation (fill → puff → twist → squash, then burst) →
+timeline → sweep → deformation (fill → puff or membrane physics → twist → squash, then burst) →
 emission.
 """
 
@@ -21,6 +21,8 @@ from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, t
 from .emit import BalloonView, balloon_view, finger_view, frame_text, linear_from_srgb, scene_include
 from ..geometry.surface import Surface, TriMesh, triangulate
 from ..geometry.sweep import spine_of, sweep
+from ..physics.balloon import BalloonPhysics
+from ..physics.solver import Equilibrium
 from ..storyboard.model import Balloon, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state
 
@@ -36,6 +38,7 @@ class FrameBuilder:
         self._pieces: dict[str, tuple[Surface, Pieces]] = {}
         self._assets: dict[str, bytes] | None = None
         self._last_dents: tuple = (None, [])
+        self._physics: dict[str, BalloonPhysics] = {}
 
     def rest_surface(self, balloon: Balloon) -> Surface:
         """The smooth, unpressurised skin swept from the keyframes (cached)."""
@@ -46,8 +49,23 @@ class FrameBuilder:
     def state(self, balloon: Balloon, frame: int) -> BalloonState:
         return balloon_state(self.storyboard, balloon.id, frame)
 
+    def physics(self, balloon: Balloon) -> BalloonPhysics:
+        """The balloon's membrane (``physics:`` balloons only), built once; it memoises its frames."""
+        if balloon.id not in self._physics:
+            self._physics[balloon.id] = BalloonPhysics(balloon, self.rest_surface(balloon))
+        return self._physics[balloon.id]
+
+    def equilibrium(self, balloon: Balloon, frame: int) -> Equilibrium:
+        """The membrane's equilibrium at ``frame``: frames 1..frame solved in order, each once."""
+        return self.physics(balloon).at(frame, lambda f: self.state(balloon, f).volume)
+
     def unpressed_skin(self, balloon: Balloon, frame: int) -> Surface:
-        """The skin at ``frame`` before any finger presses it: fill → puff → twist."""
+        """The skin at ``frame`` before any finger presses it: fill → puff → twist.
+
+        A balloon with membrane physics takes its blown skin from the solver
+        (the gas volume of its inflate tracks) instead of the atan puff; while a
+        fill track still has it limp (fill < 1) it is the fill's skin.
+        """
         state = self.state(balloon, frame)
         axis = balloon.axis
         surface = self.rest_surface(balloon)
@@ -56,7 +74,9 @@ class FrameBuilder:
             surface = fill(surface, state.fill, axis.base, axis.direction,
                            seed=seed_for(balloon.id) if track.seed is None else track.seed,
                            creases=track.creases, spine=spine_of(axis))
-        surface = puff(surface, state.pressure)
+        elif balloon.physics is not None:
+            surface = self.physics(balloon).skin(self.equilibrium(balloon, frame))
+        surface = puff(surface, state.pressure)   # P = 0 (no puff track) leaves it as it is
         return twist(surface, state.twist, axis.base, axis.direction, spine=spine_of(axis))
 
     def intact_skin(self, balloon: Balloon, frame: int) -> Surface:

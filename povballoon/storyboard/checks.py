@@ -183,6 +183,8 @@ def check_storyboard(e: Entries) -> None:
                 hint = " (expected the id of a balloon)"
             e.error(None, f"unknown balloon {balloon!r}" + hint,
                     loc=t.loc("balloon"), path=key_path(path, "balloon"))
+        if balloon in ids and action in ("inflate", "puff"):
+            _check_blowing(e, t, path, action, balloon, index_path("balloons", ids[balloon]))
         burst = issubclass(t.keys.model, BurstTrack)
         key = "frame" if burst else "frames"
         span = ctx.value(path, key)
@@ -210,6 +212,19 @@ def check_storyboard(e: Entries) -> None:
         same.append((i, first, last))
         if issubclass(t.keys.model, SquashTrack) and balloon in ids:
             _check_indenter(e, key_path(path, "indenter"), balloon, index_path("balloons", ids[balloon]))
+
+
+def _check_blowing(e: Entries, t, path: str, action: str, balloon: str, balloon_path: str) -> None:
+    """`inflate` needs membrane physics; `puff` (the atan law) is not for a physics balloon."""
+    entries = e.ctx.entries.get(balloon_path)
+    node = entries.nodes.get("physics") if entries is not None else None
+    physics = node is not None and not (isinstance(node, YScalar) and node.value is None)
+    if action == "inflate" and not physics:
+        e.error(None, f"balloon '{balloon}' has no physics (expected `physics:` on the balloon, "
+                      "or a puff track)", loc=t.loc("action"), path=key_path(path, "action"))
+    elif action == "puff" and physics:
+        e.error(None, f"balloon '{balloon}' has membrane physics (expected an inflate track, "
+                      "which sets its gas volume)", loc=t.loc("action"), path=key_path(path, "action"))
 
 
 def _check_indenter(e: Entries, path: str, balloon: str, balloon_path: str) -> None:

@@ -839,11 +839,15 @@ class Keys:
 
     def __init_subclass__(cls, model: type | None = None, **kw: Any):
         super().__init_subclass__(**kw)
+        # A storyboard key may itself be called `model` (physics.model): its Option is
+        # read from the class body before the attribute becomes the model dataclass.
+        body = dict(vars(cls))
         if model is not None:
             cls.model = model
         declared: dict[str, Option] = {}
         for klass in reversed(cls.__mro__):
-            declared.update({k: v for k, v in vars(klass).items() if isinstance(v, Option)})
+            items = body if klass is cls else vars(klass)
+            declared.update({k: v for k, v in items.items() if isinstance(v, Option)})
         cls.options = {k: opt.bound(k, cls.model) for k, opt in declared.items()}
 
     @classmethod

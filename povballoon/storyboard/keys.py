@@ -20,7 +20,8 @@ from .fields import (Boolean, Choice, Color, Discriminator, Entries, File, Ident
                      ListOf, Nullable, Number, OneOrMany, Pair, Section, String, Tagged, Text, Vector,
                      fmt, index_path, json_schema, key_path, reference_markdown as _reference)
 from .model import (Axis, Background, Balloon, BurstTrack, Camera, CameraKey, Decal, FillTrack, Indenter, Keyframe,
-                    Law, Light, Material, Output, PuffTrack, Resolution, SquashTrack, Storyboard,
+                    InflateTrack, Law, Light, Material, Output, Physics, PuffTrack, Resolution,
+                    SquashTrack, Storyboard,
                     TextBackground, TwistTrack)
 from .model import (Box, Cylinder, Floor, Plane, Prop, Region, Scene, Sphere, SurfaceMaterial,
                     Thinning)
@@ -259,16 +260,30 @@ class KeyframeKeys(Keys, model=Keyframe):
     moduli = OneOrMany("Elastic modulus of the skin: one number for the whole section or one per "
                        "control point; lower gives more when puffed.",
                        item=Number(gt=0), noun="moduli", default=1.0)
+    thickness = Nullable(OneOrMany(item=Number(gt=0), noun="thicknesses"),
+                         "Rest thickness of the rubber here (membrane `physics`): one number or one "
+                         "per control point, interpolated like the moduli; null: the balloon's "
+                         "`physics.thickness`.")
 
     @classmethod
     def check(cls, e: Entries) -> None:
-        pole, moduli = e["pole"], e["moduli"]
+        pole, moduli, thickness = e["pole"], e["moduli"], e["thickness"]
         kinds = [k for k in ("points", "pinch", "svg") if e.given(k) and e[k] is not None]
         for extra in kinds[1:]:
             e.error(extra, f"'{extra}' cannot be combined with '{kinds[0]}' (expected one of: points, "
                            "pinch, svg, pole: true)")
         if e.given("scale") and "svg" not in kinds:
             e.error("scale", "'scale' only goes with 'svg' (expected svg: FILE beside it)")
+        if pole is True and isinstance(thickness, tuple) and len(thickness) != 1:
+            e.error("thickness", f"wrong length: got {len(thickness)} thicknesses for a pole "
+                                 "(expected one number)")
+        if kinds and kinds[0] in ("pinch", "svg") and isinstance(thickness, tuple) and len(thickness) != 1:
+            e.error("thickness", f"wrong length: got {len(thickness)} thicknesses for a {kinds[0]} section "
+                                 "(expected one number)")
+        if pole is False and e.given("points") and e.ok("points") and isinstance(thickness, tuple) \
+                and len(thickness) != len(e["points"]):
+            e.error("thickness", f"wrong length: got {len(thickness)} thicknesses for "
+                                 f"{len(e['points'])} points (expected one per point, or a single number)")
         if pole is True:
             for k in kinds:
                 e.error(k, f"a pole has no {k} (remove '{k}' or 'pole')")
@@ -313,8 +328,10 @@ class KeyframeKeys(Keys, model=Keyframe):
             points = _frozen(np.array(e["points"], dtype=float).reshape(-1, 2))
         k = 1 if points is None else len(points)
         moduli = np.broadcast_to(np.asarray(e["moduli"], dtype=float), (k,))
+        thickness = None if e["thickness"] is None else \
+            _frozen(np.broadcast_to(np.asarray(e["thickness"], dtype=float), (k,)))
         return {"at": e["at"], "points": points, "moduli": _frozen(moduli), "pole": e["pole"],
-                "pinch": e["pinch"], "svg": e["svg"], "scale": e["scale"]}
+                "pinch": e["pinch"], "svg": e["svg"], "scale": e["scale"], "thickness": thickness}
 
 
 def _svg_points(e: Entries) -> np.ndarray | None:
@@ -424,6 +441,30 @@ class RegionKeys(Keys, model=Region):
             e.error(None, "missing 'u', 'v' or 'polygon' (expected where the region lies)")
 
 
+class PhysicsKeys(Keys, model=Physics):
+    """Membrane physics: the skin is a thin incompressible rubber membrane around the gas, its
+    rest (stress-free) shape the swept keyframes; an `inflate` track sets the gas volume and the
+    pressure comes out of the equilibrium (instead of the thesis' atan puff)."""
+
+    model = Choice("The rubber law: `neo-hookean`, `mooney-rivlin` (with `alpha`) or `gent` "
+                   "(with `jm`).", choices=("neo-hookean", "mooney-rivlin", "gent"))
+    shear_modulus = Number("Initial shear modulus of the rubber; pressures are reported in its units.",
+                           gt=0)
+    thickness = Number("Rest thickness of the rubber in storyboard length units (a keyframe's "
+                       "`thickness` overrides it there).", gt=0)
+    alpha = Number("Mooney-Rivlin only: the ratio C2/C1 (0 is neo-Hookean; larger stiffens at "
+                   "large stretch).", ge=0, le=100)
+    jm = Number("Gent only: the limiting value of I1 - 3, where the chains lock (smaller locks "
+                "sooner).", gt=0, le=1e6)
+
+    @classmethod
+    def check(cls, e: Entries) -> None:
+        model = e["model"]
+        for key, owner in (("alpha", "mooney-rivlin"), ("jm", "gent")):
+            if e.given(key) and model not in (owner, None) and e.ok("model"):
+                e.error(key, f"only for model: {owner} (got model: {model})")
+
+
 class BalloonKeys(Keys, model=Balloon):
     """A balloon: cross-sections swept along an axis, with its skin."""
 
@@ -440,6 +481,8 @@ class BalloonKeys(Keys, model=Balloon):
     thinning = Section(ThinningKeys, "How the skin pales and clears as it stretches.")
     regions = ListOf("Parts of the skin with their own colour (later regions paint over earlier ones).",
                      item=Section(RegionKeys), noun="regions")
+    physics = Nullable(Section(PhysicsKeys), "Membrane physics (blown by `inflate` tracks); null: the "
+                                             "thesis' atan law (`puff`).")
 
     @classmethod
     def check(cls, e: Entries) -> None:
@@ -511,6 +554,15 @@ class PuffKeys(RangedTrackKeys, model=PuffTrack):
                     item=Number(ge=0, le=1), names=("p0", "p1"))
 
 
+class InflateKeys(RangedTrackKeys, model=InflateTrack):
+    """Membrane physics: gas in or out; the volume is prescribed, the pressure follows."""
+
+    volume = Pair("Enclosed gas volume at the first and last frame, as a multiple of the rest "
+                  "shape's volume (1 = the swept shape, unstretched; below 1 the skin would be "
+                  "slack: use a fill track).",
+                  item=Number(ge=1, le=1e4), names=("v0", "v1"))
+
+
 class IndenterKeys(Keys, model=Indenter):
     """The finger: a sphere pressing the skin."""
 
@@ -547,7 +599,7 @@ class BurstKeys(TrackKeys, model=BurstTrack):
     frame = Integer("The frame at which the balloon bursts.", ge=1, attrs=("first", "last"))
 
 
-TRACKS = (FillKeys, PuffKeys, SquashKeys, TwistKeys, BurstKeys)
+TRACKS = (FillKeys, PuffKeys, InflateKeys, SquashKeys, TwistKeys, BurstKeys)
 
 
 # --- scene: floor and props ------------------------------------------------------

@@ -117,6 +117,8 @@ class Keyframe(Node):
     points: (k, 2) float64, read-only, k >= 3 — or None when ``pole``.
     moduli: (k,) float64, read-only, > 0 (a scalar is broadcast by the loader;
             a pole has k = 1).
+    thickness: (k,) float64, read-only, > 0, rest thickness of the rubber (membrane
+            physics), or None: the balloon's ``physics.thickness``.
     """
 
     at: float
@@ -126,6 +128,7 @@ class Keyframe(Node):
     pinch: float | None = None           # a waist this round: ``points`` is its circle
     svg: Path | None = None              # the section was read from this SVG file into ``points``
     scale: float = 1.0                   # storyboard units per SVG unit
+    thickness: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -191,6 +194,17 @@ class Decal(Node):
 
 
 @dataclass(frozen=True)
+class Physics(Node):
+    """Membrane physics of a balloon (MISSION 9.2): a thin incompressible rubber skin."""
+
+    model: str = "neo-hookean"           # neo-hookean | mooney-rivlin | gent
+    shear_modulus: float = 1.0           # initial shear modulus mu; pressures come out in its units
+    thickness: float = 0.01              # rest thickness (storyboard length units)
+    alpha: float = 0.1                   # Mooney-Rivlin C2/C1
+    jm: float = 50.0                     # Gent's limiting I1 - 3
+
+
+@dataclass(frozen=True)
 class Balloon(Node):
     id: str
     keyframes: tuple[Keyframe, ...]
@@ -201,6 +215,7 @@ class Balloon(Node):
     burst_stretch: float | None = None
     thinning: Thinning = field(default_factory=Thinning)
     regions: tuple[Region, ...] = ()
+    physics: Physics | None = None       # None: the thesis' atan puff
 
 
 # --- scene -----------------------------------------------------------------
@@ -311,6 +326,14 @@ class SquashTrack(Track):
     mirror: bool = True
     conserve_volume: bool = True         # the rest of the balloon bulges to keep the air's volume
     action = "squash"
+
+
+@dataclass(frozen=True)
+class InflateTrack(Track):
+    """Membrane physics: the enclosed gas volume, times the rest shape's volume."""
+
+    volume: Vec2 = (1.0, 8.0)
+    action = "inflate"
 
 
 @dataclass(frozen=True)

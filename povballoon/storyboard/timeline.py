@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 
 from .model import (
-    BurstTrack, FillTrack, Indenter, PuffTrack, SquashTrack, Storyboard, Track, TwistTrack,
+    BurstTrack, FillTrack, Indenter, InflateTrack, PuffTrack, SquashTrack, Storyboard, Track, TwistTrack,
 )
 
 LAWS = {
@@ -74,6 +74,7 @@ class BalloonState:
     squeeze:   the finger pressing now, or None
     burst_at:  the frame of an explicit burst track, or None
     fill_track: the fill track speaking now (its seed and creases), or None
+    volume:    enclosed gas volume / rest volume (membrane physics; 1 with no inflate track)
     """
 
     frame: int
@@ -83,19 +84,23 @@ class BalloonState:
     squeeze: Squeeze | None
     burst_at: int | None
     fill_track: FillTrack | None = None
+    volume: float = 1.0
 
 
 def balloon_state(storyboard: Storyboard, balloon_id: str, frame: int) -> BalloonState:
     """Evaluate every track of ``balloon_id`` at ``frame`` (pure)."""
     tracks = storyboard.tracks_for(balloon_id)
     by_kind = {kind: [t for t in tracks if isinstance(t, kind)]
-               for kind in (FillTrack, PuffTrack, TwistTrack, SquashTrack, BurstTrack)}
+               for kind in (FillTrack, PuffTrack, InflateTrack, TwistTrack, SquashTrack, BurstTrack)}
 
     fill_track = _speaking(by_kind[FillTrack], frame)
     fill = 1.0 if fill_track is None else progress(fill_track, frame)
 
     puff_track = _speaking(by_kind[PuffTrack], frame)
     pressure = 0.0 if puff_track is None else _lerp(puff_track.pressure, progress(puff_track, frame))
+
+    inflate_track = _speaking(by_kind[InflateTrack], frame)
+    volume = 1.0 if inflate_track is None else _lerp(inflate_track.volume, progress(inflate_track, frame))
 
     twist_track = _speaking(by_kind[TwistTrack], frame)
     twist = 0.0 if twist_track is None else _lerp(twist_track.angle, progress(twist_track, frame))
@@ -108,7 +113,7 @@ def balloon_state(storyboard: Storyboard, balloon_id: str, frame: int) -> Balloo
 
     bursts = by_kind[BurstTrack]
     burst_at = min(t.first for t in bursts) if bursts else None
-    return BalloonState(frame, fill, pressure, twist, squeeze, burst_at, fill_track)
+    return BalloonState(frame, fill, pressure, twist, squeeze, burst_at, fill_track, volume)
 
 
 # --- the camera ---------------------------------------------------------------------
