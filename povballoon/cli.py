@@ -73,11 +73,12 @@ def output_dir(text: str) -> Path:
     return path
 
 
-def output_file(text: str) -> Path:
-    """``-o FILE`` for export-mesh: not a folder, in a folder we can write in."""
+def output_file(text: str, option: str = "-o", example: str = "balloon.obj") -> Path:
+    """``-o FILE`` for export-mesh (``--plot FILE`` for report): not a folder, in a folder
+    we can write in."""
     path = Path(text)
     if path.is_dir():
-        raise UsageError(f"-o: {text!r} is a folder (expected a file name, e.g. balloon.obj)")
+        raise UsageError(f"{option}: {text!r} is a folder (expected a file name, e.g. {example})")
     _check_writable(path.parent, text)
     return path
 
@@ -176,6 +177,14 @@ def cmd_edit(args) -> int:
     return serve(args.spec, port=args.port, open_browser=not args.no_browser)
 
 
+def _check_balloon(sb, balloon: str) -> None:
+    ids = [b.id for b in sb.balloons]
+    if balloon not in ids:
+        close = difflib.get_close_matches(balloon, ids, n=1)
+        hint = f"did you mean '{close[0]}'?" if close else "expected one of: " + ", ".join(ids)
+        raise UsageError(f"--balloon: no balloon '{balloon}' ({hint})")
+
+
 def cmd_export_mesh(args) -> int:
     sb = _load(args)
     total = sb.output.frames
@@ -185,11 +194,7 @@ def cmd_export_mesh(args) -> int:
         raise UsageError("--frame: missing (expected --frame N, or --all-frames with -o FILE.glb)")
     if args.frame is not None and not 1 <= args.frame <= total:
         raise UsageError(f"--frame: {args.frame} is outside the storyboard's frames (expected 1-{total})")
-    ids = [b.id for b in sb.balloons]
-    if args.balloon not in ids:
-        close = difflib.get_close_matches(args.balloon, ids, n=1)
-        hint = f"did you mean '{close[0]}'?" if close else "expected one of: " + ", ".join(ids)
-        raise UsageError(f"--balloon: no balloon '{args.balloon}' ({hint})")
+    _check_balloon(sb, args.balloon)
     path = output_file(args.output)
     kind = path.suffix.lower()
     if kind not in (".obj", ".glb"):
@@ -206,6 +211,22 @@ def cmd_export_mesh(args) -> int:
 
     note = export_glb(sb, args.balloon, None if args.all_frames else args.frame, path)
     print(f"wrote {args.output}" + (f" ({note})" if note else ""))
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .output.report import plot_png, report_csv, report_rows, write_plot
+    from .scene.build import FrameBuilder
+
+    sb = _load(args)
+    _check_balloon(sb, args.balloon)
+    plot = output_file(args.plot, "--plot", "pressure.png") if args.plot else None
+    builder = FrameBuilder(sb)
+    rows = report_rows(sb, args.balloon, builder)
+    png = plot_png(sb, args.balloon, rows, builder) if plot is not None else None
+    sys.stdout.write(report_csv(rows))
+    if png is not None:
+        write_plot(plot, png)
     return 0
 
 
@@ -289,6 +310,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=0, metavar="N", help="port on 127.0.0.1 (default: any free one)")
     p.add_argument("--no-browser", action="store_true", help="only print the URL")
     p.set_defaults(func=cmd_edit)
+
+    p = sub.add_parser("report", help="CSV per frame: volume ratio, pressure, max stretch of one balloon")
+    p.add_argument("spec", metavar="SPEC.yaml")
+    p.add_argument("--balloon", required=True, metavar="ID")
+    p.add_argument("--plot", metavar="FILE.png", help="also draw pressure against volume (matplotlib)")
+    p.add_argument("--strict", **strict)
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("schema", help="print the storyboard's JSON Schema")
     p.set_defaults(func=cmd_schema)

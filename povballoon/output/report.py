@@ -1,0 +1,110 @@
+"""`povballoon report`: a balloon's gas, pressure and stretch per frame (MISSION 9.2).
+
+CSV on stdout, header ``frame,volume_ratio,pressure,max_stretch``, one row per
+frame of the storyboard:
+
+* a balloon with membrane ``physics``: the solved equilibrium — the enclosed
+  volume over the rest shape's, the gauge pressure (the volume constraint's
+  Lagrange multiplier, in the units of ``shear_modulus``) and the largest
+  principal stretch of any element;
+* a balloon on the thesis' atan law: the puff track's normalised pressure P,
+  the measured volume of its skin (fill, puff, twist, squash) over the rest
+  shape's, and the largest local linear stretch (the burst criterion's).
+
+Rows are the intact skin's, also after a burst (the gas state the burst
+ended).  ``--plot FILE.png`` draws pressure against volume ratio with
+matplotlib, with the closed-form thin-sphere curve of the balloon's law for
+comparison (H/R of the sphere with the rest volume and the mean rest thickness).
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..deform._mesh import surface_volume
+from ..deform.stretch import vertex_stretch
+from ..physics.balloon import law_of
+from ..scene.build import FrameBuilder
+from ..storyboard.model import Balloon, Storyboard
+
+HEADER = "frame,volume_ratio,pressure,max_stretch"
+
+
+@dataclass(frozen=True)
+class Row:
+    frame: int
+    volume_ratio: float
+    pressure: float
+    max_stretch: float
+
+    def csv(self) -> str:
+        return f"{self.frame},{self.volume_ratio:.6f},{self.pressure:.9g},{self.max_stretch:.6f}"
+
+
+def report_rows(storyboard: Storyboard, balloon_id: str, builder: FrameBuilder | None = None) -> list[Row]:
+    builder = builder or FrameBuilder(storyboard)
+    balloon = next(b for b in storyboard.balloons if b.id == balloon_id)
+    rest = builder.rest_surface(balloon)
+    rows = []
+    for frame in range(1, storyboard.output.frames + 1):
+        if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
+            physics = builder.physics(balloon)
+            eq = builder.equilibrium(balloon, frame)
+            rows.append(Row(frame, eq.volume / physics.rest_volume, eq.pressure, physics.max_stretch(eq)))
+        else:
+            skin = builder.intact_skin(balloon, frame)
+            pressure = builder.state(balloon, frame).pressure
+            rows.append(Row(frame, surface_volume(skin) / surface_volume(rest), pressure,
+                            float(np.max(vertex_stretch(rest, skin)))))
+    return rows
+
+
+def report_csv(rows: list[Row]) -> str:
+    return "\n".join([HEADER, *(r.csv() for r in rows)]) + "\n"
+
+
+def sphere_reference(builder: FrameBuilder, balloon: Balloon, ratios: np.ndarray) -> np.ndarray:
+    """The closed-form thin-sphere pressure of the balloon's law at volume ratios ``ratios``."""
+    physics = builder.physics(balloon)
+    m = physics.membrane
+    radius = (3.0 * physics.rest_volume / (4.0 * np.pi)) ** (1.0 / 3.0)
+    thickness = float(np.sum(m.weight) / np.sum(m.rest_area))
+    return m.law.sphere_pressure(np.cbrt(ratios), thickness / radius)
+
+
+def plot_png(storyboard: Storyboard, balloon_id: str, rows: list[Row], builder: FrameBuilder) -> bytes:
+    """Pressure against volume ratio as PNG bytes (matplotlib, Agg backend)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    balloon = next(b for b in storyboard.balloons if b.id == balloon_id)
+    ratio = np.array([r.volume_ratio for r in rows])
+    pressure = np.array([r.pressure for r in rows])
+    fig = Figure(figsize=(6.0, 4.0), dpi=100)
+    ax = fig.add_subplot()
+    if balloon.physics is not None:
+        ax.plot(ratio, pressure, "o-", ms=3, label=f"membrane ({balloon.physics.model})")
+        grid = np.linspace(1.0, max(float(ratio.max()), 1.0 + 1e-6), 200)
+        ax.plot(grid, sphere_reference(builder, balloon, grid), "--", color="0.4",
+                label="thin sphere, closed form")
+        ax.set_ylabel(f"gauge pressure (units of shear_modulus = {balloon.physics.shear_modulus:g})")
+    else:
+        ax.plot(ratio, pressure, "o-", ms=3, label="thesis' atan law (puff P)")
+        ax.set_ylabel("normalised pressure P")
+    ax.set_xlabel("volume / rest volume")
+    ax.set_title(f"{balloon_id}: pressure against volume")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def write_plot(path: Path, png: bytes) -> None:
+    from ..atomic import write_atomic
+    write_atomic(path, png)
