@@ -50,6 +50,7 @@ from povballoon.render.povray import povray_version, render_frame               
 from povballoon.storyboard import load                                      # noqa: E402
 
 DEFAULT_SPEC = ROOT / "specs" / "puff.yaml"
+RUBBER_SPEC = ROOT / "specs" / "rubber.yaml"
 STRESS_RESOLUTION = "resolution: {around: 400, along: 250}"
 #: the strategies are compared on every third frame of the default storyboard
 STRATEGY_FRAMES = list(range(1, 49, 3))
@@ -387,14 +388,50 @@ def bench_memory(work: Path) -> float:
     return peaks[1000]
 
 
+def bench_physics(work: Path, frames: int = 16) -> dict:
+    """Membrane physics (issue 12): solve CPU per frame of specs/rubber.yaml at the default
+    resolution, frames 1..N in order as the builder does, beside POV-Ray's CPU per frame."""
+    print(f"\n== 6. membrane physics: solve per frame (specs/rubber.yaml, frames 1-{frames}, CPU seconds)")
+    board = load(RUBBER_SPEC)
+    builder = FrameBuilder(board)
+    balloon = board.balloons[0]
+    clock = time.process_time
+    t = clock()
+    physics = builder.physics(balloon)
+    setup = clock() - t
+    times, iterations = [], []
+    for frame in range(1, frames + 1):
+        t = clock()
+        eq = builder.equilibrium(balloon, frame)
+        times.append(clock() - t)
+        iterations.append(eq.iterations)
+    n_vertices = len(physics.membrane.rest)
+    steady = times[2:] if len(times) > 3 else times
+    parse, trace, _wall = povray_cpu(board, [frames // 2, frames], work / "rubber")
+    share = float(np.mean(steady)) / (parse + trace)
+    print(f"  {n_vertices:,d} vertices, {len(physics.membrane.faces):,d} triangles; set-up {setup:.2f} s")
+    print(f"  solve per frame: first {times[1]:.2f} s ({iterations[1]} iterations, from rest), then mean "
+          f"{np.mean(steady):.2f} s, max {np.max(steady):.2f} s; iterations per frame "
+          f"{np.mean(iterations[2:]):.1f} (min {min(iterations[2:])}, max {max(iterations[2:])}; "
+          "one sparse factorisation each)")
+    print(f"  POV-Ray per frame (final, 1 thread): {parse + trace:.2f} s")
+    print(f"  target: solve <= 50% of POV-Ray's CPU per frame: {100 * share:.0f}%  {verdict(share <= 0.5)}")
+    return {"solve": float(np.mean(steady)), "povray": parse + trace, "share": share}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--skip-strategies", action="store_true", help="do not compare the parallel strategies")
     parser.add_argument("--only-cost", action="store_true", help="only issue 14's figures (bench/cost.py)")
+    parser.add_argument("--only-physics", action="store_true", help="only the membrane physics section")
     args = parser.parse_args()
     if args.only_cost:
         import cost
         return cost.main([])
+    if args.only_physics:
+        with tempfile.TemporaryDirectory(prefix="povballoon-bench-") as tmp:
+            bench_physics(Path(tmp))
+        return 0
     start = time.perf_counter()
     print("povballoon bench (issue 5)")
     print(f"  machine: {cpu_model()}, {available_cores()} cores, {platform.system()} {platform.release()}")
@@ -420,6 +457,7 @@ def main() -> int:
                       (first["parse"], first["trace"]), work)
         bench_rerender(first)
         bench_memory(work)
+        bench_physics(work)
     import cost                                  # bench/cost.py, beside this file
     cost.main([])
     print(f"\nbench finished in {time.perf_counter() - start:.0f} s")

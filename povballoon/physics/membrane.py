@@ -90,7 +90,7 @@ class Membrane:
 
     def gradients(self, x: np.ndarray) -> np.ndarray:
         """F's columns per element: (m, 2, 3) float, f[:, k] = sum_a G[a, k] x_a."""
-        return np.einsum("mak,mai->mki", self.G, x[self.faces])
+        return np.matmul(np.transpose(self.G, (0, 2, 1)), x[self.faces])
 
     def invariants(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(t, d) = (tr C, det C) per element."""
@@ -119,10 +119,10 @@ class Membrane:
         """dE/dx: (n, 3) float."""
         f = self.gradients(x)
         t = np.einsum("mki,mki->m", f, f)
-        gt, gd, d, _ = self._td_derivatives(f)
+        gt, gd, d, _ = self._td_derivatives(f, hessian=False)
         _, (wt, wd), _ = energy_td(self.law, t, d)
         dw_df = (wt[:, None, None] * gt + wd[:, None, None] * gd) * self.weight[:, None, None]
-        return self._scatter(np.einsum("mak,mki->mai", self.G, dw_df))
+        return self._scatter(np.matmul(self.G, dw_df))
 
     def energy_hessian(self, x: np.ndarray) -> sp.csr_matrix:
         """d2E/dx2: (3n, 3n) sparse, dof 3*vertex + coordinate."""
@@ -147,8 +147,8 @@ class Membrane:
         return np.matmul(self.G[:, None], left).reshape(m, 9, 9)                  # (m, a i, b j)
 
     @staticmethod
-    def _td_derivatives(f: np.ndarray):
-        """dt/df, dd/df (m, 2, 3), d (m,), d2d/df2 (m, 2, 3, 2, 3)."""
+    def _td_derivatives(f: np.ndarray, hessian: bool = True):
+        """dt/df, dd/df (m, 2, 3), d (m,), d2d/df2 (m, 2, 3, 2, 3) (None unless ``hessian``)."""
         f1, f2 = f[:, 0], f[:, 1]
         s11 = np.einsum("mi,mi->m", f1, f1)
         s22 = np.einsum("mi,mi->m", f2, f2)
@@ -157,6 +157,8 @@ class Membrane:
         gt = 2.0 * f
         gd = np.stack([2.0 * (s22[:, None] * f1 - s12[:, None] * f2),
                        2.0 * (s11[:, None] * f2 - s12[:, None] * f1)], axis=1)
+        if not hessian:
+            return gt, gd, d, None
         eye = np.eye(3)
         outer = lambda p, q: p[:, :, None] * q[:, None, :]  # noqa: E731
         h11 = 2.0 * s22[:, None, None] * eye - 2.0 * outer(f2, f2)

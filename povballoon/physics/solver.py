@@ -17,7 +17,8 @@ the pressure peak a balloon blown by mouth goes over (the pressure-volume curve
 is single-valued in V, not in p).  Rigid motions carry no energy: the base
 pole (the neck held by the hand) is pinned, which removes translations, and
 a tiny Levenberg term eps*D on the diagonal (raised on failure) removes the
-remaining rotations without moving the equilibrium.  Each step is globalised by
+remaining rotations without moving the equilibrium.  Elements not in biaxial
+tension get their Hessian projected onto its positive part (projected Newton).  Each step is globalised by
 a backtracking line search on the scaled residual norm, rejecting states where
 an element collapses or a Gent skin passes its limit.  Consecutive targets are
 warm-started along the path's tangent dx/dV* = b / (dV . b).
@@ -33,9 +34,11 @@ from scipy.sparse.linalg import splu
 from ..errors import PovballoonError
 from .membrane import Membrane
 
-#: converged when |r_x|_inf <= FORCE_TOL * force scale and |r_p| <= VOLUME_TOL * V*
-FORCE_TOL = 1e-9
-VOLUME_TOL = 1e-10
+#: converged when |r_x|_inf <= FORCE_TOL * force scale and |r_p| <= VOLUME_TOL * V*; the force
+#: scale is mu H L (a node's elastic force at unit strain), so the nodes sit within about
+#: FORCE_TOL * L of their equilibrium
+FORCE_TOL = 1e-7
+VOLUME_TOL = 1e-9
 MAX_ITERATIONS = 60
 #: largest relative volume change of one continuation step (targets further apart are substepped)
 MAX_VOLUME_STEP = 0.12
