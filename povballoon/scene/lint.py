@@ -30,7 +30,8 @@ if TYPE_CHECKING:
     from .build import FrameBuilder
 
 #: the value pair of each kind of track that moves something, and what it is called
-VALUE_KEYS = {"puff": ("pressure", "pressure"), "squash": ("depth", "depth"), "twist": ("angle", "angle")}
+VALUE_KEYS = {"puff": ("pressure", "pressure"), "inflate": ("volume", "volume"), "squash": ("depth", "depth"),
+              "twist": ("angle", "angle")}
 
 WARNING = "warning: "
 
