@@ -111,3 +111,53 @@ def energy_td(law: Law, t: np.ndarray, d: np.ndarray):
                 + p1 * h1[k] + p2 * h2[k])
 
     return psi, (wt, wd), (second(0, 0, 0), second(0, 1, 1), second(1, 1, 2))
+
+
+def closed_tube_curve(law: Law, hoop: np.ndarray, thickness_over_radius: float):
+    """Uniform inflation of a long thin closed-ended tube: (axial stretch, pressure, volume ratio).
+
+    Hoop stretch l (given) and axial stretch z, with the end caps' pressure load
+    carried axially.  For a law of I1 alone (neo-Hookean, Gent), stationarity of
+    E - P V with E ~ 2 pi R L H psi and V = pi R^2 L l^2 z gives
+
+        P = (H/R) psi_l / (l z),    P = 2 (H/R) psi_z / l^2,
+
+    and since psi_l = psi_1 dI1/dl, psi_z = psi_1 dI1/dz, z solves the law-free
+    balance  dI1/dl / (l z) = 2 dI1/dz / l^2  (I1 = l^2 + z^2 + (l z)^-2).
+    """
+    from scipy.optimize import brentq
+
+    if law.model == "mooney-rivlin" and law.alpha != 0.0:
+        raise ValueError("closed_tube_curve: only laws of I1 alone (neo-Hookean, Gent)")
+    hoop = np.atleast_1d(np.asarray(hoop, dtype=np.float64))
+
+    def dI1(l: float, z: float) -> tuple[float, float]:
+        return 2 * l - 2 / (l ** 3 * z ** 2), 2 * z - 2 / (l ** 2 * z ** 3)
+
+    def balance(z: float, l: float) -> float:
+        dl, dz = dI1(l, z)
+        return dl / (l * z) - 2 * dz / l ** 2
+
+    axial = np.array([brentq(balance, 0.1, 50.0, args=(l,)) for l in hoop])
+    dl = 2 * hoop - 2 / (hoop ** 3 * axial ** 2)
+    i1 = hoop ** 2 + axial ** 2 + 1 / (hoop * axial) ** 2
+    _, (psi_1, _), _ = law.energy(i1, np.zeros_like(i1))
+    pressure = thickness_over_radius * psi_1 * dl / (hoop * axial)
+    return axial, pressure, hoop ** 2 * axial
+
+
+def maxwell_pressure(pressure: np.ndarray, volume: np.ndarray) -> float:
+    """The equal-area (Maxwell) pressure of an up-down-up curve P(v), v increasing:
+    the P_M at which the areas of P - P_M above and below it, between its outer
+    crossings, cancel; the pressure at which a bulge propagates (Chater & Hutchinson 1984)."""
+    from scipy.optimize import brentq
+
+    peak = int(np.flatnonzero(np.diff(pressure) < 0)[0])
+    valley = peak + int(np.argmin(pressure[peak:]))
+
+    def excess(pm: float) -> float:
+        crossings = np.flatnonzero(np.diff(np.sign(pressure - pm)))
+        lo, hi = crossings[0], crossings[-1] + 1
+        return float(np.trapezoid(pressure[lo:hi + 1] - pm, volume[lo:hi + 1]))
+
+    return brentq(excess, pressure[valley] + 1e-15, pressure[peak] - 1e-15)
