@@ -181,3 +181,27 @@ def test_report_rows_match_the_builder(sphere_board):
     rows = report_rows(sphere_board, "ball")
     builder = FrameBuilder(sphere_board)
     assert rows[3].pressure == builder.equilibrium(sphere_board.balloons[0], 4).pressure
+
+
+@pytest.mark.povray
+def test_rendered_membrane_balloon_grows_by_the_cube_root_of_its_gas(tmp_path):
+    """A tiny real render: the round membrane balloon at 3.375 times its volume is 1.5 times
+    as wide on the picture (a sphere stays a sphere), and paler (its skin thinned)."""
+    from appearance_scenes import balloon, luminance, render_pixels, storyboard as scene
+
+    physics_balloon = balloon(resolution={"around": 32, "along": 20}, material={"filter": 0.0},
+                              physics={"model": "neo-hookean", "shear_modulus": 1.0, "thickness": 0.01},
+                              axis={"base": [0, 0.2, 0], "direction": [0, 1, 0]})
+    sb = scene(tmp_path, balloons=[physics_balloon], output={"width": 160, "height": 120},
+               camera={"location": [0, 1, -9], "look_at": [0, 1, 0], "angle": 40},
+               timeline=[{"balloon": "red", "action": "inflate", "frames": [1, 4], "volume": [1, 3.375],
+                          "law": "linear"}])
+    widths, centre = [], []
+    for frame in (1, 4):
+        px = render_pixels(sb, tmp_path / f"f{frame}", frame)
+        background = np.all(np.abs(px - [242, 237, 224]) <= 6, axis=-1)
+        widths.append((~background).sum(axis=1).max())
+        h, w = background.shape
+        centre.append(luminance(px[h // 2 - 3:h // 2 + 3, w // 2 - 3:w // 2 + 3]).mean())
+    assert widths[1] / widths[0] == pytest.approx(1.5, rel=0.05)
+    assert centre[1] > centre[0] + 5
