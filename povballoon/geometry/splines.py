@@ -117,6 +117,9 @@ def closed_section(points: np.ndarray) -> ClosedSpline:
     t = chord_parameters(points)
     k = len(points)
     h = np.diff(t)                                               # (k,)
+    if k < 3 or not np.all(h > 0):
+        # scipy's CubicSpline refused these too ("x must be strictly increasing")
+        raise ValueError("a closed section needs at least 3 points, no two consecutive ones equal")
     d = (np.roll(points, -1, axis=0) - points) / h[:, None]      # (k, 2)
     i = np.arange(k)
     prev = (i - 1) % k
