@@ -50,7 +50,7 @@ from povballoon.render.povray import povray_version, render_frame               
 from povballoon.storyboard import load                                      # noqa: E402
 
 DEFAULT_SPEC = ROOT / "specs" / "puff.yaml"
-RUBBER_SPEC = ROOT / "specs" / "rubber.yaml"
+MEMBRANE_SPEC = ROOT / "specs" / "membrane.yaml"
 STRESS_RESOLUTION = "resolution: {around: 400, along: 250}"
 #: the strategies are compared on every third frame of the default storyboard
 STRATEGY_FRAMES = list(range(1, 49, 3))
@@ -389,10 +389,10 @@ def bench_memory(work: Path) -> float:
 
 
 def bench_physics(work: Path, frames: int = 16) -> dict:
-    """Membrane physics (issue 12): solve CPU per frame of specs/rubber.yaml at the default
+    """Membrane physics (issue 12): solve CPU per frame of specs/membrane.yaml at the default
     resolution, frames 1..N in order as the builder does, beside POV-Ray's CPU per frame."""
-    print(f"\n== 6. membrane physics: solve per frame (specs/rubber.yaml, frames 1-{frames}, CPU seconds)")
-    board = load(RUBBER_SPEC)
+    print(f"\n== 6. membrane physics: solve per frame (specs/membrane.yaml, frames 1-{frames}, CPU seconds)")
+    board = load(MEMBRANE_SPEC)
     builder = FrameBuilder(board)
     balloon = board.balloons[0]
     clock = time.process_time
@@ -407,7 +407,7 @@ def bench_physics(work: Path, frames: int = 16) -> dict:
         iterations.append(eq.iterations)
     n_vertices = len(physics.membrane.rest)
     steady = times[2:] if len(times) > 3 else times
-    parse, trace, _wall = povray_cpu(board, [frames // 2, frames], work / "rubber")
+    parse, trace, _wall = povray_cpu(board, [frames // 2, frames], work / "membrane")
     share = float(np.mean(steady)) / (parse + trace)
     print(f"  {n_vertices:,d} vertices, {len(physics.membrane.faces):,d} triangles; set-up {setup:.2f} s")
     print(f"  solve per frame: first {times[1]:.2f} s ({iterations[1]} iterations, from rest), then mean "

@@ -3,7 +3,7 @@ membrane physics, side by side at the same frames.
 
     .venv/bin/python docs/make_membrane_still.py
 
-Top row specs/puff.yaml (atan puff, P from 0 to 1), bottom row specs/rubber.yaml (the
+Top row specs/puff.yaml (atan puff, P from 0 to 1), bottom row specs/membrane.yaml (the
 same keyframes as a neo-Hookean membrane, gas volume 1 to 3 times the rest shape's),
 frames 1, 16, 32 and 48.  Work files go to out/membrane_still/; the picture to
 docs/membrane_vs_atan.png.
@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 from povballoon.cli import main as povballoon  # noqa: E402
 
 FRAMES = (1, 16, 32, 48)
-ROWS = (("specs/puff.yaml", "atan law (thesis)"), ("specs/rubber.yaml", "membrane (neo-Hookean)"))
+ROWS = (("specs/puff.yaml", "atan law (thesis)"), ("specs/membrane.yaml", "membrane (neo-Hookean)"))
 CELL = (200, 150)
 
 

@@ -3,7 +3,7 @@
 # (the enclosed volume, times the rest volume) and the pressure comes out of the
 # equilibrium of a neo-Hookean skin.  The neck is four times thicker than the
 # body, so the body gives first, and the pressure passes its peak on the way.
-# `povballoon report specs/rubber.yaml --balloon red` prints it per frame.
+# `povballoon report specs/membrane.yaml --balloon red` prints it per frame.
 version: 1
 title: 橡膠氣球
 output:
