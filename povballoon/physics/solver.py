@@ -26,7 +26,7 @@ warm-started along the path's tangent dx/dV* = b / (dV . b).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.sparse.linalg import splu
@@ -42,6 +42,9 @@ VOLUME_TOL = 1e-9
 MAX_ITERATIONS = 60
 #: largest relative volume change of one continuation step (targets further apart are substepped)
 MAX_VOLUME_STEP = 0.12
+#: a step from a reused (older) factorisation must shrink the residual norm at least this much
+CHORD_RATE = 0.5
+PREDICTOR_ORDER = 3
 
 
 class SolveError(PovballoonError):
@@ -57,6 +60,8 @@ class Equilibrium:
     volume:     the enclosed volume (= the target, to tolerance)
     iterations: Newton iterations spent reaching it (all substeps)
     tangent:    (n, 3) float — dx/dV* at x (for the next warm start)
+    past:       ((volume, x, pressure), ...) — up to two solved states before this one, newest
+                first (the next warm start extrapolates through them)
     """
 
     x: np.ndarray
@@ -64,6 +69,7 @@ class Equilibrium:
     volume: float
     iterations: int
     tangent: np.ndarray | None = None
+    past: tuple = ()
 
 
 class VolumeSolver:
@@ -81,6 +87,8 @@ class VolumeSolver:
         # Levenberg scale: a vertex's share of the elastic stiffness mu H A / L^2
         vertex_weight = np.bincount(membrane.faces.ravel(), np.repeat(membrane.weight, 3), minlength=n) / 3.0
         self.diag = np.repeat(membrane.law.mu * vertex_weight / self.length ** 2, 3)
+        self._lu = None              # the last factorisation (modified Newton reuses it)
+        self.factorisations = 0
 
     def _residual(self, x: np.ndarray, p: float, target: float):
         m = self.membrane
@@ -111,7 +119,13 @@ class VolumeSolver:
         return solve
 
     def solve(self, x: np.ndarray, p: float, target: float) -> Equilibrium:
-        """Equilibrium at volume ``target`` starting from (x, p)."""
+        """Equilibrium at volume ``target`` starting from (x, p).
+
+        Modified Newton: the factorisation of the last Newton matrix is kept (across calls)
+        and reused while each step it gives still shrinks the residual by CHORD_RATE; when it
+        does not, or its step is refused, K is assembled and factorised afresh at the current
+        state.  The test for convergence is always on the exact residual, so the result meets
+        the same tolerances as full Newton."""
         m = self.membrane
         x = np.array(x, dtype=np.float64)
         rx, rp, gv = self._residual(x, p, target)
@@ -119,32 +133,45 @@ class VolumeSolver:
         eps = 1e-9
         tangent = None
         for iteration in range(1, MAX_ITERATIONS + 1):
-            lu = self._factor(x, p, eps, project=True)
-            a = lu(rx)
-            b = lu(gv)
+            fresh = self._lu is None
+            if fresh:
+                self._lu = self._factor(x, p, eps, project=True)
+                self.factorisations += 1
+            a = self._lu(rx)
+            b = self._lu(gv)
             gb = float(np.dot(gv, b))
             dp = (float(np.dot(gv, a)) - rp) / gb
             dx = (dp * b - a).reshape(-1, 3)
             tangent = (b / gb).reshape(-1, 3)
             step, accepted = 1.0, False
-            for _ in range(30):
-                xt, pt = x + step * dx, p + step * dp
+            if fresh:
+                for _ in range(30):
+                    xt, pt = x + step * dx, p + step * dp
+                    if m.admissible(xt):
+                        rxt, rpt, gvt = self._residual(xt, pt, target)
+                        merit_t = self._merit(rxt, rpt, target)
+                        if merit_t < (1.0 - 1e-4 * step) * merit or self._converged(rxt, rpt, target):
+                            accepted = True
+                            break
+                    step *= 0.5
+            else:
+                # a reused factorisation's step is taken whole, and only if it contracts well
+                xt, pt = x + dx, p + dp
                 if m.admissible(xt):
                     rxt, rpt, gvt = self._residual(xt, pt, target)
                     merit_t = self._merit(rxt, rpt, target)
-                    if merit_t < (1.0 - 1e-4 * step) * merit or self._converged(rxt, rpt, target):
-                        accepted = True
-                        break
-                step *= 0.5
+                    accepted = merit_t <= CHORD_RATE ** 2 * merit or self._converged(rxt, rpt, target)
             if not accepted:
-                eps *= 100.0
-                if eps > 1e3:
-                    raise SolveError(f"no descent at volume {target:.6g} after {iteration} iterations")
+                self._lu = None
+                if fresh:
+                    eps *= 100.0
+                    if eps > 1e3:
+                        raise SolveError(f"no descent at volume {target:.6g} after {iteration} iterations")
                 continue
             x, p, rx, rp, gv, merit = xt, pt, rxt, rpt, gvt, merit_t
             if self._converged(rx, rp, target):
                 return Equilibrium(x, p, m.volume(x), iteration, tangent)
-            if step == 1.0:
+            if fresh and step == 1.0:
                 eps = max(eps * 0.1, 1e-12)
         raise SolveError(f"Newton did not converge at volume {target:.6g} in {MAX_ITERATIONS} iterations")
 
@@ -165,19 +192,44 @@ class VolumeSolver:
         volumes = state.volume * (target / state.volume) ** (np.arange(1, steps + 1) / steps)
         iterations = 0
         for v in volumes:
-            state = self._substep(state, float(v))
+            past = ((state.volume, state.x, state.pressure),) + state.past[:PREDICTOR_ORDER - 1]
+            state = replace(self._substep(state, float(v)), past=past)
             iterations += state.iterations
-        return Equilibrium(state.x, state.pressure, state.volume, iterations, state.tangent)
+        return replace(state, iterations=iterations)
 
     def _substep(self, state: Equilibrium, target: float) -> Equilibrium:
+        """One continuation step, from the best of the warm starts (smallest residual)."""
         m = self.membrane
+        starts = []
+        for guess, p in self._predictors(state, target):
+            if m.admissible(guess):
+                rx, rp, _ = self._residual(guess, p, target)
+                starts.append((self._merit(rx, rp, target), len(starts), guess, p))
+        starts.append((np.inf, len(starts), state.x, state.pressure))
+        starts.sort(key=lambda start: start[:2])
+        for k, (_, _, guess, p) in enumerate(starts):
+            try:
+                return self.solve(guess, p, target)
+            except SolveError:
+                if k == len(starts) - 1:
+                    raise
+                self._lu = None                  # and try the next warm start afresh
+
+    def _predictors(self, state: Equilibrium, target: float):
+        """Warm starts (x, p) for ``target``: the polynomial in volume through this state and
+        the ones before it (Lagrange; error O(dV^(k+1)) for k past states), the tangent
+        predictor, and from the rest state a uniform push along the vertex normals."""
         dv = target - state.volume
+        if state.past:
+            points = ((state.volume, state.x, state.pressure),) + state.past
+            volumes = [v for v, _, _ in points]
+            weights = [np.prod([(target - vj) / (vi - vj) for j, vj in enumerate(volumes) if j != i])
+                       for i, vi in enumerate(volumes)]
+            yield (sum(w * xi for w, (_, xi, _) in zip(weights, points)),
+                   float(sum(w * pi for w, (_, _, pi) in zip(weights, points))))
         if state.tangent is not None:
-            guess = state.x + dv * state.tangent
+            yield state.x + dv * state.tangent, state.pressure
         else:
-            gv = m.volume_gradient(state.x) * self.free.reshape(-1, 3)
+            gv = self.membrane.volume_gradient(state.x) * self.free.reshape(-1, 3)
             normals = gv / np.maximum(np.linalg.norm(gv, axis=1, keepdims=True), 1e-300)
-            guess = state.x + normals * (dv / float(np.sum(gv * normals)))
-        if not m.admissible(guess):
-            guess = state.x
-        return self.solve(guess, state.pressure, target)
+            yield state.x + normals * (dv / float(np.sum(gv * normals))), state.pressure
