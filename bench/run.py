@@ -399,12 +399,14 @@ def bench_physics(work: Path, frames: int = 16) -> dict:
     t = clock()
     physics = builder.physics(balloon)
     setup = clock() - t
-    times, iterations = [], []
+    times, iterations, factorisations = [], [], []
     for frame in range(1, frames + 1):
+        before = physics.solver.factorisations
         t = clock()
         eq = builder.equilibrium(balloon, frame)
         times.append(clock() - t)
         iterations.append(eq.iterations)
+        factorisations.append(physics.solver.factorisations - before)
     n_vertices = len(physics.membrane.rest)
     steady = times[2:] if len(times) > 3 else times
     parse, trace, _wall = povray_cpu(board, [frames // 2, frames], work / "membrane")
@@ -412,8 +414,8 @@ def bench_physics(work: Path, frames: int = 16) -> dict:
     print(f"  {n_vertices:,d} vertices, {len(physics.membrane.faces):,d} triangles; set-up {setup:.2f} s")
     print(f"  solve per frame: first {times[1]:.2f} s ({iterations[1]} iterations, from rest), then mean "
           f"{np.mean(steady):.2f} s, max {np.max(steady):.2f} s; iterations per frame "
-          f"{np.mean(iterations[2:]):.1f} (min {min(iterations[2:])}, max {max(iterations[2:])}; "
-          "one sparse factorisation each)")
+          f"{np.mean(iterations[2:]):.1f} (min {min(iterations[2:])}, max {max(iterations[2:])}), "
+          f"sparse factorisations per frame {np.mean(factorisations[2:]):.2f} (modified Newton)")
     print(f"  POV-Ray per frame (final, 1 thread): {parse + trace:.2f} s")
     print(f"  target: solve <= 50% of POV-Ray's CPU per frame: {100 * share:.0f}%  {verdict(share <= 0.5)}")
     return {"solve": float(np.mean(steady)), "povray": parse + trace, "share": share}

@@ -7,8 +7,8 @@ L = E - p (V - V*) is the system
     r_x = dE/dx - p dV/dx = 0,        r_p = V(x) - V* = 0,
 
 solved by Newton's method on (x, p) with the sparse Lagrangian Hessian
-K = d2E - p d2V (scipy.sparse, one SuperLU factorisation per iteration,
-the bordered system eliminated through two solves with K):
+K = d2E - p d2V (scipy.sparse, SuperLU; the bordered system eliminated
+through solves with K):
 
     K a = r_x,   K b = dV,   dp = (dV . a - r_p) / (dV . b),   dx = -a + dp b.
 
@@ -21,7 +21,15 @@ remaining rotations without moving the equilibrium.  Elements not in biaxial
 tension get their Hessian projected onto its positive part (projected Newton).  Each step is globalised by
 a backtracking line search on the scaled residual norm, rejecting states where
 an element collapses or a Gent skin passes its limit.  Consecutive targets are
-warm-started along the path's tangent dx/dV* = b / (dV . b).
+warm-started from the polynomial in V* through the last solved states (or along
+the path's tangent dx/dV* = b / (dV . b)), whichever has the smaller residual.
+
+Factorising K is most of the cost, so the solver is a modified Newton: it keeps
+the last factorisation with its border (dV, b) and reuses it, across iterations
+and frames, for whole steps that shrink the residual norm by at least
+CHORD_RATE; a step that does not is dropped and K is refactorised at the same
+state.  Only the linear model is older: the convergence test is on the exact
+residual, so the equilibrium meets the same tolerances as full Newton.
 """
 
 from __future__ import annotations
@@ -42,7 +50,7 @@ VOLUME_TOL = 1e-9
 MAX_ITERATIONS = 60
 #: largest relative volume change of one continuation step (targets further apart are substepped)
 MAX_VOLUME_STEP = 0.12
-#: a step from a reused (older) factorisation must shrink the residual norm at least this much
+#: a step from a reused (older) factorisation is kept only if the residual norm shrinks to this share
 CHORD_RATE = 0.5
 PREDICTOR_ORDER = 3
 
@@ -87,7 +95,8 @@ class VolumeSolver:
         # Levenberg scale: a vertex's share of the elastic stiffness mu H A / L^2
         vertex_weight = np.bincount(membrane.faces.ravel(), np.repeat(membrane.weight, 3), minlength=n) / 3.0
         self.diag = np.repeat(membrane.law.mu * vertex_weight / self.length ** 2, 3)
-        self._lu = None              # the last factorisation (modified Newton reuses it)
+        self._lu = None              # the last factorisation (modified Newton reuses it) ...
+        self._border = None          # ... and its volume gradient g, K^-1 g and g . K^-1 g
         self.factorisations = 0
 
     def _residual(self, x: np.ndarray, p: float, target: float):
@@ -103,7 +112,7 @@ class VolumeSolver:
         return np.max(np.abs(rx)) <= FORCE_TOL * self.force_scale and abs(rp) <= VOLUME_TOL * target
 
     def _factor(self, x: np.ndarray, p: float, eps: float, project: bool = False):
-        """A solver for K (pinned dofs as identity, Levenberg shift eps*D): rhs (3n,) -> (3n,).
+        """A solver for K (pinned dofs as identity, Levenberg shift eps*D): rhs (3n[, k]) -> (3n[, k]).
 
         The matrix comes in nested-dissection order; SuperLU keeps it (NATURAL,
         symmetric mode, diagonal pivots preferred) — its own orderings fill badly.
@@ -113,8 +122,9 @@ class VolumeSolver:
                   diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
         def solve(rhs: np.ndarray) -> np.ndarray:
+            """rhs: (3n,) or (3n, k)."""
             out = np.empty_like(rhs)
-            out[order] = lu.solve(rhs[order])
+            out[order] = lu.solve(np.ascontiguousarray(rhs[order]))
             return out
         return solve
 
@@ -135,12 +145,16 @@ class VolumeSolver:
         for iteration in range(1, MAX_ITERATIONS + 1):
             fresh = self._lu is None
             if fresh:
+                # K and the volume gradient at this state: the Jacobian of (r_x, r_p)
                 self._lu = self._factor(x, p, eps, project=True)
                 self.factorisations += 1
-            a = self._lu(rx)
-            b = self._lu(gv)
-            gb = float(np.dot(gv, b))
-            dp = (float(np.dot(gv, a)) - rp) / gb
+                a, b = self._lu(np.column_stack([rx, gv])).T
+                self._border = (gv, b, float(np.dot(gv, b)))
+            else:
+                a = self._lu(rx)
+            # a reused factorisation keeps its own border too (a consistent older Jacobian)
+            gv0, b, gb = self._border
+            dp = (float(np.dot(gv0, a)) - rp) / gb
             dx = (dp * b - a).reshape(-1, 3)
             tangent = (b / gb).reshape(-1, 3)
             step, accepted = 1.0, False
