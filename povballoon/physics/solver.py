@@ -52,6 +52,8 @@ MAX_ITERATIONS = 60
 MAX_VOLUME_STEP = 0.12
 #: a step from a reused (older) factorisation is kept only if the residual norm shrinks to this share
 CHORD_RATE = 0.5
+#: earlier steps mixed into a reused factorisation's step (Anderson acceleration)
+ANDERSON_DEPTH = 4
 PREDICTOR_ORDER = 3
 
 
@@ -142,6 +144,7 @@ class VolumeSolver:
         merit = self._merit(rx, rp, target)
         eps = 1e-9
         tangent = None
+        history: list = []           # (state, step) pairs since the factorisation, for Anderson
         for iteration in range(1, MAX_ITERATIONS + 1):
             fresh = self._lu is None
             if fresh:
@@ -169,12 +172,23 @@ class VolumeSolver:
                             break
                     step *= 0.5
             else:
-                # a reused factorisation's step is taken whole, and only if it contracts well
-                xt, pt = x + dx, p + dp
+                # a reused factorisation's step is taken whole, and only if it contracts well;
+                # Anderson mixing of the last steps corrects the older model (multisecant)
+                history.append((np.append(x.ravel(), p), np.append(dx.ravel(), dp)))
+                del history[:-ANDERSON_DEPTH - 1]
+                z, d = history[-1]
+                if len(history) > 1:
+                    dz = np.stack([h[0] for h in history[1:]]) - np.stack([h[0] for h in history[:-1]])
+                    dd = np.stack([h[1] for h in history[1:]]) - np.stack([h[1] for h in history[:-1]])
+                    gamma = np.linalg.lstsq(dd[:, :-1].T, d[:-1], rcond=None)[0]
+                    d = d - (dz + dd).T @ gamma
+                xt, pt = x + d[:-1].reshape(-1, 3), p + d[-1]
                 if m.admissible(xt):
                     rxt, rpt, gvt = self._residual(xt, pt, target)
                     merit_t = self._merit(rxt, rpt, target)
                     accepted = merit_t <= CHORD_RATE ** 2 * merit or self._converged(rxt, rpt, target)
+            if fresh:
+                history = [(np.append(x.ravel(), p), np.append(dx.ravel(), dp))]
             if not accepted:
                 self._lu = None
                 if fresh:
