@@ -53,7 +53,7 @@ MAX_VOLUME_STEP = 0.12
 #: a step from a reused (older) factorisation is kept only if the residual norm shrinks to this share
 CHORD_RATE = 0.5
 #: earlier steps mixed into a reused factorisation's step (Anderson acceleration)
-ANDERSON_DEPTH = 4
+ANDERSON_DEPTH = 8
 PREDICTOR_ORDER = 3
 
 
