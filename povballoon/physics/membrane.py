@@ -73,6 +73,15 @@ class Membrane:
         self.n_dofs = 3 * len(self.rest)
         self._dofs = (3 * self.faces[:, :, None] + np.arange(3)).reshape(-1, 9)      # (m, 9)
         self._natural = _Pattern(self._dofs, np.arange(self.n_dofs))
+        # F's columns as one sparse product: row 2e + k of S x is f_k of element e
+        m = len(self.faces)
+        self._S = sp.csr_matrix((np.transpose(self.G, (0, 2, 1)).ravel(),
+                                 (np.repeat(np.arange(2 * m), 3), np.repeat(self.faces, 2, axis=0).ravel())),
+                                shape=(2 * m, len(self.rest)))
+        self._St = self._S.T.tocsr()
+        # corner -> vertex sums as one sparse product
+        self._corners = sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.arange(3 * m))),
+                                      shape=(len(self.rest), 3 * m))
         self._ordered: _Pattern | None = None
 
     @property
@@ -90,7 +99,7 @@ class Membrane:
 
     def gradients(self, x: np.ndarray) -> np.ndarray:
         """F's columns per element: (m, 2, 3) float, f[:, k] = sum_a G[a, k] x_a."""
-        return np.matmul(np.transpose(self.G, (0, 2, 1)), x[self.faces])
+        return (self._S @ x).reshape(-1, 2, 3)
 
     def invariants(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(t, d) = (tr C, det C) per element."""
@@ -122,7 +131,7 @@ class Membrane:
         gt, gd, d, _ = self._td_derivatives(f, hessian=False)
         _, (wt, wd), _ = energy_td(self.law, t, d)
         dw_df = (wt[:, None, None] * gt + wd[:, None, None] * gd) * self.weight[:, None, None]
-        return self._scatter(np.matmul(self.G, dw_df))
+        return self._St @ dw_df.reshape(-1, 3)                      # sum_e,k G[e, a, k] dw/df_k
 
     def energy_hessian(self, x: np.ndarray) -> sp.csr_matrix:
         """d2E/dx2: (3n, 3n) sparse, dof 3*vertex + coordinate."""
@@ -197,9 +206,7 @@ class Membrane:
 
     def _scatter(self, per_corner: np.ndarray) -> np.ndarray:
         """Sum (m, 3, 3) corner vectors into (n, 3) vertex vectors."""
-        idx = self.faces.ravel()
-        flat = per_corner.reshape(-1, 3)
-        return np.stack([np.bincount(idx, flat[:, i], minlength=len(self.rest)) for i in range(3)], axis=1)
+        return self._corners @ per_corner.reshape(-1, 3)
 
     def _assemble(self, blocks: np.ndarray) -> sp.csr_matrix:
         return self._natural.matrix(blocks)
