@@ -38,6 +38,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.sparse.linalg import splu
+from threadpoolctl import threadpool_limits
 
 from ..errors import PovballoonError
 from .membrane import Membrane
@@ -211,11 +212,16 @@ class VolumeSolver:
         """From a solved state to volume ``target``, in continuation substeps.
 
         Each substep changes the volume by at most MAX_VOLUME_STEP (relative) and
-        starts from the tangent predictor (or, from the rest state, a uniform
-        push along the unit vertex normals that adds the wanted volume).
+        starts from the best of the warm starts of ``_predictors``.
         """
         if abs(target - state.volume) <= VOLUME_TOL * target:
             return state
+        # SuperLU's and numpy's small BLAS calls gain nothing from threads; idle BLAS threads
+        # spinning between them cost as much CPU again (bench: 0.60 -> 0.38 CPU-s per frame)
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._advance(state, target)
+
+    def _advance(self, state: Equilibrium, target: float) -> Equilibrium:
         steps = int(np.ceil(abs(np.log(target / state.volume)) / np.log1p(MAX_VOLUME_STEP)))
         volumes = state.volume * (target / state.volume) ** (np.arange(1, steps + 1) / steps)
         iterations = 0
