@@ -152,3 +152,35 @@ def test_sphere_mesh_refinement_converges():
     assert errors[0] > errors[1] > errors[2]
     assert errors[2] < 0.005
     assert errors[1] / errors[2] > 2.5          # about second order in the mesh size
+
+
+def test_reused_factorisations_reach_the_full_newton_equilibrium(monkeypatch):
+    """Modified Newton (an older factorisation reused across iterations and targets, Anderson
+    mixing, polynomial warm starts) meets the same exact-residual tolerance as refactorising at
+    every iteration: the two land on the same states, and the reuse really saves factorisations."""
+    import povballoon.physics.solver as solver_module
+
+    def inflate(chord_rate: float):
+        monkeypatch.setattr(solver_module, "CHORD_RATE", chord_rate)
+        rest, faces = uv_sphere(12, 24)
+        fixed = np.zeros(len(rest), dtype=bool)
+        fixed[0] = True
+        solver = VolumeSolver(Membrane(rest, faces, 0.01, Law("neo-hookean", 1.0)), fixed)
+        state = solver.rest_state()
+        v0, states = state.volume, []
+        for ratio in np.linspace(1.2, 3.0, 10):          # through the pressure peak (ratio 7^(1/2) ~ 2.65)
+            state = solver.advance(state, v0 * ratio)
+            states.append(state)
+        return solver.membrane, states, solver.factorisations
+
+    m, reused, reused_count = inflate(solver_module.CHORD_RATE)
+    _, full, full_count = inflate(0.0)                   # no reused step is ever good enough
+    assert reused_count < 0.7 * full_count
+    for a, b in zip(reused, full):
+        # equal up to a turn about the axis through the held pole (no energy; only the
+        # solver's tiny Levenberg term pins it): every element stretched alike, every vertex
+        # as far from the pole, within 1e-6 radii of the unit sphere
+        np.testing.assert_allclose(m.principal_stretches(a.x), m.principal_stretches(b.x), rtol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(a.x - a.x[0], axis=1), np.linalg.norm(b.x - b.x[0], axis=1),
+                                   atol=1e-6)
+        assert a.pressure == pytest.approx(b.pressure, rel=1e-6)
