@@ -184,3 +184,30 @@ def test_reused_factorisations_reach_the_full_newton_equilibrium(monkeypatch):
         np.testing.assert_allclose(np.linalg.norm(a.x - a.x[0], axis=1), np.linalg.norm(b.x - b.x[0], axis=1),
                                    atol=1e-6)
         assert a.pressure == pytest.approx(b.pressure, rel=1e-6)
+
+
+def test_a_finger_pressed_into_the_balloon_raises_its_pressure_at_a_fixed_gas_amount():
+    """A ball pressed into an inflated sphere (before the pressure peak) by active-set contact:
+    the gas keeps its volume, no vertex is inside the ball, the held vertices lie on it, and the
+    pressure rises with every step in (the rest of the skin must stretch further)."""
+    rest, faces = uv_sphere(16, 32)
+    fixed = np.zeros(len(rest), dtype=bool)
+    fixed[0] = True
+    m = Membrane(rest, faces, 0.01, Law("neo-hookean", 1.0))
+    solver = VolumeSolver(m, fixed)
+    gas = 1.5 * solver.rest_state().volume                 # l = 1.145, the curve still rising
+    state = solver.advance(solver.rest_state(), gas)
+    centre = state.x.mean(axis=0)
+    radius = float(np.mean(np.linalg.norm(state.x - centre, axis=1)))
+    finger = 0.6
+    pressures = [state.pressure]
+    for depth in (0.03, 0.06, 0.09, 0.12, 0.15):
+        ball = centre + np.array([radius + finger - depth, 0.0, 0.0])
+        state = solver.press(state, ball, finger, gas)
+        distance = np.linalg.norm(state.x - ball, axis=1)
+        assert distance.min() >= finger * (1.0 - 1e-9)
+        assert np.sum(distance < finger * (1.0 + 1e-9)) >= 1
+        assert state.volume == pytest.approx(gas, rel=1e-8)
+        pressures.append(state.pressure)
+    assert np.all(np.diff(pressures) > 0)
+    assert pressures[-1] > 1.004 * pressures[0]

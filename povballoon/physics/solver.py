@@ -55,6 +55,8 @@ MAX_VOLUME_STEP = 0.12
 CHORD_RATE = 0.5
 #: earlier steps mixed into a reused factorisation's step (Anderson acceleration)
 ANDERSON_DEPTH = 8
+#: active-set rounds of a finger's contact (each adds the vertices the last solve pushed in)
+MAX_CONTACT_ROUNDS = 12
 PREDICTOR_ORDER = 3
 
 
@@ -203,6 +205,39 @@ class VolumeSolver:
             if fresh and step == 1.0:
                 eps = max(eps * 0.1, 1e-12)
         raise SolveError(f"Newton did not converge at volume {target:.6g} in {MAX_ITERATIONS} iterations")
+
+    def press(self, state: Equilibrium, centre: np.ndarray, radius: float, volume: float) -> Equilibrium:
+        """Equilibrium with a rigid finger (the ball ``centre``, ``radius``) pressed into the
+        skin, the gas keeping its amount ``volume`` (the gauge pressure is small beside the
+        atmosphere's, so the gas is as good as incompressible).
+
+        Contact by active set, sticky: the vertices the ball has reached are put on its surface
+        (radially) and held there, the rest solved for; repeated while the solve pushes further
+        vertices into the ball.  Move the finger in steps small beside the mesh (continuation).
+
+        Experimental, not yet used by the storyboard's squash: sticky contact at vertices drags
+        the held vertices with the finger, so the stretch concentrates there as it goes deeper
+        (on a 16 x 32 sphere the largest stretch passes the neo-Hookean peak at a press of
+        about a tenth of the radius, and the pressure falls past about a fifth); a sliding
+        (frictionless) contact would be the next step.
+        """
+        centre = np.asarray(centre, dtype=np.float64)
+        base = self.free
+        inside = np.linalg.norm(state.x - centre, axis=1) < radius
+        try:
+            for _ in range(MAX_CONTACT_ROUNDS):
+                x = state.x.copy()
+                offset = x[inside] - centre
+                x[inside] = centre + radius * offset / np.linalg.norm(offset, axis=1, keepdims=True)
+                self.free, self._lu = base * np.repeat(~inside, 3), None
+                state = self.solve(x, state.pressure, volume)
+                reached = (np.linalg.norm(state.x - centre, axis=1) < radius * (1.0 - 1e-9)) & ~inside
+                if not reached.any():
+                    return replace(state, tangent=None, past=())
+                inside |= reached
+        finally:
+            self.free, self._lu = base, None
+        raise SolveError(f"the finger's contact did not settle in {MAX_CONTACT_ROUNDS} rounds")
 
     def rest_state(self) -> Equilibrium:
         m = self.membrane
