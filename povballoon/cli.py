@@ -102,22 +102,28 @@ def _check_writable(folder: Path, text: str) -> None:
                          "(expected a folder you can write in)") from None
 
 
-def _load(args):
-    """The validated storyboard of ``args.spec``; its warnings printed on stderr.
+def _load_built(args):
+    """The validated storyboard of ``args.spec`` and the frame builder its warning checks
+    made (None when they needed none); the warnings printed on stderr.
 
     With ``--strict`` a warning is an error: they are raised together (exit 2)
     before anything is written.
     """
-    from .scene.lint import storyboard_warnings
+    from .scene.lint import lint
     from .storyboard import load
 
     sb = load(args.spec)
-    found = storyboard_warnings(sb)
+    found, builder = lint(sb)
     if found and getattr(args, "strict", False):
         raise StoryboardError(found)
     for warning in found:
         print(warning, file=sys.stderr)
-    return sb
+    return sb, builder
+
+
+def _load(args):
+    """The validated storyboard of ``args.spec`` (see :func:`_load_built`)."""
+    return _load_built(args)[0]
 
 
 def cmd_check(args) -> int:
@@ -130,9 +136,9 @@ def cmd_check(args) -> int:
 def cmd_compile(args) -> int:
     from .pipeline import compile_frames
 
-    sb = _load(args)
+    sb, builder = _load_built(args)
     frames = parse_frames(args.frames, sb.output.frames)
-    paths = compile_frames(sb, output_dir(args.output), frames)
+    paths = compile_frames(sb, output_dir(args.output), frames, builder)
     print(f"wrote {len(paths)} frame(s) to {args.output}")
     return 0
 
@@ -150,12 +156,13 @@ def cmd_render(args) -> int:
         require_dask()
     out_dir = output_dir(args.output)
 
-    def render_once(sb) -> None:
+    def render_once(loaded) -> None:
+        sb, builder = loaded
         frames = parse_frames(args.frames, sb.output.frames)
         with Progress(len(frames), mode="quiet" if args.quiet else "auto") as progress:
             report = render_frames(sb, out_dir, frames, jobs=args.jobs, quality=args.quality,
                                    force=args.force, progress=progress, scheduler=args.scheduler,
-                                   onion=args.onion, pov_files=args.pov_files)
+                                   onion=args.onion, pov_files=args.pov_files, builder=builder)
         if not args.quiet:
             made = [p.name for p in report.outputs] + [f"{p.name} (unchanged)" for p in report.outputs_cached]
             tail = f"; {', '.join(made)}" if made else ""
@@ -164,8 +171,8 @@ def cmd_render(args) -> int:
 
     if args.watch:
         from .editor.watch import watch
-        return watch(args.spec, lambda: _load(args), render_once)
-    render_once(_load(args))
+        return watch(args.spec, lambda: _load_built(args), render_once)
+    render_once(_load_built(args))
     return 0
 
 
@@ -186,7 +193,7 @@ def _check_balloon(sb, balloon: str) -> None:
 
 
 def cmd_export_mesh(args) -> int:
-    sb = _load(args)
+    sb, builder = _load_built(args)
     total = sb.output.frames
     if args.all_frames and args.frame is not None:
         raise UsageError("--frame and --all-frames: give one of them (a frame, or the whole animation)")
@@ -204,12 +211,12 @@ def cmd_export_mesh(args) -> int:
     if kind == ".obj":
         from .output.export import export_obj
 
-        written = export_obj(sb, args.balloon, args.frame, path)
+        written = export_obj(sb, args.balloon, args.frame, path, builder)
         print("wrote " + ", ".join(str(p) for p in written))
         return 0
     from .output.gltf import export_glb
 
-    note = export_glb(sb, args.balloon, None if args.all_frames else args.frame, path)
+    note = export_glb(sb, args.balloon, None if args.all_frames else args.frame, path, builder)
     print(f"wrote {args.output}" + (f" ({note})" if note else ""))
     return 0
 
@@ -218,10 +225,10 @@ def cmd_report(args) -> int:
     from .output.report import plot_png, report_csv, report_rows, write_plot
     from .scene.build import FrameBuilder
 
-    sb = _load(args)
+    sb, builder = _load_built(args)
     _check_balloon(sb, args.balloon)
     plot = output_file(args.plot, "--plot", "pressure.png") if args.plot else None
-    builder = FrameBuilder(sb)
+    builder = builder or FrameBuilder(sb)
     rows = report_rows(sb, args.balloon, builder)
     png = plot_png(sb, args.balloon, rows, builder) if plot is not None else None
     sys.stdout.write(report_csv(rows))

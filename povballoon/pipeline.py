@@ -81,11 +81,16 @@ def _frame_texts(builder: FrameBuilder, out_dir: Path, frames: Iterable[int]) ->
         yield frame, path, text
 
 
-def compile_frames(storyboard: Storyboard, out_dir: Path, frames: Iterable[int]) -> list[Path]:
-    """Write ``scene.inc``, textures and ``frame_NNNN.pov`` for ``frames``; return the .pov paths."""
+def compile_frames(storyboard: Storyboard, out_dir: Path, frames: Iterable[int],
+                   builder: FrameBuilder | None = None) -> list[Path]:
+    """Write ``scene.inc``, textures and ``frame_NNNN.pov`` for ``frames``; return the .pov paths.
+
+    builder: the storyboard's frame builder if one is at hand (what it has built — a burst
+    scan, a membrane's solves — is then not built again).
+    """
     from .scene.build import FrameBuilder
 
-    builder = FrameBuilder(storyboard)
+    builder = builder or FrameBuilder(storyboard)
     out_dir = Path(out_dir)
     with _exclusive(out_dir):
         _write_scene(builder, out_dir)
@@ -344,7 +349,8 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
                   jobs: int | None = None, quality: str = "final", force: bool = False,
                   progress: Progress | str = "quiet", scheduler: str | None = None,
                   plan: RenderPlan | None = None, backend: Backend | None = None,
-                  assemble: bool = True, onion: int | None = None, pov_files: str = "keep") -> RenderReport:
+                  assemble: bool = True, onion: int | None = None, pov_files: str = "keep",
+                  builder: FrameBuilder | None = None) -> RenderReport:
     """Compile then render ``frames`` (default: all) into ``out_dir/frame_NNNN.png``.
 
     jobs: cores to use (default all); plan: override the measured default plan;
@@ -355,7 +361,7 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
     rendered (with a ``frames`` subset they are skipped: a GIF made of some new
     and some stale frames would mislead); onion: also an onion-skin still of
     that many stages; pov_files: what to keep of each frame's scene once it is rendered
-    (:data:`POV_FILES`).
+    (:data:`POV_FILES`); builder: the storyboard's frame builder, if one is at hand.
     """
     if pov_files not in POV_FILES:
         raise ValueError(f"pov_files: one of {', '.join(POV_FILES)} (got {pov_files!r})")
@@ -375,7 +381,7 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
         with _exclusive(out_dir):
             return _render(storyboard, out_dir, frames, backend, quality=quality, force=force,
                            progress=progress, assemble=assemble, onion=onion, start=start,
-                           pov_files=pov_files)
+                           pov_files=pov_files, builder=builder)
     finally:
         if own_backend and hasattr(backend, "close"):
             backend.close()
@@ -385,9 +391,9 @@ class _LazyBuilder:
     """A FrameBuilder made on first use: a render whose frames are all known builds none
     (and so imports neither the deformation nor the emission stage)."""
 
-    def __init__(self, storyboard: Storyboard):
+    def __init__(self, storyboard: Storyboard, builder: FrameBuilder | None = None):
         self.storyboard = storyboard
-        self._builder: FrameBuilder | None = None
+        self._builder = builder
 
     def __getattr__(self, name: str):
         if self._builder is None:
@@ -455,14 +461,14 @@ def _store_pov(pov: Path, expected: str, pov_files: str, manifest: Manifest) -> 
 
 def _render(storyboard: Storyboard, out_dir: Path, frames: list[int], backend: Backend, *,
             quality: str, force: bool, progress: Progress | str, assemble: bool, onion: int | None,
-            start: float, pov_files: str = "keep") -> RenderReport:
+            start: float, pov_files: str = "keep", builder: FrameBuilder | None = None) -> RenderReport:
     total = storyboard.output.frames
     settings = replace(render_settings(storyboard, quality), threads=backend.threads)
     options = settings.image_options()
     manifest = Manifest.load(out_dir)
     version = backend.povray_version(manifest)          # no POV-Ray: fails before writing anything
     out_dir.mkdir(parents=True, exist_ok=True)
-    builder = _LazyBuilder(storyboard)
+    builder = _LazyBuilder(storyboard, builder)
     board = storyboard_digest(storyboard)
     scene_source = source_key(board, 0)               # "frame 0": what all frames share
     if manifest.known_files("scene", scene_source, out_dir) is None:

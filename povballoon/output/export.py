@@ -98,10 +98,11 @@ def mtl_text(balloon, look, picture_name: str | None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def obj_files(storyboard: Storyboard, balloon_id: str, frame: int, path: Path) -> dict[Path, bytes | str]:
+def obj_files(storyboard: Storyboard, balloon_id: str, frame: int, path: Path,
+              builder: FrameBuilder | None = None) -> dict[Path, bytes | str]:
     """Everything ``export-mesh -o PATH.obj`` writes: {path: contents}, computed before any write."""
     path = Path(path)
-    builder = FrameBuilder(storyboard)
+    builder = builder or FrameBuilder(storyboard)
     balloon = storyboard.balloon(balloon_id)
     mtl = path.with_suffix(".mtl")
     files: dict[Path, bytes | str] = {path: obj_text(storyboard, balloon_id, frame, mtl.name, builder)}
@@ -114,9 +115,10 @@ def obj_files(storyboard: Storyboard, balloon_id: str, frame: int, path: Path) -
     return files
 
 
-def export_obj(storyboard: Storyboard, balloon_id: str, frame: int, path: Path) -> list[Path]:
+def export_obj(storyboard: Storyboard, balloon_id: str, frame: int, path: Path,
+               builder: FrameBuilder | None = None) -> list[Path]:
     """Write the OBJ, its MTL and (if any) its skin picture; returns the paths written."""
-    files = obj_files(storyboard, balloon_id, frame, path)
+    files = obj_files(storyboard, balloon_id, frame, path, builder)
     for target, data in files.items():
         write_atomic(target, data)
     return list(files)

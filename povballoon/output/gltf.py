@@ -241,7 +241,8 @@ def glb_bytes(storyboard: Storyboard, balloon_id: str, frames: list[int],
     return b"".join(gltf.save_to_bytes())
 
 
-def export_glb(storyboard: Storyboard, balloon_id: str, frame: int | None, path) -> str:
+def export_glb(storyboard: Storyboard, balloon_id: str, frame: int | None, path,
+               builder: FrameBuilder | None = None) -> str:
     """Write the GLB of one frame, or (``frame`` None) of the animation; returns a note for
     the user: how many frames, and where a burst ended the animation ("" for one frame).
 
@@ -253,7 +254,7 @@ def export_glb(storyboard: Storyboard, balloon_id: str, frame: int | None, path)
     from ..errors import BurstError
     from .export import intact_mesh
 
-    builder = FrameBuilder(storyboard)
+    builder = builder or FrameBuilder(storyboard)
     balloon = storyboard.balloon(balloon_id)
     if frame is not None:
         intact_mesh(builder, balloon_id, frame)          # the BurstError of a burst frame

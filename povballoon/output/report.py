@@ -27,7 +27,6 @@ import numpy as np
 
 from ..deform._mesh import surface_volume
 from ..deform.stretch import vertex_stretch
-from ..physics.balloon import law_of
 from ..scene.build import FrameBuilder
 from ..storyboard.model import Balloon, Storyboard
 

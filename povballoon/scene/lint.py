@@ -161,8 +161,16 @@ def bailout_hides_reflection(lint: Lint) -> list[Diagnostic]:
 CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection)
 
 
-def storyboard_warnings(source: Storyboard | FrameBuilder) -> list[Diagnostic]:
-    """Every warning of a storyboard (or a frame builder's), sorted by position in the file."""
+def lint(source: Storyboard | FrameBuilder) -> tuple[list[Diagnostic], FrameBuilder | None]:
+    """Every warning of a storyboard (or a frame builder's), sorted by position in the file,
+    and the frame builder the checks built balloons with (None when none needed one), so
+    the command that goes on to compile or render does not build them again."""
     lint = Lint(source) if isinstance(source, Storyboard) else Lint(source.storyboard, source)
     found = [d for check in CHECKS for d in check(lint)]
-    return sorted(found, key=lambda d: (d.loc.file, d.loc.line, d.loc.col, d.path, d.message))
+    found.sort(key=lambda d: (d.loc.file, d.loc.line, d.loc.col, d.path, d.message))
+    return found, lint.__dict__.get("builder")
+
+
+def storyboard_warnings(source: Storyboard | FrameBuilder) -> list[Diagnostic]:
+    """Every warning of a storyboard (or a frame builder's), sorted by position in the file."""
+    return lint(source)[0]
