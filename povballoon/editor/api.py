@@ -2,7 +2,7 @@
 
 Nothing here models a balloon a second way: a section's curve is
 ``geometry.splines.closed_section``, the validation messages are the storyboard
-loader's, the 3-D mesh at a frame is the :class:`~povballoon.frames.FrameBuilder`'s
+loader's, the 3-D mesh at a frame is the :class:`~povballoon.scene.build.FrameBuilder`'s
 (sweep, then fill → puff → twist → squash, burst), and the in-page render is
 ``pipeline.render_frames`` at preview quality (sandboxed POV-Ray, cached by the
 content-hash manifest).  So the page cannot disagree with ``make render``.
