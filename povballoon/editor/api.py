@@ -116,16 +116,19 @@ def mesh(builder: FrameBuilder, frame: int) -> dict:
     return {"frame": frame, "balloons": out}
 
 
-def render_preview(storyboard: Storyboard, work_dir: Path, frame: int) -> dict:
+def render_preview(storyboard: Storyboard, work_dir: Path, frame: int,
+                   builder: FrameBuilder | None = None) -> dict:
     """Render ``frame`` at preview quality into ``work_dir`` through the normal pipeline.
 
     Returns {"frame", "seconds", "cached": bool, "png": Path}.  A frame whose scene
     is unchanged since the last render is not rendered again (the manifest cache).
+    ``builder``: the storyboard's frame builder, if one is at hand (its membrane solves
+    are not repeated).
     """
     from ..pipeline import frame_name, render_frames
 
     start = time.perf_counter()
     report = render_frames(storyboard, work_dir, [frame], quality="preview", assemble=False,
-                           progress="quiet", jobs=1)
+                           progress="quiet", jobs=1, builder=builder)
     return {"frame": frame, "seconds": time.perf_counter() - start,
             "cached": frame in report.cached, "png": work_dir / frame_name(frame, ".png")}

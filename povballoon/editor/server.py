@@ -38,6 +38,7 @@ from starlette.routing import Route
 
 from ..errors import PovballoonError
 from ..scene.build import FrameBuilder
+from ..scene.carry import carry_physics
 from . import api
 from .document import Document, EditError, InvalidStoryboard, SaveConflict, digest
 
@@ -101,8 +102,27 @@ class Editor:
             if sb is None:
                 return None
             if self._builder is None or self._builder[0] != self.draft.digest:
-                self._builder = (self.draft.digest, FrameBuilder(sb))
+                builder = FrameBuilder(sb)
+                if self._builder is not None:        # an edit that leaves a membrane alone keeps its solves
+                    carry_physics(self._builder[1], builder)
+                self._builder = (self.draft.digest, builder)
             return self._builder[1]
+
+    def render_builder(self, frame: int) -> FrameBuilder | None:
+        """A frame builder for rendering ``frame`` of the current draft outside the lock: the
+        draft's membranes solved up to ``frame`` (and its bursts found) under the lock, then
+        handed over, so the render solves nothing again and touches no shared solver."""
+        with self.lock:
+            builder = self.builder()
+            if builder is None:
+                return None
+            for balloon in builder.storyboard.balloons:
+                burst = builder.burst(balloon)
+                if balloon.physics is not None and (burst is None or frame < burst.frame):
+                    builder.equilibrium(balloon, frame)
+            render = FrameBuilder(builder.storyboard)
+            carry_physics(builder, render)
+            return render
 
     def state(self, full: bool = True) -> dict:
         with self.lock:
@@ -264,7 +284,8 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
                 return _problem(400, f"frame must be 1..{builder.storyboard.output.frames}")
             with editor.render_lock:
                 try:
-                    done = api.render_preview(builder.storyboard, editor.work_dir, frame)
+                    builder = editor.render_builder(frame) or builder
+                    done = api.render_preview(builder.storyboard, editor.work_dir, frame, builder)
                 except PovballoonError as err:
                     return _problem(422, str(err))
                 png = done.pop("png").read_bytes()

@@ -64,6 +64,11 @@ class BalloonPhysics:
     def rest_volume(self) -> float:
         return self._frames[0].volume
 
+    @property
+    def solved(self) -> int:
+        """The last frame solved so far (0: none yet)."""
+        return len(self._frames) - 1
+
     def at(self, frame: int, volume_at: Callable[[int], float]) -> Equilibrium:
         """The equilibrium at ``frame`` (>= 1); ``volume_at(f)`` is the timeline's volume ratio."""
         while len(self._frames) <= frame:
