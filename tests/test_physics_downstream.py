@@ -131,3 +131,27 @@ def test_the_render_button_uses_the_solved_frames(editor):
         assert builder.physics(builder.storyboard.balloons[0]) is physics
         assert builder.frame_pov(5) == expected
         assert physics.solver.factorisations == solved
+
+
+# --- check: the burst warnings scan only as far as the tracks they check ------------------------
+
+def test_check_of_a_physics_balloon_with_a_burst_stretch_solves_only_what_the_warnings_need():
+    from povballoon.scene.lint import lint
+
+    board = loads(spec(frames=6).replace("    physics:", "    burst_stretch: 1.2\n    physics:"))
+    found, builder = lint(board)
+    assert found == []                                    # the inflate track starts at frame 1
+    assert builder.physics(board.balloons[0]).solved == 1
+    # a track after the burst (volume 2 at frame 2: stretch 1.26 > 1.2) is warned about, with the full scan's burst
+    late = spec(frames=6, more="  - {balloon: ball, action: twist, frames: [5, 6], angle: [0, 90]}\n")
+    board = loads(late.replace("    physics:", "    burst_stretch: 1.2\n    physics:"))
+    found, builder = lint(board)
+    full = FrameBuilder(board).burst(board.balloons[0])
+    assert full is not None and full.frame < 5
+    assert [d.path for d in found] == ["timeline[1].frames"]
+    assert f"bursts at frame {full.frame}," in found[0].message
+    assert builder.physics(board.balloons[0]).solved == full.frame
+    # a scan that stops short finds no burst it should not: burst_by agrees with burst everywhere
+    for frame in range(1, 7):
+        by = FrameBuilder(board).burst_by(board.balloons[0], frame)
+        assert (by is not None) == (frame >= full.frame) and (by is None or by == full)

@@ -120,14 +120,23 @@ class FrameBuilder:
     def burst(self, balloon: Balloon) -> Burst | None:
         """The balloon's burst (explicit track or stretch limit), found once and cached."""
         if balloon.id not in self._burst:
-            explicit = self.state(balloon, 1).burst_at
-            if explicit is None and balloon.burst_stretch is None:
-                self._burst[balloon.id] = None        # nothing can burst it: no sweep needed
-                return None
-            self._burst[balloon.id] = find_burst(
-                explicit, balloon.burst_stretch, self.storyboard.output.frames,
-                lambda f: self.intact_skin(balloon, f), self.rest_surface(balloon))
+            self._burst[balloon.id] = self._find_burst(balloon, self.storyboard.output.frames)
         return self._burst[balloon.id]
+
+    def burst_by(self, balloon: Balloon, frame: int) -> Burst | None:
+        """The balloon's burst if it comes at or before ``frame``, else None.  Unless the
+        whole scan is known, only frames 1..frame are scanned (the same scan in the same
+        order, so a burst found is :meth:`burst`): a check of an early frame does not solve
+        a membrane's every frame."""
+        burst = self._burst[balloon.id] if balloon.id in self._burst else self._find_burst(balloon, frame)
+        return burst if burst is not None and burst.frame <= frame else None
+
+    def _find_burst(self, balloon: Balloon, last: int) -> Burst | None:
+        explicit = self.state(balloon, 1).burst_at
+        if explicit is None and balloon.burst_stretch is None:
+            return None                               # nothing can burst it: no sweep needed
+        return find_burst(explicit, balloon.burst_stretch, min(last, self.storyboard.output.frames),
+                          lambda f: self.intact_skin(balloon, f), self.rest_surface(balloon))
 
     def is_burst(self, balloon: Balloon, frame: int) -> bool:
         """True from the burst frame on: no intact balloon is drawn."""

@@ -73,8 +73,8 @@ def track_after_burst(lint: Lint) -> list[Diagnostic]:
     for track, balloon in _tracks(lint):
         if isinstance(track, BurstTrack) or balloon.id not in can_burst:
             continue
-        burst = lint.builder.burst(balloon)
-        if burst is not None and track.first >= burst.frame:
+        burst = lint.builder.burst_by(balloon, track.first)
+        if burst is not None:
             out.append(_warn(track, "frames", (
                 f"the {track.action} track starts at frame {track.first}, but balloon '{balloon.id}' "
                 f"{burst.describe(balloon.burst_stretch)}: the track changes nothing "
@@ -90,7 +90,7 @@ def press_misses(lint: Lint) -> list[Diagnostic]:
     out = []
     for track, balloon in _tracks(lint, SquashTrack):
         builder = lint.builder
-        if builder.is_burst(balloon, track.first):
+        if builder.burst_by(balloon, track.first) is not None:
             continue                                # the burst warning says it already
         ind = track.indenter
         skin = builder.unpressed_skin(balloon, track.first)
