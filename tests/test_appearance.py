@@ -103,11 +103,25 @@ def test_puffed_balloon_thins_most_where_the_modulus_is_lowest(tmp_path):
 
 
 def test_quantise_maps_rest_to_level_zero_and_thinnest_to_the_last_level():
-    k, h_of = A.quantise(np.array([1.0, A.H_MIN, 0.55, 0.0, 2.0]), 10)
-    assert k.tolist()[:2] == [0, 9] and k[3] == 9 and k[4] == 0
+    k, h_of = A.quantise(np.array([1.0, A.H_MIN, 0.55, 0.0]), 10)
+    assert k.tolist()[:2] == [0, 9] and k[3] == 9
     assert h_of[0] == 1.0 and h_of[-1] == pytest.approx(A.H_MIN)
     assert np.all(np.diff(h_of) < 0)
     assert abs(h_of[k[2]] - 0.55) <= (1 - A.H_MIN) / 9 / 2 + 1e-12
+
+
+def test_quantise_gives_thicker_skin_geometric_levels_above_the_thin_ones():
+    """A membrane's thick neck (h > 1 at rest): levels after the thin ones, h = 1.1^j
+    (10 levels: step 0.1), within half a step in log; none added when nothing is thick."""
+    h = np.array([1.0, 0.5, 2.0, 1.04, 4.0, 100.0])
+    k, h_of = A.quantise(h, 10)
+    assert np.all(np.diff(h_of) < 0)                  # thicker first: a face's mean level is between
+    assert h_of[k[0]] == 1.0 and k[3] == k[0]        # 1.04 is nearer 1 than 1.1
+    assert k[4] < k[2] < k[0] < k[1] and h_of[k[1]] == pytest.approx(0.5)
+    for i in (2, 4):
+        assert abs(np.log(h_of[k[i]] / h[i])) <= 0.5 * np.log(1.1) + 1e-12
+    assert h_of[k[5]] == pytest.approx(1.1 ** round(np.log(A.H_MAX) / np.log(1.1)))     # capped at H_MAX
+    assert len(A.quantise(np.array([1.0, 0.3]), 10)[1]) == 10
 
 
 # --- the look: Kay–Greenberg ---------------------------------------------------------------

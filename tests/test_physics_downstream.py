@@ -155,3 +155,63 @@ def test_check_of_a_physics_balloon_with_a_burst_stretch_solves_only_what_the_wa
     for frame in range(1, 7):
         by = FrameBuilder(board).burst_by(board.balloons[0], frame)
         assert (by is not None) == (frame >= full.frame) and (by is None or by == full)
+
+
+# --- thinning: the look follows the membrane's own stretch and its rest thickness ------------------
+
+def test_thinning_agrees_with_the_membranes_principal_stretches():
+    """h = H0 / (l1 l2) for incompressible rubber: the appearance's per-vertex thinning (areas
+    of the vertex fans) against each element's l1 l2 from the solver, and the sphere's λ^-2."""
+    from povballoon.look.appearance import skin_thickness
+
+    builder = FrameBuilder(loads(spec(volume=8)))
+    ball = builder.storyboard.balloons[0]
+    physics = builder.physics(ball)
+    for frame in (2, 4):
+        stretches = physics.membrane.principal_stretches(builder.equilibrium(ball, frame).x)
+        solver_h = 1.0 / (stretches[:, 0] * stretches[:, 1])
+        look_h = skin_thickness(builder.rest_surface(ball), builder.skin(ball, frame))
+        per_face = look_h[physics.membrane.faces].mean(axis=1)
+        np.testing.assert_allclose(per_face, solver_h, rtol=0.02)            # measured 1.5%
+        sphere = builder.state(ball, frame).volume ** (-2 / 3)
+        np.testing.assert_allclose(solver_h, sphere, rtol=0.06)              # the mesh's own error
+    assert builder.state(ball, 4).volume == 8 and abs(np.median(solver_h) - 0.25) < 0.01
+
+
+def test_a_thicker_neck_looks_thicker_and_thins_by_its_own_stretch():
+    """A keyframe ``thickness`` three times the balloon's: that skin starts at h = 3 (deeper
+    colour, less clear) and thins by the membrane's stretch there; the rest of the skin as before."""
+    thick = FrameBuilder(loads(spec(neck=", thickness: 0.03").replace(
+        "{at: 0.0, pole: true}", "{at: 0.0, pole: true, thickness: 0.03}")))
+    plain = FrameBuilder(loads(spec()))
+    ball = thick.storyboard.balloons[0]
+    rel = thick.rest_thickness(ball)
+    assert plain.rest_thickness(plain.storyboard.balloons[0]) is None
+    assert rel.max() == pytest.approx(3.0) and rel.min() == pytest.approx(1.0)
+    step = (1 - 0.1) / 23                                                  # the default 24 levels
+    for frame in (1, 4):
+        skin = thick.skin(ball, frame)
+        mesh = thick.mesh(ball, frame)
+        look = thick.appearance(ball, skin, mesh)
+        face_h = np.array([t.h for t in look.textures])[look.corner_textures[:, 0]]
+        stretches = thick.physics(ball).membrane.principal_stretches(thick.equilibrium(ball, frame).x)
+        areal = np.maximum(stretches[:, 0] * stretches[:, 1], 1.0)
+        corners = rel[mesh.faces]
+        even = np.ptp(corners, axis=1) < 0.01 * corners.max(axis=1)         # rest thickness even on the face
+        assert even.sum() > 0.4 * len(even) and (corners[even] > 2.5).any() and (corners[even] < 1.01).any()
+        # a level's rounding (a step, or 1 + step in log above 1) and the fan-against-element error
+        np.testing.assert_allclose(face_h[even], corners[even].mean(axis=1) / areal[even], rtol=0.04, atol=step)
+        # across the band where it changes: between the thinnest and thickest corner's
+        lo, hi = corners[~even].min(axis=1) / areal[~even], corners[~even].max(axis=1) / areal[~even]
+        assert np.all((face_h[~even] > lo * (1 - step) - step) & (face_h[~even] < hi * (1 + step)))
+        assert face_h.max() > 2.5 if frame == 1 else face_h.max() > 1.5
+        neck = rel[mesh.faces].mean(axis=1) > 2.5
+        ref = plain.appearance(plain.storyboard.balloons[0], plain.skin(plain.storyboard.balloons[0], frame),
+                               plain.mesh(plain.storyboard.balloons[0], frame))
+        ref_h = np.array([t.h for t in ref.textures])[ref.corner_textures[:, 0]]
+        assert np.all(face_h[neck] > 2.0 * ref_h[neck])
+    # deeper colour: every channel of the thick skin's face-on pigment is darker, and less clear
+    thick_tex = max(look.textures, key=lambda t: t.h)
+    thin_tex = min(look.textures, key=lambda t: t.h)
+    assert all(a < b for a, b in zip(thick_tex.pigment[-1][1][:3], thin_tex.pigment[-1][1][:3]))
+    assert sum(thick_tex.pigment[-1][1][3:]) < sum(thin_tex.pigment[-1][1][3:])

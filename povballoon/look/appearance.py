@@ -34,8 +34,16 @@ A printed decal's ink thins with the skin too: its opacity is
 1 − (1 − INK_OPACITY)^h (the same law for the ink film), so the print fades
 into the (paler) skin as it stretches.
 
+Under membrane physics the rubber may be thicker in places at rest (a
+keyframe's ``thickness``: a neck, a thick band): there the rest h is H0 / H,
+with H the balloon's own ``physics.thickness`` (the thickness its material
+describes), so a neck four times as thick starts four times as deep in colour
+and filter (darker, less clear, as a real balloon's neck), and thins by its own
+stretch: h = (H0 / H) / (λ1 λ2)^s.  Levels above 1 (up to H_MAX) are spaced
+geometrically, by the factor 1 + step of the thin levels' spacing.
+
 Per-vertex thickness is quantised to ``levels`` values of h, evenly spaced in
-[H_MIN, 1], and only the levels a frame uses are emitted, so the .pov stays
+[H_MIN, 1] (and the thicker levels above), and only the levels a frame uses are emitted, so the .pov stays
 small.  A face whose three corners share a texture is emitted with one index;
 only faces across a level boundary get three, which POV-Ray blends across the
 face -- evaluating each of the three textures, secondary rays included, so
@@ -58,6 +66,8 @@ from ..geometry.surface import Surface, TriMesh
 
 #: thinnest skin the palette represents (a tenth of the rest thickness)
 H_MIN = 0.1
+#: thickest skin the palette represents (rubber 8 times the balloon's own thickness at rest)
+H_MAX = 8.0
 #: default number of thickness levels in a balloon's palette
 DEFAULT_LEVELS = 24
 #: opacity of printed ink at rest thickness (at thickness h: 1 - (1 - this)^h)
@@ -118,29 +128,42 @@ def areal_stretch(rest: Surface, current: Surface, rest_areas: np.ndarray | None
 
 
 def skin_thickness(rest: Surface, current: Surface, strength: float = 1.0,
-                   rest_areas: np.ndarray | None = None) -> np.ndarray:
-    """Relative thickness h^strength in [H_MIN, 1] at every vertex: (R*A + 2,) float.
+                   rest_areas: np.ndarray | None = None, rest_thickness: np.ndarray | None = None) -> np.ndarray:
+    """Relative thickness at every vertex, in [H_MIN, H_MAX]: (R*A + 2,) float.
 
-    h = 1 / (λ1 λ2) (incompressible rubber).  Slack skin (λ1 λ2 < 1, as in a
-    deflated balloon) keeps its rest look: h is at most 1.
+    h = t0 / (λ1 λ2)^strength (incompressible rubber), t0 the rest thickness over
+    the material's (``rest_thickness``, (R*A + 2,); None: 1 everywhere, and h is
+    in [H_MIN, 1]).  Slack skin (λ1 λ2 < 1, as in a deflated balloon) keeps its
+    rest look: h is at most t0.
     """
+    t0 = 1.0 if rest_thickness is None else np.asarray(rest_thickness, dtype=np.float64)
     if strength == 0.0 or current is rest:
-        return np.ones(len(rest.vertices))
+        return np.clip(np.broadcast_to(t0, (len(rest.vertices),)), H_MIN, H_MAX).astype(np.float64)
     h = 1.0 / np.maximum(areal_stretch(rest, current, rest_areas), 1e-12)
-    return np.clip(h ** strength, H_MIN, 1.0)
+    return np.clip(t0 * np.minimum(h, 1.0) ** strength, H_MIN, H_MAX)
 
 
 def quantise(h: np.ndarray, levels: int) -> tuple[np.ndarray, np.ndarray]:
     """Thickness levels: (level index per value (n,) int, h of each level (levels,) float).
 
-    Level 0 is the rest thickness h = 1, level ``levels - 1`` is H_MIN.
+    Level 0 is the rest thickness h = 1, level ``levels - 1`` is H_MIN.  Skin thicker
+    than 1 (a membrane's thick neck) takes levels of h = (1 + step)^j, j = 1..J, as many
+    as the thickest value needs, put first (so h still falls as the level rises, and a
+    face's mean level stays between its corners'): then level J is h = 1.  None are
+    added when no h is above 1.
     """
     levels = max(int(levels), 1)
     if levels == 1:
         return np.zeros(len(h), dtype=np.int64), np.ones(1)
     step = (1.0 - H_MIN) / (levels - 1)
     k = np.rint((1.0 - np.clip(h, H_MIN, 1.0)) / step).astype(np.int64)
-    return k, 1.0 - step * np.arange(levels)
+    h_of_level = 1.0 - step * np.arange(levels)
+    j = np.rint(np.log(np.clip(h, 1.0, H_MAX)) / np.log1p(step)).astype(np.int64)
+    thickest = int(j.max(initial=0))
+    if thickest > 0:
+        k = np.where(j > 0, thickest - j, thickest + k)
+        h_of_level = np.concatenate([(1.0 + step) ** np.arange(thickest, 0, -1), h_of_level])
+    return k, h_of_level
 
 
 # --- regions -------------------------------------------------------------------

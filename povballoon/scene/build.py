@@ -21,7 +21,7 @@ from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, t
 from .emit import BalloonView, balloon_view, finger_view, frame_text, linear_from_srgb, scene_include
 from ..geometry.surface import Surface, TriMesh, triangulate
 from ..geometry.sweep import spine_of, sweep
-from ..physics.balloon import BalloonPhysics
+from ..physics.balloon import BalloonPhysics, rest_thickness
 from ..physics.solver import Equilibrium
 from ..storyboard.model import Balloon, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state
@@ -39,6 +39,7 @@ class FrameBuilder:
         self._assets: dict[str, bytes] | None = None
         self._last_dents: tuple = (None, [])
         self._physics: dict[str, BalloonPhysics] = {}
+        self._rest_thickness: dict[str, np.ndarray] = {}
 
     def rest_surface(self, balloon: Balloon) -> Surface:
         """The smooth, unpressurised skin swept from the keyframes (cached)."""
@@ -195,9 +196,19 @@ class FrameBuilder:
         rest = self.rest_surface(balloon)
         if balloon.id not in self._rest_areas:
             self._rest_areas[balloon.id] = vertex_areas(rest)
-        thickness = skin_thickness(rest, skin, params.strength, self._rest_areas[balloon.id])
+        thickness = skin_thickness(rest, skin, params.strength, self._rest_areas[balloon.id],
+                                   self.rest_thickness(balloon))
         return skin_appearance(balloon.material, balloon.regions, mesh, thickness,
                                params, linear_from_srgb, decal=balloon.decal)
+
+    def rest_thickness(self, balloon: Balloon) -> np.ndarray | None:
+        """A membrane's rest thickness over its ``physics.thickness`` per vertex, where a keyframe
+        makes it thicker or thinner (the look follows it, ``look.appearance``); else None (cached)."""
+        if balloon.physics is None or all(kf.thickness is None for kf in balloon.keyframes):
+            return None
+        if balloon.id not in self._rest_thickness:
+            self._rest_thickness[balloon.id] = rest_thickness(balloon) / balloon.physics.thickness
+        return self._rest_thickness[balloon.id]
 
     def balloon_view(self, balloon: Balloon, frame: int) -> BalloonView:
         skin = self.skin(balloon, frame)
