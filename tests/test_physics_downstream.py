@@ -215,3 +215,89 @@ def test_a_thicker_neck_looks_thicker_and_thins_by_its_own_stretch():
     thin_tex = min(look.textures, key=lambda t: t.h)
     assert all(a < b for a, b in zip(thick_tex.pigment[-1][1][:3], thin_tex.pigment[-1][1][:3]))
     assert sum(thick_tex.pigment[-1][1][3:]) < sum(thin_tex.pigment[-1][1][3:])
+
+
+# --- export: the solved skin, in OBJ and as glTF morph targets -----------------------------------
+
+def _closed(vertices, faces):
+    import trimesh
+
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    return mesh
+
+
+def test_exported_physics_balloon_holds_the_gas_of_each_frame(tmp_path, capsys):
+    """export-mesh of a physics spec: the OBJ at frame 4 and every frame of the GLB's morph
+    targets are the solver's skin, closed, outward, enclosing volume_ratio x the rest volume."""
+    import trimesh
+    from povballoon.cli import main
+    from test_export import accessor_array, check_structure
+
+    path = tmp_path / "ball.yaml"
+    path.write_text(spec(volume=4))
+    board = loads(path.read_text())
+    builder = FrameBuilder(board)
+    ball = board.balloons[0]
+    rest = builder.physics(ball).rest_volume
+    assert main(["export-mesh", str(path), "--balloon", "ball", "--frame", "4", "-o", str(tmp_path / "b.obj")]) == 0
+    obj = _closed(*(lambda m: (m.vertices, m.faces))(trimesh.load(tmp_path / "b.obj", force="mesh", process=False)))
+    assert obj.volume > 0                                         # outward in the right-handed file
+    assert obj.volume / rest == pytest.approx(4.0, rel=1e-4)
+    solved = builder.equilibrium(ball, 4).x * [1, 1, -1]
+    assert np.abs(obj.vertices[:, None] - solved[None]).max(axis=2).min(axis=1).max() < 1e-5
+    assert main(["export-mesh", str(path), "--balloon", "ball", "--all-frames", "-o", str(tmp_path / "b.glb")]) == 0
+    assert "4 frames" in capsys.readouterr().out
+    doc, blob = check_structure(tmp_path / "b.glb")
+    prim = doc["meshes"][0]["primitives"][0]
+    base = accessor_array(doc, blob, prim["attributes"]["POSITION"]).astype(np.float64)
+    faces = accessor_array(doc, blob, prim["indices"]).reshape(-1, 3)
+    targets = [accessor_array(doc, blob, t["POSITION"]) for t in prim["targets"]]
+    for frame, shift in zip(range(1, 5), [0.0] + targets):
+        mesh = _closed(base + shift, faces)
+        assert mesh.volume / rest == pytest.approx(builder.state(ball, frame).volume, rel=1e-4)
+
+
+# --- the render cache: everything the membrane depends on is in the key ---------------------------
+
+def test_render_cache_sees_every_physics_value(tmp_path):
+    from render_helpers import FakeBackend
+
+    from povballoon.pipeline import render_frames
+    from povballoon.render.cache import storyboard_digest
+
+    base = loads(spec())
+    backend = FakeBackend()
+    render_frames(base, tmp_path, backend=backend)
+    assert backend.rendered == [1, 2, 3, 4]
+    backend = FakeBackend()
+    render_frames(base, tmp_path, backend=backend)
+    assert backend.rendered == []
+    physics = "physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}"
+    edits = {"mooney": physics.replace("neo-hookean", "mooney-rivlin, alpha: 0.3"),
+             "gent": physics.replace("neo-hookean", "gent, jm: 3"),
+             "neck": physics}                              # with a thicker neck keyframe below
+    for name, text in edits.items():
+        edited = loads(spec(neck=", thickness: 0.02" if name == "neck" else "").replace(physics, text))
+        assert storyboard_digest(edited) != storyboard_digest(base)
+        backend = FakeBackend()
+        render_frames(edited, tmp_path / name, backend=backend)       # each from the base's render
+        render_frames(base, tmp_path / name, backend=FakeBackend())
+        backend = FakeBackend()
+        render_frames(edited, tmp_path / name, backend=backend)
+        # the rest shape (frame 1, the swept keyframes) is the same, and looks the same unless
+        # the rubber is thicker somewhere (deeper in colour there); the blown frames differ
+        assert backend.rendered == ([1, 2, 3, 4] if name == "neck" else [2, 3, 4]), name
+    # a stiffer rubber under a prescribed volume: another pressure (the report's), the same shape
+    # -- up to a rigid turn about the held pole (a pole-necked balloon's free rotation: 0.0024
+    # degrees here, enough to change the .pov's last digits, so its frames are rendered again)
+    stiffer = loads(spec().replace("shear_modulus: 1.0", "shear_modulus: 3.0"))
+    assert storyboard_digest(stiffer) != storyboard_digest(base)
+    e3 = FrameBuilder(stiffer).equilibrium(stiffer.balloons[0], 4)
+    e1 = FrameBuilder(base).equilibrium(base.balloons[0], 4)
+    assert e3.pressure == pytest.approx(3 * e1.pressure, rel=1e-6)
+    a, b = e1.x - e1.x[0], e3.x - e3.x[0]
+    u, _, vt = np.linalg.svd(b.T @ a)
+    turn = u @ vt
+    assert np.abs(a @ turn.T - b).max() < 1e-9 and np.trace(turn) > 1 + 2 * np.cos(np.radians(0.01))
