@@ -54,3 +54,22 @@ def test_dask_backend_gives_the_local_bytes_and_shares_the_cache(cluster, tmp_pa
     # and the other way round
     again = render_frames(board, local_dir, scheduler=cluster.scheduler_address)
     assert again.rendered == []
+
+
+@pytest.mark.povray
+def test_a_membrane_balloon_renders_the_same_bytes_on_the_farm(cluster, tmp_path):
+    """The client solves the membrane (frames in order, each once) and sends scenes; the
+    workers only render them: the farm's PNGs are the local ones."""
+    from povballoon.storyboard import loads
+    from test_physics_downstream import spec
+
+    board = loads(spec(volume=6))
+    local_dir, farm_dir = tmp_path / "local", tmp_path / "farm"
+    local = render_frames(board, local_dir, backend=LocalBackend(RenderPlan(cores=1, processes=2)))
+    farm = render_frames(board, farm_dir, scheduler=cluster.scheduler_address)
+    assert farm.rendered == local.rendered == [1, 2, 3, 4]
+    for f in range(1, 5):
+        for suffix in (".pov", ".png"):
+            name = f"frame_{f:04d}{suffix}"
+            assert (farm_dir / name).read_bytes() == (local_dir / name).read_bytes(), name
+    assert (local_dir / "frame_0004.png").read_bytes() != (local_dir / "frame_0001.png").read_bytes()

@@ -301,3 +301,55 @@ def test_render_cache_sees_every_physics_value(tmp_path):
     u, _, vt = np.linalg.svd(b.T @ a)
     turn = u @ vt
     assert np.abs(a @ turn.T - b).max() < 1e-9 and np.trace(turn) > 1 + 2 * np.cos(np.radians(0.01))
+
+
+# --- determinism: a frame solved in another process, alone, is the same scene ----------------------
+
+def test_a_frame_compiled_alone_in_another_process_is_byte_identical(tmp_path):
+    """What a farm or a second run relies on: frame 3 compiled by itself in a fresh process
+    (solving 1..3 there) is the scene of a full in-process compile."""
+    import subprocess
+    import sys
+
+    from povballoon.pipeline import compile_frames
+
+    path = tmp_path / "ball.yaml"
+    path.write_text(spec(volume=6))
+    compile_frames(loads(path.read_text()), tmp_path / "all", range(1, 5))
+    subprocess.run([sys.executable, "-m", "povballoon", "compile", str(path), "-o", str(tmp_path / "one"),
+                    "--frames", "3"], check=True, capture_output=True)
+    assert not (tmp_path / "one" / "frame_0002.pov").exists()
+    assert (tmp_path / "one" / "frame_0003.pov").read_bytes() == (tmp_path / "all" / "frame_0003.pov").read_bytes()
+
+
+# --- decals: printed on the rest skin, stretched with the membrane ---------------------------------
+
+def test_a_decal_on_a_physics_balloon_stretches_and_thins_with_the_skin():
+    """The decal's uv is the rest skin's at every frame, so the print covers the same
+    rubber: its area grows by the solver's l1 l2 there (the sphere: the volume ratio^(2/3)),
+    and its ink fades as that rubber thins."""
+    from povballoon.look.appearance import decal_faces
+
+    board = loads(spec(volume=8).replace("    material:", "    decal: {text: 生日快樂, color: [1, 0.85, 0.2], "
+                                                      "u: [0.05, 0.45], v: [0.4, 0.7]}\n    material:"))
+    builder = FrameBuilder(board)
+    ball = board.balloons[0]
+    rest = builder.mesh(ball, 1)
+    assert any(name.endswith(".png") for name in builder.assets())     # the text's picture
+    inked = decal_faces(rest, ball.decal.u, ball.decal.v)
+    assert 0 < inked.sum() < len(inked) // 2
+
+    def areas(mesh):
+        a, b, c = (mesh.vertices[mesh.faces[:, k]] for k in range(3))
+        return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+
+    inks = []
+    for frame in (1, 4):
+        mesh = builder.mesh(ball, frame)
+        np.testing.assert_array_equal(mesh.uv, rest.uv)
+        np.testing.assert_array_equal(mesh.uv_faces, rest.uv_faces)
+        grown = areas(mesh)[inked].sum() / areas(rest)[inked].sum()
+        assert grown == pytest.approx(builder.state(ball, frame).volume ** (2 / 3), rel=0.05)
+        look = builder.appearance(ball, builder.skin(ball, frame), mesh)
+        inks.append(min(t.ink_opacity for t in look.textures if t.decal))
+    assert inks[1] < inks[0] - 0.1                      # 0.97 at rest; about 1 - 0.03^0.25 = 0.58 at 4x area
