@@ -156,8 +156,18 @@ def cmd_render(args) -> int:
         require_dask()
     out_dir = output_dir(args.output)
 
+    last: list = []                      # --watch: the last save's builder, whose solves carry over
+
     def render_once(loaded) -> None:
         sb, builder = loaded
+        if args.watch:
+            from .scene.build import FrameBuilder
+            from .scene.carry import carry_physics
+
+            builder = builder or FrameBuilder(sb)
+            if last:
+                carry_physics(last.pop(), builder)
+            last.append(builder)
         frames = parse_frames(args.frames, sb.output.frames)
         with Progress(len(frames), mode="quiet" if args.quiet else "auto") as progress:
             report = render_frames(sb, out_dir, frames, jobs=args.jobs, quality=args.quality,

@@ -353,3 +353,37 @@ def test_a_decal_on_a_physics_balloon_stretches_and_thins_with_the_skin():
         look = builder.appearance(ball, builder.skin(ball, frame), mesh)
         inks.append(min(t.ink_opacity for t in look.textures if t.decal))
     assert inks[1] < inks[0] - 0.1                      # 0.97 at rest; about 1 - 0.03^0.25 = 0.58 at 4x area
+
+
+@pytest.mark.povray
+def test_render_watch_keeps_the_solves_across_a_save_of_the_look(tmp_path, monkeypatch, capsys):
+    """``render --watch``: a save that changes the colour renders again without solving the
+    membrane again (one BalloonPhysics made); a save of the gas solves it afresh."""
+    import povballoon.editor.watch as watch_module
+    import povballoon.physics.balloon as balloon_module
+    from povballoon.cli import main
+
+    path = tmp_path / "ball.yaml"
+    path.write_text(spec())
+    made = []
+    real = balloon_module.BalloonPhysics.__init__
+
+    def counting(self, *a, **k):
+        made.append(1)
+        real(self, *a, **k)
+
+    monkeypatch.setattr(balloon_module.BalloonPhysics, "__init__", counting)
+
+    def saves(spec_path, load, render_once, **_):
+        render_once(load())
+        path.write_text(spec(color="[0.1, 0.2, 0.9]"))
+        render_once(load())
+        assert len(made) == 1
+        path.write_text(spec(color="[0.1, 0.2, 0.9]", volume=3))
+        render_once(load())
+        assert len(made) == 2
+        return 0
+
+    monkeypatch.setattr(watch_module, "watch", saves)
+    assert main(["render", str(path), "-o", str(tmp_path / "out"), "--watch", "--quality", "preview",
+                 "--jobs", "1", "--quiet"]) == 0
