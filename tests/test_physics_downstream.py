@@ -387,3 +387,23 @@ def test_render_watch_keeps_the_solves_across_a_save_of_the_look(tmp_path, monke
     monkeypatch.setattr(watch_module, "watch", saves)
     assert main(["render", str(path), "-o", str(tmp_path / "out"), "--watch", "--quality", "preview",
                  "--jobs", "1", "--quiet"]) == 0
+
+
+def test_the_page_can_follow_a_long_solve(editor):
+    """/api/progress answers while /api/mesh solves (it takes no lock): frames solved so far."""
+    import threading
+
+    with TestClient(make_app(editor, TOKEN, PORT), base_url=f"http://127.0.0.1:{PORT}") as client:
+        client.headers["X-Povballoon-Token"] = TOKEN
+        assert client.get("/api/progress").json()["solved"] == {}
+        done = []
+        worker = threading.Thread(target=lambda: done.append(client.get("/api/mesh?frame=6").status_code))
+        worker.start()
+        seen = []
+        while worker.is_alive():
+            seen.append(client.get("/api/progress").json()["solved"].get("ball", 0))
+        worker.join()
+        assert done == [200]
+        assert seen == sorted(seen) and seen[-1] <= 6
+        assert any(0 < n < 6 for n in seen)                     # seen part-way (measured: 1, 2, 3)
+        assert client.get("/api/progress").json() == {"version": editor.draft.digest, "solved": {"ball": 6}}

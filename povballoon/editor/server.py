@@ -108,6 +108,16 @@ class Editor:
                 self._builder = (self.draft.digest, builder)
             return self._builder[1]
 
+    def progress(self) -> dict:
+        """How far the current draft's membranes are solved ({balloon id: last frame solved}),
+        read without the lock: the page polls it while a late frame's mesh is being solved."""
+        held = self._builder
+        if held is None:
+            return {"version": None, "solved": {}}
+        builder = held[1]
+        return {"version": held[0], "solved": {b.id: builder._physics[b.id].solved
+                                               for b in builder.storyboard.balloons if b.id in builder._physics}}
+
     def render_builder(self, frame: int) -> FrameBuilder | None:
         """A frame builder for rendering ``frame`` of the current draft outside the lock: the
         draft's membranes solved up to ``frame`` (and its bursts found) under the lock, then
@@ -257,6 +267,9 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
             raise _BadRequest(f"frame must be 1..{frames}")
         return int(text)
 
+    def progress(request: Request) -> Response:
+        return JSONResponse(editor.progress())
+
     def mesh(request: Request) -> Response:
         builder = editor.builder()
         if builder is None:
@@ -314,6 +327,7 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
         Route("/api/save", save, methods=["POST"]),
         Route("/api/reload", reload, methods=["POST"]),
         Route("/api/mesh", mesh),
+        Route("/api/progress", progress),
         Route("/api/render", render, methods=["POST"]),
         Route("/api/frame.png", frame_png),
     ]

@@ -402,7 +402,17 @@ async function requestMesh() {
   if (ui.state.problems.length) return;
   meshBusy = true;
   const t0 = performance.now();
+  // a membrane balloon solves frames 1..f in order: say how far it is while it works
+  const asked = ui.frame;
+  const poll = setInterval(async () => {
+    const p = await call("GET", "/api/progress");
+    if (!p.ok || !meshBusy) return;
+    const behind = Object.entries(p.data.solved).filter(([, n]) => n < asked);
+    if (behind.length)
+      $("mesh-info").textContent = "solving " + behind.map(([id, n]) => `${id}: frame ${n}/${asked}`).join(", ") + "…";
+  }, 700);
   const r = await call("GET", `/api/mesh?frame=${ui.frame}`);
+  clearInterval(poll);
   if (r.ok) {
     view3d.setMesh(r.data.balloons, true);
     ui.meshVersion = r.data.version + ":" + r.data.frame;
