@@ -407,3 +407,48 @@ def test_the_page_can_follow_a_long_solve(editor):
         assert seen == sorted(seen) and seen[-1] <= 6
         assert any(0 < n < 6 for n in seen)                     # seen part-way (measured: 1, 2, 3)
         assert client.get("/api/progress").json() == {"version": editor.draft.digest, "solved": {"ball": 6}}
+
+
+# --- the editor page on a physics balloon: per-point thickness follows the points ----------------
+
+def _chromium_missing():
+    from browser_helpers import chromium_missing
+
+    return chromium_missing()
+
+
+@pytest.mark.browser
+def test_the_page_keeps_a_membranes_thickness_with_its_points(tmp_path):
+    """Adding or deleting a point keeps a per-point ``thickness`` list as long as the points
+    (else the draft would not load); a new keyframe copies its neighbour's; labels show H."""
+    missing = _chromium_missing()
+    if missing:
+        pytest.skip(missing)
+    from browser_helpers import EditorSession
+
+    path = tmp_path / "ball.yaml"
+    path.write_text(spec(neck=", thickness: [0.02, 0.03, 0.02, 0.03]"))
+    session = EditorSession(path)
+    try:
+        session.open()
+        session.page.click("#keyframes li:nth-child(2)")
+        session.page.wait_for_selector("#keyframes li.sel:nth-child(2)")
+        session.settle()
+        kfs = lambda: session.state()["values"]["balloons"][0]["keyframes"]  # noqa: E731
+        before = kfs()
+        assert "0: H 0.02" in session.page.evaluate("() => document.getElementById('section').textContent")
+        sec = session.state()["sections"][0][1]
+        x, y = sec["curve"][len(sec["curve"]) // 8]          # half way along span 0 -> 1
+        session.page.mouse.click(*session.screen_of(x, y))
+        session.settle()
+        assert len(kfs()[1]["points"]) == 5 and kfs()[1]["thickness"] == [0.02, 0.025, 0.03, 0.02, 0.03]
+        assert session.state()["problems"] == []
+        session.page.keyboard.press("Delete")
+        session.settle()
+        assert kfs() == before
+        session.page.click("#kf-add")                        # between at 0.293 and 1.0
+        session.settle()
+        assert kfs()[2]["thickness"] == [0.02, 0.03, 0.02, 0.03] and session.state()["problems"] == []
+        assert session.errors == []
+    finally:
+        session.close()

@@ -75,6 +75,13 @@ function modulusOf(k, i) {
   const m = k.moduli;
   return Array.isArray(m) ? m[i] : m;
 }
+// per-point lists that follow the points: moduli, and a membrane's rest thickness (physics)
+const PER_POINT = ["moduli", "thickness"];
+function pointLabel(k, i) {
+  const m = modulusOf(k, i), h = Array.isArray(k.thickness) ? k.thickness[i] : k.thickness;
+  const parts = (m !== undefined ? [`M ${m}`] : []).concat(h !== undefined ? [`H ${h}`] : []);
+  return parts.length ? `${i}: ${parts.join(" ")}` : `${i}`;
+}
 
 // --- drawing -------------------------------------------------------------------------
 function render() {
@@ -227,7 +234,7 @@ function drawPoints() {
     t.setAttribute("x", p[0] + (right ? -r * 1.4 : r * 1.4)); t.setAttribute("y", -p[1] + (p[1] > 0 ? r * 3 : -r * 1.4));
     t.setAttribute("text-anchor", right ? "end" : "start");
     t.style.fontSize = `${view.half * 0.045}px`;
-    t.textContent = `${i}: M ${modulusOf(k, i)}`;
+    t.textContent = pointLabel(k, i);
     labels.appendChild(t);
   });
 }
@@ -299,9 +306,11 @@ $("curve-hit").addEventListener("pointerdown", (e) => {
   const at = span + 1;
   const ops = [{ op: "insert", path: [...kfPath(), "points", at], value: [round4(x), round4(y)] }];
   const k = kf();
-  if (Array.isArray(k.moduli)) {
-    const m = round4((k.moduli[span] + k.moduli[(span + 1) % k.moduli.length]) / 2);
-    ops.push({ op: "insert", path: [...kfPath(), "moduli", at], value: m });
+  for (const key of PER_POINT) {
+    const list = k[key];
+    if (!Array.isArray(list)) continue;
+    const m = round4((list[span] + list[(span + 1) % list.length]) / 2);
+    ops.push({ op: "insert", path: [...kfPath(), key, at], value: m });
   }
   ui.point = at;
   edit(ops);
@@ -311,7 +320,8 @@ function deletePoint() {
   const pts = points();
   if (ui.point === null || !pts) return;
   const ops = [{ op: "delete", path: [...kfPath(), "points", ui.point] }];
-  if (Array.isArray(kf().moduli)) ops.push({ op: "delete", path: [...kfPath(), "moduli", ui.point] });
+  for (const key of PER_POINT)
+    if (Array.isArray(kf()[key])) ops.push({ op: "delete", path: [...kfPath(), key, ui.point] });
   ui.point = null;
   edit(ops);
 }
@@ -337,13 +347,14 @@ $("kf-at").addEventListener("change", () => {
 });
 $("kf-pole").addEventListener("change", () => {
   const k = kf(), m = Array.isArray(k.moduli) ? k.moduli[0] : k.moduli;
+  const h = Array.isArray(k.thickness) ? k.thickness[0] : k.thickness;   // one number: a pole has one
   if ($("kf-pole").checked) {
-    edit([{ op: "set", path: kfPath(), value: { at: k.at, pole: true, moduli: m } }]);
+    edit([{ op: "set", path: kfPath(), value: { at: k.at, pole: true, moduli: m, thickness: h } }]);
   } else {
     const nb = keyframes()[ui.keyframe === 0 ? 1 : ui.keyframe - 1];
     const r = Array.isArray(nb && nb.points) ? Math.max(...nb.points.map((p) => Math.hypot(p[0], p[1]))) * 0.5 : 0.1;
     const q = round4(r);
-    edit([{ op: "set", path: kfPath(), value: { at: k.at, points: [[q, 0], [0, q], [-q, 0], [0, -q]], moduli: m } }]);
+    edit([{ op: "set", path: kfPath(), value: { at: k.at, points: [[q, 0], [0, q], [-q, 0], [0, -q]], moduli: m, thickness: h } }]);
   }
 });
 $("kf-add").onclick = () => {
@@ -352,7 +363,8 @@ $("kf-add").onclick = () => {
   if (i === kfs.length - 1) i -= 1;                      // never after the last (a pole, often)
   const a = kfs[i], b = kfs[i + 1];
   const src = Array.isArray(a.points) ? a : b;
-  const value = { at: round4((a.at + b.at) / 2), points: src.points.map((p) => p.slice()), moduli: src.moduli };
+  const value = { at: round4((a.at + b.at) / 2), points: src.points.map((p) => p.slice()), moduli: src.moduli,
+                  thickness: src.thickness };
   ui.keyframe = i + 1;
   edit([{ op: "insert", path: ["balloons", ui.balloon, "keyframes", i + 1], value }]);
 };
