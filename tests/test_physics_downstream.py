@@ -452,3 +452,28 @@ def test_the_page_keeps_a_membranes_thickness_with_its_points(tmp_path):
         assert session.errors == []
     finally:
         session.close()
+
+
+def test_keyframe_keys_the_balloons_law_does_not_read_are_warned_about(tmp_path, capsys):
+    """`moduli` on a membrane balloon (with no fill or squash track, which still read them) and
+    `thickness` on an atan balloon change nothing: a located warning; --strict refuses."""
+    from povballoon.cli import main
+    from povballoon.scene.lint import lint
+
+    path = tmp_path / "ball.yaml"
+    path.write_text(spec(neck=", moduli: [1, 2, 1, 2]"))
+    assert main(["check", str(path)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"{path}:11:89: balloons[0].keyframes[1].moduli: warning: the keyframe's moduli changes "
+                   "nothing: balloon 'ball' has membrane physics, which takes its stiffness from "
+                   "physics.shear_modulus, and no fill or squash track (expected a keyframe `thickness` "
+                   "to make the rubber stiffer or softer there)"]
+    assert main(["check", "--strict", str(path)]) == 2
+    filled = spec(neck=", moduli: [1, 2, 1, 2]", more="  - {balloon: ball, action: fill, frames: [1, 2]}\n")
+    assert lint(loads(filled))[0] == []
+    atan = (spec(neck=", thickness: 0.02").replace("    physics: {model: neo-hookean, shear_modulus: 1.0, "
+                                                   "thickness: 0.01}\n", "")
+            .replace("action: inflate, frames: [1, 4], volume: [1, 4]", "action: puff, frames: [1, 4], pressure: [0, 1]"))
+    (found,), _ = lint(loads(atan))
+    assert found.path == "balloons[0].keyframes[1].thickness" and "has no membrane physics" in found.message
+    assert lint(loads(spec(neck=", thickness: 0.02")))[0] == []

@@ -14,7 +14,11 @@ output: they only read the storyboard and the frames the builder would make.
 - a track whose start and end values are equal (it changes nothing over its frames);
 - a camera key after the storyboard's last frame (the camera never gets there);
 - an ``output.adc_bailout`` above a material's ``reflection`` (that reflection is
-  never traced).
+  never traced);
+- a keyframe's ``moduli`` on a balloon with membrane physics and no fill or squash
+  track (the membrane reads its stiffness from ``physics``; a keyframe varies
+  its ``thickness``), or a
+  keyframe's ``thickness`` on a balloon without (only the membrane reads it).
 """
 
 from __future__ import annotations
@@ -158,7 +162,29 @@ def bailout_hides_reflection(lint: Lint) -> list[Diagnostic]:
                        f"{fmt(r)}, or null for the automatic one)")]
 
 
-CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection)
+def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
+    """``moduli`` under membrane physics (with no fill or squash track, the only stages that
+    still read them there), ``thickness`` without it: keys nothing of the balloon reads."""
+    out = []
+    for balloon in lint.storyboard.balloons:
+        if balloon.physics is not None and any(t.action in ("fill", "squash")
+                                               for t in lint.storyboard.tracks_for(balloon.id)):
+            continue
+        key, why = (("moduli", "has membrane physics, which takes its stiffness from physics.shear_modulus, "
+                     "and no fill or squash track (expected a keyframe `thickness` to make the rubber "
+                     "stiffer or softer there)")
+                    if balloon.physics is not None else
+                    ("thickness", "has no membrane physics; only the membrane reads a rest thickness "
+                     "(expected `physics:` on the balloon, or `moduli` for the atan law)"))
+        for kf in balloon.keyframes:
+            if key in kf.key_locs:
+                out.append(Diagnostic(kf.loc_of(key), f"{kf.path}.{key}" if kf.path else key,
+                                      WARNING + f"the keyframe's {key} changes nothing: balloon '{balloon.id}' {why}"))
+    return out
+
+
+CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection,
+          unread_keyframe_keys)
 
 
 def lint(source: Storyboard | FrameBuilder) -> tuple[list[Diagnostic], FrameBuilder | None]:

@@ -263,7 +263,9 @@ class KeyframeKeys(Keys, model=Keyframe):
     thickness = Nullable(OneOrMany(item=Number(gt=0), noun="thicknesses"),
                          "Rest thickness of the rubber here (membrane `physics`): one number or one "
                          "per control point, interpolated like the moduli; null: the balloon's "
-                         "`physics.thickness`.")
+                         "`physics.thickness`.  It shows: rubber twice the balloon's thickness looks "
+                         "as deep in colour and as clear as two layers (a thick neck is darker), "
+                         "and thins by its own stretch.")
 
     @classmethod
     def check(cls, e: Entries) -> None:
