@@ -477,3 +477,49 @@ def test_keyframe_keys_the_balloons_law_does_not_read_are_warned_about(tmp_path,
     (found,), _ = lint(loads(atan))
     assert found.path == "balloons[0].keyframes[1].thickness" and "has no membrane physics" in found.message
     assert lint(loads(spec(neck=", thickness: 0.02")))[0] == []
+
+
+# --- a burst is looked for only as far as a frame needs --------------------------------------------
+
+def _bursting(frames=6):
+    return spec(frames=frames).replace("    physics:", "    burst_stretch: 1.35\n    physics:")
+
+
+def test_a_frame_before_the_burst_solves_no_further_than_itself():
+    """frame_pov, mesh and is_burst of frame f scan (and solve) frames 1..f only; asked further,
+    the scan goes on and finds the burst a full scan finds (volume 3 at frame 3: stretch 1.44)."""
+    board = loads(_bursting())
+    full = FrameBuilder(board).burst(board.balloons[0])
+    assert full is not None and full.frame == 3 and full.cause == "stretch"
+    builder = FrameBuilder(board)
+    ball = board.balloons[0]
+    builder.frame_pov(1)
+    builder.mesh(ball, 2)
+    assert builder.physics(ball).solved == 2 and not builder.is_burst(ball, 2)
+    assert builder.shreds(ball, 2) is None
+    assert builder.is_burst(ball, 4) and builder.burst(ball) == full
+    assert builder.physics(ball).solved == 3                     # the scan stopped at the burst
+    assert builder.shreds(ball, 4) is not None
+    assert builder.frame_pov(4) == FrameBuilder(board).frame_pov(4)
+
+
+def test_an_edit_of_a_bursting_membrane_answers_without_solving_every_frame(tmp_path):
+    path = tmp_path / "ball.yaml"
+    path.write_text(_bursting())
+    work = tmp_path / "work"
+    work.mkdir()
+    editor = Editor(path, "ball.yaml", work)
+    with TestClient(make_app(editor, TOKEN, PORT), base_url=f"http://127.0.0.1:{PORT}") as client:
+        client.headers["X-Povballoon-Token"] = TOKEN
+        state = client.get("/api/state").json()
+        assert state["timeline"]["bursts"] == {"ball": None} and state["timeline"]["scanned"] == {"ball": 0}
+        r = client.post("/api/edit", json={"version": state["version"], "ops": [
+            {"op": "set", "path": ["timeline", 0, "volume"], "value": [1, 4.5]}]})
+        assert r.status_code == 200
+        physics = editor.builder().physics(editor.builder().storyboard.balloons[0])
+        assert physics.solved == 0
+        mesh = client.get("/api/mesh?frame=1").json()
+        assert physics.solved == 1 and mesh["timeline"]["bursts"] == {"ball": None}
+        mesh = client.get("/api/mesh?frame=5").json()
+        assert mesh["balloons"][0]["burst"] and mesh["timeline"]["bursts"] == {"ball": 3}
+        assert physics.solved == 3

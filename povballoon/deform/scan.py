@@ -68,15 +68,17 @@ def first_overstretched(frames: Iterable[int], stretch_at: Callable[[int], tuple
 
 
 def find_burst(explicit: int | None, limit: float | None, last_frame: int,
-               skin_at: Callable[[int], Surface], rest: Surface) -> Burst | None:
+               skin_at: Callable[[int], Surface], rest: Surface, first: int = 1) -> Burst | None:
     """The balloon's burst, if it has one.
 
     explicit: the frame of its burst track, or None; limit: its burst_stretch or
     None; skin_at(frame): its intact skin at a frame (fill, puff, twist, squash).
+    first: the scan goes on from this frame (the frames before it are known to be
+    within the limit: a scan continued, as far as ``last_frame`` this time).
     """
     if limit is not None:
         stop = last_frame if explicit is None else min(explicit - 1, last_frame)
-        found = first_overstretched(range(1, stop + 1), lambda f: peak_stretch(rest, skin_at(f)), limit)
+        found = first_overstretched(range(first, stop + 1), lambda f: peak_stretch(rest, skin_at(f)), limit)
         if found is not None:
             frame, value, vertex = found
             return Burst(frame, "stretch", value, vertex)

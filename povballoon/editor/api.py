@@ -71,7 +71,8 @@ def sections(values) -> list[list[dict | None]]:
 
 
 def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
-    """Frames, tracks ({balloon, action, first, last}) and each balloon's burst frame."""
+    """Frames, tracks ({balloon, action, first, last}), each balloon's burst frame (None: none
+    found in frames 1..scanned[id]) and how far that was looked for."""
     tracks = []
     for track in storyboard.timeline:
         first = getattr(track, "first", None)
@@ -79,12 +80,18 @@ def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
         if first is None:                       # a burst track: one frame
             first = last = getattr(track, "frame", None)
         tracks.append({"balloon": track.balloon, "action": track.action, "first": first, "last": last})
-    bursts = {}
+    bursts, scanned = {}, {}
     for balloon in storyboard.balloons:
-        burst = builder.burst(balloon)
+        # a membrane's burst is told as far as its frames are solved (by the mesh and render
+        # requests); solving them all here would hold every edit for as long
+        known = storyboard.output.frames
+        if balloon.physics is not None:
+            known = builder.physics(balloon).solved
+        burst = builder.burst_by(balloon, known)
         bursts[balloon.id] = None if burst is None else burst.frame
+        scanned[balloon.id] = known if burst is None else burst.frame
     return {"frames": storyboard.output.frames, "fps": storyboard.output.fps,
-            "tracks": tracks, "bursts": bursts}
+            "tracks": tracks, "bursts": bursts, "scanned": scanned}
 
 
 #: decimals of the mesh coordinates sent to the page (1e-5 scene units: far below a pixel)

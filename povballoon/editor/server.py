@@ -127,8 +127,8 @@ class Editor:
             if builder is None:
                 return None
             for balloon in builder.storyboard.balloons:
-                burst = builder.burst(balloon)
-                if balloon.physics is not None and (burst is None or frame < burst.frame):
+                burst = builder.burst_by(balloon, frame)
+                if balloon.physics is not None and burst is None:
                     builder.equilibrium(balloon, frame)
             render = FrameBuilder(builder.storyboard)
             carry_physics(builder, render)
@@ -279,6 +279,7 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
         with editor.lock:                       # the builder caches; one frame at a time
             try:
                 out = api.mesh(builder, frame)
+                out["timeline"] = api.timeline(builder.storyboard, builder)   # a burst found on the way
             except PovballoonError as err:
                 return _problem(422, str(err))
         out["version"] = editor.draft.digest

@@ -35,6 +35,7 @@ class FrameBuilder:
         self._rest: dict[str, Surface] = {}
         self._rest_areas: dict[str, np.ndarray] = {}
         self._burst: dict[str, Burst | None] = {}
+        self._clear: dict[str, int] = {}          # frames 1..n scanned and found intact (burst not yet known)
         self._pieces: dict[str, tuple[Surface, Pieces]] = {}
         self._assets: dict[str, bytes] | None = None
         self._last_dents: tuple = (None, [])
@@ -120,29 +121,34 @@ class FrameBuilder:
 
     def burst(self, balloon: Balloon) -> Burst | None:
         """The balloon's burst (explicit track or stretch limit), found once and cached."""
-        if balloon.id not in self._burst:
-            self._burst[balloon.id] = self._find_burst(balloon, self.storyboard.output.frames)
-        return self._burst[balloon.id]
+        return self.burst_by(balloon, self.storyboard.output.frames)
 
     def burst_by(self, balloon: Balloon, frame: int) -> Burst | None:
-        """The balloon's burst if it comes at or before ``frame``, else None.  Unless the
-        whole scan is known, only frames 1..frame are scanned (the same scan in the same
-        order, so a burst found is :meth:`burst`): a check of an early frame does not solve
-        a membrane's every frame."""
-        burst = self._burst[balloon.id] if balloon.id in self._burst else self._find_burst(balloon, frame)
-        return burst if burst is not None and burst.frame <= frame else None
+        """The balloon's burst if it comes at or before ``frame``, else None.
 
-    def _find_burst(self, balloon: Balloon, last: int) -> Burst | None:
-        explicit = self.state(balloon, 1).burst_at
-        if explicit is None and balloon.burst_stretch is None:
-            return None                               # nothing can burst it: no sweep needed
-        return find_burst(explicit, balloon.burst_stretch, min(last, self.storyboard.output.frames),
-                          lambda f: self.intact_skin(balloon, f), self.rest_surface(balloon))
+        The scan of the frames (in order, each once: ``deform.scan``) goes only as far as
+        asked, and goes on from there when asked further, so the answer is :meth:`burst`'s,
+        and a frame, a check or an editor preview of an early frame does not solve a
+        membrane's every frame."""
+        if balloon.id not in self._burst:
+            explicit = self.state(balloon, 1).burst_at
+            last = min(frame, self.storyboard.output.frames)
+            clear = self._clear.get(balloon.id, 0)             # frames 1..clear do not burst it
+            if explicit is None and balloon.burst_stretch is None:
+                self._burst[balloon.id] = None                 # nothing can burst it: no sweep needed
+            elif last > clear:
+                found = find_burst(explicit, balloon.burst_stretch, last,
+                                   lambda f: self.intact_skin(balloon, f), self.rest_surface(balloon), clear + 1)
+                if found is not None or last == self.storyboard.output.frames:
+                    self._burst[balloon.id] = found
+                else:
+                    self._clear[balloon.id] = last
+        burst = self._burst.get(balloon.id)
+        return burst if burst is not None and burst.frame <= frame else None
 
     def is_burst(self, balloon: Balloon, frame: int) -> bool:
         """True from the burst frame on: no intact balloon is drawn."""
-        burst = self.burst(balloon)
-        return burst is not None and frame >= burst.frame
+        return self.burst_by(balloon, frame) is not None
 
     def skin(self, balloon: Balloon, frame: int) -> Surface:
         """The deformed skin at ``frame``; a :class:`BurstError` once the balloon has burst."""
@@ -160,8 +166,8 @@ class FrameBuilder:
         ``frame`` is (frame - burst + 1) / fps seconds, so the burst frame
         itself already shows the pop.
         """
-        burst = self.burst(balloon)
-        if burst is None or frame < burst.frame:
+        burst = self.burst_by(balloon, frame)
+        if burst is None:
             return None
         if balloon.id not in self._pieces:
             at_burst = self.intact_skin(balloon, burst.frame)

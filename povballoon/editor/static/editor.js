@@ -427,6 +427,10 @@ async function requestMesh() {
   clearInterval(poll);
   if (r.ok) {
     view3d.setMesh(r.data.balloons, true);
+    if (r.data.timeline && ui.state && r.data.version === ui.state.version) {   // a burst its solve found
+      ui.state.timeline = r.data.timeline;
+      renderTracks();
+    }
     ui.meshVersion = r.data.version + ":" + r.data.frame;
     ui.stats.meshes.push(performance.now() - t0);
     $("mesh-info").textContent = `mesh ${Math.round(performance.now() - t0)} ms`;
