@@ -8,7 +8,10 @@ On the default storyboard (specs/puff.yaml), with Debian's chromium under Playwr
 3. drag -> redrawn 3-D mesh: until the deformed mesh of the current frame is drawn;
 4. API alone (HTTP on 127.0.0.1, no browser): an edit with its curves, a mesh at a frame;
 5. the render button: a changed frame rendered at preview quality and shown (target: 3 s),
-   and the same frame again (cached).
+   and the same frame again (cached);
+6. a membrane balloon (specs/membrane.yaml, 16 frames, with a burst_stretch it never reaches):
+   a late frame's mesh and preview, then again after an edit of the look (the solves carried)
+   and after an edit of the gas (solved afresh), and the edit's own answer.
 
 Usage: python bench/editor.py
 """
@@ -54,7 +57,44 @@ def api_latency(session: EditorSession, token: str) -> dict:
     return {"edit": edits, "mesh": meshes}
 
 
+def bench_membrane(frame: int = 16) -> None:
+    """Section 6 (no browser: the server's own Editor, as the HTTP handlers call it)."""
+    from povballoon.editor import api
+    from povballoon.editor.server import Editor
+
+    print(f"\nmembrane balloon in the editor (specs/membrane.yaml at {frame} frames, burst_stretch 4)")
+    with tempfile.TemporaryDirectory() as tmp:
+        text = (ROOT / "specs" / "membrane.yaml").read_text(encoding="utf-8")
+        text = text.replace("frames: 48", f"frames: {frame}").replace("frames: [1, 48]", f"frames: [1, {frame}]")
+        text = text.replace("    physics:", "    burst_stretch: 4.0\n    physics:")
+        spec = Path(tmp) / "membrane.yaml"
+        spec.write_text(text, encoding="utf-8")
+        (Path(tmp) / "work").mkdir()
+        editor = Editor(spec, spec.name, Path(tmp) / "work")
+
+        def timed(what, fn):
+            t = time.perf_counter()
+            fn()
+            print(f"  {what:<58} {time.perf_counter() - t:7.2f} s")
+
+        def edit(path, value):
+            editor.draft = editor.draft.apply([{"op": "set", "path": path, "value": value}])
+            editor.state(full=False)
+
+        timed("open (state)", lambda: editor.state())
+        timed(f"mesh of frame {frame} (solves 1..{frame})", lambda: api.mesh(editor.builder(), frame))
+        timed(f"preview render of frame {frame}", lambda: api.render_preview(
+            editor.draft.storyboard, editor.work_dir, frame, editor.render_builder(frame)))
+        timed("edit of the colour (answer)", lambda: edit(["balloons", 0, "material", "color"], [0.2, 0.4, 0.9]))
+        timed(f"  then mesh of frame {frame}", lambda: api.mesh(editor.builder(), frame))
+        timed(f"  then preview render of frame {frame}", lambda: api.render_preview(
+            editor.draft.storyboard, editor.work_dir, frame, editor.render_builder(frame)))
+        timed("edit of the gas volume (answer)", lambda: edit(["timeline", 0, "volume"], [1, 2.8]))
+        timed(f"  then mesh of frame {frame} (solved afresh)", lambda: api.mesh(editor.builder(), frame))
+
+
 def main() -> int:
+    bench_membrane()
     missing = chromium_missing()
     if missing:
         print(f"editor bench skipped: {missing}")
