@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..scene.build import FrameBuilder
+from ..scene.carry import solved_frames
 from ..geometry.splines import closed_section
 from ..storyboard.model import Storyboard
 
@@ -81,12 +82,11 @@ def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
             first = last = getattr(track, "frame", None)
         tracks.append({"balloon": track.balloon, "action": track.action, "first": first, "last": last})
     bursts, scanned = {}, {}
+    solved = solved_frames(builder)
     for balloon in storyboard.balloons:
         # a membrane's burst is told as far as its frames are solved (by the mesh and render
         # requests); solving them all here would hold every edit for as long
-        known = storyboard.output.frames
-        if balloon.physics is not None:
-            known = builder.physics(balloon).solved
+        known = storyboard.output.frames if balloon.physics is None else solved.get(balloon.id, 0)
         burst = builder.burst_by(balloon, known)
         bursts[balloon.id] = None if burst is None else burst.frame
         scanned[balloon.id] = known if burst is None else burst.frame

@@ -38,7 +38,7 @@ from starlette.routing import Route
 
 from ..errors import PovballoonError
 from ..scene.build import FrameBuilder
-from ..scene.carry import carry_physics
+from ..scene.carry import carry_physics, solved_frames
 from . import api
 from .document import Document, EditError, InvalidStoryboard, SaveConflict, digest
 
@@ -114,9 +114,7 @@ class Editor:
         held = self._builder
         if held is None:
             return {"version": None, "solved": {}}
-        builder = held[1]
-        return {"version": held[0], "solved": {b.id: builder._physics[b.id].solved
-                                               for b in builder.storyboard.balloons if b.id in builder._physics}}
+        return {"version": held[0], "solved": solved_frames(held[1])}
 
     def render_builder(self, frame: int) -> FrameBuilder | None:
         """A frame builder for rendering ``frame`` of the current draft outside the lock: the

@@ -43,6 +43,12 @@ def same_surface(a: Surface, b: Surface) -> bool:
     return True
 
 
+def solved_frames(builder: FrameBuilder) -> dict[str, int]:
+    """{balloon id: the last frame its membrane has solved} for the membranes ``builder`` has
+    built so far (none is built by asking: for a page that reports progress)."""
+    return {b.id: builder._physics[b.id].solved for b in builder.storyboard.balloons if b.id in builder._physics}
+
+
 def carry_physics(old: FrameBuilder, new: FrameBuilder) -> list[str]:
     """Give ``new`` the solved membranes of ``old`` it would solve again exactly; returns
     the ids of the balloons carried."""
