@@ -523,3 +523,24 @@ def test_an_edit_of_a_bursting_membrane_answers_without_solving_every_frame(tmp_
         mesh = client.get("/api/mesh?frame=5").json()
         assert mesh["balloons"][0]["burst"] and mesh["timeline"]["bursts"] == {"ball": 3}
         assert physics.solved == 3
+
+
+def test_a_membrane_bursts_where_the_report_says_its_stretch_passes_the_limit():
+    """burst_stretch under physics is compared with the membrane's own largest principal stretch
+    (the report's max_stretch), not the grid-line vertex stretch of the atan law, which averages
+    the stretch over directions and reads lower (here a limit between the two bursts frame 2)."""
+    from povballoon.deform.stretch import vertex_stretch
+    from povballoon.output.report import report_rows
+
+    board = loads(spec(frames=6))
+    builder = FrameBuilder(board)
+    ball = board.balloons[0]
+    rows = report_rows(board, "ball", builder)
+    on_grid = float(vertex_stretch(builder.rest_surface(ball), builder.intact_skin(ball, 2)).max())
+    assert rows[1].max_stretch > on_grid * 1.005                           # the premise: they differ
+    limit = 0.5 * (rows[1].max_stretch + on_grid)
+    bursting = loads(spec(frames=6).replace("    physics:", f"    burst_stretch: {limit:.6f}\n    physics:"))
+    burst = FrameBuilder(bursting).burst(bursting.balloons[0])
+    assert burst.frame == 2 and burst.stretch == pytest.approx(rows[1].max_stretch, rel=1e-12)
+    first_over = next(r.frame for r in report_rows(bursting, "ball") if r.max_stretch > limit)
+    assert first_over == burst.frame

@@ -68,21 +68,25 @@ def first_overstretched(frames: Iterable[int], stretch_at: Callable[[int], tuple
 
 
 def find_burst(explicit: int | None, limit: float | None, last_frame: int,
-               skin_at: Callable[[int], Surface], rest: Surface, first: int = 1) -> Burst | None:
+               skin_at: Callable[[int], Surface], rest: Surface, first: int = 1,
+               peak: Callable[[Surface], tuple[float, int]] | None = None) -> Burst | None:
     """The balloon's burst, if it has one.
 
     explicit: the frame of its burst track, or None; limit: its burst_stretch or
     None; skin_at(frame): its intact skin at a frame (fill, puff, twist, squash).
     first: the scan goes on from this frame (the frames before it are known to be
     within the limit: a scan continued, as far as ``last_frame`` this time).
+    peak(skin): (largest stretch, its vertex); default :func:`peak_stretch` against
+    ``rest`` (a membrane measures its own principal stretches instead).
     """
+    peak = peak or (lambda skin: peak_stretch(rest, skin))
     if limit is not None:
         stop = last_frame if explicit is None else min(explicit - 1, last_frame)
-        found = first_overstretched(range(first, stop + 1), lambda f: peak_stretch(rest, skin_at(f)), limit)
+        found = first_overstretched(range(first, stop + 1), lambda f: peak(skin_at(f)), limit)
         if found is not None:
             frame, value, vertex = found
             return Burst(frame, "stretch", value, vertex)
     if explicit is not None and explicit <= last_frame:
-        value, vertex = peak_stretch(rest, skin_at(explicit))
+        value, vertex = peak(skin_at(explicit))
         return Burst(explicit, "track", value, vertex)
     return None

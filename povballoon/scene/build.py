@@ -138,13 +138,28 @@ class FrameBuilder:
                 self._burst[balloon.id] = None                 # nothing can burst it: no sweep needed
             elif last > clear:
                 found = find_burst(explicit, balloon.burst_stretch, last,
-                                   lambda f: self.intact_skin(balloon, f), self.rest_surface(balloon), clear + 1)
+                                   lambda f: self.intact_skin(balloon, f), self.rest_surface(balloon), clear + 1,
+                                   self._membrane_peak(balloon))
                 if found is not None or last == self.storyboard.output.frames:
                     self._burst[balloon.id] = found
                 else:
                     self._clear[balloon.id] = last
         burst = self._burst.get(balloon.id)
         return burst if burst is not None and burst.frame <= frame else None
+
+    def _membrane_peak(self, balloon: Balloon):
+        """A membrane balloon's stretch for its burst: the largest principal stretch of any of
+        its elements (the material's own stretch, the report's max_stretch), torn at that
+        element's first corner; None (the grid-line vertex stretch) for the atan law."""
+        if balloon.physics is None:
+            return None
+        membrane = self.physics(balloon).membrane
+
+        def peak(skin: Surface) -> tuple[float, int]:
+            stretch = membrane.principal_stretches(skin.vertices)[:, 0]
+            k = int(np.argmax(stretch))
+            return float(stretch[k]), int(membrane.faces[k, 0])
+        return peak
 
     def is_burst(self, balloon: Balloon, frame: int) -> bool:
         """True from the burst frame on: no intact balloon is drawn."""

@@ -479,7 +479,9 @@ class BalloonKeys(Keys, model=Balloon):
     decal = Section(DecalKeys, "A text or image printed on the skin.")
     burst_stretch = Nullable(Number(gt=1), "Burst when the local linear stretch of the skin (current "
                                            "over rest length) exceeds this; null: only a burst track "
-                                           "bursts it.")
+                                           "bursts it.  Under membrane `physics` the stretch is the "
+                                           "largest principal stretch of any element (the report's "
+                                           "max_stretch).")
     thinning = Section(ThinningKeys, "How the skin pales and clears as it stretches.")
     regions = ListOf("Parts of the skin with their own colour (later regions paint over earlier ones).",
                      item=Section(RegionKeys), noun="regions")
