@@ -19,7 +19,7 @@ import numpy as np
 from ..scene.build import FrameBuilder
 from ..scene.carry import solved_frames
 from ..geometry.splines import closed_section
-from ..storyboard.model import Storyboard
+from ..storyboard.model import JoinTrack, Storyboard
 
 __all__ = ["SAMPLES_PER_SPAN", "section_curve", "sections", "timeline", "mesh", "render_preview"]
 
@@ -80,7 +80,8 @@ def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
         last = getattr(track, "last", first)
         if first is None:                       # a burst track: one frame
             first = last = getattr(track, "frame", None)
-        tracks.append({"balloon": track.balloon, "action": track.action, "first": first, "last": last})
+        balloon = " + ".join(track.balloons) if isinstance(track, JoinTrack) else track.balloon
+        tracks.append({"balloon": balloon, "action": track.action, "first": first, "last": last})
     bursts, scanned = {}, {}
     solved = solved_frames(builder)
     for balloon in storyboard.balloons:

@@ -57,6 +57,7 @@ class BalloonPhysics:
         fixed[0] = True                                   # the base pole: the neck, held
         if not balloon.keyframes[0].pole:                 # ... and its rolled lip
             fixed[1:1 + NECK_CAP_RINGS * rest.n_around] = True
+        self.fixed = fixed                                # (n,) bool: the held vertices
         self.solver = VolumeSolver(self.membrane, fixed)
         self._frames: list[Equilibrium] = [self.solver.rest_state()]
 

@@ -22,6 +22,7 @@ from .emit import BalloonView, balloon_view, finger_view, frame_text, linear_fro
 from ..geometry.surface import Surface, TriMesh, triangulate
 from ..geometry.sweep import spine_of, sweep
 from ..physics.balloon import BalloonPhysics, rest_thickness
+from ..physics.join import Gas
 from ..physics.solver import Equilibrium
 from ..storyboard.model import Balloon, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state
@@ -41,6 +42,7 @@ class FrameBuilder:
         self._last_dents: tuple = (None, [])
         self._physics: dict[str, BalloonPhysics] = {}
         self._rest_thickness: dict[str, np.ndarray] = {}
+        self._gas: Gas | None = None
 
     def rest_surface(self, balloon: Balloon) -> Surface:
         """The smooth, unpressurised skin swept from the keyframes (cached)."""
@@ -58,8 +60,11 @@ class FrameBuilder:
         return self._physics[balloon.id]
 
     def equilibrium(self, balloon: Balloon, frame: int) -> Equilibrium:
-        """The membrane's equilibrium at ``frame``: frames 1..frame solved in order, each once."""
-        return self.physics(balloon).at(frame, lambda f: self.state(balloon, f).volume)
+        """The membrane's equilibrium at ``frame``: frames 1..frame solved in order, each once
+        (the gas volume of its inflate tracks, or of a join's flow: physics/join.py)."""
+        if self._gas is None:
+            self._gas = Gas(self.storyboard, lambda balloon_id: self.physics(self.storyboard.balloon(balloon_id)))
+        return self._gas.equilibrium(balloon.id, frame)
 
     def unpressed_skin(self, balloon: Balloon, frame: int) -> Surface:
         """The skin at ``frame`` before any finger presses it: fill → puff → twist.

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import Diagnostic
 from ..storyboard.fields import fmt
-from ..storyboard.model import BurstTrack, SquashTrack, Storyboard, Track
+from ..storyboard.model import BurstTrack, JoinTrack, SquashTrack, Storyboard, Track
 
 if TYPE_CHECKING:
     from .build import FrameBuilder
@@ -61,12 +61,12 @@ class Lint:
         return FrameBuilder(self.storyboard)
 
 
-def _tracks(lint: Lint, kind: type = Track):
-    """(track, its balloon) for every track of ``kind`` in the timeline."""
+def _tracks(lint: Lint, kind: type | tuple = (Track, JoinTrack)):
+    """(track, its balloon) for every track of ``kind`` in the timeline (a join: once per balloon)."""
     balloons = {b.id: b for b in lint.storyboard.balloons}
     for track in lint.storyboard.timeline:
-        if isinstance(track, kind) and track.balloon in balloons:
-            yield track, balloons[track.balloon]
+        if isinstance(track, kind):
+            yield from ((track, b) for b in balloons.values() if track.acts_on(b.id))
 
 
 def track_after_burst(lint: Lint) -> list[Diagnostic]:

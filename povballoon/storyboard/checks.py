@@ -170,19 +170,7 @@ def check_storyboard(e: Entries) -> None:
         action = t.keys.model.action
         balloon = ctx.value(path, "balloon")
         if balloon is not None and ids and balloon not in ids:
-            # suggest only ids that are valid (an invalid one is reported at the balloon)
-            valid = [i for i in ids if re.fullmatch(Identifier.PATTERN, i)]
-            near_valid = difflib.get_close_matches(balloon, valid, n=1, cutoff=0.6)
-            near_invalid = difflib.get_close_matches(balloon, [i for i in ids if i not in valid], n=1, cutoff=0.6)
-            if near_valid or (valid and not near_invalid):
-                hint = suggest(balloon, valid)
-            elif near_invalid:
-                hint = (f" (did you mean {near_invalid[0]!r}? that id is invalid: "
-                        f"see balloons[{ids[near_invalid[0]]}].id)")
-            else:
-                hint = " (expected the id of a balloon)"
-            e.error(None, f"unknown balloon {balloon!r}" + hint,
-                    loc=t.loc("balloon"), path=key_path(path, "balloon"))
+            e.error(None, _unknown_balloon(balloon, ids), loc=t.loc("balloon"), path=key_path(path, "balloon"))
         if balloon in ids and action in ("inflate", "puff"):
             _check_blowing(e, t, path, action, balloon, index_path("balloons", ids[balloon]))
         burst = issubclass(t.keys.model, BurstTrack)
@@ -212,19 +200,118 @@ def check_storyboard(e: Entries) -> None:
         same.append((i, first, last))
         if issubclass(t.keys.model, SquashTrack) and balloon in ids:
             _check_indenter(e, key_path(path, "indenter"), balloon, index_path("balloons", ids[balloon]))
+    if ids:
+        _check_joins(e, ids)
+
+
+def _unknown_balloon(balloon: str, ids: dict[str, int]) -> str:
+    """``unknown balloon 'x' (did you mean ...)``: suggests only valid ids (an invalid one is
+    reported at the balloon)."""
+    valid = [i for i in ids if re.fullmatch(Identifier.PATTERN, i)]
+    near_valid = difflib.get_close_matches(balloon, valid, n=1, cutoff=0.6)
+    near_invalid = difflib.get_close_matches(balloon, [i for i in ids if i not in valid], n=1, cutoff=0.6)
+    if near_valid or (valid and not near_invalid):
+        hint = suggest(balloon, valid)
+    elif near_invalid:
+        hint = (f" (did you mean {near_invalid[0]!r}? that id is invalid: "
+                f"see balloons[{ids[near_invalid[0]]}].id)")
+    else:
+        hint = " (expected the id of a balloon)"
+    return f"unknown balloon {balloon!r}" + hint
 
 
 def _check_blowing(e: Entries, t, path: str, action: str, balloon: str, balloon_path: str) -> None:
     """`inflate` needs membrane physics; `puff` (the atan law) is not for a physics balloon."""
-    entries = e.ctx.entries.get(balloon_path)
-    node = entries.nodes.get("physics") if entries is not None else None
-    physics = node is not None and not (isinstance(node, YScalar) and node.value is None)
+    physics = _has_physics(e, balloon_path)
     if action == "inflate" and not physics:
         e.error(None, f"balloon '{balloon}' has no physics (expected `physics:` on the balloon, "
                       "or a puff track)", loc=t.loc("action"), path=key_path(path, "action"))
     elif action == "puff" and physics:
         e.error(None, f"balloon '{balloon}' has membrane physics (expected an inflate track, "
                       "which sets its gas volume)", loc=t.loc("action"), path=key_path(path, "action"))
+
+
+def _has_physics(e: Entries, balloon_path: str) -> bool:
+    """The balloon at ``balloon_path`` has a ``physics:`` mapping written (valid or not)."""
+    entries = e.ctx.entries.get(balloon_path)
+    node = entries.nodes.get("physics") if entries is not None else None
+    return node is not None and not (isinstance(node, YScalar) and node.value is None)
+
+
+#: tracks whose gas or shape a join's flow cannot share frames with (a burst: the flow into a
+#: burst balloon is not modelled)
+JOIN_EXCLUSIVE = ("inflate", "fill", "burst", "join")
+
+
+def _check_joins(e: Entries, ids: dict[str, int]) -> None:
+    """Join tracks: two different known balloons, both with physics, and over the join's frames
+    no inflate, fill, burst or other join track on either (reported at the later track)."""
+    ctx = e.ctx
+    timeline = e.nodes.get("timeline")
+    spans = []                                  # (index, action, balloons, first, last, key)
+    for i in range(len(timeline.items) if isinstance(timeline, YSeq) else 0):
+        path = index_path("timeline", i)
+        t = ctx.entries.get(path)
+        if t is None or t.keys.model.action not in JOIN_EXCLUSIVE:
+            continue
+        action = t.keys.model.action
+        key = "frame" if action == "burst" else "frames"
+        span = ctx.value(path, key)
+        if action == "join":
+            names = ctx.value(path, "balloons")
+            if names is not None:
+                _check_join_balloons(e, t, path, names, ids)
+        else:
+            balloon = ctx.value(path, "balloon")
+            names = None if balloon is None else (balloon,)
+        if span is None or names is None:
+            continue
+        first, last = (span, span) if action == "burst" else span
+        for j, other, other_names, a, b, _ in spans:
+            shared = [n for n in names if n in other_names]
+            if not shared or not (first <= b and a <= last) or "join" not in (action, other):
+                continue
+            if action == "join" and other == "join":
+                what = f"another join of balloon '{shared[0]}'"
+            elif other == "join":
+                what = f"the join of balloons '{other_names[0]}' and '{other_names[1]}'"
+            else:
+                what = f"{'a' if other != 'inflate' else 'an'} {other} track of balloon '{shared[0]}'"
+            span_text = f"frame {a}" if other == "burst" else f"frames [{a}, {b}]"
+            e.error(None, f"overlaps timeline[{j}], {what} ({span_text}): {JOIN_CLASH[action, other]}",
+                    loc=t.loc(key), path=key_path(path, key))
+            break
+        spans.append((i, action, names, first, last, key))
+
+
+#: why a track cannot share frames with a join, by (this track's action, the earlier one's)
+JOIN_CLASH = {
+    **{("join", other): reason for other, reason in (
+        ("inflate", "while the valve is open the flow sets the gas (expected the join to start after "
+                    "the inflate track ends)"),
+        ("fill", "a limp balloon holds no gas to push (expected the join to start after the fill track ends)"),
+        ("burst", "the flow out of a burst balloon is not modelled (expected the join to end before the "
+                  "burst)"),
+        ("join", "a balloon is joined to one other at a time (expected the joins one after the other)"))},
+    ("inflate", "join"): ("while the valve is open the flow sets the gas (expected the inflate track "
+                          "outside the join's frames)"),
+    ("fill", "join"): "a limp balloon holds no gas to push (expected the fill track before the join)",
+    ("burst", "join"): "the flow out of a burst balloon is not modelled (expected the burst after the join)",
+}
+
+
+def _check_join_balloons(e: Entries, t: Entries, path: str, names: tuple, ids: dict[str, int]) -> None:
+    items = t.nodes["balloons"].items
+    for k, name in enumerate(names):
+        at, item_path = items[k].loc, index_path(key_path(path, "balloons"), k)
+        if k == 1 and name == names[0]:
+            e.error(None, f"the same balloon as balloons[0] (expected two different balloons)",
+                    loc=at, path=item_path)
+        elif name not in ids:
+            e.error(None, _unknown_balloon(name, ids), loc=at, path=item_path)
+        elif not _has_physics(e, index_path("balloons", ids[name])):
+            e.error(None, f"balloon '{name}' has no physics (expected `physics:` on both balloons of a "
+                          "join: the gas flows between their membranes' pressures)", loc=at, path=item_path)
 
 
 def _check_indenter(e: Entries, path: str, balloon: str, balloon_path: str) -> None:

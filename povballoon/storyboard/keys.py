@@ -20,7 +20,7 @@ from .fields import (Boolean, Choice, Color, Discriminator, Entries, File, Ident
                      ListOf, Nullable, Number, OneOrMany, Pair, Section, String, Tagged, Text, Vector,
                      fmt, index_path, json_schema, key_path, reference_markdown as _reference)
 from .model import (Axis, Background, Balloon, BurstTrack, Camera, CameraKey, Decal, FillTrack, Indenter, Keyframe,
-                    InflateTrack, Law, Light, Material, Output, Physics, PuffTrack, Resolution,
+                    InflateTrack, JoinTrack, Law, Light, Material, Output, Physics, PuffTrack, Resolution,
                     SquashTrack, Storyboard,
                     TextBackground, TwistTrack)
 from .model import (Box, Cylinder, Floor, Plane, Prop, Region, Scene, Sphere, SurfaceMaterial,
@@ -603,7 +603,29 @@ class BurstKeys(TrackKeys, model=BurstTrack):
     frame = Integer("The frame at which the balloon bursts.", ge=1, attrs=("first", "last"))
 
 
-TRACKS = (FillKeys, PuffKeys, InflateKeys, SquashKeys, TwistKeys, BurstKeys)
+class JoinKeys(Keys, model=JoinTrack):
+    """Membrane physics: two balloons joined by a tube with a valve, open over `frames`. The gas
+    flows from the higher pressure to the lower (a smaller balloon past its pressure peak empties
+    into a larger one) until the pressures are equal; the gas, as good as incompressible, keeps
+    its total volume. Before the valve opens each balloon holds the volume its own tracks gave
+    it; when it closes each keeps what it has (until an inflate track of its own speaks)."""
+
+    balloons = ListOf("The `id`s of the two balloons joined; both need `physics`, and no inflate "
+                      "or fill track of either may overlap the join's frames.",
+                      item=String(), noun="balloons", min_items=2, max_items=2)
+    action = Discriminator("What the track does.")
+    frames = Pair("First and last frame the valve is open, inclusive: the flow starts at the first "
+                  "and stops at the last.",
+                  item=Integer(ge=1), names=("first", "last"), order="<", attrs=("first", "last"))
+    conductance = Number("How freely the tube lets the gas through: the volume (storyboard length "
+                         "units cubed) flowing per second per unit of pressure difference (the units "
+                         "of `shear_modulus`, as `povballoon report` prints them); time is frames / "
+                         "`output.fps`. Larger settles sooner; `povballoon check` warns when the "
+                         "flow has not settled by the last frame, or settles in the first few.",
+                         gt=0)
+
+
+TRACKS = (FillKeys, PuffKeys, InflateKeys, SquashKeys, TwistKeys, BurstKeys, JoinKeys)
 
 
 # --- scene: floor and props ------------------------------------------------------

@@ -297,6 +297,9 @@ class Track(Node):
 
     action = "track"
 
+    def acts_on(self, balloon_id: str) -> bool:
+        return self.balloon == balloon_id
+
 
 @dataclass(frozen=True)
 class FillTrack(Track):
@@ -350,6 +353,21 @@ class BurstTrack(Track):
 
 
 @dataclass(frozen=True)
+class JoinTrack(Node):
+    """Membrane physics: two balloons joined by a tube whose valve is open over frames
+    [first, last]; the gas flows from the higher pressure to the lower (physics/join.py)."""
+
+    balloons: tuple[str, str]
+    first: int
+    last: int
+    conductance: float                   # volume per second per unit of pressure difference
+    action = "join"
+
+    def acts_on(self, balloon_id: str) -> bool:
+        return balloon_id in self.balloons
+
+
+@dataclass(frozen=True)
 class Storyboard(Node):
     source: Path                          # the storyboard file (absolute)
     balloons: tuple[Balloon, ...]
@@ -359,7 +377,7 @@ class Storyboard(Node):
     camera: Camera = field(default_factory=Camera)
     lights: tuple[Light, ...] = ()
     background: Background = field(default_factory=lambda: Background(color=(0.95, 0.93, 0.88)))
-    timeline: tuple[Track, ...] = ()
+    timeline: tuple[Track | JoinTrack, ...] = ()
     scene: Scene = field(default_factory=Scene)
 
     def balloon(self, balloon_id: str) -> Balloon:
@@ -368,5 +386,6 @@ class Storyboard(Node):
                 return b
         raise KeyError(balloon_id)
 
-    def tracks_for(self, balloon_id: str) -> tuple[Track, ...]:
-        return tuple(t for t in self.timeline if t.balloon == balloon_id)
+    def tracks_for(self, balloon_id: str) -> tuple[Track | JoinTrack, ...]:
+        """The tracks acting on the balloon (a join acts on both its balloons)."""
+        return tuple(t for t in self.timeline if t.acts_on(balloon_id))
