@@ -62,9 +62,13 @@ class FrameBuilder:
     def equilibrium(self, balloon: Balloon, frame: int) -> Equilibrium:
         """The membrane's equilibrium at ``frame``: frames 1..frame solved in order, each once
         (the gas volume of its inflate tracks, or of a join's flow: physics/join.py)."""
+        return self.gas().equilibrium(balloon.id, frame)
+
+    def gas(self) -> Gas:
+        """Every physics balloon's gas volume per frame (its inflate tracks and joins), built once."""
         if self._gas is None:
             self._gas = Gas(self.storyboard, lambda balloon_id: self.physics(self.storyboard.balloon(balloon_id)))
-        return self._gas.equilibrium(balloon.id, frame)
+        return self._gas
 
     def unpressed_skin(self, balloon: Balloon, frame: int) -> Surface:
         """The skin at ``frame`` before any finger presses it: fill → puff → twist.

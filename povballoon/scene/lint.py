@@ -18,12 +18,15 @@ output: they only read the storyboard and the frames the builder would make.
 - a keyframe's ``moduli`` on a balloon with membrane physics and no fill or squash
   track (the membrane reads its stiffness from ``physics``; a keyframe varies
   its ``thickness``), or a
-  keyframe's ``thickness`` on a balloon without (only the membrane reads it).
+  keyframe's ``thickness`` on a balloon without (only the membrane reads it);
+- a join whose valve closes long before its flow settles, or whose flow is over within
+  a couple of frames (the conductance is off by a factor the warning names).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from typing import TYPE_CHECKING
 
 from ..errors import Diagnostic
@@ -127,6 +130,39 @@ def constant_tracks(lint: Lint) -> list[Diagnostic]:
     return out
 
 
+#: a join's flow has settled when it has moved this share of the gas it moves by equal pressures;
+#: it warns when the valve closes before SETTLED_WARN of it, or when it settles within FAST_FRAMES
+SETTLED, SETTLED_WARN, FAST_FRAMES = 0.99, 0.9, 2
+
+
+def join_flow_timing(lint: Lint) -> list[Diagnostic]:
+    """Joins whose conductance makes the flow too slow to settle before the valve closes, or so
+    fast that it is over within a couple of frames (a jump, not a flow)."""
+    out = []
+    fps = lint.storyboard.output.fps
+    for track in lint.storyboard.timeline:
+        if not isinstance(track, JoinTrack):
+            continue
+        flow = lint.builder.gas().flow(track)
+        settle = flow.time_to(SETTLED)
+        if flow.sign == 0 or not math.isfinite(settle):
+            continue
+        moved = flow.moved(flow.duration) / flow.q[-1]
+        c = track.conductance
+        if moved < SETTLED_WARN:
+            out.append(_warn(track, "conductance", (
+                f"the valve closes at frame {track.last} when the flow has moved {moved:.0%} of the gas "
+                f"it moves until the pressures are equal (expected a conductance of about "
+                f"{c * settle / flow.duration:.3g}, which settles it by then, or a later last frame)")))
+        elif settle * fps < FAST_FRAMES:
+            out.append(_warn(track, "conductance", (
+                f"the flow is over within {FAST_FRAMES} frames of the valve opening at frame {track.first}: "
+                f"the balloons jump to their shared state (expected a conductance of about "
+                f"{c * settle / (0.8 * flow.duration):.3g}, which settles it near frame "
+                f"{track.first + round(0.8 * (track.last - track.first))})")))
+    return out
+
+
 def camera_keys_past_the_end(lint: Lint) -> list[Diagnostic]:
     """Camera keys at frames the storyboard does not have."""
     board = lint.storyboard
@@ -184,7 +220,7 @@ def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
 
 
 CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection,
-          unread_keyframe_keys)
+          unread_keyframe_keys, join_flow_timing)
 
 
 def lint(source: Storyboard | FrameBuilder) -> tuple[list[Diagnostic], FrameBuilder | None]:
