@@ -1,0 +1,190 @@
+"""Two physics balloons joined by a tube (issue 12's classic demonstration, physics/join.py).
+
+Two thin neo-Hookean spheres of the same rest shape, blown to 4 and 9 times their
+rest volume (both past the pressure peak at 7^(1/2) ~ 2.65), then joined: the small
+one empties into the big one down past its peak, until the pressures are equal.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from povballoon.cli import main
+from povballoon.errors import StoryboardError
+from povballoon.physics import Law, VolumeSolver
+from povballoon.scene.build import FrameBuilder
+from povballoon.scene.lint import storyboard_warnings
+from povballoon.storyboard import loads
+
+BALLOON = """\
+  - id: {id}
+    axis: {{base: [{x}, -1, 0], direction: [0, 1, 0]}}
+    resolution: {{around: 16, along: 10}}
+{physics}    keyframes:
+      - {{at: 0.0, pole: true}}
+      - {{at: 0.293, points: [[0.707, 0], [0, 0.707], [-0.707, 0], [0, -0.707]]}}
+      - {{at: 1.0, points: [[1, 0], [0, 1], [-1, 0], [0, -1]]}}
+      - {{at: 1.707, points: [[0.707, 0], [0, 0.707], [-0.707, 0], [0, -0.707]]}}
+      - {{at: 2.0, pole: true}}
+"""
+TWO = """\
+output: {{width: 64, height: 48, frames: {frames}, fps: 8}}
+camera: {{location: [0, 0, -9], look_at: [0, 0, 0], angle: 50}}
+balloons:
+{balloons}timeline:
+  - {{balloon: small, action: inflate, frames: [1, 4], volume: [1, {small}]}}
+  - {{balloon: big, action: inflate, frames: [1, 4], volume: [1, {big}]}}
+  - {{action: join, balloons: [small, big], frames: [6, {frames}], conductance: {c}}}
+"""
+JOIN = 6
+
+
+PHYSICS = "    physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}\n"
+
+
+def two(small=4.0, big=9.0, c=4000, frames=24, second_physics=True):
+    balloons = (BALLOON.format(id="small", x=-2, physics=PHYSICS)
+                + BALLOON.format(id="big", x=2, physics=PHYSICS if second_physics else ""))
+    return TWO.format(balloons=balloons, small=small, big=big, c=c, frames=frames)
+
+
+@pytest.fixture(scope="module")
+def joined():
+    """(builder, small, big, [(V_small, p_small, V_big, p_big) per frame 1..24])."""
+    board = loads(two())
+    builder = FrameBuilder(board)
+    small, big = board.balloons
+    states = []
+    for f in range(1, board.output.frames + 1):
+        es, eb = builder.equilibrium(small, f), builder.equilibrium(big, f)
+        states.append((es.volume, es.pressure, eb.volume, eb.pressure))
+    return builder, small, big, np.array(states)
+
+
+def test_the_total_volume_is_kept_while_joined(joined):
+    builder, small, big, s = joined
+    total = s[:, 0] + s[:, 2]
+    opened = total[JOIN - 1]
+    np.testing.assert_allclose(total[JOIN - 1:], opened, rtol=1e-8)
+    # before the valve opens each follows its own inflate track
+    rest = builder.physics(small).rest_volume
+    assert s[3, 0] == pytest.approx(4 * rest, rel=1e-9) and s[3, 2] == pytest.approx(9 * rest, rel=1e-9)
+    assert s[JOIN - 1, 0] == pytest.approx(4 * rest, rel=1e-9)
+
+
+def test_gas_flows_from_the_higher_pressure_to_the_lower(joined):
+    _, _, _, s = joined
+    moved = -np.diff(s[JOIN - 1:, 0])                  # gas out of the small one per frame
+    gain = np.diff(s[JOIN - 1:, 2])
+    np.testing.assert_allclose(gain, moved, atol=1e-8 * s[0, 2])
+    difference = s[JOIN - 1:-1, 1] - s[JOIN - 1:-1, 3]  # p_small - p_big at the frame before
+    assert difference[0] > 0                          # past the peak: the smaller is the harder
+    assert np.all(moved * difference >= -1e-12)
+    assert np.all(moved[:10] > 0)
+
+
+def test_the_small_one_empties_into_the_big_one_to_the_stable_shared_state(joined):
+    builder, small, big, s = joined
+    rest = builder.physics(small).rest_volume
+    end = s[-1]
+    assert end[1] == pytest.approx(end[3], rel=1e-3)  # equal pressures
+    # the end state of two thin spheres, closed form: P(l_s) = P(l_b), l_s^3 + l_b^3 = 13,
+    # the small one on the rising branch below the peak 7^(1/6)
+    law = Law("neo-hookean", 1.0)
+    p = lambda l: law.sphere_pressure(l, 1.0)
+    l_small = brentq(lambda l: p(l) - p(np.cbrt(13 - l ** 3)), 1.0001, 7 ** (1 / 6))
+    assert end[0] / rest == pytest.approx(l_small ** 3, rel=0.03)
+    assert end[0] / rest < 7 ** 0.5 < end[2] / rest   # the small one is back below its peak ...
+    assert end[2] / rest > 9                          # ... and the big one took the gas
+    # stable: a little more gas moved into the big one makes the small one's pressure the
+    # lower, so the gas flows back (solved afresh, nudged either way from the end state)
+    eq = {b.id: builder.equilibrium(b, 24) for b in (small, big)}
+    for dq, sign in ((0.01 * rest, -1), (-0.01 * rest, 1)):
+        ps = VolumeSolver(builder.physics(small).membrane, builder.physics(small).fixed).advance(
+            eq["small"], eq["small"].volume - dq).pressure
+        pb = VolumeSolver(builder.physics(big).membrane, builder.physics(big).fixed).advance(
+            eq["big"], eq["big"].volume + dq).pressure
+        assert np.sign(ps - pb) == sign
+
+
+def test_the_flow_integrates_the_tube_law():
+    """q(t) of the closed form matches scipy's ODE solver on the same tabulated G, and the
+    frames' pressures lie on the membrane's own pressure curve."""
+    board = loads(two())
+    builder = FrameBuilder(board)
+    flow = builder.gas().flow(board.timeline[2])
+    G = lambda q: np.interp(q, flow.q, flow.g)
+    times = np.linspace(0, flow.duration, 9)
+    ode = solve_ivp(lambda t, q: flow.conductance * G(q), (0, flow.duration), [0.0], t_eval=times,
+                    rtol=1e-10, atol=1e-12 * flow.q[-1], max_step=flow.duration / 200)
+    np.testing.assert_allclose([flow.moved(t) for t in times], ode.y[0], rtol=1e-5, atol=1e-9)
+    assert flow.sign == 1 and np.all(np.diff(flow.q) > 0) and flow.g[-1] == 0.0
+
+
+def test_below_the_peak_the_gas_flows_from_the_big_one_into_the_small_one():
+    """On the rising branch the bigger balloon has the higher pressure: the flow evens them out."""
+    board = loads(two(small=1.3, big=2.0, c=4000, frames=14))
+    builder = FrameBuilder(board)
+    small, big = board.balloons
+    rest = builder.physics(small).rest_volume
+    first = [builder.equilibrium(b, JOIN) for b in (small, big)]
+    last = [builder.equilibrium(b, 14) for b in (small, big)]
+    assert first[1].pressure > first[0].pressure
+    assert last[0].volume > first[0].volume and last[1].volume < first[1].volume
+    assert last[0].volume / rest == pytest.approx(1.65, rel=2e-3)
+    assert last[1].volume / rest == pytest.approx(1.65, rel=2e-3)
+
+
+def test_frames_of_joined_balloons_are_a_pure_function_of_the_frame():
+    board = loads(two(frames=12))
+    in_order = FrameBuilder(board)
+    texts = [in_order.frame_pov(f) for f in range(1, 13)]
+    jumped = FrameBuilder(board)
+    big = board.balloons[1]
+    jumped.equilibrium(big, 9)                        # the big one asks for the flow first
+    assert jumped.frame_pov(11) == texts[10]
+    assert jumped.frame_pov(3) == texts[2]
+    assert jumped.frame_pov(8) == texts[7]
+    assert texts[5] != texts[11]
+
+
+def test_report_of_each_joined_balloon(tmp_path, capsys):
+    spec = tmp_path / "two.yaml"
+    spec.write_text(two(frames=12, c=12000), encoding="utf-8")
+    columns = {}
+    for balloon in ("small", "big"):
+        plot = tmp_path / f"{balloon}.png"
+        assert main(["report", str(spec), "--balloon", balloon, "--plot", str(plot)]) == 0
+        rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+        assert list(rows[0]) == ["frame", "volume_ratio", "pressure", "max_stretch"] and len(rows) == 12
+        columns[balloon] = np.array([[float(r["volume_ratio"]), float(r["pressure"])] for r in rows])
+        assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    total = columns["small"][:, 0] + columns["big"][:, 0]      # same rest volume: ratios add up
+    np.testing.assert_allclose(total[JOIN - 1:], 13.0, atol=2e-6)
+    assert columns["small"][-1, 0] < 4.0 < 9.0 < columns["big"][-1, 0]
+    assert columns["small"][-1, 1] == pytest.approx(columns["big"][-1, 1], rel=0.02)
+
+
+def test_a_join_of_a_balloon_without_physics_is_refused_where_it_is_named():
+    text = "\n".join(row for row in two(second_physics=False).splitlines() if "balloon: big" not in row)
+    with pytest.raises(StoryboardError) as info:
+        loads(text, "two.yaml")
+    line = next(i for i, row in enumerate(text.splitlines(), 1) if "action: join" in row)
+    col = text.splitlines()[line - 1].index("big]") + 1
+    assert str(info.value).splitlines() == [
+        f"two.yaml:{line}:{col}: timeline[1].balloons[1]: balloon 'big' has no physics (expected "
+        "`physics:` on both balloons of a join: the gas flows between their membranes' pressures)"]
+    assert info.value.exit_code == 2
+
+
+def test_a_conductance_that_cannot_settle_the_flow_is_a_warning():
+    slow = storyboard_warnings(FrameBuilder(loads(two(c=300, frames=12), "slow.yaml")))
+    assert len(slow) == 1 and slow[0].path == "timeline[2].conductance"
+    assert "the valve closes at frame 12 when the flow has moved" in slow[0].message
+    assert storyboard_warnings(FrameBuilder(loads(two(frames=24)))) == []
