@@ -15,7 +15,7 @@ output:
   frames: 48
   fps: 24
   antialias: 0.3
-camera: {location: [0, 1.9, -7.2], look_at: [0.15, 1.15, 0], angle: 40}
+camera: {location: [0, 3.2, -7.0], look_at: [0.15, 1.0, 0], angle: 40}
 lights:
   - {location: [-5, 8, -8], color: [1, 1, 1], intensity: 1.1}
   - {location: [6, 3, -4], color: [0.75, 0.8, 1.0], intensity: 0.35}
