@@ -40,18 +40,19 @@ balloons:
 {balloons}timeline:
   - {{balloon: small, action: inflate, frames: [1, 4], volume: [1, {small}]}}
   - {{balloon: big, action: inflate, frames: [1, 4], volume: [1, {big}]}}
-  - {{action: join, balloons: [small, big], frames: [6, {frames}], conductance: {c}}}
-"""
+  - {{action: join, balloons: [small, big], frames: [6, {last}], conductance: {c}}}
+{more}"""
 JOIN = 6
 
 
 PHYSICS = "    physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}\n"
 
 
-def two(small=4.0, big=9.0, c=4000, frames=24, second_physics=True):
+def two(small=4.0, big=9.0, c=4000, frames=24, second_physics=True, last=None, more=""):
     balloons = (BALLOON.format(id="small", x=-2, physics=PHYSICS)
                 + BALLOON.format(id="big", x=2, physics=PHYSICS if second_physics else ""))
-    return TWO.format(balloons=balloons, small=small, big=big, c=c, frames=frames)
+    return TWO.format(balloons=balloons, small=small, big=big, c=c, frames=frames,
+                      last=frames if last is None else last, more=more)
 
 
 @pytest.fixture(scope="module")
@@ -188,3 +189,21 @@ def test_a_conductance_that_cannot_settle_the_flow_is_a_warning():
     assert len(slow) == 1 and slow[0].path == "timeline[2].conductance"
     assert "the valve closes at frame 12 when the flow has moved" in slow[0].message
     assert storyboard_warnings(FrameBuilder(loads(two(frames=24)))) == []
+
+
+def test_after_the_valve_closes_each_keeps_its_gas_until_its_own_inflate_track():
+    board = loads(two(c=12000, frames=16, last=10, more="  - {balloon: big, action: inflate, frames: [14, 16], "
+                                              "volume: [10, 12]}\n"), "after.yaml")
+    builder = FrameBuilder(board)
+    small, big = board.balloons
+    rest = builder.physics(big).rest_volume
+    closed = [builder.equilibrium(b, 10).volume for b in (small, big)]
+    for frame in (11, 13):
+        assert [builder.equilibrium(b, frame).volume for b in (small, big)] == pytest.approx(closed, rel=1e-9)
+    assert builder.equilibrium(small, 16).volume == pytest.approx(closed[0], rel=1e-9)
+    assert builder.equilibrium(big, 14).volume == pytest.approx(10 * rest, rel=1e-9)
+    # the inflate track starts from another volume than the join left: a located warning
+    warnings = storyboard_warnings(builder)
+    assert [w.path for w in warnings] == ["timeline[3].volume"]
+    assert f"leaves balloon 'big' at {closed[1] / rest:.4g} times its rest volume" in warnings[0].message
+    assert str(warnings[0]).startswith("after.yaml:")

@@ -20,7 +20,9 @@ output: they only read the storyboard and the frames the builder would make.
   its ``thickness``), or a
   keyframe's ``thickness`` on a balloon without (only the membrane reads it);
 - a join whose valve closes long before its flow settles, or whose flow is over within
-  a couple of frames (the conductance is off by a factor the warning names).
+  a couple of frames (the conductance is off by a factor the warning names); an inflate
+  track after a join that starts from another volume than the join left; a joined
+  balloon that bursts by its stretch while the valve is open.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import Diagnostic
 from ..storyboard.fields import fmt
-from ..storyboard.model import BurstTrack, JoinTrack, SquashTrack, Storyboard, Track
+from ..storyboard.model import BurstTrack, InflateTrack, JoinTrack, SquashTrack, Storyboard, Track
 
 if TYPE_CHECKING:
     from .build import FrameBuilder
@@ -163,6 +165,44 @@ def join_flow_timing(lint: Lint) -> list[Diagnostic]:
     return out
 
 
+#: an inflate track after a join that starts this far (relative) from the join's end volume jumps
+JUMP_TOL = 0.01
+
+
+def after_join(lint: Lint) -> list[Diagnostic]:
+    """Inflate tracks that start, after a join, from another volume than the one the join
+    left (the balloon jumps), and joined balloons that burst by their stretch while the valve
+    is open (the flow out of a burst balloon is not modelled: the other goes on as if joined)."""
+    board = lint.storyboard
+    out = []
+    for track in board.timeline:
+        if not isinstance(track, JoinTrack):
+            continue
+        gas = lint.builder.gas()
+        for balloon_id in track.balloons:
+            balloon = board.balloon(balloon_id)
+            if balloon.burst_stretch is not None:
+                burst = lint.builder.burst(balloon)
+                if burst is not None and track.first <= burst.frame <= track.last:
+                    out.append(_warn(track, "frames", (
+                        f"balloon '{balloon_id}' {burst.describe(balloon.burst_stretch)}, while the valve "
+                        f"is open: the flow out of a burst balloon is not modelled, balloon "
+                        f"'{track.balloons[1 - track.balloons.index(balloon_id)]}' goes on as if joined "
+                        f"(expected the join to end before frame {burst.frame})")))
+            later = [t for t in board.tracks_for(balloon_id) if t.first > track.last]
+            following = min(later, key=lambda t: t.first, default=None)
+            if not isinstance(following, InflateTrack):
+                continue
+            left = gas.volume(balloon_id, track.last)
+            start = following.volume[0]
+            if abs(start - left) > JUMP_TOL * left:
+                out.append(_warn(following, "volume", (
+                    f"the inflate track starts from volume {fmt(start)}, but the join (frames "
+                    f"{track.first}-{track.last}) leaves balloon '{balloon_id}' at {left:.4g} times its "
+                    f"rest volume: it jumps at frame {following.first} (expected volume: [{left:.4g}, …])")))
+    return out
+
+
 def camera_keys_past_the_end(lint: Lint) -> list[Diagnostic]:
     """Camera keys at frames the storyboard does not have."""
     board = lint.storyboard
@@ -220,7 +260,7 @@ def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
 
 
 CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection,
-          unread_keyframe_keys, join_flow_timing)
+          unread_keyframe_keys, join_flow_timing, after_join)
 
 
 def lint(source: Storyboard | FrameBuilder) -> tuple[list[Diagnostic], FrameBuilder | None]:
