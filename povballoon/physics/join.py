@@ -27,9 +27,10 @@ flow is the demonstration.)
 
 Numerics, deterministic and exact for the table: G is tabulated at gas moved
 q_0 = 0 < q_1 < ... by continuation (both membranes solved by solvers of their
-own, steps of at most STEP of either volume), until G changes sign (the zero is
-then refined by regula falsi with Illinois' halving, each guess a pair of solves)
-or the table reaches past the valve's closing time.  Between table points G is
+own, steps of at most STEP of either volume), until G changes sign; the zero is
+then refined by regula falsi with Illinois' halving, each guess a pair of solves.
+The table always runs to the end state, whenever the valve closes, so the warnings
+(scene/lint.py) can say how long the flow takes.  Between table points G is
 linear, G = G_k + s (q - q_k), and the ODE is integrated in closed form:
 
     t_{k+1} - t_k = ln(G_{k+1} / G_k) / (c s),      q(t) = q_k + G_k expm1(c s (t - t_k)) / s
@@ -146,6 +147,8 @@ def solve_flow(a: BalloonPhysics, b: BalloonPhysics, start_a: Equilibrium, start
     giver = 0 if sign > 0 else 1
     rest = (a, b)[giver].rest_volume
     cap = (volumes[giver] - rest) * (1.0 - REST_MARGIN)     # most gas the giver can give
+    if cap <= 0.0:                                # a giver at rest (the taker below it): nothing to give
+        return Flow(volumes, 0.0, np.zeros(1), np.zeros(1), np.zeros(1), conductance, duration)
 
     def at(q: float) -> float:
         """Solve both membranes with ``q`` moved; G there."""
@@ -187,9 +190,13 @@ def solve_flow(a: BalloonPhysics, b: BalloonPhysics, start_a: Equilibrium, start
                 hi, g_hi = guess, g_guess
                 weight_lo, weight_hi = weight_lo * 0.5, 1.0
         # the end state: the zero of G, linear between the last table point and the bracket's end
-        q.append(hi if g_hi >= -tol else q[-1] + g[-1] * (hi - q[-1]) / (g[-1] - g_hi))
-        g.append(0.0)
-        t.append(math.inf)
+        end = hi if g_hi >= -tol else q[-1] + g[-1] * (hi - q[-1]) / (g[-1] - g_hi)
+        if end - q[-1] <= 1e-12 * end:            # the last table point is the zero itself
+            g[-1], t[-1] = 0.0, math.inf
+        else:
+            q.append(end)
+            g.append(0.0)
+            t.append(math.inf)
         break
     return Flow(volumes, sign, np.array(q), np.array(g), np.array(t), conductance, duration)
 
