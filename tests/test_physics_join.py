@@ -207,3 +207,26 @@ def test_after_the_valve_closes_each_keeps_its_gas_until_its_own_inflate_track()
     assert [w.path for w in warnings] == ["timeline[3].volume"]
     assert f"leaves balloon 'big' at {closed[1] / rest:.4g} times its rest volume" in warnings[0].message
     assert str(warnings[0]).startswith("after.yaml:")
+
+
+@pytest.mark.povray
+def test_rendered_the_small_one_shrinks_and_the_big_one_grows(tmp_path):
+    """A tiny real render of the valve's first and last frames: each balloon's width on the
+    picture changes by the cube root of its gas (the small one's 4 -> 1.41, the big one's
+    9 -> 11.59 rest volumes)."""
+    from appearance_scenes import render_pixels
+
+    text = two().replace("angle: 50", "angle: 62").replace("width: 64, height: 48", "width: 240, height: 180")
+    board = loads(text, str(tmp_path / "two.yaml"))
+    builder = FrameBuilder(board)
+    ratios = [[builder.equilibrium(b, f).volume / builder.physics(b).rest_volume for b in board.balloons]
+              for f in (JOIN, 24)]
+    widths = []
+    for frame in (JOIN, 24):
+        px = render_pixels(board, tmp_path / f"f{frame}", frame)
+        balloon = ~np.all(np.abs(px - [242, 237, 224]) <= 6, axis=-1)
+        half = balloon.shape[1] // 2
+        widths.append([balloon[:, :half].sum(axis=1).max(), balloon[:, half:].sum(axis=1).max()])
+    widths, ratios = np.array(widths, dtype=float), np.array(ratios)
+    np.testing.assert_allclose(widths[1] / widths[0], np.cbrt(ratios[1] / ratios[0]), rtol=0.06)
+    assert widths[1, 0] < 0.75 * widths[0, 0] and widths[1, 1] > 1.05 * widths[0, 1]
