@@ -248,7 +248,7 @@ def _check_joins(e: Entries, ids: dict[str, int]) -> None:
     no inflate, fill, burst or other join track on either (reported at the later track)."""
     ctx = e.ctx
     timeline = e.nodes.get("timeline")
-    spans = []                                  # (index, action, balloons, first, last, key)
+    spans = []                                  # (index, action, balloons, first, last)
     for i in range(len(timeline.items) if isinstance(timeline, YSeq) else 0):
         path = index_path("timeline", i)
         t = ctx.entries.get(path)
@@ -267,7 +267,7 @@ def _check_joins(e: Entries, ids: dict[str, int]) -> None:
         if span is None or names is None:
             continue
         first, last = (span, span) if action == "burst" else span
-        for j, other, other_names, a, b, _ in spans:
+        for j, other, other_names, a, b in spans:
             shared = [n for n in names if n in other_names]
             if not shared or not (first <= b and a <= last) or "join" not in (action, other):
                 continue
@@ -281,7 +281,7 @@ def _check_joins(e: Entries, ids: dict[str, int]) -> None:
             e.error(None, f"overlaps timeline[{j}], {what} ({span_text}): {JOIN_CLASH[action, other]}",
                     loc=t.loc(key), path=key_path(path, key))
             break
-        spans.append((i, action, names, first, last, key))
+        spans.append((i, action, names, first, last))
 
 
 #: why a track cannot share frames with a join, by (this track's action, the earlier one's)
@@ -301,11 +301,13 @@ JOIN_CLASH = {
 
 
 def _check_join_balloons(e: Entries, t: Entries, path: str, names: tuple, ids: dict[str, int]) -> None:
+    """Each of a join's ``balloons`` (the track's entries ``t`` at ``path``) is another known
+    balloon with physics; reported at the id."""
     items = t.nodes["balloons"].items
     for k, name in enumerate(names):
         at, item_path = items[k].loc, index_path(key_path(path, "balloons"), k)
         if k == 1 and name == names[0]:
-            e.error(None, f"the same balloon as balloons[0] (expected two different balloons)",
+            e.error(None, "the same balloon as balloons[0] (expected two different balloons)",
                     loc=at, path=item_path)
         elif name not in ids:
             e.error(None, _unknown_balloon(name, ids), loc=at, path=item_path)

@@ -713,7 +713,8 @@ class StoryboardKeys(Keys, model=Storyboard):
     scene = Section(SceneKeys, "Ambient light, a floor and props.")
     balloons = ListOf("The balloons of the scene.", item=Section(BalloonKeys), noun="balloons", min_items=1)
     timeline = ListOf("Tracks: what happens to which balloon over which frames. Tracks of the same "
-                      "action on the same balloon must not overlap; one burst per balloon.",
+                      "action on the same balloon must not overlap; one burst per balloon; a join "
+                      "overlaps no inflate, fill, burst or other join of its balloons.",
                       item=Tagged(by="action", variants=TRACKS), noun="tracks")
 
     @classmethod
