@@ -7,8 +7,9 @@
 # until the pressures are equal (the stable shared state; the total volume is kept).
 # `povballoon report specs/two_balloons.yaml --balloon small` (and `--balloon big`)
 # prints the pressures per frame; `--plot pv.png` draws them on the pressure curve.
-# Solving costs about 15 s for the 48 frames (32 x 24 meshes; blowing them up from
-# rest, frames 1-10, is 40% of it); docs/make_two_balloons_still.py draws the README picture.
+# Solving costs about 10 CPU seconds for the 48 frames (32 x 24 meshes): 6 s blowing
+# them up from rest, 2 s the flow's table, 2 s the 35 frames of the flow.
+# docs/make_two_balloons_still.py draws the README picture.
 version: 1
 title: 兩個氣球
 output:
