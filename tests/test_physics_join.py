@@ -230,3 +230,10 @@ def test_rendered_the_small_one_shrinks_and_the_big_one_grows(tmp_path):
     widths, ratios = np.array(widths, dtype=float), np.array(ratios)
     np.testing.assert_allclose(widths[1] / widths[0], np.cbrt(ratios[1] / ratios[0]), rtol=0.06)
     assert widths[1, 0] < 0.75 * widths[0, 0] and widths[1, 1] > 1.05 * widths[0, 1]
+
+
+def test_a_join_of_balloons_at_the_same_pressure_is_a_warning():
+    """Two equal balloons blown alike (past their peak: an unstable balance) exchange nothing."""
+    warnings = storyboard_warnings(FrameBuilder(loads(two(small=4.0, big=4.0, frames=8), "same.yaml")))
+    assert [w.path for w in warnings] == ["timeline[2].frames"]
+    assert "have the same pressure when the valve opens at frame 6: no gas flows" in warnings[0].message

@@ -42,6 +42,9 @@ from the previous one), so a frame stays a pure function of (storyboard, frame):
 the flow's table comes from the two balloons' frames before the valve opens,
 which are themselves such, and from solvers no frame solve shares.
 
+Not modelled: the gas's own inertia (the flow is viscous), a finger squashing a
+joined balloon pushing gas through the tube, the flow out of a balloon that bursts.
+
 The gas volume of a balloon at frame f is that of its gas channel, inflate and
 join tracks together (the timeline's rule: the most recently started track
 speaks; a join's end value holds after it; a join before any other gas track

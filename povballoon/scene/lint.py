@@ -20,7 +20,8 @@ output: they only read the storyboard and the frames the builder would make.
   its ``thickness``), or a
   keyframe's ``thickness`` on a balloon without (only the membrane reads it);
 - a join whose valve closes long before its flow settles, or whose flow is over within
-  a couple of frames (the conductance is off by a factor the warning names); an inflate
+  a couple of frames (the conductance is off by a factor the warning names), or whose
+  balloons have the same pressure when the valve opens (nothing flows); an inflate
   track after a join that starts from another volume than the join left; a joined
   balloon that bursts by its stretch while the valve is open.
 """
@@ -146,8 +147,15 @@ def join_flow_timing(lint: Lint) -> list[Diagnostic]:
         if not isinstance(track, JoinTrack):
             continue
         flow = lint.builder.gas().flow(track)
+        if flow.sign == 0:
+            a, b = track.balloons
+            out.append(_warn(track, "frames", (
+                f"balloons '{a}' and '{b}' have the same pressure when the valve opens at frame "
+                f"{track.first}: no gas flows, the join changes nothing (expected balloons blown to "
+                "different pressures; two equal balloons past their peak balance, unstably, as they are)")))
+            continue
         settle = flow.time_to(SETTLED)
-        if flow.sign == 0 or not math.isfinite(settle):
+        if not math.isfinite(settle):
             continue
         moved = flow.moved(flow.duration) / flow.q[-1]
         c = track.conductance
