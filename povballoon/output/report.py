@@ -14,7 +14,8 @@ frame of the storyboard:
 Rows are the intact skin's, also after a burst (the gas state the burst
 ended).  ``--plot FILE.png`` draws pressure against volume ratio with
 matplotlib, with the closed-form thin-sphere curve of the balloon's law for
-comparison (H/R of the sphere with the rest volume and the mean rest thickness).
+comparison (H/R of the sphere with the rest volume and the mean rest thickness), and
+the rows of any balloon a join connects it to (the other side of the flow).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 from ..deform._mesh import surface_volume
 from ..deform.stretch import vertex_stretch
 from ..scene.build import FrameBuilder
-from ..storyboard.model import Balloon, Storyboard
+from ..storyboard.model import Balloon, JoinTrack, Storyboard
 
 HEADER = "frame,volume_ratio,pressure,max_stretch"
 
@@ -75,6 +76,13 @@ def sphere_reference(builder: FrameBuilder, balloon: Balloon, ratios: np.ndarray
     return m.law.sphere_pressure(np.cbrt(ratios), thickness / radius)
 
 
+def joined_to(storyboard: Storyboard, balloon_id: str) -> list[str]:
+    """The balloons a join track connects to ``balloon_id``, in timeline order, once each."""
+    others = (other for t in storyboard.timeline if isinstance(t, JoinTrack) and balloon_id in t.balloons
+              for other in t.balloons if other != balloon_id)
+    return list(dict.fromkeys(others))
+
+
 def plot_png(storyboard: Storyboard, balloon_id: str, rows: list[Row], builder: FrameBuilder) -> bytes:
     """Pressure against volume ratio as PNG bytes (matplotlib, Agg backend)."""
     import matplotlib
@@ -88,7 +96,13 @@ def plot_png(storyboard: Storyboard, balloon_id: str, rows: list[Row], builder: 
     ax = fig.add_subplot()
     if balloon.physics is not None:
         ax.plot(ratio, pressure, "o-", ms=3, label=f"membrane ({balloon.physics.model})")
-        grid = np.linspace(1.0, max(float(ratio.max()), 1.0 + 1e-6), 200)
+        top = float(ratio.max())
+        for other in joined_to(storyboard, balloon_id):        # the other side of the flow
+            theirs = report_rows(storyboard, other, builder)
+            ax.plot([r.volume_ratio for r in theirs], [r.pressure for r in theirs], "s", ms=2.5,
+                    color="0.55", label=f"{other}, joined to it")
+            top = max(top, max(r.volume_ratio for r in theirs))
+        grid = np.linspace(1.0, max(top, 1.0 + 1e-6), 200)
         ax.plot(grid, sphere_reference(builder, balloon, grid), "--", color="0.4",
                 label="thin sphere, closed form")
         ax.set_ylabel(f"gauge pressure (units of shear_modulus = {balloon.physics.shear_modulus:g})")
