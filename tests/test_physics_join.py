@@ -237,3 +237,15 @@ def test_a_join_of_balloons_at_the_same_pressure_is_a_warning():
     warnings = storyboard_warnings(FrameBuilder(loads(two(small=4.0, big=4.0, frames=8), "same.yaml")))
     assert [w.path for w in warnings] == ["timeline[2].frames"]
     assert "have the same pressure when the valve opens at frame 6: no gas flows" in warnings[0].message
+
+
+def test_the_flow_runs_in_seconds_not_frames():
+    """Twice the frame rate over twice the frames: at the same instants, the same volumes."""
+    slow = loads(two(frames=14))
+    fast = loads(two(frames=27).replace("fps: 8", "fps: 16").replace("frames: [1, 4]", "frames: [1, 7]")
+                 .replace("frames: [6, 27]", "frames: [11, 27]"))
+    a, b = FrameBuilder(slow), FrameBuilder(fast)
+    small_a, small_b = slow.balloons[0], fast.balloons[0]
+    for frame in (JOIN, 9, 14):                  # frame f at 8 fps is frame 2 f - 1 at 16
+        assert b.equilibrium(small_b, 2 * frame - 1).volume == pytest.approx(
+            a.equilibrium(small_a, frame).volume, rel=1e-6)
