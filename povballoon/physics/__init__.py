@@ -6,6 +6,7 @@ membrane around a prescribed volume of gas.
     membrane.py  constant-strain triangles: energy, gradient, sparse Hessian; the volume
     ordering.py  nested-dissection ordering for the sparse factorisation
     solver.py    Newton on (x, p) with the volume constraint, continuation in volume
+    join.py      two balloons joined by a tube: the gas flows from the higher pressure
 """
 
 from .laws import MODELS, Law
