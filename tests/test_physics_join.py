@@ -249,3 +249,29 @@ def test_the_flow_runs_in_seconds_not_frames():
     for frame in (JOIN, 9, 14):                  # frame f at 8 fps is frame 2 f - 1 at 16
         assert b.equilibrium(small_b, 2 * frame - 1).volume == pytest.approx(
             a.equilibrium(small_a, frame).volume, rel=1e-6)
+
+
+def test_joins_one_after_the_other_hand_the_gas_on():
+    """a joined to b, then b to c: the second flow starts from what the first left in b."""
+    balloons = "".join(BALLOON.format(id=name, x=x, physics=PHYSICS) for name, x in (("a", -3), ("b", 0), ("c", 3)))
+    text = f"""\
+output: {{width: 64, height: 48, frames: 16, fps: 8}}
+balloons:
+{balloons}timeline:
+  - {{balloon: a, action: inflate, frames: [1, 3], volume: [1, 4]}}
+  - {{balloon: b, action: inflate, frames: [1, 3], volume: [1, 9]}}
+  - {{balloon: c, action: inflate, frames: [1, 3], volume: [1, 1.2]}}
+  - {{action: join, balloons: [a, b], frames: [4, 10], conductance: 12000}}
+  - {{action: join, balloons: [c, b], frames: [11, 16], conductance: 12000}}
+"""
+    board = loads(text)
+    builder = FrameBuilder(board)
+    a, b, c = board.balloons
+    volume = {(x.id, f): builder.equilibrium(x, f).volume for x in (a, b, c) for f in (3, 10, 11, 16)}
+    assert volume["a", 10] + volume["b", 10] == pytest.approx(volume["a", 3] + volume["b", 3], rel=1e-8)
+    assert volume["c", 10] == pytest.approx(volume["c", 3], rel=1e-9)      # not joined yet
+    assert volume["b", 11] == pytest.approx(volume["b", 10], rel=1e-9)     # the valve opens on it
+    assert volume["a", 16] == pytest.approx(volume["a", 10], rel=1e-9)     # closed: a keeps its gas
+    assert volume["b", 16] + volume["c", 16] == pytest.approx(volume["b", 11] + volume["c", 11], rel=1e-8)
+    # c (1.2, below the peak) has less pressure than the big b: b gives, c takes
+    assert volume["c", 16] > volume["c", 11] and volume["b", 16] < volume["b", 11]
