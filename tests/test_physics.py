@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from povballoon.geometry.surface import grid_faces
-from povballoon.physics import Law, Membrane, VolumeSolver
+from povballoon.physics import Finger, Law, Membrane, VolumeSolver
 from povballoon.physics.laws import energy_td
 
 LAWS = [Law("neo-hookean", 1.3), Law("mooney-rivlin", 1.3, alpha=0.1), Law("gent", 1.3, jm=30.0)]
@@ -186,28 +186,63 @@ def test_reused_factorisations_reach_the_full_newton_equilibrium(monkeypatch):
         assert a.pressure == pytest.approx(b.pressure, rel=1e-6)
 
 
-def test_a_finger_pressed_into_the_balloon_raises_its_pressure_at_a_fixed_gas_amount():
-    """A ball pressed into an inflated sphere (before the pressure peak) by active-set contact:
-    the gas keeps its volume, no vertex is inside the ball, the held vertices lie on it, and the
-    pressure rises with every step in (the rest of the skin must stretch further)."""
-    rest, faces = uv_sphere(16, 32)
+def _pinch(depths, volume_ratio=1.5, rings=16, around=32):
+    """A sphere held by its first ring, blown to ``volume_ratio`` and pinched between two
+    balls (radius 0.6 R) from +-x: [(depth / R, state)], the solver, the membrane, R."""
+    rest, faces = uv_sphere(rings, around)
     fixed = np.zeros(len(rest), dtype=bool)
-    fixed[0] = True
+    fixed[:1 + around] = True                             # the neck, gripped
     m = Membrane(rest, faces, 0.01, Law("neo-hookean", 1.0))
     solver = VolumeSolver(m, fixed)
-    gas = 1.5 * solver.rest_state().volume                 # l = 1.145, the curve still rising
+    gas = volume_ratio * solver.rest_state().volume
     state = solver.advance(solver.rest_state(), gas)
     centre = state.x.mean(axis=0)
     radius = float(np.mean(np.linalg.norm(state.x - centre, axis=1)))
-    finger = 0.6
-    pressures = [state.pressure]
-    for depth in (0.03, 0.06, 0.09, 0.12, 0.15):
-        ball = centre + np.array([radius + finger - depth, 0.0, 0.0])
-        state = solver.press(state, ball, finger, gas)
-        distance = np.linalg.norm(state.x - ball, axis=1)
-        assert distance.min() >= finger * (1.0 - 1e-9)
-        assert np.sum(distance < finger * (1.0 + 1e-9)) >= 1
-        assert state.volume == pytest.approx(gas, rel=1e-8)
-        pressures.append(state.pressure)
-    assert np.all(np.diff(pressures) > 0)
-    assert pressures[-1] > 1.004 * pressures[0]
+    finger = 0.6 * radius
+
+    def fingers(depth):
+        e = np.array([radius + finger - depth * radius, 0.0, 0.0])
+        return Finger(centre + e, finger), Finger(centre - e, finger)
+
+    out, before = [(0.0, state)], fingers(0.0)
+    for depth in depths:
+        state = solver.press(state, before, fingers(depth), gas)
+        out.append((depth, state))
+        before = fingers(depth)
+    return out, fingers, m, radius, gas
+
+
+def test_a_pinch_raises_the_pressure_at_a_fixed_gas_amount_and_letting_go_undoes_it():
+    """Two fingers grip the skin (active-set contact): the gas keeps its volume, no vertex is
+    inside a finger, the held ones lie on it, the pressure rises with every step in (the rest
+    of the skin stretches further), the stretch stays spread (no runaway at the held rim), and
+    taking the fingers back out peels the skin off and gives back the unpressed state."""
+    depths = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.45, 0.3, 0.15, 0.0]
+    states, fingers, m, radius, gas = _pinch(depths)
+    pressures = [state.pressure for _, state in states]
+    for depth, state in states[1:]:
+        assert state.volume == pytest.approx(gas, rel=1e-9)
+        for finger in fingers(depth):
+            distance = np.linalg.norm(state.x - finger.centre, axis=1)
+            assert distance.min() >= finger.radius * (1.0 - 1e-9)
+        held = state.held >= 0
+        on = [np.abs(np.linalg.norm(state.x[held] - fingers(depth)[i].centre, axis=1) - 0.6 * radius)
+              for i in (0, 1)]
+        assert np.all(np.minimum(*on) < 1e-9 * radius)
+    assert np.all(np.diff(pressures[:7]) > 0)                 # in: rising, +40% at 0.6 R
+    assert pressures[6] > 1.3 * pressures[0]
+    assert np.all(np.diff(pressures[6:]) < 0)                 # out: falling back
+    assert m.principal_stretches(states[6][1].x)[:, 0].max() < 1.7
+    assert pressures[-1] == pytest.approx(pressures[0], rel=1e-6)
+    assert not np.any(states[-1][1].held >= 0)                # every vertex let go
+    np.testing.assert_allclose(states[-1][1].x, states[0][1].x, atol=1e-5 * radius)
+
+
+def test_the_pinch_converges_with_the_mesh():
+    """The pinched pressure rise at 0.4 R on two meshes agrees within 3%."""
+    rises = []
+    for rings, around in ((16, 32), (32, 64)):
+        states, *_ = _pinch([0.2, 0.4], rings=rings, around=around)
+        rises.append(states[-1][1].pressure / states[0][1].pressure - 1.0)
+    assert rises[0] > 0.15 and rises[1] > 0.15
+    assert rises[0] == pytest.approx(rises[1], rel=0.03)

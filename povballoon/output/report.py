@@ -53,7 +53,7 @@ def report_rows(storyboard: Storyboard, balloon_id: str, builder: FrameBuilder |
     for frame in range(1, storyboard.output.frames + 1):
         if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
             physics = builder.physics(balloon)
-            eq = builder.equilibrium(balloon, frame)
+            eq = builder.membrane_state(balloon, frame)
             rows.append(Row(frame, eq.volume / physics.rest_volume, eq.pressure, physics.max_stretch(eq)))
         else:
             skin = builder.intact_skin(balloon, frame)

@@ -30,6 +30,17 @@ and frames, for whole steps that shrink the residual norm by at least
 CHORD_RATE; a step that does not is dropped and K is refactorised at the same
 state.  Only the linear model is older: the convergence test is on the exact
 residual, so the equilibrium meets the same tolerances as full Newton.
+
+A finger pressed into the skin (:meth:`VolumeSolver.press`) is a rigid ball
+that grips what it touches, as a fingertip grips rubber: the vertices it holds
+move with it (pinned to it; their reaction is the finger's force), the rest
+are solved for.  By active set: after each solve the vertices that went into a
+finger are taken (put on its surface), and those the finger would have to pull
+(the normal part of their reaction, lambda = n . r_x, negative) let go — the
+skin peels off the finger's rim — until the set settles.  A frictionless ball
+is no model for a balloon held only by its neck: pinched between two, it
+squirts out sideways (the state becomes a saddle past a press of about a
+fifth of its radius on a clamped sphere), and a single one tilts it away.
 """
 
 from __future__ import annotations
@@ -55,8 +66,14 @@ MAX_VOLUME_STEP = 0.12
 CHORD_RATE = 0.5
 #: earlier steps mixed into a reused factorisation's step (Anderson acceleration)
 ANDERSON_DEPTH = 8
-#: active-set rounds of a finger's contact (each adds the vertices the last solve pushed in)
-MAX_CONTACT_ROUNDS = 12
+#: active-set rounds of a finger's contact (each takes the vertices the last solve pushed in
+#: and lets go of those the finger pulls)
+MAX_CONTACT_ROUNDS = 20
+#: the farthest a finger moves in one continuation step of a press, times the mesh spacing
+CONTACT_STEP = 0.5
+#: the deepest a finger may sweep into free skin in one step (it is caught at the step's end),
+#: times the mesh spacing; deeper, the step is halved
+CATCH_DEPTH = 0.05
 PREDICTOR_ORDER = 3
 
 
@@ -75,6 +92,7 @@ class Equilibrium:
     tangent:    (n, 3) float — dx/dV* at x (for the next warm start)
     past:       ((volume, x, pressure), ...) — up to two solved states before this one, newest
                 first (the next warm start extrapolates through them)
+    held:       (n,) int — for a pressed state, the finger holding each vertex (-1: none)
     """
 
     x: np.ndarray
@@ -83,13 +101,30 @@ class Equilibrium:
     iterations: int
     tangent: np.ndarray | None = None
     past: tuple = ()
+    held: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Finger:
+    """A rigid ball pressed into the skin: centre (3,) float, radius."""
+
+    centre: np.ndarray
+    radius: float
+
+
+def between(a: tuple[Finger, ...], b: tuple[Finger, ...], t: float) -> tuple[Finger, ...]:
+    """The fingers a fraction t of the way from ``a`` to ``b`` (paired one to one)."""
+    return tuple(Finger((1.0 - t) * fa.centre + t * fb.centre, (1.0 - t) * fa.radius + t * fb.radius)
+                 for fa, fb in zip(a, b))
 
 
 class VolumeSolver:
     """Newton solver for one membrane with pinned vertices ``fixed`` ((n,) bool)."""
 
-    def __init__(self, membrane: Membrane, fixed: np.ndarray | None = None):
+    def __init__(self, membrane: Membrane, fixed: np.ndarray | None = None, *,
+                 force_tol: float = FORCE_TOL, max_iterations: int = MAX_ITERATIONS):
         self.membrane = membrane
+        self.force_tol, self.max_iterations = force_tol, max_iterations
         n = len(membrane.rest)
         fixed = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
         self.free = np.repeat(~fixed, 3).astype(np.float64)          # (3n,) 1 free, 0 pinned
@@ -114,7 +149,7 @@ class VolumeSolver:
         return float(np.dot(rx, rx) / self.force_scale ** 2 + (rp / target) ** 2)
 
     def _converged(self, rx: np.ndarray, rp: float, target: float) -> bool:
-        return np.max(np.abs(rx)) <= FORCE_TOL * self.force_scale and abs(rp) <= VOLUME_TOL * target
+        return np.max(np.abs(rx)) <= self.force_tol * self.force_scale and abs(rp) <= VOLUME_TOL * target
 
     def _factor(self, x: np.ndarray, p: float, eps: float, project: bool = False):
         """A solver for K (pinned dofs as identity, Levenberg shift eps*D): rhs (3n[, k]) -> (3n[, k]).
@@ -148,7 +183,7 @@ class VolumeSolver:
         eps = 1e-9
         tangent = None
         history: list = []           # (state, step) pairs since the factorisation, for Anderson
-        for iteration in range(1, MAX_ITERATIONS + 1):
+        for iteration in range(1, self.max_iterations + 1):
             fresh = self._lu is None
             if fresh:
                 # K and the volume gradient at this state: the Jacobian of (r_x, r_p)
@@ -204,40 +239,103 @@ class VolumeSolver:
                 return Equilibrium(x, p, m.volume(x), iteration, tangent)
             if fresh and step == 1.0:
                 eps = max(eps * 0.1, 1e-12)
-        raise SolveError(f"Newton did not converge at volume {target:.6g} in {MAX_ITERATIONS} iterations")
+        raise SolveError(f"Newton did not converge at volume {target:.6g} in {self.max_iterations} iterations")
 
-    def press(self, state: Equilibrium, centre: np.ndarray, radius: float, volume: float) -> Equilibrium:
-        """Equilibrium with a rigid finger (the ball ``centre``, ``radius``) pressed into the
-        skin, the gas keeping its amount ``volume`` (the gauge pressure is small beside the
-        atmosphere's, so the gas is as good as incompressible).
+    def press(self, state: Equilibrium, before: tuple[Finger, ...], fingers: tuple[Finger, ...],
+              volume: float) -> Equilibrium:
+        """Equilibrium with ``fingers`` pressed into the skin and the gas at ``volume``, from
+        ``state`` (solved with the fingers at ``before``, paired one to one; ``state.held`` says
+        which vertices they hold, None: none yet).
 
-        Contact by active set, sticky: the vertices the ball has reached are put on its surface
-        (radially) and held there, the rest solved for; repeated while the solve pushes further
-        vertices into the ball.  Move the finger in steps small beside the mesh (continuation).
-
-        Experimental, not yet used by the storyboard's squash: sticky contact at vertices drags
-        the held vertices with the finger, so the stretch concentrates there as it goes deeper
-        (on a 16 x 32 sphere the largest stretch passes the neo-Hookean peak at a press of
-        about a tenth of the radius, and the pressure falls past about a fifth); a sliding
-        (frictionless) contact would be the next step.
+        The gas keeps the amount it is given (the gauge pressure is small beside the
+        atmosphere's, so the gas is as good as incompressible) and the pressure comes out.
+        The fingers move in continuation steps of at most CONTACT_STEP mesh spacings, the
+        volume along with them (geometrically); at each step the held vertices move with
+        their finger, then the active-set rounds of the module docstring settle the contact.
+        The result's vertices are on or outside every finger.
         """
-        centre = np.asarray(centre, dtype=np.float64)
+        if len(before) != len(fingers):
+            raise ValueError("press: before and fingers must pair one to one")
+        moves = [np.linalg.norm(b.centre - f.centre) + abs(b.radius - f.radius) for b, f in zip(before, fingers)]
+        steps = max(1, int(np.ceil(max(moves, default=0.0) / (CONTACT_STEP * self.length))),
+                    int(np.ceil(abs(np.log(volume / state.volume)) / np.log1p(MAX_VOLUME_STEP))))
+        held = np.full(len(state.x), -1) if state.held is None else state.held.copy()
+        x, p, iterations = state.x, state.pressure, 0
+        start_volume, pinned = state.volume, self.free[::3] == 0.0
+        t, h = 0.0, 1.0 / steps
+        with threadpool_limits(limits=1, user_api="blas"):
+            while t < 1.0:
+                h = min(h, 1.0 - t)
+                last, now = between(before, fingers, t), between(before, fingers, t + h)
+                moved = x.copy()
+                for i, (a, b) in enumerate(zip(last, now)):
+                    on = held == i                       # carried along, kept on the ball
+                    moved[on] = b.centre + (moved[on] - a.centre) * (b.radius / a.radius)
+                # skin the fingers swept over in this step is caught where the step ends, not
+                # where it met them: halve the step while that misplaces it by more than CATCH_DEPTH
+                free = (held < 0) & ~pinned
+                swept = max((np.max(f.radius - np.linalg.norm(moved[free] - f.centre, axis=1), initial=0.0)
+                             for f in now), default=0.0)
+                if swept > CATCH_DEPTH * self.length and h * steps > 1.0 / 64:
+                    h *= 0.5
+                    continue
+                target = volume if t + h >= 1.0 else start_volume * (volume / start_volume) ** (t + h)
+                state = self._settle(moved, p, held, now, target)
+                x, p, held = state.x, state.pressure, state.held
+                iterations += state.iterations
+                t, h = t + h, min(2.0 * h, 1.0 / steps)
+        return replace(state, iterations=iterations)
+
+    def _settle(self, x: np.ndarray, p: float, held: np.ndarray, fingers: tuple[Finger, ...],
+                volume: float) -> Equilibrium:
+        """Equilibrium at ``volume`` with the fingers where they are: the active-set rounds."""
         base = self.free
-        inside = np.linalg.norm(state.x - centre, axis=1) < radius
+        pinned = base[::3] == 0.0
+        iterations = 0
+        held = held.copy()
+        x = self._take(x, held, fingers, pinned, 0.0)
         try:
             for _ in range(MAX_CONTACT_ROUNDS):
-                x = state.x.copy()
-                offset = x[inside] - centre
-                x[inside] = centre + radius * offset / np.linalg.norm(offset, axis=1, keepdims=True)
-                self.free, self._lu = base * np.repeat(~inside, 3), None
-                state = self.solve(x, state.pressure, volume)
-                reached = (np.linalg.norm(state.x - centre, axis=1) < radius * (1.0 - 1e-9)) & ~inside
-                if not reached.any():
-                    return replace(state, tangent=None, past=())
-                inside |= reached
+                self.free, self._lu = base * np.repeat(held < 0, 3), None
+                solved = self.solve(x, p, volume)
+                x, p = solved.x, solved.pressure
+                iterations += solved.iterations
+                self.free = base
+                pulled = self._pulled(x, p, held, fingers)
+                before = held.copy()
+                x = self._take(x, held, fingers, pinned, 1e-9)
+                if not pulled.any() and np.array_equal(before, held):
+                    return Equilibrium(x, p, self.membrane.volume(x), iterations, held=held)
+                held[pulled] = -1
         finally:
             self.free, self._lu = base, None
         raise SolveError(f"the finger's contact did not settle in {MAX_CONTACT_ROUNDS} rounds")
+
+    @staticmethod
+    def _take(x: np.ndarray, held: np.ndarray, fingers: tuple[Finger, ...], pinned: np.ndarray,
+              tolerance: float) -> np.ndarray:
+        """x with the free vertices deeper in a finger than ``tolerance`` (times its radius) put
+        on its surface (radially) and marked in ``held`` (in place) as held by it."""
+        x = x.copy()
+        for i, finger in enumerate(fingers):
+            w = x - finger.centre
+            d = np.linalg.norm(w, axis=1)
+            entering = (d < finger.radius * (1.0 - tolerance)) & (held < 0) & ~pinned
+            x[entering] = finger.centre + w[entering] * (finger.radius / d[entering])[:, None]
+            held[entering] = i
+        return x
+
+    def _pulled(self, x: np.ndarray, p: float, held: np.ndarray, fingers: tuple[Finger, ...]) -> np.ndarray:
+        """(n,) bool: the held vertices whose finger pulls them (its force's normal part inward)."""
+        m = self.membrane
+        reaction = (m.energy_gradient(x) - p * m.volume_gradient(x))        # the finger's push = this
+        out = np.zeros(len(x), dtype=bool)
+        for i, finger in enumerate(fingers):
+            on = np.flatnonzero(held == i)
+            normal = x[on] - finger.centre
+            normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+            out[on] = np.sum(normal * reaction[on], axis=1) < -FORCE_TOL * self.force_scale
+        return out
 
     def rest_state(self) -> Equilibrium:
         m = self.membrane

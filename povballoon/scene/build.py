@@ -5,7 +5,9 @@ frame to frame (each balloon's smooth swept skin, its burst frame — found once
 by a deterministic scan of the frames — and the pieces its skin tears into);
 everything else is computed afresh for each frame by the stage functions:
 timeline → sweep → deformation (fill → puff or membrane physics → twist → squash, then burst) →
-emission.
+emission.  Under membrane physics the squash's fingers press the membrane
+itself (a contact in the solve, before the twist); elsewhere the squash is the
+thesis' kinematic dent, after the twist.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from ..geometry.surface import Surface, TriMesh, triangulate
 from ..geometry.sweep import spine_of, sweep
 from ..physics.balloon import BalloonPhysics, rest_thickness
 from ..physics.join import Gas
-from ..physics.solver import Equilibrium
+from ..physics.solver import Equilibrium, Finger
 from ..storyboard.model import Balloon, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state
 
@@ -39,7 +41,7 @@ class FrameBuilder:
         self._clear: dict[str, int] = {}          # frames 1..n scanned and found intact (burst not yet known)
         self._pieces: dict[str, tuple[Surface, Pieces]] = {}
         self._assets: dict[str, bytes] | None = None
-        self._last_dents: tuple = (None, [])
+        self._dents_of: dict[tuple[str, int], list[Dent]] = {}
         self._physics: dict[str, BalloonPhysics] = {}
         self._rest_thickness: dict[str, np.ndarray] = {}
         self._gas: Gas | None = None
@@ -70,6 +72,49 @@ class FrameBuilder:
             self._gas = Gas(self.storyboard, lambda balloon_id: self.physics(self.storyboard.balloon(balloon_id)))
         return self._gas
 
+    def membrane_state(self, balloon: Balloon, frame: int) -> Equilibrium:
+        """The membrane's equilibrium as ``frame`` shows it: pressed by the squash's fingers
+        while they press it (:meth:`BalloonPhysics.pressed`), else :meth:`equilibrium`."""
+        if not self._presses_membrane(balloon, self.state(balloon, frame)):
+            return self.equilibrium(balloon, frame)
+        return self.physics(balloon).pressed(frame, lambda f: self.equilibrium(balloon, f),
+                                             lambda f: self._membrane_fingers(balloon, f))
+
+    def _presses_membrane(self, balloon: Balloon, state: BalloonState) -> bool:
+        """A finger presses the membrane (not the limp skin of a fill) at this state."""
+        return (balloon.physics is not None and state.squeeze is not None and state.squeeze.depth > 0.0
+                and state.fill >= 1.0)
+
+    def _membrane_fingers(self, balloon: Balloon, frame: int) -> tuple[tuple[Finger, ...], tuple[Finger, ...]]:
+        """(where the fingers are, where they would just touch) at ``frame``: their dents on
+        the unpressed membrane; empty where no finger presses the membrane."""
+        if not self._presses_membrane(balloon, self.state(balloon, frame)):
+            return (), ()
+        dent_list = self.dents_at(balloon, frame)
+        return (tuple(Finger(d.centre, d.radius) for d in dent_list),
+                tuple(Finger(d.centre + d.depth * d.direction, d.radius) for d in dent_list))
+
+    def blown_skin(self, balloon: Balloon, frame: int) -> Surface:
+        """The skin at ``frame`` before puff and twist: the rest skin, the fill's limp one
+        (fill < 1), or a physics balloon's unpressed membrane."""
+        state = self.state(balloon, frame)
+        axis = balloon.axis
+        surface = self.rest_surface(balloon)
+        if state.fill < 1.0:                      # only a fill track makes it so
+            track = state.fill_track
+            return fill(surface, state.fill, axis.base, axis.direction,
+                        seed=seed_for(balloon.id) if track.seed is None else track.seed,
+                        creases=track.creases, spine=spine_of(axis))
+        if balloon.physics is not None:
+            return self.physics(balloon).skin(self.equilibrium(balloon, frame))
+        return surface
+
+    def _turned(self, balloon: Balloon, state: BalloonState, surface: Surface) -> Surface:
+        """Puff, then twist (P = 0 and a zero angle leave the skin as it is)."""
+        axis = balloon.axis
+        surface = puff(surface, state.pressure)
+        return twist(surface, state.twist, axis.base, axis.direction, spine=spine_of(axis))
+
     def unpressed_skin(self, balloon: Balloon, frame: int) -> Surface:
         """The skin at ``frame`` before any finger presses it: fill → puff → twist.
 
@@ -77,55 +122,76 @@ class FrameBuilder:
         (the gas volume of its inflate tracks) instead of the atan puff; while a
         fill track still has it limp (fill < 1) it is the fill's skin.
         """
-        state = self.state(balloon, frame)
-        axis = balloon.axis
-        surface = self.rest_surface(balloon)
-        if state.fill < 1.0:                      # only a fill track makes it so
-            track = state.fill_track
-            surface = fill(surface, state.fill, axis.base, axis.direction,
-                           seed=seed_for(balloon.id) if track.seed is None else track.seed,
-                           creases=track.creases, spine=spine_of(axis))
-        elif balloon.physics is not None:
-            surface = self.physics(balloon).skin(self.equilibrium(balloon, frame))
-        surface = puff(surface, state.pressure)   # P = 0 (no puff track) leaves it as it is
-        return twist(surface, state.twist, axis.base, axis.direction, spine=spine_of(axis))
+        return self._turned(balloon, self.state(balloon, frame), self.blown_skin(balloon, frame))
 
     def intact_skin(self, balloon: Balloon, frame: int) -> Surface:
         """The skin at ``frame`` as if it never burst: fill → puff → twist → squash.
 
         The order is the contract's (MISSION section 6); the finger presses the
-        balloon as it stands in the world, after the twist.
+        balloon as it stands in the world, after the twist.  Under membrane
+        physics the fingers press the membrane in the solve instead (the gas
+        keeps its amount, the pressure rises), and the twist turns the pressed skin.
         """
         state = self.state(balloon, frame)
+        if self._presses_membrane(balloon, state):
+            pressed = self.physics(balloon).skin(self.membrane_state(balloon, frame))
+            return self._turned(balloon, state, pressed)
         surface = self.unpressed_skin(balloon, frame)
         if state.squeeze is not None:
             dent_list = self._dents(balloon, state, surface)
             surface = squash(surface, dent_list, conserve_volume=state.squeeze.track.conserve_volume)
         return surface
 
+    def dents_at(self, balloon: Balloon, frame: int) -> list[Dent]:
+        """Where the squash's fingers press at ``frame`` ([] without one): on the skin before
+        the squeeze — under membrane physics the unpressed membrane, before the twist."""
+        state = self.state(balloon, frame)
+        if state.squeeze is None:
+            return []
+        if (balloon.id, frame) not in self._dents_of:
+            surface = (self.blown_skin(balloon, frame) if self._presses_membrane(balloon, state)
+                       else self.unpressed_skin(balloon, frame))
+            self._dents(balloon, state, surface)
+        return self._dents_of[balloon.id, frame]
+
     def _dents(self, balloon: Balloon, state: BalloonState, surface: Surface) -> list[Dent]:
         """Where the finger(s) of ``state.squeeze`` press ``surface`` (the skin before the
-        squeeze); the last answer is kept, so the frame's finger costs no second search."""
+        squeeze); kept per frame, so a frame's fingers cost no second search."""
         key = (balloon.id, state.frame)
-        if self._last_dents[0] != key:
+        if key not in self._dents_of:
             sq = state.squeeze
             base, direction = press_line(sq.indenter.at, balloon.axis.base, balloon.axis.direction,
                                          spine_of(balloon.axis))
-            self._last_dents = (key, dents(surface, sq.indenter.radius, sq.indenter.direction,
-                                           sq.indenter.at, sq.depth, sq.mirror, base, direction))
-        return self._last_dents[1]
+            self._dents_of[key] = dents(surface, sq.indenter.radius, sq.indenter.direction,
+                                        sq.indenter.at, sq.depth, sq.mirror, base, direction)
+        return self._dents_of[key]
 
     def fingers(self, frame: int) -> list[tuple[str, Dent]]:
         """The fingers to draw at ``frame``, as (balloon id, dent): shown from their
-        squash track's first frame on (before it the finger has not arrived)."""
+        squash track's first frame on (before it the finger has not arrived).  A finger
+        pressing a twisted membrane turns with the skin it presses."""
         out = []
         for balloon in self.storyboard.balloons:
             state = self.state(balloon, frame)
             sq = state.squeeze
             if sq is None or not sq.indenter.show or frame < sq.track.first:
                 continue
-            self.intact_skin(balloon, frame)          # finds (and keeps) this frame's dents
-            out.extend((balloon.id, dent) for dent in self._last_dents[1])
+            dent_list = self.dents_at(balloon, frame)
+            if self._presses_membrane(balloon, state) and state.twist != 0.0:
+                dent_list = self._turned_dents(balloon, frame, dent_list)
+            out.extend((balloon.id, dent) for dent in dent_list)
+        return out
+
+    def _turned_dents(self, balloon: Balloon, frame: int, dent_list: list[Dent]) -> list[Dent]:
+        """The dents moved as the twist moves the pressed skin at their contact points."""
+        before = self.physics(balloon).skin(self.membrane_state(balloon, frame))
+        after = self.intact_skin(balloon, frame)
+        out = []
+        for dent in dent_list:
+            i = int(np.argmin(np.linalg.norm(before.vertices - dent.contact, axis=1)))
+            rotation = _rotation_between(before, after, i)
+            out.append(Dent(after.vertices[i] + rotation @ (dent.centre - before.vertices[i]), dent.radius,
+                            rotation @ dent.direction, after.vertices[i], dent.depth))
         return out
 
     def burst(self, balloon: Balloon) -> Burst | None:
@@ -261,3 +327,14 @@ class FrameBuilder:
             from ..look.textures import storyboard_assets
             self._assets = storyboard_assets(self.storyboard, self.rest_surface)
         return self._assets
+
+
+def _rotation_between(before: Surface, after: Surface, vertex: int, neighbours: int = 16) -> np.ndarray:
+    """The rotation (3, 3) that best takes the skin near ``vertex`` from ``before`` to
+    ``after`` (Kabsch, on its nearest vertices): how a twist turns the skin there."""
+    x, y = before.vertices, after.vertices
+    near = np.argsort(np.linalg.norm(x - x[vertex], axis=1))[:neighbours]
+    p, q = x[near] - x[near].mean(axis=0), y[near] - y[near].mean(axis=0)
+    u, _, vt = np.linalg.svd(p.T @ q)
+    flip = np.sign(np.linalg.det(vt.T @ u.T))
+    return vt.T @ np.diag([1.0, 1.0, flip]) @ u.T

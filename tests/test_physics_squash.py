@@ -1,0 +1,130 @@
+"""A squash on a balloon under membrane physics: the fingers press the membrane itself.
+
+The balloon is the default one's shape (a rolled lip, a pinched neck) at a
+small resolution, blown to three times its rest volume and pinched."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from povballoon.deform import squash
+from povballoon.deform.scan import peak_stretch
+from povballoon.output.report import report_rows
+from povballoon.scene.build import FrameBuilder
+from povballoon.storyboard import loads
+
+BOARD = """\
+version: 1
+output: {{width: 64, height: 48, frames: 12, fps: 12}}
+camera: {{location: [0, 1.5, -9], look_at: [0, 1.45, 0], angle: 34}}
+balloons:
+  - id: red
+    axis: {{base: [0, 0.15, 0], direction: [0, 1, 0]}}
+    resolution: {{around: 32, along: 24}}
+    physics: {{model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}}
+    burst_stretch: {burst}
+    keyframes:
+      - {{at: 0.00, points: [[0.075, 0], [0, 0.075], [-0.075, 0], [0, -0.075]], thickness: 0.04}}
+      - {{at: 0.05, points: [[0.045, 0], [0, 0.045], [-0.045, 0], [0, -0.045]], thickness: 0.04}}
+      - {{at: 0.17, points: [[0.08, 0], [0, 0.08], [-0.08, 0], [0, -0.08]], thickness: 0.02}}
+      - {{at: 0.45, points: [[0.33, 0], [0, 0.33], [-0.33, 0], [0, -0.33]]}}
+      - {{at: 0.95, points: [[0.70, 0], [0, 0.70], [-0.70, 0], [0, -0.70]]}}
+      - {{at: 1.50, points: [[0.80, 0], [0, 0.80], [-0.80, 0], [0, -0.80]]}}
+      - {{at: 2.05, points: [[0.62, 0], [0, 0.62], [-0.62, 0], [0, -0.62]]}}
+      - {{at: 2.40, pole: true}}
+timeline:
+  - {{balloon: red, action: inflate, frames: [1, 4], volume: [1, 3]}}
+  - {{balloon: red, action: squash, frames: [5, 8], depth: [0, 0.36],
+     indenter: {{radius: 0.4, direction: [1, 0, -0.7], at: 1.35}}, mirror: true}}
+  - {{balloon: red, action: squash, frames: [9, 12], depth: [0.36, 0],
+     indenter: {{radius: 0.4, direction: [1, 0, -0.7], at: 1.35}}, mirror: true}}
+{more}"""
+
+
+def board(burst="null", more=""):
+    return loads(BOARD.format(burst=burst, more=more))
+
+
+@pytest.fixture(scope="module")
+def pinched():
+    b = board()
+    return b, FrameBuilder(b)
+
+
+def test_the_pinch_raises_the_pressure_and_letting_go_gives_it_back(pinched):
+    """The gas keeps its amount while the fingers press; the pressure rises with every frame
+    in, falls with every frame out, and is back where it was once they have let go."""
+    b, builder = pinched
+    rows = report_rows(b, "red", builder)
+    pressure = np.array([row.pressure for row in rows])
+    volume = np.array([row.volume_ratio for row in rows])
+    np.testing.assert_allclose(volume[4:], 3.0, rtol=1e-6)
+    assert np.all(np.diff(pressure[4:8]) > 0)                  # frames 5..8: in (5 only touches)
+    assert pressure[7] > 1.04 * pressure[3]
+    assert np.all(np.diff(pressure[8:]) < 0)                   # frames 9..12: out
+    assert pressure[11] == pytest.approx(pressure[3], rel=1e-6)
+    np.testing.assert_allclose(builder.skin(b.balloons[0], 12).vertices,
+                               builder.skin(b.balloons[0], 4).vertices, atol=1e-5)
+
+
+def test_the_skin_lies_on_the_fingers_it_touches_and_never_inside(pinched):
+    b, builder = pinched
+    red = b.balloons[0]
+    for frame in (6, 8, 10):
+        x = builder.skin(red, frame).vertices
+        fingers = builder.fingers(frame)
+        assert len(fingers) == 2
+        for _, dent in fingers:
+            distance = np.linalg.norm(x - dent.centre, axis=1)
+            assert distance.min() >= dent.radius * (1.0 - 1e-9)
+            assert np.sum(distance < dent.radius * (1.0 + 1e-9)) >= 3       # and some on it
+
+
+def test_the_membrane_is_pressed_not_dented_kinematically(pinched):
+    """The pressed membrane is not the thesis' kinematic dent of the unpressed membrane: the
+    skin away from the fingers moves too (the pressure rose), and the dent is the solve's."""
+    b, builder = pinched
+    red = b.balloons[0]
+    state = builder.state(red, 8)
+    unpressed = builder.unpressed_skin(red, 8)
+    kinematic = squash(unpressed, builder.dents_at(red, 8))
+    pressed = builder.skin(red, 8)
+    top = pressed.vertices[-1] - unpressed.vertices[-1]          # the top pole, far from the fingers
+    assert np.linalg.norm(top) > 1e-3
+    assert not np.allclose(pressed.vertices, kinematic.vertices, atol=1e-3)
+    assert state.squeeze.depth == pytest.approx(0.36)
+
+
+def test_pressed_frames_are_a_pure_function_of_the_frame(pinched):
+    b, in_order = pinched
+    texts = {f: in_order.frame_pov(f) for f in (7, 10)}
+    jumped = FrameBuilder(b)
+    assert jumped.frame_pov(10) == texts[10]
+    assert jumped.frame_pov(7) == texts[7]
+
+
+def test_a_twist_turns_the_pressed_skin_and_its_fingers():
+    """A twist turns the pressed membrane; each finger drawn turns with the skin at its
+    contact (the twist shears the dent a little: the angle changes across it)."""
+    b = board(more="  - {balloon: red, action: twist, frames: [5, 8], angle: [0, 20]}\n")
+    builder = FrameBuilder(b)
+    red = b.balloons[0]
+    x = builder.skin(red, 8).vertices
+    for (_, drawn), dent in zip(builder.fingers(8), builder.dents_at(red, 8)):
+        assert np.linalg.norm(drawn.centre - dent.centre) > 0.05          # it turned
+        distance = np.linalg.norm(x - drawn.centre, axis=1)
+        assert distance.min() == pytest.approx(dent.radius, rel=0.05)     # and still touches
+
+
+def test_a_pinch_pops_the_balloon_past_its_stretch_limit(pinched):
+    """The stretch the fingers add bursts the balloon while they press."""
+    _, builder = pinched
+    red = builder.storyboard.balloons[0]
+    rest = builder.rest_surface(red)
+    peak = max(peak_stretch(rest, builder.skin(red, f))[0] for f in range(5, 9))
+    blown = max(peak_stretch(rest, builder.skin(red, f))[0] for f in range(1, 5))
+    assert peak > 1.02 * blown
+    limit = 0.5 * (peak + blown)
+    popping = FrameBuilder(board(burst=f"{limit:.6f}"))
+    assert popping.burst(popping.storyboard.balloons[0]).frame in range(5, 9)
