@@ -51,6 +51,7 @@ from povballoon.storyboard import load                                      # no
 
 DEFAULT_SPEC = ROOT / "specs" / "puff.yaml"
 MEMBRANE_SPEC = ROOT / "specs" / "membrane.yaml"
+PRESS_SPEC = ROOT / "specs" / "membrane_squash.yaml"
 STRESS_RESOLUTION = "resolution: {around: 400, along: 250}"
 #: the strategies are compared on every third frame of the default storyboard
 STRATEGY_FRAMES = list(range(1, 49, 3))
@@ -418,7 +419,31 @@ def bench_physics(work: Path, frames: int = 16) -> dict:
           f"sparse factorisations per frame {np.mean(factorisations[2:]):.2f} (modified Newton)")
     print(f"  POV-Ray per frame (final, 1 thread): {parse + trace:.2f} s")
     print(f"  target: solve <= 50% of POV-Ray's CPU per frame: {100 * share:.0f}%  {verdict(share <= 0.5)}")
-    return {"solve": float(np.mean(steady)), "povray": parse + trace, "share": share}
+    press = bench_press(parse + trace)
+    return {"solve": float(np.mean(steady)), "povray": parse + trace, "share": share, "press": press}
+
+
+def bench_press(povray: float, frames: int = 8) -> float:
+    """The fingers' contact solve per frame of specs/membrane_squash.yaml (its pinch's first
+    frames, after the unpressed frames it starts from), beside POV-Ray's CPU per frame."""
+    board = load(PRESS_SPEC)
+    builder = FrameBuilder(board)
+    balloon = board.balloons[0]
+    first = board.timeline[1].first                     # the squash track's first frame
+    builder.membrane_state(balloon, first)              # the unpressed frames 1..first and its touch
+    solver = builder.physics(balloon).press_solver
+    clock = time.process_time
+    times, factorisations = [], []
+    for frame in range(first + 1, first + frames + 1):
+        before, t = solver.factorisations, clock()
+        builder.membrane_state(balloon, frame)
+        times.append(clock() - t)
+        factorisations.append(solver.factorisations - before)
+    print(f"  press (specs/membrane_squash.yaml, frames {first + 1}-{first + frames}: a pinch going in): "
+          f"mean {np.mean(times):.2f} s per frame, max {np.max(times):.2f} s, "
+          f"{np.mean(factorisations):.1f} factorisations per frame; "
+          f"{np.mean(times) / povray:.1f}x POV-Ray's CPU per frame (no target)")
+    return float(np.mean(times))
 
 
 def main() -> int:

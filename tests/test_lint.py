@@ -36,6 +36,16 @@ BESIDE = """\
       - {at: 0.0, points: [[0.5, 2], [0, 2.5], [-0.5, 2], [0, 1.5]], moduli: 2}
       - {at: 1.0, points: [[0.5, 2], [0, 2.5], [-0.5, 2], [0, 1.5]], moduli: 2}
 """
+#: a balloon under membrane physics
+RUBBER = """\
+  - id: rubber
+    resolution: {around: 12, along: 8}
+    physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}
+    keyframes:
+      - {at: 0.0, pole: true}
+      - {at: 0.5, points: [[0.5, 0], [0, 0.5], [-0.5, 0], [0, -0.5]]}
+      - {at: 1.0, pole: true}
+"""
 
 
 def povballoon(*args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -44,7 +54,8 @@ def povballoon(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 def spec(tmp_path: Path, timeline: str) -> Path:
     path = tmp_path / "s.yaml"
-    path.write_text(HEAD + (BESIDE if "aside" in timeline else "") + "timeline:\n" + timeline)
+    path.write_text(HEAD + (BESIDE if "aside" in timeline else "") + (RUBBER if "rubber" in timeline else "")
+                    + "timeline:\n" + timeline)
     return path
 
 
@@ -62,6 +73,13 @@ CASES = {
         "s.yaml:21:16: timeline[0].indenter: warning: the finger's press line misses the skin of balloon "
         "'aside' at frame 1 (the line from [1, 0, 0] through the axis point at 0.5), so nothing is pressed "
         "(expected a line that crosses the balloon)",
+    ),
+    "volume_kept_anyway": (
+        "  - {balloon: rubber, action: squash, frames: [1, 8], depth: [0, 0.2], conserve_volume: false,\n"
+        "     indenter: {radius: 0.3, direction: [1, 0, 0], at: 0.5}}\n",
+        "s.yaml:22:89: timeline[0].conserve_volume: warning: balloon 'rubber' has membrane physics: its gas "
+        "keeps its amount under the finger whatever this says, so `conserve_volume: false` changes nothing "
+        "(expected it left out)",
     ),
     "constant": (
         "  - {balloon: ball, action: puff, frames: [3, 9], pressure: [0.4, 0.4]}\n",

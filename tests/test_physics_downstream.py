@@ -455,7 +455,7 @@ def test_the_page_keeps_a_membranes_thickness_with_its_points(tmp_path):
 
 
 def test_keyframe_keys_the_balloons_law_does_not_read_are_warned_about(tmp_path, capsys):
-    """`moduli` on a membrane balloon (with no fill or squash track, which still read them) and
+    """`moduli` on a membrane balloon (with no fill track, which still reads them) and
     `thickness` on an atan balloon change nothing: a located warning; --strict refuses."""
     from povballoon.cli import main
     from povballoon.scene.lint import lint
@@ -466,7 +466,7 @@ def test_keyframe_keys_the_balloons_law_does_not_read_are_warned_about(tmp_path,
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"{path}:11:89: balloons[0].keyframes[1].moduli: warning: the keyframe's moduli changes "
                    "nothing: balloon 'ball' has membrane physics, which takes its stiffness from "
-                   "physics.shear_modulus, and no fill or squash track (expected a keyframe `thickness` "
+                   "physics.shear_modulus, and no fill track (expected a keyframe `thickness` "
                    "to make the rubber stiffer or softer there)"]
     assert main(["check", "--strict", str(path)]) == 2
     filled = spec(neck=", moduli: [1, 2, 1, 2]", more="  - {balloon: ball, action: fill, frames: [1, 2]}\n")

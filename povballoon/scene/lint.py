@@ -15,7 +15,7 @@ output: they only read the storyboard and the frames the builder would make.
 - a camera key after the storyboard's last frame (the camera never gets there);
 - an ``output.adc_bailout`` above a material's ``reflection`` (that reflection is
   never traced);
-- a keyframe's ``moduli`` on a balloon with membrane physics and no fill or squash
+- a keyframe's ``moduli`` on a balloon with membrane physics and no fill
   track (the membrane reads its stiffness from ``physics``; a keyframe varies
   its ``thickness``), or a
   keyframe's ``thickness`` on a balloon without (only the membrane reads it);
@@ -114,6 +114,16 @@ def press_misses(lint: Lint) -> list[Diagnostic]:
             f"(the line from [{', '.join(fmt(x) for x in ind.direction)}] through the axis point at "
             f"{fmt(ind.at)}), so nothing is pressed (expected a line that crosses the balloon)")))
     return out
+
+
+def volume_kept_anyway(lint: Lint) -> list[Diagnostic]:
+    """``conserve_volume: false`` on a squash of a balloon under membrane physics, whose gas
+    keeps its amount whatever the track says."""
+    return [_warn(track, "conserve_volume", (
+        f"balloon '{balloon.id}' has membrane physics: its gas keeps its amount under the finger "
+        "whatever this says, so `conserve_volume: false` changes nothing (expected it left out)"))
+        for track, balloon in _tracks(lint, SquashTrack)
+        if balloon.physics is not None and not track.conserve_volume]
 
 
 def constant_tracks(lint: Lint) -> list[Diagnostic]:
@@ -247,15 +257,15 @@ def bailout_hides_reflection(lint: Lint) -> list[Diagnostic]:
 
 
 def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
-    """``moduli`` under membrane physics (with no fill or squash track, the only stages that
-    still read them there), ``thickness`` without it: keys nothing of the balloon reads."""
+    """``moduli`` under membrane physics (with no fill track, the only stage that still reads
+    them there: a squash presses the membrane itself), ``thickness`` without it: keys nothing
+    of the balloon reads."""
     out = []
     for balloon in lint.storyboard.balloons:
-        if balloon.physics is not None and any(t.action in ("fill", "squash")
-                                               for t in lint.storyboard.tracks_for(balloon.id)):
+        if balloon.physics is not None and any(t.action == "fill" for t in lint.storyboard.tracks_for(balloon.id)):
             continue
         key, why = (("moduli", "has membrane physics, which takes its stiffness from physics.shear_modulus, "
-                     "and no fill or squash track (expected a keyframe `thickness` to make the rubber "
+                     "and no fill track (expected a keyframe `thickness` to make the rubber "
                      "stiffer or softer there)")
                     if balloon.physics is not None else
                     ("thickness", "has no membrane physics; only the membrane reads a rest thickness "
@@ -267,8 +277,8 @@ def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
     return out
 
 
-CHECKS = (track_after_burst, press_misses, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection,
-          unread_keyframe_keys, join_flow_timing, after_join)
+CHECKS = (track_after_burst, press_misses, volume_kept_anyway, constant_tracks, camera_keys_past_the_end,
+          bailout_hides_reflection, unread_keyframe_keys, join_flow_timing, after_join)
 
 
 def lint(source: Storyboard | FrameBuilder) -> tuple[list[Diagnostic], FrameBuilder | None]:

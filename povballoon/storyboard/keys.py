@@ -578,14 +578,17 @@ class IndenterKeys(Keys, model=Indenter):
 
 
 class SquashKeys(RangedTrackKeys, model=SquashTrack):
-    """A finger presses the balloon; the dent spreads and, with `mirror`, is matched opposite."""
+    """A finger presses the balloon; the dent spreads and, with `mirror`, is matched opposite.
+    On a balloon with `physics` the finger presses the membrane itself (it grips the rubber;
+    the gas keeps its amount and the pressure rises)."""
 
     indenter = Section(IndenterKeys, "The finger.", required=True)
     depth = Pair("How far the finger has pushed past the undeformed skin, at the first and "
                  "last frame (0 is just touching).", item=Number(ge=0), names=("d0", "d1"))
     mirror = Boolean("Press an equal dent on the opposite side (force balance).")
     conserve_volume = Boolean("The rest of the balloon bulges so the air inside keeps its volume "
-                              "(within 2%); false leaves the dents' volume lost, as in the thesis.")
+                              "(within 2%); false leaves the dents' volume lost, as in the thesis. "
+                              "Under `physics` the gas always keeps its amount.")
 
 
 class TwistKeys(RangedTrackKeys, model=TwistTrack):
