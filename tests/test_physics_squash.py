@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from povballoon.deform import squash
-from povballoon.deform.scan import peak_stretch
 from povballoon.output.report import report_rows
 from povballoon.scene.build import FrameBuilder
 from povballoon.storyboard import loads
@@ -121,10 +120,26 @@ def test_a_pinch_pops_the_balloon_past_its_stretch_limit(pinched):
     """The stretch the fingers add bursts the balloon while they press."""
     _, builder = pinched
     red = builder.storyboard.balloons[0]
-    rest = builder.rest_surface(red)
-    peak = max(peak_stretch(rest, builder.skin(red, f))[0] for f in range(5, 9))
-    blown = max(peak_stretch(rest, builder.skin(red, f))[0] for f in range(1, 5))
+    stretch = builder.physics(red).max_stretch                 # what a membrane bursts by
+    peak = max(stretch(builder.membrane_state(red, f)) for f in range(5, 9))
+    blown = max(stretch(builder.membrane_state(red, f)) for f in range(1, 5))
     assert peak > 1.02 * blown
     limit = 0.5 * (peak + blown)
     popping = FrameBuilder(board(burst=f"{limit:.6f}"))
     assert popping.burst(popping.storyboard.balloons[0]).frame in range(5, 9)
+
+
+def test_an_edited_squash_presses_a_carried_membrane_anew(pinched):
+    """The editor hands solved membranes to the next draft (scene/carry.py); a squash edit
+    keeps the unpressed frames but presses them anew, exactly as a fresh builder would."""
+    from povballoon.scene.carry import carry_physics
+
+    b, builder = pinched
+    builder.membrane_state(b.balloons[0], 8)
+    edited = loads(BOARD.format(burst="null", more="").replace("depth: [0, 0.36]", "depth: [0, 0.3]")
+                   .replace("depth: [0.36, 0]", "depth: [0.3, 0]"))
+    draft = FrameBuilder(edited)
+    assert carry_physics(builder, draft) == ["red"]
+    fresh = FrameBuilder(edited)
+    assert draft.frame_pov(8) == fresh.frame_pov(8)
+    assert draft.frame_pov(8) != builder.frame_pov(8)

@@ -122,6 +122,10 @@ class BalloonPhysics:
                                  f"({err}); try smaller volume steps or a softer law") from None
         return self._frames[frame]
 
+    def forget_presses(self) -> None:
+        """Drop the pressed states (a builder taking this membrane over may press it otherwise)."""
+        self._pressed.clear()
+
     def pressed(self, frame: int, unpressed: Callable[[int], Equilibrium],
                 fingers_at: Callable[[int], tuple[tuple[Finger, ...], tuple[Finger, ...]]]) -> Equilibrium:
         """The equilibrium at ``frame`` with its fingers pressed in (module docstring).

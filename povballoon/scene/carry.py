@@ -7,7 +7,8 @@ does not touch what the membrane is made of nor the gas volumes it was solved
 for (a colour, a decal, the camera, a twist or squash track, another balloon,
 more frames) would solve exactly the same frames again, so the new builder
 takes the old builder's :class:`~povballoon.physics.balloon.BalloonPhysics`
-as it is, and goes on solving from where it stopped.
+as it is, and goes on solving from where it stopped (its unpressed frames: the
+frames a squash's fingers press are pressed anew).
 
 Only an exact match is carried: the same rest skin (every array of the swept
 surface equal), the same rest thickness, law and held neck, and for every
@@ -65,6 +66,7 @@ def carry_physics(old: FrameBuilder, new: FrameBuilder) -> list[str]:
             continue
         if any(old.state(was, f).volume != new.state(balloon, f).volume for f in range(1, physics.solved + 1)):
             continue
+        physics.forget_presses()                 # a squash edit presses it otherwise: pressed anew
         new._physics[balloon.id] = physics
         carried.append(balloon.id)
     return carried
