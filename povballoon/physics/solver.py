@@ -197,6 +197,8 @@ class VolumeSolver:
             gv0, b, gb = self._border
             dp = (float(np.dot(gv0, a)) - rp) / gb
             dx = (dp * b - a).reshape(-1, 3)
+            if not fresh:
+                dx = dx * self.free.reshape(-1, 3)          # a press may have pinned more since
             tangent = (b / gb).reshape(-1, 3)
             step, accepted = 1.0, False
             if fresh:
@@ -261,6 +263,7 @@ class VolumeSolver:
                     int(np.ceil(abs(np.log(volume / state.volume)) / np.log1p(MAX_VOLUME_STEP))))
         held = np.full(len(state.x), -1) if state.held is None else state.held.copy()
         x, p, iterations = state.x, state.pressure, 0
+        self._lu = None                  # each press starts afresh: a frame's press is a pure function
         start_volume, pinned = state.volume, self.free[::3] == 0.0
         t, h = 0.0, 1.0 / steps
         with threadpool_limits(limits=1, user_api="blas"):
@@ -296,7 +299,9 @@ class VolumeSolver:
         x = self._take(x, held, fingers, pinned, 0.0)
         try:
             for _ in range(MAX_CONTACT_ROUNDS):
-                self.free, self._lu = base * np.repeat(held < 0, 3), None
+                # the last factorisation stays (modified Newton): held vertices differ from it
+                # in a few rows, the chord steps are masked, and a poor one refactorises
+                self.free = base * np.repeat(held < 0, 3)
                 solved = self.solve(x, p, volume)
                 x, p = solved.x, solved.pressure
                 iterations += solved.iterations
@@ -308,7 +313,7 @@ class VolumeSolver:
                     return Equilibrium(x, p, self.membrane.volume(x), iterations, held=held)
                 held[pulled] = -1
         finally:
-            self.free, self._lu = base, None
+            self.free = base
         raise SolveError(f"the finger's contact did not settle in {MAX_CONTACT_ROUNDS} rounds")
 
     @staticmethod
