@@ -117,6 +117,9 @@ class BalloonPhysics:
             target = volume_at(f) * self.rest_volume
             try:
                 self._frames.append(self.solver.advance(self._frames[-1], target))
+                # only the newest frame's warm-start data (its tangent, the substep states before
+                # it) are read again: an older frame keeps its state alone (about half the memory)
+                self._frames[-2] = replace(self._frames[-2], tangent=None, past=())
             except SolveError as err:
                 raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the membrane solve failed "
                                  f"({err}); try smaller volume steps or a softer law") from None
