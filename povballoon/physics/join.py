@@ -60,7 +60,7 @@ from typing import Callable
 import numpy as np
 
 from ..storyboard.model import InflateTrack, JoinTrack, Storyboard
-from ..storyboard.timeline import balloon_state, progress
+from ..storyboard.timeline import balloon_state, lerp, progress
 from .balloon import BalloonPhysics
 from .solver import Equilibrium, SolveError, VolumeSolver
 
@@ -231,9 +231,8 @@ class Gas:
             first = min(tracks, key=lambda t: t.first, default=None)
             return float(first.volume[0]) if isinstance(first, InflateTrack) else 1.0
         track = max(started, key=lambda t: t.first)
-        if isinstance(track, InflateTrack):       # as the timeline reads it (timeline._lerp)
-            v0, v1 = track.volume
-            return v0 + (v1 - v0) * progress(track, frame)
+        if isinstance(track, InflateTrack):       # as the timeline reads it
+            return lerp(track.volume, progress(track, frame))
         flow = self.flow(track)
         pair = flow.volume_pair((min(frame, track.last) - track.first) / self.storyboard.output.fps)
         return pair[track.balloons.index(balloon_id)] / self.physics_of(balloon_id).rest_volume

@@ -127,6 +127,7 @@ class VolumeSolver:
         self.force_tol, self.max_iterations = force_tol, max_iterations
         n = len(membrane.rest)
         fixed = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
+        self.pinned = fixed                                         # (n,) bool
         self.free = np.repeat(~fixed, 3).astype(np.float64)          # (3n,) 1 free, 0 pinned
         edges = membrane.rest[membrane.faces[:, 1]] - membrane.rest[membrane.faces[:, 0]]
         self.length = float(np.mean(np.linalg.norm(edges, axis=1)))
@@ -264,7 +265,7 @@ class VolumeSolver:
         held = np.full(len(state.x), -1) if state.held is None else state.held.copy()
         x, p, iterations = state.x, state.pressure, 0
         self._lu = None                  # each press starts afresh: a frame's press is a pure function
-        start_volume, pinned = state.volume, self.free[::3] == 0.0
+        start_volume = state.volume
         t, h = 0.0, 1.0 / steps
         with threadpool_limits(limits=1, user_api="blas"):
             while t < 1.0:
@@ -276,7 +277,7 @@ class VolumeSolver:
                     moved[on] = b.centre + (moved[on] - a.centre) * (b.radius / a.radius)
                 # skin the fingers swept over in this step is caught where the step ends, not
                 # where it met them: halve the step while that misplaces it by more than CATCH_DEPTH
-                free = (held < 0) & ~pinned
+                free = (held < 0) & ~self.pinned
                 swept = max((np.max(f.radius - np.linalg.norm(moved[free] - f.centre, axis=1), initial=0.0)
                              for f in now), default=0.0)
                 if swept > CATCH_DEPTH * self.length and h * steps > 1.0 / 64:
@@ -293,10 +294,9 @@ class VolumeSolver:
                 volume: float) -> Equilibrium:
         """Equilibrium at ``volume`` with the fingers where they are: the active-set rounds."""
         base = self.free
-        pinned = base[::3] == 0.0
         iterations = 0
         held = held.copy()
-        x = self._take(x, held, fingers, pinned, 0.0)
+        x = self._take(x, held, fingers, self.pinned, 0.0)
         try:
             for _ in range(MAX_CONTACT_ROUNDS):
                 # the last factorisation stays (modified Newton): held vertices differ from it
@@ -305,10 +305,9 @@ class VolumeSolver:
                 solved = self.solve(x, p, volume)
                 x, p = solved.x, solved.pressure
                 iterations += solved.iterations
-                self.free = base
                 pulled = self._pulled(x, p, held, fingers)
                 before = held.copy()
-                x = self._take(x, held, fingers, pinned, 1e-9)
+                x = self._take(x, held, fingers, self.pinned, 1e-9)
                 if not pulled.any() and np.array_equal(before, held):
                     return Equilibrium(x, p, self.membrane.volume(x), iterations, held=held)
                 held[pulled] = -1

@@ -93,22 +93,16 @@ def track_after_burst(lint: Lint) -> list[Diagnostic]:
 
 
 def press_misses(lint: Lint) -> list[Diagnostic]:
-    """Squash tracks whose finger finds no skin on its press line at the track's first frame."""
-    from ..deform.squash import dents, press_line
-    from ..geometry.sweep import spine_of
-
+    """Squash tracks whose finger finds no skin on its press line at the track's first frame
+    (the builder's own dents of that frame: no dent, no press)."""
     out = []
     for track, balloon in _tracks(lint, SquashTrack):
         builder = lint.builder
         if builder.burst_by(balloon, track.first) is not None:
             continue                                # the burst warning says it already
-        ind = track.indenter
-        skin = builder.unpressed_skin(balloon, track.first)
-        base, direction = press_line(ind.at, balloon.axis.base, balloon.axis.direction,
-                                     spine_of(balloon.axis))
-        found = dents(skin, ind.radius, ind.direction, ind.at, 0.0, track.mirror, base, direction)
-        if found:
+        if builder.dents_at(balloon, track.first):
             continue
+        ind = track.indenter
         out.append(_warn(track, "indenter", (
             f"the finger's press line misses the skin of balloon '{balloon.id}' at frame {track.first} "
             f"(the line from [{', '.join(fmt(x) for x in ind.direction)}] through the axis point at "

@@ -42,7 +42,8 @@ def progress(track: Track, frame: int) -> float:
     return LAWS[track.law](fract)
 
 
-def _lerp(pair: tuple[float, float], t: float) -> float:
+def lerp(pair: tuple[float, float], t: float) -> float:
+    """A track's value pair read at progress t in [0, 1]."""
     return pair[0] + (pair[1] - pair[0]) * t
 
 
@@ -97,18 +98,18 @@ def balloon_state(storyboard: Storyboard, balloon_id: str, frame: int) -> Balloo
     fill = 1.0 if fill_track is None else progress(fill_track, frame)
 
     puff_track = _speaking(by_kind[PuffTrack], frame)
-    pressure = 0.0 if puff_track is None else _lerp(puff_track.pressure, progress(puff_track, frame))
+    pressure = 0.0 if puff_track is None else lerp(puff_track.pressure, progress(puff_track, frame))
 
     inflate_track = _speaking(by_kind[InflateTrack], frame)
-    volume = 1.0 if inflate_track is None else _lerp(inflate_track.volume, progress(inflate_track, frame))
+    volume = 1.0 if inflate_track is None else lerp(inflate_track.volume, progress(inflate_track, frame))
 
     twist_track = _speaking(by_kind[TwistTrack], frame)
-    twist = 0.0 if twist_track is None else _lerp(twist_track.angle, progress(twist_track, frame))
+    twist = 0.0 if twist_track is None else lerp(twist_track.angle, progress(twist_track, frame))
 
     squash_track = _speaking(by_kind[SquashTrack], frame)
     squeeze = None
     if squash_track is not None and squash_track.indenter is not None:
-        squeeze = Squeeze(squash_track.indenter, _lerp(squash_track.depth, progress(squash_track, frame)),
+        squeeze = Squeeze(squash_track.indenter, lerp(squash_track.depth, progress(squash_track, frame)),
                           squash_track.mirror, squash_track)
 
     bursts = by_kind[BurstTrack]
