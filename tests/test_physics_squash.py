@@ -143,3 +143,25 @@ def test_an_edited_squash_presses_a_carried_membrane_anew(pinched):
     fresh = FrameBuilder(edited)
     assert draft.frame_pov(8) == fresh.frame_pov(8)
     assert draft.frame_pov(8) != builder.frame_pov(8)
+
+
+def test_the_frame_being_pressed_is_told_while_it_is_pressed():
+    """The editor's progress reads which frame a press is being solved for (scene/carry.py):
+    each pressed frame in turn while it is solved, nothing once it is done."""
+    from povballoon.scene.carry import pressing_frames
+
+    b = board()
+    builder = FrameBuilder(b)
+    red = b.balloons[0]
+    physics = builder.physics(red)
+    seen = []
+    unpressed = builder.equilibrium
+
+    def spy(balloon, frame):
+        seen.append(pressing_frames(builder).get("red"))
+        return unpressed(balloon, frame)
+    builder.equilibrium = spy
+    builder.membrane_state(red, 7)
+    told = [f for i, f in enumerate(seen) if f is not None and (i == 0 or seen[i - 1] != f)]
+    assert told == [6, 7]                                      # frame 5 only touches: not pressed
+    assert physics.pressing is None and pressing_frames(builder) == {}

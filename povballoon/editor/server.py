@@ -38,7 +38,7 @@ from starlette.routing import Route
 
 from ..errors import PovballoonError
 from ..scene.build import FrameBuilder
-from ..scene.carry import carry_physics, solved_frames
+from ..scene.carry import carry_physics, pressing_frames, solved_frames
 from . import api
 from .document import Document, EditError, InvalidStoryboard, SaveConflict, digest
 
@@ -109,12 +109,17 @@ class Editor:
             return self._builder[1]
 
     def progress(self) -> dict:
-        """How far the current draft's membranes are solved ({balloon id: last frame solved}),
-        read without the lock: the page polls it while a late frame's mesh is being solved."""
+        """How far the current draft's membranes are solved ({balloon id: last frame solved};
+        ``pressing``: the frame a finger's press is being solved for, only while one is), read
+        without the lock: the page polls it while a late frame's mesh is being solved."""
         held = self._builder
         if held is None:
             return {"version": None, "solved": {}}
-        return {"version": held[0], "solved": solved_frames(held[1])}
+        out = {"version": held[0], "solved": solved_frames(held[1])}
+        pressing = pressing_frames(held[1])
+        if pressing:                            # while a finger's press is being solved
+            out["pressing"] = pressing
+        return out
 
     def render_builder(self, frame: int) -> FrameBuilder | None:
         """A frame builder for rendering ``frame`` of the current draft outside the lock: the

@@ -100,6 +100,7 @@ class BalloonPhysics:
                                          force_tol=PRESS_FORCE_TOL, max_iterations=PRESS_MAX_ITERATIONS)
         self._frames: list[Equilibrium] = [self.solver.rest_state()]
         self._pressed: dict[int, Equilibrium] = {}
+        self.pressing: int | None = None     # the frame a finger's press is being solved for, if any
 
     @property
     def rest_volume(self) -> float:
@@ -147,14 +148,18 @@ class BalloonPhysics:
             state, before = self._pressed[first - 1], fingers_at(first - 1)[0]
         else:
             state, before = unpressed(first), fingers_at(first)[1]
-        for f in reversed(run):
-            fingers = fingers_at(f)[0]
-            try:
-                state = self.press_solver.press(state, before, fingers, unpressed(f).volume)
-            except SolveError as err:
-                raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the finger's press on the membrane "
-                                 f"failed ({err}); try a shallower or slower squash") from None
-            self._pressed[f], before = state, fingers
+        try:
+            for f in reversed(run):
+                fingers = fingers_at(f)[0]
+                self.pressing = f
+                try:
+                    state = self.press_solver.press(state, before, fingers, unpressed(f).volume)
+                except SolveError as err:
+                    raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the finger's press on the "
+                                     f"membrane failed ({err}); try a shallower or slower squash") from None
+                self._pressed[f], before = state, fingers
+        finally:
+            self.pressing = None
         return state
 
     def skin(self, equilibrium: Equilibrium) -> Surface:

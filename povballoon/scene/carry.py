@@ -50,6 +50,17 @@ def solved_frames(builder: FrameBuilder) -> dict[str, int]:
     return {b.id: builder._physics[b.id].solved for b in builder.storyboard.balloons if b.id in builder._physics}
 
 
+def pressing_frames(builder: FrameBuilder) -> dict[str, int]:
+    """{balloon id: the frame a finger's press is being solved for}, for the membranes of
+    ``builder`` pressing right now (read while the press runs: for the page's progress)."""
+    out = {}
+    for b in builder.storyboard.balloons:
+        physics = builder._physics.get(b.id)
+        if physics is not None and physics.pressing is not None:
+            out[b.id] = physics.pressing
+    return out
+
+
 def carry_physics(old: FrameBuilder, new: FrameBuilder) -> list[str]:
     """Give ``new`` the solved membranes of ``old`` it would solve again exactly; returns
     the ids of the balloons carried."""

@@ -420,8 +420,11 @@ async function requestMesh() {
     const p = await call("GET", "/api/progress");
     if (!p.ok || !meshBusy) return;
     const behind = Object.entries(p.data.solved).filter(([, n]) => n < asked);
+    const pressing = Object.entries(p.data.pressing || {});
     if (behind.length)
       $("mesh-info").textContent = "solving " + behind.map(([id, n]) => `${id}: frame ${n}/${asked}`).join(", ") + "…";
+    else if (pressing.length)
+      $("mesh-info").textContent = "pressing " + pressing.map(([id, f]) => `${id}: frame ${f}/${asked}`).join(", ") + "…";
   }, 700);
   const r = await call("GET", `/api/mesh?frame=${ui.frame}`);
   clearInterval(poll);
