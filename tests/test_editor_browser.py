@@ -142,12 +142,21 @@ def test_click_the_curve_to_add_a_point_then_delete_it(session):
     assert session.page.locator("#problems li").count() == 0
 
 
+def reloaded(session) -> None:
+    """The page back on the file as it is on disk."""
+    session.page.click("#reload")
+    session.settle()
+
+
+def keyframes_of(session) -> list[dict]:
+    return session.state()["values"]["balloons"][0]["keyframes"]
+
+
 def test_keyframe_operations_and_their_undoing_give_back_the_same_bytes(session, spec):
     page = session.page
-    page.click("#reload")
-    session.settle()
+    reloaded(session)
     before = spec.read_bytes()
-    kfs = lambda: session.state()["values"]["balloons"][0]["keyframes"]  # noqa: E731
+    kfs = lambda: keyframes_of(session)  # noqa: E731
     original = kfs()
     select_keyframe(session, 7)                                # the pole at the top
     page.uncheck("#kf-pole")
@@ -218,6 +227,86 @@ def test_an_outside_edit_reloads_the_page(session, spec):
         "() => (window.editorUI.state.values.balloons[0].keyframes[6].at === 2.1)", timeout=10_000)
     assert "changed on disk: reloaded" in session.page.text_content("#banner")
     assert session.page.text_content("#status") == "saved"
+
+
+def set_field(page, selector: str, value) -> None:
+    page.fill(selector, str(value))
+    page.dispatch_event(selector, "change")
+
+
+def test_undo_of_ten_mixed_edits_gives_back_the_file_byte_for_byte(session, spec):
+    page = session.page
+    reloaded(session)
+    original = spec.read_bytes()
+    kfs = lambda: keyframes_of(session)  # noqa: E731
+    assert page.is_disabled("#undo") or session.state()["undo"] == "reload from disk"
+
+    def done(n):
+        session.settle()
+        assert session.page.locator("#problems li").count() == 0, n
+
+    select_keyframe(session, 5)                                     # 1. drag a point (one step)
+    x, y = kfs()[5]["points"][0]
+    session.drag(session.screen_of(x, y), session.screen_of(x + 0.1, y + 0.1), steps=10)
+    done(1)
+    assert page.get_attribute("#undo", "title") == "Undo: move point 0 (Ctrl-Z)"
+    page.mouse.click(*session.screen_of(0.0, 0.8))                  # 2. one point's modulus
+    page.wait_for_function("() => window.editorUI.point === 1")
+    set_field(page, "#pt-mod", 2.7)
+    done(2)
+    select_keyframe(session, 4)
+    set_field(page, "#kf-mod", 3.3)                                 # 3. all points' modulus
+    done(3)
+    set_field(page, "#kf-at", 0.9)                                  # 4. a keyframe's at
+    done(4)
+    page.click("#kf-add")                                           # 5. a keyframe added
+    done(5)
+    select_keyframe(session, 2)
+    page.click("#kf-del")                                           # 6. a keyframe removed
+    done(6)
+    select_keyframe(session, 2)                                     # 7. a point added on the curve
+    sec = session.state()["sections"][0][2]
+    page.mouse.click(*session.screen_of(*sec["curve"][len(sec["curve"]) // 8]))
+    done(7)
+    select_keyframe(session, 3)                                     # 8. a point deleted
+    page.mouse.click(*session.screen_of(0.0, -0.7))
+    page.wait_for_function("() => window.editorUI.point === 3")
+    page.keyboard.press("Delete")
+    done(8)
+    n = len(kfs())
+    select_keyframe(session, n - 1)                                 # 9. the top pole made a section
+    page.uncheck("#kf-pole")
+    done(9)
+    page.evaluate("() => { const c = document.getElementById('b-color'); c.value = '#3366cc';"
+                  " c.dispatchEvent(new Event('change', {bubbles: true})); }")     # 10. the colour
+    done(10)
+    assert session.state()["values"]["balloons"][0]["material"]["color"] == [0.2, 0.4, 0.8]
+    page.click("#save")
+    page.wait_for_function("() => document.getElementById('status').textContent === 'saved'")
+    edited = spec.read_bytes()
+    assert edited != original
+
+    page.mouse.click(5, 740)                                        # out of any field
+    for i in range(10):                                             # queued one after the other
+        page.keyboard.press("Control+z")
+    session.settle()
+    assert page.is_disabled("#undo") or session.state()["undo"] == "reload from disk"
+    assert page.text_content("#status") == "unsaved edits"
+    page.click("#save")
+    page.wait_for_function("() => document.getElementById('status').textContent === 'saved'")
+    assert spec.read_bytes() == original
+
+    for i in range(10):                                             # and redo, both spellings
+        page.keyboard.press("Control+Shift+z" if i % 2 else "Control+y")
+    session.settle()
+    assert page.is_disabled("#redo")
+    page.click("#save")
+    page.wait_for_function("() => document.getElementById('status').textContent === 'saved'")
+    assert spec.read_bytes() == edited
+    spec.write_bytes(original)
+    page.click("#reload")
+    session.settle()
+    assert session.errors == []
 
 
 def test_screenshot(session, tmp_path):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from povballoon.editor.document import (Document, EditError, InvalidStoryboard, SaveConflict,
+from povballoon.editor.document import (Document, EditError, History, InvalidStoryboard, SaveConflict,
                                         format_number)
 from povballoon.storyboard import load
 
@@ -179,3 +179,56 @@ def test_bad_edits_are_errors():
                {"op": "set", "path": KF + [0, "at"], "value": float("nan")}):
         with pytest.raises(EditError):
             doc.apply([op])
+
+
+def test_history_gives_back_every_text_exactly_and_a_drag_is_one_step():
+    doc = Document.read(SPECS / "puff.yaml")
+    history = History()
+    texts = [doc.text]
+    edits = [
+        ([{"op": "set", "path": KF + [4, "points", 0], "value": [0.75, 0.01]}], "drag", "g1"),
+        ([{"op": "set", "path": KF + [4, "points", 0], "value": [0.8, 0.02]}], "drag", "g1"),
+        ([{"op": "set", "path": KF + [5, "moduli", 1], "value": 2.5}], "modulus", None),
+        ([{"op": "insert", "path": KF + [5, "points", 1], "value": [0.6, 0.6]},
+          {"op": "insert", "path": KF + [5, "moduli", 1], "value": 2.1}], "add point", None),
+        ([{"op": "delete", "path": KF + [2]}], "delete keyframe", None),
+        ([{"op": "set", "path": ["balloons", 0, "material", "color"], "value": [0.2, 0.4, 0.8]}], "colour", None),
+        ([{"op": "set", "path": ["scene", "floor", "height"], "value": 0}], "floor", None),
+        ([{"op": "set", "path": ["timeline", 0, "frames", 1], "value": 40}], "track end", None),
+    ]
+    for ops, label, group in edits:
+        new = doc.apply(ops)
+        history.record(doc, new, label, group)
+        doc = new
+        if group is None or texts[-1] == texts[0]:
+            texts.append(doc.text)
+        else:
+            texts[-1] = doc.text                  # the second move of the drag: the same step
+    assert "0.80, 0.02" not in texts[0] and len(history) == len(texts) - 1 == 7
+    assert history.undo_label == "track end" and history.redo_label is None
+    for expected in reversed(texts[:-1]):
+        doc = history.undo(doc)
+        assert doc.text == expected
+    assert history.undo(doc) is None and doc.text == Document.read(SPECS / "puff.yaml").text
+    for expected in texts[1:]:
+        doc = history.redo(doc)
+        assert doc.text == expected
+    assert history.redo(doc) is None
+    assert doc.problems() == []
+
+
+def test_history_a_gesture_back_where_it_began_leaves_no_step_and_a_new_edit_drops_redo():
+    doc = Document.read(SPECS / "puff.yaml")
+    history = History()
+    moved = doc.apply([{"op": "set", "path": KF + [4, "at"], "value": 0.9}])
+    history.record(doc, moved, "at", "g1")
+    back = moved.apply([{"op": "set", "path": KF + [4, "at"], "value": 0.95}])
+    history.record(moved, back, "at", "g1")
+    assert len(history) == 0 and back.text == doc.text      # 0.95 is spelled as it was: no step
+    history.record(doc, moved, "at", None)
+    assert history.undo(moved).text == doc.text and history.redo_label == "at"
+    other = doc.apply([{"op": "set", "path": KF + [3, "at"], "value": 0.4}])
+    history.record(doc, other, "at 3", "g1")                 # an old group after an undo: a new step
+    assert history.redo_label is None and len(history) == 1
+    history.record(other, other, "nothing", None)
+    assert len(history) == 1

@@ -230,6 +230,38 @@ def test_outside_edit_is_seen_and_never_overwritten(client, spec):
     assert client.get("/api/disk").json()["changed"] is False
 
 
+def test_undo_and_redo_are_steps_of_the_draft_and_a_reload_is_one_too(client, spec):
+    original = spec.read_text()
+    at = {"op": "set", "path": KF + [4, "at"], "value": 0.96}
+    for x in (0.9, 1.0, 1.1):                                   # one gesture: one step
+        state = client.post("/api/edit", json={"ops": [{"op": "set", "path": KF + [5, "points", 0],
+                                                        "value": [x, 0]}], "label": "move point 0",
+                                               "group": "g7"}).json()
+    state = client.post("/api/edit", json={"ops": [at], "label": "keyframe at"}).json()
+    assert (state["undo"], state["redo"]) == ("keyframe at", None)
+    state = client.post("/api/undo", json={"version": state["version"]}).json()
+    assert (state["undo"], state["redo"]) == ("move point 0", "keyframe at")
+    assert state["values"]["balloons"][0]["keyframes"][5]["points"][0] == [1.1, 0]
+    state = client.post("/api/undo", json={}).json()
+    assert state["dirty"] is False and state["undo"] is None
+    nothing = client.post("/api/undo", json={})
+    assert nothing.status_code == 409 and nothing.json()["error"] == "nothing to undo"
+    client.post("/api/redo", json={})
+    state = client.post("/api/redo", json={}).json()
+    assert state["values"]["balloons"][0]["keyframes"][4]["at"] == 0.96 and state["redo"] is None
+    assert client.post("/api/redo", json={"version": "0" * 64}).status_code == 409
+    client.post("/api/save", json={})
+    spec.write_text(spec.read_text().replace("title: 紅氣球", "title: 藍氣球"))   # an outside edit
+    state = client.post("/api/reload", json={}).json()
+    assert state["undo"] == "reload from disk" and state["dirty"] is False
+    state = client.post("/api/undo", json={}).json()           # back to the draft before the reload
+    assert state["values"]["title"] == "紅氣球" and state["dirty"] is True
+    for _ in range(2):
+        client.post("/api/undo", json={})
+    client.post("/api/save", json={})                          # saved over the outside edit, knowingly
+    assert spec.read_text() == original
+
+
 def test_stale_version_is_refused(client):
     r = client.post("/api/edit", json={"version": "0" * 64,
                                        "ops": [{"op": "set", "path": KF + [4, "at"], "value": 0.96}]})

@@ -19,6 +19,10 @@ storyboard loader itself, so the editor's errors are the compiler's errors.
     doc = doc.apply([{"op": "set", "path": [...], "value": 0.3}])   # a new Document
     doc.problems()          # [] or the loader's located diagnostics
     doc.save(path, expected_digest)      # atomic; refuses an invalid draft or an outside edit
+
+Undo and redo keep whole texts (:class:`History`), not inverse edits: a value
+set back is not always spelled as it was (``0.70`` would come back ``0.7``), a
+text restored is, byte for byte.
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
@@ -39,7 +43,7 @@ from ..storyboard.load import check_text
 from ..storyboard.model import Storyboard
 from ..storyboard.yamlloc import MAX_BYTES, YMap, YScalar, YSeq
 
-__all__ = ["Document", "EditError", "SaveConflict", "InvalidStoryboard", "digest", "format_number"]
+__all__ = ["Document", "History", "EditError", "SaveConflict", "InvalidStoryboard", "digest", "format_number"]
 
 #: decimals kept of a number the page sends (a dragged point): 1e-4 of a scene unit
 DECIMALS = 4
@@ -235,11 +239,31 @@ class Document:
     def _set(self, path: list, value) -> list[Splice]:
         if not path:
             raise EditError("the whole storyboard cannot be replaced by an edit")
+        missing = self._missing_mapping(path)
+        if missing is not None:              # material.color on a balloon without material:
+            nested = value                   # the whole missing branch is added as one key
+            for key in reversed(path[missing + 1:]):
+                nested = {key: nested}
+            path, value = path[:missing + 1], nested
         parent = self._node(path[:-1])
         if (isinstance(parent, MappingNode) and isinstance(path[-1], str)
                 and _key_index(parent, path[-1]) is None and not _has_merge(parent)):
             return self._add_key(parent, path, value)
         return _replacement(self._node(path), self._value_at(path), value, self.text)
+
+    def _missing_mapping(self, path: list) -> int | None:
+        """The index of the first key of ``path`` that its (existing) mapping lacks, when that
+        is not the last step and every step after it is a key too; else None."""
+        node = self._graph
+        for j, step in enumerate(path[:-1]):
+            if (isinstance(node, MappingNode) and isinstance(step, str)
+                    and _key_index(node, step) is None and not _has_merge(node)):
+                return j if all(isinstance(s, str) for s in path[j:]) else None
+            try:
+                node = _child(node, step, path)
+            except EditError:
+                return None
+        return None
 
     def _add_key(self, mapping: MappingNode, path: list, value) -> list[Splice]:
         """A key the mapping does not have yet, appended (flow) or on a new line (block)."""
@@ -435,3 +459,72 @@ def _spliced(text: str, splices: list[Splice]) -> str:
     for start, end, new in sorted(splices, key=lambda s: s[0], reverse=True):
         text = text[:start] + new + text[end:]
     return text
+
+
+@dataclass
+class _Step:
+    before: Document            # the draft before the step (undo gives it back)
+    label: str                  # what the step did, as the page names it ("move point 1")
+    group: str | None           # edits of one gesture (a drag) are one step
+
+
+@dataclass
+class History:
+    """Undo and redo over whole drafts, exact on the text (the document's bytes come back).
+
+    ``record(before, after, label, group)`` after every change of the draft; consecutive
+    records of the same ``group`` (the moves of one drag) make one step, and a gesture
+    that ends where it began leaves none.  ``undo(current)`` / ``redo(current)`` return
+    the draft to show, or None when there is nothing to undo / redo.  At most ``limit``
+    steps are kept (the oldest are forgotten).
+    """
+
+    limit: int = 500
+    _past: list[_Step] = field(default_factory=list)
+    _future: list[_Step] = field(default_factory=list)
+    _open: str | None = None            # the group the newest step may still grow by
+
+    def record(self, before: Document, after: Document, label: str, group: str | None = None) -> None:
+        if group is not None and group == self._open and self._past:
+            self._future.clear()
+            if self._past[-1].before.data == after.data:   # dragged back where it started
+                self._past.pop()
+                self._open = None
+            return
+        if before.data == after.data:
+            return
+        self._past.append(_Step(_bare(before), label, group))
+        del self._past[:-self.limit]
+        self._future.clear()
+        self._open = group
+
+    def undo(self, current: Document) -> Document | None:
+        return self._move(self._past, self._future, current)
+
+    def redo(self, current: Document) -> Document | None:
+        return self._move(self._future, self._past, current)
+
+    def _move(self, source: list[_Step], target: list[_Step], current: Document) -> Document | None:
+        self._open = None                 # a gesture after an undo is a step of its own
+        if not source:
+            return None
+        step = source.pop()
+        target.append(_Step(_bare(current), step.label, step.group))
+        return step.before
+
+    @property
+    def undo_label(self) -> str | None:
+        return self._past[-1].label if self._past else None
+
+    @property
+    def redo_label(self) -> str | None:
+        return self._future[-1].label if self._future else None
+
+    def __len__(self) -> int:
+        return len(self._past)
+
+
+def _bare(doc: Document) -> Document:
+    """The same text without its cached parse (a history of 500 drafts holds texts, not
+    500 validated storyboards)."""
+    return Document(doc.text, doc.file, doc.bom, doc.base)

@@ -40,7 +40,7 @@ from ..errors import PovballoonError
 from ..scene.build import FrameBuilder
 from ..scene.carry import carry_physics, pressing_frames, solved_frames
 from . import api
-from .document import Document, EditError, InvalidStoryboard, SaveConflict, digest
+from .document import Document, EditError, History, InvalidStoryboard, SaveConflict, digest
 
 __all__ = ["Editor", "make_app", "serve", "MAX_BODY", "TOKEN_HEADER", "TOKEN_COOKIE"]
 
@@ -70,6 +70,7 @@ class Editor:
 
     ``loaded`` is the digest of the file as last read or saved: a save is refused
     when the file on disk no longer has it (an outside edit is never overwritten).
+    ``history``: undo and redo of the draft (a reload from disk is a step too).
     """
 
     path: Path
@@ -79,6 +80,7 @@ class Editor:
     loaded: str = field(init=False)
     lock: threading.RLock = field(default_factory=threading.RLock)
     render_lock: threading.Lock = field(default_factory=threading.Lock)
+    history: History = field(default_factory=History)
     _builder: tuple[str, FrameBuilder] | None = None
 
     def __post_init__(self) -> None:
@@ -86,8 +88,26 @@ class Editor:
 
     def reload(self) -> None:
         with self.lock:
+            before = getattr(self, "draft", None)
             self.draft = Document.read(self.path, self.file)
             self.loaded = self.draft.digest
+            if before is not None:
+                self.history.record(before, self.draft, "reload from disk")
+
+    def change(self, draft: Document, label: str, group: str | None = None) -> None:
+        """Make ``draft`` the current draft, as one undoable step."""
+        with self.lock:
+            self.history.record(self.draft, draft, label, group)
+            self.draft = draft
+
+    def step(self, back: bool) -> bool:
+        """Undo (``back``) or redo one step; False when there is none."""
+        with self.lock:
+            draft = (self.history.undo if back else self.history.redo)(self.draft)
+            if draft is None:
+                return False
+            self.draft = draft
+            return True
 
     def disk_digest(self) -> str | None:
         try:
@@ -145,6 +165,8 @@ class Editor:
                 "version": doc.digest,
                 "loaded": self.loaded,
                 "dirty": doc.digest != self.loaded,
+                "undo": self.history.undo_label,
+                "redo": self.history.redo_label,
                 "problems": [{"where": str(d.loc), "line": d.loc.line, "col": d.loc.col,
                               "path": d.path, "message": d.message, "text": str(d)}
                              for d in doc.problems()],
@@ -220,11 +242,30 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
                     return _problem(409, "the draft changed since the page read it; reload",
                                     state=editor.state())
                 try:
-                    editor.draft = editor.draft.apply(ops)
+                    draft = editor.draft.apply(ops)
                 except EditError as err:
                     return _problem(400, str(err))
+                label, group = body.get("label"), body.get("group")
+                editor.change(draft, label if isinstance(label, str) else "edit",
+                              group if isinstance(group, str) else None)
                 return JSONResponse(editor.state(full=False))
         return await run_in_threadpool(work)
+
+    def stepper(back: bool):
+        async def step(request: Request) -> Response:
+            body = await _json_body(request)
+
+            def work():
+                with editor.lock:
+                    if body.get("version") not in (None, editor.draft.digest):
+                        return _problem(409, "the draft changed since the page read it; reload",
+                                        state=editor.state())
+                    if not editor.step(back):
+                        return _problem(409, f"nothing to {'undo' if back else 'redo'}",
+                                        state=editor.state(full=False))
+                    return JSONResponse(editor.state(full=False))
+            return await run_in_threadpool(work)
+        return step
 
     async def save(request: Request) -> Response:
         body = await _json_body(request)
@@ -328,6 +369,8 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
         Route("/api/disk", disk),
         Route("/api/edit", edit, methods=["POST"]),
         Route("/api/curve", curve, methods=["POST"]),
+        Route("/api/undo", stepper(True), methods=["POST"]),
+        Route("/api/redo", stepper(False), methods=["POST"]),
         Route("/api/save", save, methods=["POST"]),
         Route("/api/reload", reload, methods=["POST"]),
         Route("/api/mesh", mesh),

@@ -28,27 +28,39 @@ async function call(method, url, body) {
 
 const round4 = (x) => Math.round(x * 1e4) / 1e4;
 
-// --- edits: one request in flight; a newer drag of the same point replaces the queued one
-let inFlight = false, queued = [];
-function edit(ops, coalesceKey) {
-  if (coalesceKey) queued = queued.filter((q) => q.key !== coalesceKey);
-  queued.push({ ops, key: coalesceKey, t0: performance.now() });
+// --- edits: one request in flight; a newer drag of the same point replaces the queued one.
+// Every request is one undoable step on the server (whole texts, so undo is exact);
+// the moves of one gesture share a group and are one step.
+let inFlight = false, queued = [], gesture = 0;
+const newGroup = () => `g${++gesture}`;
+function edit(ops, label, opts = {}) {
+  const key = opts.key;
+  if (key) queued = queued.filter((q) => q.key !== key);
+  queued.push({ ops, key, label: label || "edit", group: opts.group || null, t0: performance.now() });
   pump();
 }
+// undo / redo go through the same queue, so they apply after the edits sent before them
+function step(kind) { queued.push({ kind, t0: performance.now() }); pump(); }
 async function pump() {
   if (inFlight || !queued.length) return;
   inFlight = true;
-  const batch = queued; queued = [];
-  const ops = batch.flatMap((q) => q.ops);
-  const r = await call("POST", "/api/edit", { ops, version: ui.state.version });
+  const head = queued.shift();
+  let r;
+  if (head.kind) {
+    r = await call("POST", `/api/${head.kind}`, { version: ui.state.version });
+  } else {
+    r = await call("POST", "/api/edit", { ops: head.ops, version: ui.state.version,
+                                          label: head.label, group: head.group });
+  }
   inFlight = false;
   if (r.ok) {
     setState(r.data, true);
-    ui.stats.edits.push(performance.now() - batch[0].t0);
-    requestMesh();
+    if (!head.kind) ui.stats.edits.push(performance.now() - head.t0);
+    if (!queued.length) requestMesh();          // no mesh for a draft about to be replaced
   } else {
-    if (r.data && r.data.state) setState(r.data.state, false);
-    banner(`edit refused: ${r.data.error || r.status}`);
+    if (r.data && r.data.state) setState(r.data.state, !!head.kind);
+    if (!(head.kind && r.status === 409 && /^nothing to/.test(r.data.error || "")))
+      banner(`${head.kind || "edit"} refused: ${r.data.error || r.status}`);
   }
   pump();
 }
@@ -92,6 +104,12 @@ function render() {
   st.textContent = s.problems.length ? `${s.problems.length} problem(s): not saveable`
     : s.dirty ? "unsaved edits" : "saved";
   $("save").disabled = false;
+  for (const kind of ["undo", "redo"]) {
+    const b = $(kind), what = s[kind];
+    b.disabled = !what;
+    b.title = what ? `${kind === "undo" ? "Undo" : "Redo"}: ${what} (${kind === "undo" ? "Ctrl-Z" : "Ctrl-Shift-Z"})`
+      : `nothing to ${kind}`;
+  }
   const sel = $("balloon");
   const ids = ((s.values || {}).balloons || []).map((b) => b.id);
   if (sel.options.length !== ids.length || [...sel.options].some((o, i) => o.textContent !== ids[i])) {
@@ -110,6 +128,14 @@ function problemsOfKeyframe(k) {
   return ui.state.problems.filter((p) => p.path === prefix || p.path.startsWith(prefix + ".") || p.path.startsWith(prefix + "["));
 }
 
+// a field's value as the storyboard says it (typing() compares against it)
+function show(id, value) {
+  const el = typeof id === "string" ? $(id) : id;
+  if (document.activeElement === el && el.value !== el.dataset.shown) return;   // being typed in
+  el.value = value;
+  el.dataset.shown = el.value;
+}
+
 function renderKeyframes() {
   const ol = $("keyframes");
   ol.innerHTML = "";
@@ -123,20 +149,28 @@ function renderKeyframes() {
     ol.appendChild(li);
   });
   const k = kf();
-  $("kf-at").value = k.at ?? "";
+  show("kf-at", k.at ?? "");
   $("kf-pole").checked = !!k.pole;
   const last = keyframes().length - 1;
   $("kf-pole").disabled = !(ui.keyframe === 0 || ui.keyframe === last);
-  $("kf-mod").value = Array.isArray(k.moduli) ? "" : (k.moduli ?? "");
+  show("kf-mod", Array.isArray(k.moduli) ? "" : (k.moduli ?? ""));
   $("kf-mod").placeholder = Array.isArray(k.moduli) ? "per point" : "";
+  const physics = !!balloonValues().physics;
+  document.querySelectorAll(".physics-only").forEach((el) => { el.hidden = !physics; });
+  show("kf-thick", Array.isArray(k.thickness) ? "" : (k.thickness ?? ""));
+  $("kf-thick").placeholder = Array.isArray(k.thickness) ? "per point" : "";
+  const color = (balloonValues().material || {}).color;
+  if (Array.isArray(color) && color.length === 3 && document.activeElement !== $("b-color")) show("b-color", hex(color));
   const pts = points();
   if (ui.point !== null && pts) {
     const p = pts[ui.point];
     $("point-info").textContent = `point ${ui.point}: (${p[0]}, ${p[1]})`;
-    $("pt-mod").value = modulusOf(k, ui.point) ?? "";
+    show("pt-mod", modulusOf(k, ui.point) ?? "");
+    show("pt-thick", perPointValue("thickness", k, ui.point) ?? "");
   } else {
     $("point-info").textContent = "click a point to select it; click the curve to add one";
-    $("pt-mod").value = "";
+    show("pt-mod", "");
+    show("pt-thick", "");
   }
 }
 
@@ -253,14 +287,14 @@ function startDrag(e, i) {
   // the circles are redrawn whenever the server answers, so the drag is followed on
   // the window, and the dragged point drawn where the pointer is, not where the last answer was
   const path = [...kfPath(), "points", i];
-  ui.drag = { keyframe: ui.keyframe, index: i, value: points()[i].slice() };
+  ui.drag = { keyframe: ui.keyframe, index: i, value: points()[i].slice(), group: newGroup() };
   const move = (ev) => {
     const [x, y] = svgPoint(ev);
     ui.drag.value = [round4(x), round4(y)];
     ui.drag.t0 = performance.now();
     drawPoints();
     dragCurve();
-    edit([{ op: "set", path, value: ui.drag.value }], JSON.stringify(path));
+    edit([{ op: "set", path, value: ui.drag.value }], `move point ${i}`, { key: JSON.stringify(path), group: ui.drag.group });
   };
   const up = () => {
     window.removeEventListener("pointermove", move);
@@ -313,7 +347,7 @@ $("curve-hit").addEventListener("pointerdown", (e) => {
     ops.push({ op: "insert", path: [...kfPath(), key, at], value: m });
   }
   ui.point = at;
-  edit(ops);
+  edit(ops, `add point ${at}`);
 });
 
 function deletePoint() {
@@ -322,39 +356,76 @@ function deletePoint() {
   const ops = [{ op: "delete", path: [...kfPath(), "points", ui.point] }];
   for (const key of PER_POINT)
     if (Array.isArray(kf()[key])) ops.push({ op: "delete", path: [...kfPath(), key, ui.point] });
+  edit(ops, `delete point ${ui.point}`);
   ui.point = null;
-  edit(ops);
 }
 $("pt-del").onclick = deletePoint;
+// a field being typed in (its text differs from what the page last showed in it) keeps
+// Ctrl-Z for its own text; anywhere else Ctrl-Z undoes the last edit of the storyboard
+function typing(target) {
+  if (!target || !["INPUT", "TEXTAREA"].includes(target.tagName) || ["checkbox", "color", "range"].includes(target.type)) return false;
+  return target.value !== (target.dataset.shown ?? target.value);
+}
 document.addEventListener("keydown", (e) => {
-  if ((e.key === "Delete" || e.key === "Backspace") && e.target.tagName !== "INPUT") deletePoint();
+  const k = e.key.toLowerCase();
+  if ((e.ctrlKey || e.metaKey) && !e.altKey && (k === "z" || k === "y")) {
+    if (typing(e.target)) return;
+    e.preventDefault();
+    if (e.target.blur && e.target.tagName === "INPUT") e.target.blur();
+    step(k === "y" || e.shiftKey ? "redo" : "undo");
+    return;
+  }
+  if ((e.key === "Delete" || e.key === "Backspace") && !["INPUT", "SELECT", "TEXTAREA"].includes(e.target.tagName)) deletePoint();
 });
+// a changed field's text is committed: it is what the storyboard now says
+document.addEventListener("change", (e) => { if (e.target.tagName === "INPUT") e.target.dataset.shown = e.target.value; }, true);
+$("undo").onclick = () => step("undo");
+$("redo").onclick = () => step("redo");
 
-$("pt-mod").addEventListener("change", () => {
-  const v = parseFloat($("pt-mod").value), pts = points(), k = kf();
-  if (ui.point === null || !pts || !isFinite(v)) return;
-  const list = Array.isArray(k.moduli) ? k.moduli.slice() : pts.map(() => k.moduli);
-  list[ui.point] = v;
-  edit([{ op: "set", path: [...kfPath(), "moduli"], value: list }]);
-});
-$("kf-mod").addEventListener("change", () => {
-  const v = parseFloat($("kf-mod").value);
-  if (isFinite(v)) edit([{ op: "set", path: [...kfPath(), "moduli"], value: v }]);
+// a per-point value (moduli, thickness): one number for the section becomes a list when one
+// point gets its own; "all points" makes it one number again
+function perPointValue(key, k, i) {
+  const v = k[key];
+  return Array.isArray(v) ? v[i] : v;
+}
+function setPointValue(key, field, noun) {
+  $(field).addEventListener("change", () => {
+    const v = parseFloat($(field).value), pts = points(), k = kf();
+    if (ui.point === null || !pts || !isFinite(v)) return;
+    const list = Array.isArray(k[key]) ? k[key].slice() : pts.map(() => k[key] ?? v);
+    list[ui.point] = v;
+    edit([{ op: "set", path: [...kfPath(), key], value: list }], `${noun} of point ${ui.point}`);
+  });
+}
+function setSectionValue(key, field, noun) {
+  $(field).addEventListener("change", () => {
+    const v = parseFloat($(field).value);
+    if (isFinite(v)) edit([{ op: "set", path: [...kfPath(), key], value: v }], `${noun} of all points`);
+  });
+}
+setPointValue("moduli", "pt-mod", "modulus");
+setSectionValue("moduli", "kf-mod", "moduli");
+setPointValue("thickness", "pt-thick", "thickness");
+setSectionValue("thickness", "kf-thick", "thickness");
+const hex = (c) => "#" + c.map((x) => Math.round(Math.max(0, Math.min(1, x)) * 255).toString(16).padStart(2, "0")).join("");
+$("b-color").addEventListener("change", () => {
+  const h = $("b-color").value, rgb = [1, 3, 5].map((i) => round4(parseInt(h.slice(i, i + 2), 16) / 255));
+  edit([{ op: "set", path: ["balloons", ui.balloon, "material", "color"], value: rgb }], "balloon colour");
 });
 $("kf-at").addEventListener("change", () => {
   const v = parseFloat($("kf-at").value);
-  if (isFinite(v)) edit([{ op: "set", path: [...kfPath(), "at"], value: v }]);
+  if (isFinite(v)) edit([{ op: "set", path: [...kfPath(), "at"], value: v }], "keyframe at");
 });
 $("kf-pole").addEventListener("change", () => {
   const k = kf(), m = Array.isArray(k.moduli) ? k.moduli[0] : k.moduli;
   const h = Array.isArray(k.thickness) ? k.thickness[0] : k.thickness;   // one number: a pole has one
   if ($("kf-pole").checked) {
-    edit([{ op: "set", path: kfPath(), value: { at: k.at, pole: true, moduli: m, thickness: h } }]);
+    edit([{ op: "set", path: kfPath(), value: { at: k.at, pole: true, moduli: m, thickness: h } }], "make a pole");
   } else {
     const nb = keyframes()[ui.keyframe === 0 ? 1 : ui.keyframe - 1];
     const r = Array.isArray(nb && nb.points) ? Math.max(...nb.points.map((p) => Math.hypot(p[0], p[1]))) * 0.5 : 0.1;
     const q = round4(r);
-    edit([{ op: "set", path: kfPath(), value: { at: k.at, points: [[q, 0], [0, q], [-q, 0], [0, -q]], moduli: m, thickness: h } }]);
+    edit([{ op: "set", path: kfPath(), value: { at: k.at, points: [[q, 0], [0, q], [-q, 0], [0, -q]], moduli: m, thickness: h } }], "pole to section");
   }
 });
 $("kf-add").onclick = () => {
@@ -366,13 +437,13 @@ $("kf-add").onclick = () => {
   const value = { at: round4((a.at + b.at) / 2), points: src.points.map((p) => p.slice()), moduli: src.moduli,
                   thickness: src.thickness };
   ui.keyframe = i + 1;
-  edit([{ op: "insert", path: ["balloons", ui.balloon, "keyframes", i + 1], value }]);
+  edit([{ op: "insert", path: ["balloons", ui.balloon, "keyframes", i + 1], value }], "add keyframe");
 };
 $("kf-del").onclick = () => {
   const path = kfPath();
   ui.keyframe = Math.max(0, ui.keyframe - 1);              // the one before stays selected
   ui.point = null;
-  edit([{ op: "delete", path }]);
+  edit([{ op: "delete", path }], "delete keyframe");
 };
 $("balloon").onchange = () => { ui.balloon = +$("balloon").value; ui.keyframe = 0; ui.point = null; view.set = false; render(); requestMesh(); };
 
