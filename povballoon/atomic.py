@@ -15,6 +15,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from .errors import FolderBusy
+
 #: the process umask, read once (mkstemp creates files 0600; finished files get
 #: the usual 0666 & ~umask, like any file the user's programs write)
 _UMASK = os.umask(0)
@@ -94,10 +96,6 @@ def write_if_changed(path: Path, data: bytes) -> bool:
 #: (``.NAME.XXXX.tmp``), POV-Ray's partial PNGs and animation-mode batch files
 LEFTOVER_PATTERNS = (".*.tmp", ".*.partial.png", ".batch_*")
 LOCK_NAME = ".povballoon.lock"
-
-
-class FolderBusy(Exception):
-    """Another povballoon process is writing to the folder."""
 
 
 @contextlib.contextmanager

@@ -1,4 +1,4 @@
-"""Command line (MISSION section 7).
+"""The command line (docs/contract.md#command-line).
 
     povballoon check SPEC.yaml [--strict]
     povballoon compile SPEC.yaml -o DIR
@@ -26,13 +26,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from .errors import PovballoonError, RenderError, StoryboardError, one_line
+from .errors import PovballoonError, RenderError, StoryboardError, UsageError, one_line
 
-
-class UsageError(PovballoonError):
-    """A bad command-line argument (exit 2, like argparse)."""
-
-    exit_code = 2
+__all__ = ["UsageError", "build_parser", "main", "parse_frames"]
 
 
 _FRAME_NUMBER = re.compile(r"[0-9]{1,9}\Z")
@@ -355,7 +351,8 @@ def main(argv: list[str] | None = None) -> int:
         print(err, file=sys.stderr)
         return err.exit_code
     except PovballoonError as err:
-        text = f"povballoon: {err}"
+        # a located error is a diagnostic (FILE:LINE:COL: key.path: ...), the rest are prefixed
+        text = str(err) if err.loc is not None else f"povballoon: {err}"
         # a RenderError is its message, then POV-Ray's own lines; anything else is one line
         lines = text.split("\n") if isinstance(err, RenderError) else [text]
         print("\n".join(one_line(line) for line in lines), file=sys.stderr)

@@ -1,8 +1,29 @@
-"""The small exception tree of povballoon.
+"""The one exception tree of povballoon.
 
-Every error a user can cause is a :class:`StoryboardError` (bad input) or a
-:class:`RenderError` (POV-Ray missing or failing).  The CLI catches both once,
-prints their messages and exits; nothing below the CLI prints or exits.
+Every error a user can cause is a :class:`PovballoonError`; the CLI catches it
+once, prints its message (never a traceback) and exits with its
+``exit_code``.  Nothing below the CLI prints or exits.  The tree::
+
+    PovballoonError            exit 1   base; may carry a location (``loc``, ``path``)
+    ├── StoryboardError        exit 2   bad input: located diagnostics, collected, raised once
+    │   └── InvalidStoryboard  exit 2   the editor's draft does not load (not saved)
+    ├── UsageError             exit 2   a bad command-line argument
+    │   └── BurstError         exit 2   an intact skin asked of a burst balloon
+    ├── RenderError            exit 1   POV-Ray missing, or failing on a frame
+    │   ├── FarmError          exit 2   the Dask cluster cannot be used
+    │   └── FolderBusy         exit 1   another run is writing to the output folder
+    ├── SolveError             exit 1   the membrane's Newton iteration did not converge
+    ├── EditError              exit 2   an edit the editor cannot apply to the text
+    ├── SaveConflict           exit 1   the file changed on disk since the editor read it
+    ├── FontNotFound           exit 1   no usable CJK font on this machine
+    └── SvgError               exit 2   an SVG file that gives no section
+
+Any of them may say where in a storyboard it arose: ``loc`` (FILE:LINE:COL)
+and ``path`` (``balloons[0].keyframes[2]``), given when raised or added on the
+way up by :meth:`PovballoonError.located`; a located error prints as a
+diagnostic, ``FILE:LINE:COL: key.path: message``.  The classes are defined
+here only (``tests/test_layout.py`` checks it); the modules that raise them
+import them from here.
 """
 
 from __future__ import annotations
@@ -52,9 +73,34 @@ def one_line(text: str) -> str:
 
 
 class PovballoonError(Exception):
-    """Base of every error the CLI reports without a traceback."""
+    """Base of every error the CLI reports without a traceback.
+
+    ``message`` is what is wrong; ``loc`` and ``path``, when known, where in the
+    storyboard (then ``str()`` is ``FILE:LINE:COL: key.path: message``).
+    """
 
     exit_code = 1
+
+    def __init__(self, message: str = "", *, loc: Loc | None = None, path: str = ""):
+        self.message = str(message)
+        self.loc = loc
+        self.path = path
+        super().__init__(self.message)
+
+    def located(self, loc: Loc, path: str = "") -> "PovballoonError":
+        """This error placed at ``loc``/``path`` unless it already has a place (the
+        innermost raiser knows best); returns ``self``, for ``raise err.located(...)``."""
+        if self.loc is None:
+            self.loc, self.path = loc, path
+        return self
+
+    def diagnostic(self) -> Diagnostic | None:
+        """The error as a located diagnostic (None while it has no location)."""
+        return None if self.loc is None else Diagnostic(self.loc, self.path, self.message)
+
+    def __str__(self) -> str:
+        d = self.diagnostic()
+        return self.message if d is None else str(d)
 
 
 class StoryboardError(PovballoonError):
@@ -73,6 +119,24 @@ class StoryboardError(PovballoonError):
     @classmethod
     def at(cls, loc: Loc, path: str, message: str) -> "StoryboardError":
         return cls([Diagnostic(loc, path, message)])
+
+    def diagnostic(self) -> Diagnostic | None:
+        return None                      # the message is the diagnostics already
+
+
+class InvalidStoryboard(StoryboardError):
+    """The editor's draft does not load: it is not saved."""
+
+
+class UsageError(PovballoonError):
+    """A bad command-line argument (exit 2, like argparse)."""
+
+    exit_code = 2
+
+
+class BurstError(UsageError):
+    """An intact skin was asked of a balloon that has burst (e.g. ``export-mesh``
+    at or after its burst frame): a user error, reported without a traceback."""
 
 
 class RenderError(PovballoonError):
@@ -95,8 +159,44 @@ class RenderError(PovballoonError):
         super().__init__(head + body)
 
 
-class BurstError(PovballoonError):
-    """An intact skin was asked of a balloon that has burst (e.g. ``export-mesh``
-    at or after its burst frame): a user error, reported without a traceback."""
+class FarmError(RenderError):
+    """The cluster cannot be used (Dask missing, no workers, mixed POV-Ray versions)."""
 
     exit_code = 2
+
+
+class FolderBusy(RenderError):
+    """Another povballoon process is writing to the output folder."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        super().__init__(f"another povballoon run is writing to {folder} "
+                         "(wait for it to finish, or choose another -o folder)")
+
+
+class SolveError(PovballoonError):
+    """The membrane's Newton iteration did not converge (reported without a traceback)."""
+
+
+class EditError(PovballoonError):
+    """An edit that cannot be applied to this text (bad path, a merged key, ...)."""
+
+    exit_code = 2
+
+
+class SaveConflict(PovballoonError):
+    """The file changed on disk since the editor read it: it is not overwritten."""
+
+
+class FontNotFound(PovballoonError):
+    """No usable CJK font on this system (the message says how to get one)."""
+
+
+class SvgError(PovballoonError):
+    """Why an SVG file gives no section; ``position`` (line, column) in the SVG where known."""
+
+    exit_code = 2
+
+    def __init__(self, message: str, position: tuple[int, int] = (1, 1)):
+        super().__init__(message)
+        self.position = position

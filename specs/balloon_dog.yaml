@@ -1,6 +1,7 @@
 # A balloon dog: nine modelling balloons on curved spines, each squeezed nearly
 # shut at its joints by `pinch` keyframes, so the sections between become lobes
-# (MISSION 9.3; the keyframes were laid out by lobe: pinch, shoulder, body, shoulder, pinch).
+# (`pinch` in docs/reference.md; the keyframes were laid out by lobe: pinch, shoulder,
+# body, shoulder, pinch).
 # The dog is blown up a little more (the stiff pinches stay shut while the lobes fill).
 version: 1
 title: balloon dog

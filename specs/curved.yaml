@@ -1,4 +1,4 @@
-# A curved balloon (MISSION 9.3): a long balloon swept along a spine that bends
+# A curved balloon (docs/contract.md#curved-spines): a long balloon swept along a spine that bends
 # in space, with a star-shaped middle section drawn in an SVG file; it is blown
 # up, twisted about its curved spine and pressed by a finger across the local
 # tangent.

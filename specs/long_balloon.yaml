@@ -1,5 +1,5 @@
 # A long balloon (a closed Gent tube, 9.6 radii long) inflated by volume
-# (MISSION 9.2, issue 12): after the hard first breath the pressure peaks, a
+# (docs/contract.md#membrane-physics, issue 12): after the hard first breath the pressure peaks, a
 # bulge forms at the slightly thinner band in the middle, and further gas
 # lengthens the bulged part at a nearly constant pressure — the propagating
 # bulge Kyriakides & Chang filmed on latex tubes.

@@ -1,4 +1,4 @@
-# Membrane physics (MISSION 9.2): the default red balloon as real rubber.
+# Membrane physics (docs/contract.md#membrane-physics): the default red balloon as real rubber.
 # Its swept shape is the stress-free rest shape; an inflate track pushes gas in
 # (the enclosed volume, times the rest volume) and the pressure comes out of the
 # equilibrium of a neo-Hookean skin.  The neck is four times thicker than the

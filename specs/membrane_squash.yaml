@@ -1,4 +1,4 @@
-# Membrane physics under a finger (MISSION 9.2): the default balloon blown up
+# Membrane physics under a finger (docs/contract.md#membrane-physics): the default balloon blown up
 # as real rubber (specs/membrane.yaml), then pinched between two fingers.  The
 # fingers press the membrane itself: they grip the rubber they touch, the gas
 # keeps its amount, and the pressure rises as they go in (`povballoon report

@@ -1,4 +1,4 @@
-# A camera move round a balloon being blown up (MISSION 9.3: camera.keys).
+# A camera move round a balloon being blown up (camera.keys, docs/contract.md#camera-keys).
 # The camera circles the balloon once, rising a little, and zooms in as the
 # balloon grows; at each key frame it stands exactly at the key, between them
 # location, look_at and angle follow C2 splines through the keys.

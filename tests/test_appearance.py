@@ -9,7 +9,7 @@ import pytest
 
 from appearance_scenes import balloon, storyboard
 from povballoon.look import appearance as A
-from povballoon.scene.emit import linear_from_srgb
+from povballoon.look.color import linear_from_srgb, scene_color, srgb_from_linear
 from povballoon.scene.build import FrameBuilder
 from povballoon.geometry.surface import Surface, triangulate
 
@@ -128,7 +128,7 @@ def test_quantise_gives_thicker_skin_geometric_levels_above_the_thin_ones():
 
 
 def test_thin_skin_is_lighter_and_clearer():
-    c = linear_from_srgb((0.85, 0.05, 0.1))
+    c = scene_color((0.85, 0.05, 0.1))
     thick = A.skin_rgbft(c, 0.3, 0.0, 1.0, 1.0)
     thin = A.skin_rgbft(c, 0.3, 0.0, 0.4, 1.0)
     assert thick[:3] == pytest.approx(c) and thick[3] == pytest.approx(0.3)
@@ -137,7 +137,7 @@ def test_thin_skin_is_lighter_and_clearer():
 
 
 def test_skin_is_clearest_face_on_and_opaque_at_the_silhouette():
-    c = linear_from_srgb((0.85, 0.05, 0.1))
+    c = scene_color((0.85, 0.05, 0.1))
     entries = A.skin_pigment(c, 0.85, 0.0, 1.0, silhouette=1.0)
     values = [v for v, _ in entries]
     assert values == sorted(values) and values[0] == 0.0 and values[-1] == 1.0
@@ -152,7 +152,7 @@ def test_skin_is_clearest_face_on_and_opaque_at_the_silhouette():
 
 
 def test_no_view_dependence_gives_a_plain_colour():
-    c = linear_from_srgb((0.2, 0.4, 0.9))
+    c = scene_color((0.2, 0.4, 0.9))
     assert len(A.skin_pigment(c, 0.5, 0.0, 1.0, silhouette=0.0)) == 1
     assert len(A.skin_pigment(c, 0.0, 0.0, 0.5, silhouette=1.0)) == 1   # opaque: nothing to see through
 
@@ -198,7 +198,7 @@ def test_blended_palette_holds_only_used_textures_and_corners_index_it():
     thickness = np.linspace(1.0, 0.3, len(s.vertices))
     material = SimpleNamespace(color=(0.85, 0.05, 0.1), filter=0.3, transmit=0.0)
     params = A.ThinningParams(levels=8, blend=True)   # per-corner textures
-    app = A.skin_appearance(material, [region(v=(0.0, 0.5))], mesh, thickness, params, linear_from_srgb)
+    app = A.skin_appearance(material, [region(v=(0.0, 0.5))], mesh, thickness, params)
     assert app.corner_textures.shape == mesh.faces.shape
     assert app.corner_textures.min() == 0 and app.corner_textures.max() == len(app.textures) - 1
     keys = [(t.region, t.decal, t.level) for t in app.textures]
@@ -216,7 +216,7 @@ def test_decal_layer_only_on_faces_near_the_decal():
     material = SimpleNamespace(color=(0.85, 0.05, 0.1), filter=0.3, transmit=0.0)
     decal = SimpleNamespace(u=(0.1, 0.3), v=(0.4, 0.6))
     app = A.skin_appearance(material, (), mesh, np.ones(len(mesh.vertices)), A.ThinningParams(),
-                            linear_from_srgb, decal=decal)
+                            decal=decal)
     with_decal = np.array([t.decal for t in app.textures])[app.corner_textures[:, 0]]
     corners = mesh.uv[mesh.uv_faces]
     centre_in = ((corners[..., 0].mean(1) > 0.1) & (corners[..., 0].mean(1) < 0.3)
@@ -239,7 +239,7 @@ def test_by_default_each_face_wears_the_texture_of_its_corners_mean_level_gh14()
     mesh = triangulate(s)
     thickness = np.linspace(1.0, 0.3, len(s.vertices))
     material = SimpleNamespace(color=(0.85, 0.05, 0.1), filter=0.3, transmit=0.0)
-    app = A.skin_appearance(material, [], mesh, thickness, A.ThinningParams(levels=8), linear_from_srgb)
+    app = A.skin_appearance(material, [], mesh, thickness, A.ThinningParams(levels=8))
     assert np.all(app.corner_textures == app.corner_textures[:, :1])          # one texture per face
     level, _ = A.quantise(thickness, 8)
     tex = np.array([t.level for t in app.textures])[app.corner_textures[:, 0]]
@@ -247,9 +247,22 @@ def test_by_default_each_face_wears_the_texture_of_its_corners_mean_level_gh14()
     assert len({(t.region, t.level) for t in app.textures}) == len(app.textures)
 
 
-def test_vertex_areas_sum_to_three_times_the_surface_area_of_a_sphere():
+def test_vertex_areas_sum_to_the_surface_area_of_a_sphere():
     s = sphere()
     faces = triangulate(s).faces
     a, b, c = (s.vertices[faces[:, k]] for k in range(3))
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()
-    np.testing.assert_allclose(A.vertex_areas(s).sum(), 3 * area, rtol=1e-12)
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    np.testing.assert_allclose(A.skin_areas(s).sum(), area.sum(), rtol=1e-12)
+    # each vertex gets a third of every triangle around it
+    expected = sum(np.bincount(faces[:, k], area / 3, len(s.vertices)) for k in range(3))
+    np.testing.assert_allclose(A.skin_areas(s), expected, rtol=1e-12)
+
+
+def test_the_colour_transform_is_srgb_both_ways():
+    srgb = np.linspace(0, 1, 101)
+    linear = linear_from_srgb(srgb)
+    assert linear[0] == 0 and linear[-1] == pytest.approx(1) and np.all(np.diff(linear) > 0)
+    assert linear_from_srgb(0.5) == pytest.approx(0.214041, abs=1e-6)      # IEC 61966-2-1
+    assert linear_from_srgb(0.04) == pytest.approx(0.04 / 12.92)            # the linear toe
+    np.testing.assert_allclose(srgb_from_linear(linear), srgb, atol=1e-12)
+    assert scene_color((1, 0.5, 0)) == (1.0, 0.214041, 0.0)

@@ -1,4 +1,5 @@
-"""Incremental rendering: unchanged frames are not rendered twice (MISSION section 5)."""
+"""Incremental rendering: unchanged frames are not rendered twice
+(docs/contract.md#output-and-determinism)."""
 
 from __future__ import annotations
 

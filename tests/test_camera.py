@@ -1,4 +1,4 @@
-"""Camera keys (MISSION 9.3): exact at the keys, C2 between them, in each frame's .pov."""
+"""Camera keys (docs/contract.md#camera-keys): exact at the keys, C2 between them, in each frame's .pov."""
 
 from __future__ import annotations
 

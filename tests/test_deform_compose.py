@@ -1,4 +1,5 @@
-"""FrameBuilder.skin composes fill -> puff -> twist -> squash (MISSION section 6), then burst;
+"""FrameBuilder.skin composes fill -> puff -> twist -> squash, then burst
+(docs/contract.md#the-order-of-deformations);
 every deformed skin stays a watertight, outward, genus-0 mesh; the specs do what they say."""
 
 from pathlib import Path

@@ -18,6 +18,7 @@ from povballoon.scene import emit
 from povballoon.scene import povtext
 from povballoon.scene.build import FrameBuilder
 from povballoon.look.textures import ASSET_NAME
+from povballoon.look.color import scene_color
 
 DECAL = {"text": "生日快樂", "color": [1, 0.85, 0.2], "u": [0.1, 0.4], "v": [0.35, 0.65]}
 CAPTION = {"text": {"content": "模擬氣球\n吹氣變形", "color": [0.1, 0.1, 0.1], "paper": [0.95, 0.93, 0.88]}}
@@ -134,7 +135,7 @@ def test_every_material_key_reaches_the_scene(tmp_path):
     for needle in ("phong 0.75", "phong_size 33", "specular 0.375", "roughness 0.0625",
                    "reflection { 0.0875 }", "ior 1.25"):
         assert needle in text, needle
-    r, g, b = emit.linear_from_srgb(mat["color"])
+    r, g, b = scene_color(mat["color"])
     assert f"color rgbft <{povtext.scalar(r)}, {povtext.scalar(g)}, {povtext.scalar(b)}, 0.25, 0.125>" in text
 
 

@@ -206,7 +206,7 @@ def balloon(g: Gen, bid) -> dict:
     kfs = keyframes(g)
     b = {"id": bid, "keyframes": kfs,
          "resolution": {"around": g(st.integers(3, 14)), "along": g(st.integers(max(2, len(kfs)), 12))}}
-    if draw(st.integers(0, 3)) == 0:           # a curved spine (MISSION 9.3), sane or wild
+    if draw(st.integers(0, 3)) == 0:           # a curved spine (docs/contract.md), sane or wild
         n = draw(st.integers(2, 5))
         b["axis"] = {"points": g(st.lists(st.lists(st.floats(-3, 3), min_size=3, max_size=3),
                                           min_size=n, max_size=n),

@@ -57,7 +57,7 @@ def sphere(around=96, along=72, axis=Axis(), n_latitudes=7, points=8) -> Balloon
 
 
 def mission_example(around=96, along=72) -> Balloon:
-    """MISSION section 6's balloon: an open neck at 0.0, a pole at 2.3."""
+    """The balloon of docs/contract.md#storyboard-contract-v1: an open neck at 0.0, a pole at 2.3."""
     keyframes = (
         section(0.0, diamond(0.06), 4.0),
         section(0.3, diamond(0.15), 3.0),

@@ -21,7 +21,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "povballoon"
 #: arrays out) that the loader's own section checks use, so it comes before
 #: the storyboard; pipeline.py and cli.py compose the stages.
 STAGES: list[tuple[str, ...]] = [
-    ("errors", "atomic", "progress"),
+    ("errors", "atomic", "progress", "digests"),
     ("geometry",),
     ("storyboard",),
     ("deform",),
@@ -105,3 +105,40 @@ def test_readme_tree_names_every_stage():
     tree = readme.split("<!-- layout -->")[1]
     missing = [name for name in RANK if (PACKAGE / name).is_dir() and f"{name}/" not in tree]
     assert not missing, f"README's layout tree lacks {missing}"
+
+
+
+def _exception_classes(path: Path, known: set[str] = frozenset()) -> list[tuple[int, str]]:
+    """(line, name) of every public class in ``path`` deriving from an exception: a base
+    named ``...Error`` / ``...Exception`` or one of ``known``."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+            bases = [ast.unparse(b).rsplit(".", 1)[-1] for b in node.bases]
+            if any(b.endswith(("Error", "Exception")) or b in known for b in bases):
+                out.append((node.lineno, node.name))
+    return out
+
+
+def test_one_exception_tree_in_errors():
+    """Every error a user can see is defined in errors.py, one tree under PovballoonError;
+    private control-flow signals (``_Stop``) may live where they are raised."""
+    from povballoon import errors
+
+    errors_py = PACKAGE / "errors.py"
+    tree = {name for _, name in _exception_classes(errors_py)}
+    tree |= {name for _, name in _exception_classes(errors_py, tree)}
+    assert {"StoryboardError", "RenderError", "SolveError", "UsageError", "FolderBusy"} <= tree
+    for name in tree:
+        assert issubclass(getattr(errors, name), errors.PovballoonError), name
+    elsewhere = [f"{p.relative_to(PACKAGE.parent)}:{line}: class {name}"
+                 for p in python_files() if p != errors_py
+                 for line, name in _exception_classes(p, tree)]
+    assert not elsewhere, "define exceptions in povballoon/errors.py:\n" + "\n".join(elsewhere)
+
+
+def test_the_exception_check_sees_a_class_outside_errors(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("class Oops(ValueError):\n    pass\nclass Busy(SolveError):\n    pass\n"
+                   "class _Signal(Exception):\n    pass\n")
+    assert _exception_classes(bad, {"SolveError"}) == [(1, "Oops"), (3, "Busy")]

@@ -1,4 +1,5 @@
-"""Warnings (MISSION 9.5): located `warning:` lines on stderr, exit 0; `--strict` makes them errors.
+"""Warnings: located `warning:` lines on stderr, exit 0; `--strict` makes them errors
+(docs/contract.md#warnings).
 
 One test per kind of warning, each with the exact line, and a check that a
 warning never changes what is written.

@@ -1,4 +1,4 @@
-"""Curved spines (MISSION 9.3): the spline by arc length, rotation-minimising frames,
+"""Curved spines (docs/contract.md#curved-spines): the spline by arc length, rotation-minimising frames,
 the sweep along them, every deformation on them, and the fold checks."""
 
 from __future__ import annotations

@@ -102,7 +102,7 @@ def test_bezier_controls_satisfy_thesis_eq_4_3(points):
     # with k_i = h_{i-1} / h_i = |A_{i-1}| / |A_i| (thesis 4.2.2).  Substituting
     # D_{i-1} = A_{i-1} - B_{i-1} - k_i B_i and D_i = A_i - B_i - k_{i+1} B_{i+1}:
     #   B_{i-1} + 2 k_i (k_i + 1) B_i + k_i^2 k_{i+1} B_{i+1} = A_{i-1} + k_i^2 A_i   (eq. 4-3)
-    # — MISSION's transcription exactly, read with the thesis' control *vectors*
+    # — docs/contract.md#shape's transcription exactly, read with the thesis' control *vectors*
     # (A_i the chord P_{i+1} - P_i, B_i = B-point - P_i) and span i from P_i to P_{i+1}.
     b, c = bezier_controls(points)
     a_vec, b_vec, c_vec, k = thesis_vectors(points, b, c)

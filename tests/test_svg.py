@@ -1,4 +1,4 @@
-"""Sections from SVG files (MISSION 9.3) and the pinch keyframe."""
+"""Sections from SVG files (docs/contract.md#svg-sections) and the pinch keyframe."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Deformation stage: a smooth skin and a timeline state in, a deformed skin out.
 
-Deformations compose in a fixed order (MISSION section 6): fill, puff, twist,
-squash, then burst.  Every one is a pure function of arrays (shapes in the
+Deformations compose in a fixed order, fill, puff, twist, squash, then burst
+(docs/contract.md#the-order-of-deformations).  Every one is a pure function of arrays (shapes in the
 docstrings) returning a new :class:`~povballoon.geometry.surface.Surface` of
 the same grid — except the burst, which turns the skin into flying shreds.
 """

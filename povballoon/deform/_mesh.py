@@ -13,17 +13,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..geometry.checks import triangle_areas, volume
+from ..geometry.checks import volume
 from ..geometry.surface import Surface, grid_faces
 
 if TYPE_CHECKING:        # scipy.sparse is imported where it is used (start-up time)
     import scipy.sparse
-
-
-def unit(v: np.ndarray) -> np.ndarray:
-    """``v / |v|`` along the last axis; zero vectors stay zero."""
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(length > 0, length, 1.0)
 
 
 @functools.lru_cache(maxsize=16)
@@ -55,13 +49,6 @@ def edges_of(surface: Surface) -> np.ndarray:
 def surface_volume(surface: Surface) -> float:
     """Enclosed volume of a skin (signed, > 0 for the outward orientation)."""
     return volume(surface.vertices, faces_of(surface))
-
-
-def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """A third of the area of every incident triangle, per vertex: (n,) float."""
-    third = triangle_areas(vertices, faces) / 3.0
-    n = len(vertices)
-    return sum(np.bincount(faces[:, k], third, n) for k in range(3))
 
 
 def edge_graph(vertices: np.ndarray, edges: np.ndarray) -> scipy.sparse.csr_matrix:

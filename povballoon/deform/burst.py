@@ -37,8 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.checks import triangle_areas
-from ..geometry.surface import Surface, vertex_normals
-from ._mesh import faces_of, unit
+from ..geometry.surface import Surface, unit, vertex_normals
+from ._mesh import faces_of
 
 #: pieces per unit of skin area (scene units^2), and the fewest pieces of any balloon
 PIECES_PER_AREA = 4.0

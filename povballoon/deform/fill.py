@@ -38,8 +38,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.surface import Surface
-from ._mesh import axial_coordinates, unit
+from ..geometry.surface import Surface, unit
+from ._mesh import axial_coordinates
 
 #: radial shrink of the softest skin at fill 0 (fraction of its distance from the axis)
 SHRINK = 0.26

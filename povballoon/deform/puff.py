@@ -14,12 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.surface import Surface, cross3
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(length > 0, length, 1.0)
+from ..geometry.surface import Surface, cross3, unit
 
 
 def four_neighbour_normals(surface: Surface) -> np.ndarray:
@@ -46,7 +41,7 @@ def four_neighbour_normals(surface: Surface) -> np.ndarray:
     top_fan = rings[-1] - poles[1]
     n_base = np.cross(np.roll(base_fan, -1, axis=0), base_fan).sum(axis=0)
     n_top = np.cross(top_fan, np.roll(top_fan, -1, axis=0)).sum(axis=0)
-    return _unit(np.concatenate([n_base[None], n.reshape(-1, 3), n_top[None]]))
+    return unit(np.concatenate([n_base[None], n.reshape(-1, 3), n_top[None]]))
 
 
 def puff_offsets(surface: Surface, pressure: float, gain: float = 1.0) -> np.ndarray:

@@ -1,6 +1,6 @@
 """When a balloon bursts: an explicit ``burst`` track, or the stretch limit (thesis 3.2.1).
 
-MISSION section 6: "at ``frame`` (or on its own, in the first frame where the
+docs/contract.md#burst: "at ``frame`` (or on its own, in the first frame where the
 local linear stretch — current over rest length of the skin around a point,
 rest being the smooth unpressurised shape — exceeds ``burst_stretch``) the
 balloon bursts; from then on no intact balloon is drawn."

@@ -54,8 +54,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.checks import volume
-from ..geometry.surface import Surface
-from ._mesh import edge_graph, edges_of, faces_of, ray_hits, surface_volume, vertex_areas
+from ..geometry.surface import Surface, vertex_areas
+from ._mesh import edge_graph, edges_of, faces_of, ray_hits, surface_volume
 from .puff import four_neighbour_normals
 
 #: kernel support of the force spread, times the indenter radius
@@ -106,8 +106,8 @@ def press_direction(direction, axis_direction) -> np.ndarray:
 def press_line(at: float, base, axis_direction, spine=None) -> tuple[np.ndarray, np.ndarray]:
     """(base, unit direction) of the straight line :func:`dents` measures ``at`` along:
     the axis itself, or on a curved spine the tangent line at arc length ``at``,
-    placed so that base + at * direction is the spine point there (MISSION 9.3:
-    the finger comes from across the local tangent)."""
+    placed so that base + at * direction is the spine point there (the finger comes
+    from across the local tangent: docs/contract.md#curved-spines)."""
     if spine is None:
         d = np.asarray(axis_direction, dtype=np.float64)
         return np.asarray(base, dtype=np.float64), d / np.linalg.norm(d)

@@ -3,7 +3,7 @@
 A skin point at axial fraction s — 0 at the first keyframe section, 1 at the
 last, by distance along the axis between them — turns about the axis by
 
-    phi(s) = s * angle,                                     (MISSION section 6)
+    phi(s) = s * angle,                                     (docs/contract.md#twist)
 
 so the base end stays put and the top end turns by the whole ``angle``.  An
 end keyframe that is a pole is itself the end (s measured from the pole); the
@@ -13,7 +13,7 @@ rotation is taken point by point (a twist field of space restricted to the
 skin), so a ring that is not quite planar (after fill or puff) still turns as
 one piece, and the poles, on the axis, stay on it.
 
-On a curved spine (MISSION 9.3) s is the arc length at which the sweep put
+On a curved spine (docs/contract.md#curved-spines) s is the arc length at which the sweep put
 the point (``Surface.spine_s``), and each point turns about the spine's local
 tangent at that arc length (:func:`twist_on_spine`).
 

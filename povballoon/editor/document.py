@@ -27,7 +27,6 @@ text restored is, byte for byte.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -38,7 +37,8 @@ import yaml
 from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 
 from ..atomic import write_atomic
-from ..errors import Diagnostic, PovballoonError
+from ..digests import digest
+from ..errors import Diagnostic, EditError, InvalidStoryboard, SaveConflict
 from ..storyboard.load import check_text
 from ..storyboard.model import Storyboard
 from ..storyboard.yamlloc import MAX_BYTES, YMap, YScalar, YSeq
@@ -47,28 +47,6 @@ __all__ = ["Document", "History", "EditError", "SaveConflict", "InvalidStoryboar
 
 #: decimals kept of a number the page sends (a dragged point): 1e-4 of a scene unit
 DECIMALS = 4
-
-
-class EditError(PovballoonError):
-    """An edit that cannot be applied to this text (bad path, a merged key, ...)."""
-
-    exit_code = 2
-
-
-class SaveConflict(PovballoonError):
-    """The file changed on disk since the editor read it: it is not overwritten."""
-
-
-class InvalidStoryboard(PovballoonError):
-    """The draft does not load: it is not saved."""
-
-    def __init__(self, diagnostics: list[Diagnostic]):
-        self.diagnostics = diagnostics
-        super().__init__("\n".join(str(d) for d in diagnostics))
-
-
-def digest(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
 
 
 def format_number(value: float) -> str:

@@ -1,7 +1,7 @@
 """The editor's local server: Starlette on uvicorn, bound to 127.0.0.1 only.
 
-It is a server like any other (STYLE.md: "a local server is still a server"),
-guarded as Jupyter's is:
+It is a server like any other ("a local server is still a server",
+docs/contract.md#editor), guarded as Jupyter's is:
 
 * a random per-run token on every request — ``?token=``, the
   ``X-Povballoon-Token`` header, or the cookie the page gets with the token

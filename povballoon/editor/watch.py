@@ -9,7 +9,6 @@ messages and waits for the next one.  Ctrl-C or SIGTERM stops it (exit 0).
 
 from __future__ import annotations
 
-import hashlib
 import os
 import signal
 import sys
@@ -17,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from ..digests import file_digest
 from ..errors import StoryboardError
 
 __all__ = ["watch"]
@@ -35,7 +35,7 @@ def _fingerprint(path: Path) -> tuple | None:
 
 def _digest(path: Path) -> str | None:
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
+        return file_digest(path)
     except OSError:
         return None
 

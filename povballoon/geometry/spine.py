@@ -1,5 +1,5 @@
 """A curved sweep axis: a C2 spline through 3-D points, by arc length, with
-rotation-minimising section frames (MISSION 9.3).
+rotation-minimising section frames (docs/contract.md#curved-spines).
 
 The spine is the open cubic spline through the user's points on cumulative
 chord length, not-a-knot at the ends (with two points: the segment itself;
@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .surface import unit
 from .tolerances import TOL
 
 if TYPE_CHECKING:       # scipy is imported where a spine is made (a straight axis needs none)
@@ -58,10 +59,6 @@ def first_normal(tangent: np.ndarray) -> np.ndarray:
     ref = np.array([1.0, 0.0, 0.0]) if abs(tangent[0]) <= TOL.axis_near_x else np.array([0.0, 0.0, 1.0])
     x = ref - np.dot(ref, tangent) * tangent
     return x / np.linalg.norm(x)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 class Spine:
@@ -97,7 +94,7 @@ class Spine:
         # the rotation-minimising frame on equal arc-length samples (double reflection)
         s = np.linspace(0.0, self.length, m + 1)
         x = self._curve(self._t_of_s(s))
-        T = _unit(self._speed(self._t_of_s(s)))
+        T = unit(self._speed(self._t_of_s(s)))
         r = np.empty_like(T)
         r[0] = first_normal(T[0])
         for i in range(m):
@@ -119,9 +116,9 @@ class Spine:
         inside = np.clip(flat, 0.0, self.length)
         t = self._t_of_s(inside)
         point = self._curve(t)
-        T = _unit(self._speed(t))
+        T = unit(self._speed(t))
         N = np.column_stack([np.interp(inside, self._s, self._N[:, k]) for k in range(3)])
-        N = _unit(N - np.sum(N * T, axis=1, keepdims=True) * T)
+        N = unit(N - np.sum(N * T, axis=1, keepdims=True) * T)
         point = point + (flat - inside)[:, None] * T                   # run on along the end tangents
         B = np.cross(T, N)
         shape = s.shape + (3,)

@@ -181,6 +181,13 @@ def _grid_uv(u_bytes: bytes, v_bytes: bytes) -> tuple[np.ndarray, np.ndarray]:
     return uv, uv_faces
 
 
+def unit(v: np.ndarray) -> np.ndarray:
+    """``v / |v|`` along the last axis, any shape (..., d); zero vectors stay zero."""
+    v = np.asarray(v, dtype=np.float64)
+    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(length > 0, length, 1.0)
+
+
 def cross3(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """p x q row by row for (m, 3) arrays: (m, 3), as np.cross but ~3x faster on big arrays."""
     p0, p1, p2 = p[:, 0], p[:, 1], p[:, 2]
@@ -247,6 +254,13 @@ def corner_sums(faces: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
         return np.stack([corner_sums(faces, row, n) for row in values])
     ia, ib, ic = _columns(faces)
     return np.bincount(ia, values, n) + np.bincount(ib, values, n) + np.bincount(ic, values, n)
+
+
+def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """A third of the area of every triangle around each vertex (its lumped,
+    barycentric area): (n,) float; they sum to the mesh's area."""
+    x, y, z = face_cross(vertices, faces)                        # twice each face's area
+    return corner_sums(faces, np.sqrt(x * x + y * y + z * z) / 6.0, len(vertices))
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

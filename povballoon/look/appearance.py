@@ -62,7 +62,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.surface import Surface, TriMesh
+from ..geometry.surface import Surface, TriMesh, grid_faces, vertex_areas
+from .color import scene_color
 
 #: thinnest skin the palette represents (a tenth of the rest thickness)
 H_MIN = 0.1
@@ -102,13 +103,9 @@ def thinning_of(balloon) -> ThinningParams:
 # --- stretch and thickness -----------------------------------------------------
 
 
-def vertex_areas(surface: Surface) -> np.ndarray:
-    """Area of every vertex's fan of faces: (R*A + 2,) float (each face counted at its three corners)."""
-    from ..geometry.surface import corner_sums, face_cross, grid_faces
-
-    faces = grid_faces(surface.n_rings, surface.n_around)
-    x, y, z = face_cross(surface.vertices, faces)                  # twice each face's area
-    return corner_sums(faces, 0.5 * np.sqrt(x * x + y * y + z * z), len(surface.vertices))
+def skin_areas(surface: Surface) -> np.ndarray:
+    """:func:`~povballoon.geometry.surface.vertex_areas` of a skin: (R*A + 2,) float."""
+    return vertex_areas(surface.vertices, grid_faces(surface.n_rings, surface.n_around))
 
 
 def areal_stretch(rest: Surface, current: Surface, rest_areas: np.ndarray | None = None) -> np.ndarray:
@@ -120,11 +117,11 @@ def areal_stretch(rest: Surface, current: Surface, rest_areas: np.ndarray | None
     the meridians, stretching no area), where the product of the stretches
     along the grid lines (``deform.stretch.principal_stretches``, the right
     measure for bursting) would overstate the thinning.  ``rest_areas``:
-    :func:`vertex_areas` of ``rest``, if already known (it is the same every frame).
+    :func:`skin_areas` of ``rest``, if already known (it is the same every frame).
     """
     if rest_areas is None:
-        rest_areas = vertex_areas(rest)
-    return vertex_areas(current) / np.maximum(rest_areas, 1e-300)
+        rest_areas = skin_areas(rest)
+    return skin_areas(current) / np.maximum(rest_areas, 1e-300)
 
 
 def skin_thickness(rest: Surface, current: Surface, strength: float = 1.0,
@@ -293,12 +290,12 @@ class SkinAppearance:
         return len(self.textures) == 1
 
 
-def _region_look(material, region, linear_from_srgb) -> tuple[tuple[float, ...], float, float]:
+def _region_look(material, region) -> tuple[tuple[float, ...], float, float]:
     if region is None:
-        return linear_from_srgb(material.color), material.filter, material.transmit
+        return scene_color(material.color), material.filter, material.transmit
     f = material.filter if region.filter is None else region.filter
     t = material.transmit if getattr(region, "transmit", None) is None else region.transmit
-    return linear_from_srgb(region.color), f, t
+    return scene_color(region.color), f, t
 
 
 def decal_faces(mesh: TriMesh, u: tuple[float, float], v: tuple[float, float]) -> np.ndarray:
@@ -313,11 +310,11 @@ def decal_faces(mesh: TriMesh, u: tuple[float, float], v: tuple[float, float]) -
 
 
 def skin_appearance(material, regions, mesh: TriMesh, thickness: np.ndarray,
-                    params: ThinningParams, linear_from_srgb, decal=None) -> SkinAppearance:
+                    params: ThinningParams, decal=None) -> SkinAppearance:
     """The palette of a balloon whose vertices have relative thickness ``thickness`` (n,).
 
-    ``linear_from_srgb`` is the emitter's one colour transform (storyboard
-    colours are sRGB); ``decal`` the balloon's decal (its ``u``, ``v``) or None.
+    Colours are the scene's (:func:`~povballoon.look.color.scene_color` of the
+    storyboard's sRGB); ``decal`` the balloon's decal (its ``u``, ``v``) or None.
     """
     level, h_of_level = quantise(thickness, params.levels)
     n_levels = len(h_of_level)
@@ -336,7 +333,7 @@ def skin_appearance(material, regions, mesh: TriMesh, thickness: np.ndarray,
     used = np.flatnonzero(present)
     index = np.cumsum(present) - 1
     inverse = np.broadcast_to(index[keys], (len(keys), 3))
-    looks = [_region_look(material, None if r == 0 else regions[r - 1], linear_from_srgb)
+    looks = [_region_look(material, None if r == 0 else regions[r - 1])
              for r in range(len(regions or ()) + 1)]
     textures = []
     for key in used.tolist():

@@ -48,9 +48,10 @@ from ..scene.build import FrameBuilder
 from .interchange import Corners, corners, gltf_from_pov, skin_look
 from ..storyboard.model import Storyboard
 from ..storyboard.timeline import camera_at
+from ..look.color import scene_color
 from ..look.textures import png_bytes
 
-TRANSMISSION = "KHR_materials_transmission"
+KHR_TRANSMIT = "KHR_materials_transmission"
 GENERATOR = "povballoon"
 
 
@@ -150,7 +151,7 @@ def _material(blob: _Blob, balloon, look, images: list, textures: list) -> g.Mat
     if look.picture is not None:
         pbr.baseColorTexture = texture(look.picture)
     else:
-        pbr.baseColorFactor = [float(c) for c in np.round(_linear(look.color), 6)] + [1.0]
+        pbr.baseColorFactor = list(scene_color(look.color)) + [1.0]
     material = g.Material(name=balloon.id, pbrMetallicRoughness=pbr, emissiveFactor=None)
     clear = look.clear if look.clear_map is None else float(look.clear_map.max())
     if clear > 0.0:
@@ -161,16 +162,9 @@ def _material(blob: _Blob, balloon, look, images: list, textures: list) -> g.Mat
             red = np.rint(look.clear_map / clear * 255.0).astype(np.uint8)
             info = texture(Image.fromarray(red, "L").convert("RGB"))
             transmission["transmissionTexture"] = {"index": info.index}
-        material.extensions = {TRANSMISSION: transmission}
+        material.extensions = {KHR_TRANSMIT: transmission}
         material.doubleSided = True
     return material
-
-
-def _linear(srgb) -> np.ndarray:
-    """glTF factors are linear; storyboard colours sRGB (as emit.linear_from_srgb)."""
-    from ..scene.emit import linear_from_srgb
-
-    return np.asarray(linear_from_srgb(srgb))
 
 
 def glb_bytes(storyboard: Storyboard, balloon_id: str, frames: list[int],
@@ -236,7 +230,7 @@ def glb_bytes(storyboard: Storyboard, balloon_id: str, frames: list[int],
                             wrapS=g.REPEAT, wrapT=g.CLAMP_TO_EDGE)] if textures else [],
     )
     if material.extensions:
-        gltf.extensionsUsed = [TRANSMISSION]
+        gltf.extensionsUsed = [KHR_TRANSMIT]
     gltf.set_binary_blob(bytes(blob.data))
     return b"".join(gltf.save_to_bytes())
 

@@ -31,7 +31,7 @@ import numpy as np
 from PIL import Image, ImageOps
 
 from ..look.appearance import INK_OPACITY, MAX_CLEAR, decal_aspect, region_mask
-from ..scene.emit import linear_from_srgb
+from ..look.color import linear_from_srgb, scene_color, srgb_from_linear
 from ..geometry.surface import Surface, TriMesh
 
 #: right-handed y-up (OBJ, glTF) from POV-Ray's left-handed y-up: mirror z
@@ -99,11 +99,6 @@ def _clear(filter_: float, transmit: float) -> float:
     return float(min(filter_ + transmit, MAX_CLEAR))
 
 
-def _srgb_from_linear(c: np.ndarray) -> np.ndarray:
-    c = np.clip(c, 0.0, 1.0)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1.0 / 2.4) - 0.055)
-
-
 def _decal_layer(decal, rest: Surface, size: tuple[int, int]) -> np.ndarray:
     """The decal's RGBA (H, W, 4) float over the whole uv square, laid as POV-Ray lays it:
     image left edge at u1, right edge at u0 (mirrored in u), top at v1; across the seam
@@ -147,11 +142,11 @@ def skin_look(balloon, rest: Surface, size: tuple[int, int] = SKIN_PICTURE) -> S
     uu, vv = np.meshgrid(u, v)
     uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
     rgb = np.empty((H * W, 3))
-    rgb[:] = linear_from_srgb(material.color)
+    rgb[:] = scene_color(material.color)
     clear_map = np.full(H * W, clear)
     for region in regions:
         inside = region_mask(region, uv)
-        rgb[inside] = linear_from_srgb(region.color)
+        rgb[inside] = scene_color(region.color)
         f = material.filter if region.filter is None else region.filter
         t = material.transmit if region.transmit is None else region.transmit
         clear_map[inside] = _clear(f, t)
@@ -159,16 +154,10 @@ def skin_look(balloon, rest: Surface, size: tuple[int, int] = SKIN_PICTURE) -> S
     clear_map = clear_map.reshape(H, W)
     if balloon.decal is not None:
         layer = _decal_layer(balloon.decal, rest, size)
-        ink = _linear(layer[..., :3])
+        ink = linear_from_srgb(layer[..., :3])
         a = layer[..., 3:] * INK_OPACITY
         rgb = rgb * (1.0 - a) + ink * a
         clear_map = clear_map * (1.0 - a[..., 0])
-    picture = Image.fromarray(np.rint(_srgb_from_linear(rgb) * 255.0).astype(np.uint8), "RGB")
+    picture = Image.fromarray(np.rint(srgb_from_linear(rgb) * 255.0).astype(np.uint8), "RGB")
     uniform = bool(np.all(clear_map == clear))
     return SkinLook(picture, color, clear, None if uniform else clear_map)
-
-
-def _linear(srgb: np.ndarray) -> np.ndarray:
-    """sRGB (any shape, 0..1) -> linear light: ``emit.linear_from_srgb`` for whole pictures
-    (that one rounds and returns a tuple, for the few numbers of a scene)."""
-    return np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)

@@ -1,4 +1,4 @@
-"""`povballoon report`: a balloon's gas, pressure and stretch per frame (MISSION 9.2).
+"""`povballoon report`: a balloon's gas, pressure and stretch per frame (docs/contract.md#membrane-physics).
 
 CSV on stdout, header ``frame,volume_ratio,pressure,max_stretch``, one row per
 frame of the storyboard:

@@ -1,4 +1,4 @@
-"""Membrane physics (MISSION 9.2): the skin as a thin incompressible hyperelastic
+"""Membrane physics (docs/contract.md#membrane-physics): the skin as a thin incompressible hyperelastic
 membrane around a prescribed volume of gas.
 
     laws.py      strain-energy densities (neo-Hookean, Mooney-Rivlin, Gent) and

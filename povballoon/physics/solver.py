@@ -51,7 +51,7 @@ import numpy as np
 from scipy.sparse.linalg import splu
 from threadpoolctl import threadpool_limits
 
-from ..errors import PovballoonError
+from ..errors import SolveError
 from .membrane import Membrane
 
 #: converged when |r_x|_inf <= FORCE_TOL * force scale and |r_p| <= VOLUME_TOL * V*; the force
@@ -75,10 +75,6 @@ CONTACT_STEP = 0.5
 #: times the mesh spacing; deeper, the step is halved
 CATCH_DEPTH = 0.05
 PREDICTOR_ORDER = 3
-
-
-class SolveError(PovballoonError):
-    """The Newton iteration did not converge (reported without a traceback)."""
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ A frame's **key** is the SHA-256 of everything its render depends on:
   not the thread count, which does not change a pixel) and POV-Ray's version,
 * :data:`CACHE_FORMAT`, bumped when the recipe itself changes.
 
-The ``.pov`` text is deterministic (MISSION section 5), so the key of an
+The ``.pov`` text is deterministic (docs/contract.md#output-and-determinism), so the key of an
 unchanged frame is unchanged and the frame is not rendered again.  The
 manifest ``DIR/povballoon-manifest.json`` maps each frame to its key and the
 SHA-256 of the PNG rendered from it; a frame is current when both match
@@ -51,6 +51,7 @@ from typing import Callable, Iterable, Mapping
 import numpy as np
 
 from ..atomic import write_atomic
+from ..digests import digest, file_digest
 
 CACHE_FORMAT = 2
 MANIFEST_NAME = "povballoon-manifest.json"
@@ -59,18 +60,6 @@ MANIFEST_NAME = "povballoon-manifest.json"
 _STRING = re.compile(rb'"([^"\\\r\n]{1,255})"')
 #: referenced files whose contents are scanned for further references
 _TEXT_SUFFIXES = (".inc", ".pov", ".mcr", ".ini")
-
-
-def digest(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def file_digest(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _inside(folder: Path, name: str) -> Path | None:

@@ -20,19 +20,13 @@ from pathlib import Path, PurePosixPath
 from typing import Callable, Iterator
 
 from ..atomic import write_atomic
-from ..errors import PovballoonError, RenderError
+from ..errors import FarmError, RenderError
 from .povray import RenderSettings, RenderStats, povray_version, render_frame
 
 INSTALL_HINT = "pip install 'povballoon[dask]'  (or: pip install dask distributed)"
 #: tasks in flight per worker thread: enough to hide the round trip, few enough
 #: that the client holds only a handful of scenes in memory
 TASKS_PER_THREAD = 2
-
-
-class FarmError(PovballoonError):
-    """The cluster cannot be used (Dask missing, no workers, mixed POV-Ray versions)."""
-
-    exit_code = 2
 
 
 def require_dask():

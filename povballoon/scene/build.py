@@ -19,8 +19,8 @@ from ..deform import Dent, cut_pieces, dents, fill, puff, seed_for, shreds_at, s
 from ..deform.burst import Pieces, Shreds
 from ..deform.squash import press_line
 from ..errors import BurstError
-from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of, vertex_areas
-from .emit import BalloonView, balloon_view, finger_view, frame_text, linear_from_srgb, scene_include
+from ..look.appearance import SkinAppearance, skin_appearance, skin_areas, skin_thickness, thinning_of
+from .emit import BalloonView, balloon_view, finger_view, frame_text, scene_include
 from ..geometry.surface import Surface, TriMesh, triangulate
 from ..geometry.sweep import spine_of, sweep
 from ..physics.balloon import BalloonPhysics, rest_thickness
@@ -127,7 +127,7 @@ class FrameBuilder:
     def intact_skin(self, balloon: Balloon, frame: int) -> Surface:
         """The skin at ``frame`` as if it never burst: fill → puff → twist → squash.
 
-        The order is the contract's (MISSION section 6); the finger presses the
+        The order is the contract's (docs/contract.md#the-order-of-deformations); the finger presses the
         balloon as it stands in the world, after the twist.  Under membrane
         physics the fingers press the membrane in the solve instead (the gas
         keeps its amount, the pressure rises), and the twist turns the pressed skin.
@@ -291,11 +291,11 @@ class FrameBuilder:
         params = thinning_of(balloon)
         rest = self.rest_surface(balloon)
         if balloon.id not in self._rest_areas:
-            self._rest_areas[balloon.id] = vertex_areas(rest)
+            self._rest_areas[balloon.id] = skin_areas(rest)
         thickness = skin_thickness(rest, skin, params.strength, self._rest_areas[balloon.id],
                                    self.rest_thickness(balloon))
         return skin_appearance(balloon.material, balloon.regions, mesh, thickness,
-                               params, linear_from_srgb, decal=balloon.decal)
+                               params, decal=balloon.decal)
 
     def rest_thickness(self, balloon: Balloon) -> np.ndarray | None:
         """A membrane's rest thickness over its ``physics.thickness`` per vertex, where a keyframe

@@ -34,7 +34,8 @@ import numpy as np
 from . import povtext
 from .templates import template_sources
 from ..look.appearance import SkinAppearance
-from ..geometry.surface import TriMesh
+from ..look.color import scene_color
+from ..geometry.surface import TriMesh, unit
 from ..storyboard.model import Material, Storyboard, SurfaceMaterial
 from ..look.textures import ASSET_NAME, BACKGROUND_ASSET, decal_asset
 
@@ -82,14 +83,6 @@ def environment() -> jinja2.Environment:
     return env
 
 
-def linear_from_srgb(color) -> tuple[float, ...]:
-    """Storyboard colours are as they look in the picture (sRGB); POV-Ray with
-    ``assumed_gamma 1.0`` works in linear light.  The one colour transform."""
-    c = np.asarray(color, dtype=np.float64)
-    linear = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-    return tuple(float(x) for x in np.round(linear, 6))
-
-
 # --- materials ----------------------------------------------------------------
 
 
@@ -112,7 +105,7 @@ class MaterialView:
 def material_view(material: Material | SurfaceMaterial, skin: bool = True) -> MaterialView:
     """The finish numbers of ``material``; ``skin``: a balloon's (translucent rubber)."""
     return MaterialView(
-        pigment=linear_from_srgb(material.color) + (float(material.filter), float(material.transmit)),
+        pigment=scene_color(material.color) + (float(material.filter), float(material.transmit)),
         ambient=1.0,                  # times the scene's ambient_light
         diffuse=DIFFUSE,
         diffuse_back=DIFFUSE_BACK if skin else 0.0,
@@ -151,7 +144,7 @@ def decal_view(balloon_id: str, decal) -> DecalView:
     u0, u1 = float(u[0]), float(u[1])
     if u1 <= u0:
         u1 += 1.0
-    clear = (linear_from_srgb(decal.color) if decal.text is not None else (1.0, 1.0, 1.0)) + (1.0,)
+    clear = (scene_color(decal.color) if decal.text is not None else (1.0, 1.0, 1.0)) + (1.0,)
     return DecalView(decal_asset(balloon_id), (-(u1 - u0), float(v[1] - v[0]), 1.0),
                      (u1, float(v[0]), 0.0), clear)
 
@@ -248,7 +241,7 @@ def faces_with_textures(faces: np.ndarray, corner_textures: np.ndarray) -> str:
 def _uniform_appearance(material: Material, n_faces: int) -> SkinAppearance:
     from ..look.appearance import SkinTexture, ThinningParams, ink_opacity, skin_pigment
 
-    pigment = skin_pigment(linear_from_srgb(material.color), material.filter, material.transmit,
+    pigment = skin_pigment(scene_color(material.color), material.filter, material.transmit,
                            1.0, ThinningParams().silhouette)
     return SkinAppearance((SkinTexture(0, 0, 1.0, pigment, False, ink_opacity(1.0)),),
                           np.zeros((n_faces, 3), dtype=np.int64))
@@ -296,11 +289,6 @@ def balloon_view(balloon_id: str, mesh: TriMesh, material: Material, *,
 # --- the scene ------------------------------------------------------------------
 
 
-def _unit(v) -> np.ndarray:
-    v = np.asarray(v, dtype=np.float64)
-    return v / np.linalg.norm(v)
-
-
 @dataclass(frozen=True)
 class BackdropView:
     """An image on a rectangle facing the camera that exactly fills the view.
@@ -320,11 +308,11 @@ def backdrop_view(camera, aspect: float, file: str = BACKGROUND_ASSET) -> Backdr
     ``up`` = direction x right; ``angle`` is the horizontal field of view.
     """
     location = np.asarray(camera.location, dtype=np.float64)
-    forward = _unit(np.asarray(camera.look_at, dtype=np.float64) - location)
+    forward = unit(np.asarray(camera.look_at, dtype=np.float64) - location)
     sky = np.array([0.0, 1.0, 0.0])
     if abs(forward @ sky) > 0.999999:          # looking straight up or down
         sky = np.array([0.0, 0.0, 1.0])
-    right = _unit(np.cross(sky, forward))
+    right = unit(np.cross(sky, forward))
     up = np.cross(forward, right)
     distance = BACKGROUND_DEPTH * float(np.linalg.norm(np.asarray(camera.look_at) - location))
     half_w = distance * math.tan(math.radians(camera.angle) / 2.0) * 1.01
@@ -387,7 +375,7 @@ def scene_include(storyboard: Storyboard) -> str:
     lights = [
         {
             "location": light.location,
-            "color": tuple(c * light.intensity for c in linear_from_srgb(light.color)),
+            "color": tuple(c * light.intensity for c in scene_color(light.color)),
             "fade_distance": light.fade_distance,
             "fade_power": 2.0 if light.fade_power is None else light.fade_power,
         }
@@ -396,16 +384,16 @@ def scene_include(storyboard: Storyboard) -> str:
     background = storyboard.background
     still = storyboard.camera.keys is None     # a moving camera is in each frame, with the backdrop
     if background.color is not None:
-        backdrop, color = None, linear_from_srgb(background.color)
+        backdrop, color = None, scene_color(background.color)
     elif background.text is not None:
         backdrop = backdrop_view(storyboard.camera, aspect) if still else None
-        color = linear_from_srgb(background.text.paper)
+        color = scene_color(background.text.paper)
     else:   # an image: beyond the rectangle (in reflections) the image's mean colour
         from ..look.textures import mean_color, open_image
         image = open_image(background.image, background.loc_of("image"),
                            f"{background.path}.image" if background.path else "image")
         backdrop = backdrop_view(storyboard.camera, aspect) if still else None
-        color = linear_from_srgb(mean_color(image))
+        color = scene_color(mean_color(image))
     scene = storyboard.scene
     floor = None if scene.floor is None else {
         "height": scene.floor.height, "material": material_view(scene.floor.material, skin=False)}
@@ -438,7 +426,7 @@ class FingerView:
 
 def finger_view(balloon_id: str, centre, radius: float) -> FingerView:
     return FingerView(_identifier(balloon_id), tuple(float(c) for c in centre), float(radius),
-                      linear_from_srgb(FINGER_COLOR))
+                      scene_color(FINGER_COLOR))
 
 
 def frame_text(storyboard: Storyboard, frame: int, balloons: list[BalloonView], **extra) -> str:

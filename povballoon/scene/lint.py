@@ -1,6 +1,6 @@
 """Warnings: a valid storyboard that does something its author surely did not mean.
 
-MISSION 9.5.  Each is a located :class:`~povballoon.errors.Diagnostic` whose
+docs/contract.md#warnings.  Each is a located :class:`~povballoon.errors.Diagnostic` whose
 message starts with ``warning:``; the command line prints them on stderr as
 ``FILE:LINE:COL: key.path: warning: …`` and goes on (exit 0), or with
 ``--strict`` stops with exit 2 before writing anything.  Warnings never change

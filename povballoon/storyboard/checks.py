@@ -44,7 +44,7 @@ def closed_spline_samples(points: np.ndarray, per_span: int) -> np.ndarray:
     the spline parameter, starting at each control point.
 
     The curve is the periodic C2 cubic spline on cumulative chord length
-    (thesis eq. 4-3 is exactly this spline, MISSION section 2).
+    (thesis eq. 4-3 is exactly this spline, docs/contract.md#shape).
     """
     t = chord_parameters(points)                                   # (k + 1,)
     chords = np.diff(t)                                            # (k,)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from PIL import ImageFont
 
-from ..errors import Loc, StoryboardError
+from ..errors import FontNotFound, Loc, StoryboardError
 
 #: Debian/Ubuntu paths of CJK fonts, in order of preference.
 KNOWN_CJK_FONTS = (
@@ -36,10 +36,6 @@ FC_PATTERNS = ("WenQuanYi Micro Hei", "Noto Sans CJK TC", "Noto Sans CJK SC", ":
 _CJK_PROBE = "中"
 #: A code point no font maps (plane 16 private use): it renders as .notdef.
 _NOTDEF_PROBE = "\U0010FFFD"
-
-class FontNotFound(Exception):
-    """No usable CJK font on this system (the message says how to get one)."""
-
 
 def _has_cjk(path: str) -> bool:
     try:

@@ -50,7 +50,7 @@ class Output(Node):
 
 @dataclass(frozen=True)
 class CameraKey(Node):
-    """The camera exactly as it stands at ``frame`` (MISSION 9.3)."""
+    """The camera exactly as it stands at ``frame`` (docs/contract.md#camera-keys)."""
 
     frame: int
     location: Vec3
@@ -101,7 +101,7 @@ class Axis(Node):
 
     base: Vec3 = (0.0, 0.0, 0.0)
     direction: Vec3 = (0.0, 1.0, 0.0)    # not normalised by the loader; non-zero
-    points: tuple[Vec3, ...] | None = None   # a curved spine (MISSION 9.3); then base/direction unused
+    points: tuple[Vec3, ...] | None = None   # a curved spine; then base/direction unused
 
 
 @dataclass(frozen=True)
@@ -195,7 +195,8 @@ class Decal(Node):
 
 @dataclass(frozen=True)
 class Physics(Node):
-    """Membrane physics of a balloon (MISSION 9.2): a thin incompressible rubber skin."""
+    """Membrane physics of a balloon: a thin incompressible rubber skin
+    (docs/contract.md#membrane-physics)."""
 
     model: str = "neo-hookean"           # neo-hookean | mooney-rivlin | gent
     shear_modulus: float = 1.0           # initial shear modulus mu; pressures come out in its units

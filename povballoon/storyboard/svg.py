@@ -1,4 +1,4 @@
-"""Sections from drawing programs: the first closed path of an SVG file (MISSION 9.3).
+"""Sections from drawing programs: the first closed path of an SVG file (docs/contract.md#svg-sections).
 
 A keyframe's ``svg: FILE`` (with ``scale:``) becomes its control points:
 
@@ -25,20 +25,14 @@ from xml.etree.ElementTree import ParseError
 
 import numpy as np
 
+from ..errors import SvgError
+
 __all__ = ["CURVE_SAMPLES", "SvgError", "svg_section"]
 
 #: control points per curved segment (a quarter arc of an ellipse is then within 1e-4 of it)
 CURVE_SAMPLES = 12
 #: points closer than this, relative to the path's size, are one point
 _MERGE = 1e-9
-
-
-class SvgError(ValueError):
-    """Why an SVG file gives no section; ``position`` (line, column) in the SVG where known."""
-
-    def __init__(self, message: str, position: tuple[int, int] = (1, 1)):
-        super().__init__(message)
-        self.position = position
 
 
 def _closed_subpaths(path):
