@@ -309,6 +309,68 @@ def test_undo_of_ten_mixed_edits_gives_back_the_file_byte_for_byte(session, spec
     assert session.errors == []
 
 
+def label_boxes(session) -> list[tuple[float, float, float, float]]:
+    return [tuple(b) for b in session.page.evaluate(
+        """() => [...document.querySelectorAll('#labels text')].map(t => {
+               const r = t.getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; })""")]
+
+
+def assert_fitted_and_apart(session, what: str) -> int:
+    """The selected section fills the view; its labels' boxes meet neither each other
+    nor the view's edge. Returns how many labels are drawn."""
+    view = session.page.evaluate("() => { const r = document.getElementById('section')"
+                                 ".getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; }")
+    curve = session.page.evaluate("() => { const r = document.getElementById('curve')"
+                                  ".getBoundingClientRect(); return [r.width, r.height]; }")
+    side = min(view[2] - view[0], view[3] - view[1])
+    assert 0.6 * side < max(curve) <= side, (what, curve, side)
+    boxes = label_boxes(session)
+    for i, a in enumerate(boxes):
+        assert view[0] <= a[0] and a[2] <= view[2] and view[1] <= a[1] and a[3] <= view[3], (what, a)
+        for b in boxes[:i]:
+            assert a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1], (what, a, b)
+    return len(boxes)
+
+
+def test_the_section_view_fits_the_section_and_its_labels_never_overlap(session, spec):
+    reloaded(session)
+    original = spec.read_text()
+    for k, kf in enumerate(keyframes_of(session)):
+        if "points" in kf:
+            select_keyframe(session, k)
+            assert assert_fitted_and_apart(session, f"keyframe {k}") == len(kf["points"])
+    # the rolled lip (radius 0.075) is as big on screen as the body (0.8)
+    select_keyframe(session, 0)
+    lip = session.page.evaluate("() => document.getElementById('curve').getBoundingClientRect().width")
+    select_keyframe(session, 5)
+    body = session.page.evaluate("() => document.getElementById('curve').getBoundingClientRect().width")
+    assert abs(lip - body) < 0.1 * body
+    # 48 points with a modulus each: the labels are thinned, never stacked
+    n = 48
+    t = np.arange(n) * 2 * np.pi / n
+    r = 0.5 + 0.08 * np.cos(5 * t)
+    points = [[round(float(a), 4), round(float(b), 4)] for a, b in zip(r * np.cos(t), r * np.sin(t))]
+    moduli = [round(1.5 + 0.05 * i, 2) for i in range(n)]
+    dense = re.sub(r"- \{at: 1.50, .*\}", f"- {{at: 1.50, points: {points}, moduli: {moduli}}}", original)
+    assert dense != original
+    spec.write_text(dense)
+    session.page.wait_for_function(
+        "() => window.editorUI.state.values.balloons[0].keyframes[5].points.length === 48", timeout=10_000)
+    session.settle()
+    select_keyframe(session, 5)
+    drawn = assert_fitted_and_apart(session, "48 points")
+    assert 16 <= drawn < 48
+    hidden = next(i for i in range(n) if session.page.locator(f"#labels text[data-index='{i}']").count() == 0)
+    session.page.mouse.click(*session.screen_of(*points[hidden]))  # a selected point's label shows
+    session.page.wait_for_function(f"() => window.editorUI.point === {hidden}")
+    assert session.page.text_content("#labels text.sel") == f"{hidden} M {moduli[hidden]:g}"
+    assert_fitted_and_apart(session, "48 points, one selected")
+    spec.write_text(original)
+    session.page.wait_for_function(
+        "() => window.editorUI.state.values.balloons[0].keyframes[5].points.length === 4", timeout=10_000)
+    session.settle()
+
+
 def test_screenshot(session, tmp_path):
     """The README's picture (``make editor-screenshot`` writes docs/editor.png)."""
     page = session.page

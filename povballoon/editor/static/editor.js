@@ -89,11 +89,6 @@ function modulusOf(k, i) {
 }
 // per-point lists that follow the points: moduli, and a membrane's rest thickness (physics)
 const PER_POINT = ["moduli", "thickness"];
-function pointLabel(k, i) {
-  const m = modulusOf(k, i), h = Array.isArray(k.thickness) ? k.thickness[i] : k.thickness;
-  const parts = (m !== undefined ? [`M ${m}`] : []).concat(h !== undefined ? [`H ${h}`] : []);
-  return parts.length ? `${i}: ${parts.join(" ")}` : `${i}`;
-}
 
 // --- drawing -------------------------------------------------------------------------
 function render() {
@@ -204,31 +199,75 @@ function modulusColour(m) {
   return `rgb(${r},${g},${b})`;
 }
 
-let view = { cx: 0, cy: 0, half: 1 };
-function fitView() {
-  // a view box that holds every keyframe of the balloon (stable while dragging)
-  let m = 0.1;
-  for (const k of keyframes()) for (const p of (Array.isArray(k.points) ? k.points : [])) m = Math.max(m, Math.abs(p[0]), Math.abs(p[1]));
-  const half = m * 1.5;
-  if (Math.abs(half - view.half) / view.half > 0.25 || !view.set) {
-    view = { cx: 0, cy: 0, half, set: true };
-    $("section").setAttribute("viewBox", `${-half} ${-half} ${2 * half} ${2 * half}`);
-    const g = $("grid");
-    g.innerHTML = "";
-    const step = Math.pow(10, Math.floor(Math.log10(half)));
-    for (let v = -Math.floor(half / step) * step; v <= half; v += step) {
-      for (const [x1, y1, x2, y2] of [[v, -half, v, half], [-half, v, half, v]]) {
-        const l = document.createElementNS(SVGNS, "line");
-        l.setAttribute("x1", x1); l.setAttribute("y1", y1); l.setAttribute("x2", x2); l.setAttribute("y2", y2);
-        if (Math.abs(v) < step / 2) l.setAttribute("class", "axis");
-        g.appendChild(l);
-      }
-    }
+// --- the section view: fitted to the selected section ---------------------------------
+// view: the square of section coordinates shown (centre, half width). It fits the selected
+// keyframe's curve when the keyframe changes, when the section grows out of it or shrinks
+// to a small part of it (never during a drag, so the point stays under the pointer), or
+// on "Fit"; a wheel zoom holds until the next of those.
+let view = { cx: 0, cy: 0, half: 1, key: null, manual: false };
+function sectionBox() {
+  const sec = sectionOf(ui.keyframe), pts = points() || [];
+  const xy = (sec ? sec.curve : []).concat(pts);
+  if (!xy.length) return null;
+  let lo = [Infinity, Infinity], hi = [-Infinity, -Infinity];
+  for (const p of xy) for (let k = 0; k < 2; k++) { lo[k] = Math.min(lo[k], p[k]); hi[k] = Math.max(hi[k], p[k]); }
+  return { lo, hi };
+}
+function fitView(force) {
+  const key = `${ui.balloon}/${ui.keyframe}`;
+  const box = sectionBox();
+  if (!box) return;
+  const half = Math.max(1e-4, 0.5 * Math.max(box.hi[0] - box.lo[0], box.hi[1] - box.lo[1])) * 1.35;
+  const cx = (box.lo[0] + box.hi[0]) / 2, cy = (box.lo[1] + box.hi[1]) / 2;
+  const outside = box.lo[0] < view.cx - view.half || box.hi[0] > view.cx + view.half
+               || box.lo[1] < view.cy - view.half || box.hi[1] > view.cy + view.half;
+  const small = half < 0.7 * view.half;
+  if (force || key !== view.key || (!ui.drag && !view.manual && (outside || small))) {
+    view = { cx, cy, half, key, manual: false };
+    applyView();
   }
 }
+function applyView() {
+  const { cx, cy, half } = view;
+  // the flip group turns y up, so the view box's y runs from -(cy + half)
+  $("section").setAttribute("viewBox", `${cx - half} ${-cy - half} ${2 * half} ${2 * half}`);
+  const g = $("grid");
+  g.innerHTML = "";
+  const step = niceStep(half / 4);
+  view.step = step;
+  for (const [lo, hi, vertical] of [[cx - half, cx + half, true], [cy - half, cy + half, false]]) {
+    for (let v = Math.ceil(lo / step) * step; v <= hi; v += step) {
+      const l = document.createElementNS(SVGNS, "line");
+      const [a0, a1] = vertical ? [cy - half, cy + half] : [cx - half, cx + half];
+      const c = vertical ? [v, a0, v, a1] : [a0, v, a1, v];
+      ["x1", "y1", "x2", "y2"].forEach((n, i) => l.setAttribute(n, c[i]));
+      if (Math.abs(v) < step / 2) l.setAttribute("class", "axis");
+      g.appendChild(l);
+    }
+  }
+  $("grid-step").textContent = `grid ${+step.toPrecision(3)}`;
+}
+// 1, 2 or 5 times a power of ten, at least x
+function niceStep(x) {
+  const p = Math.pow(10, Math.floor(Math.log10(x)));
+  return [1, 2, 5, 10].map((m) => m * p).find((v) => v >= x * 0.999);
+}
+// section units per screen pixel (the view box is a square, shown whole)
+function unitsPerPixel() {
+  const r = $("section").getBoundingClientRect();
+  return (2 * view.half) / Math.max(1, Math.min(r.width, r.height));
+}
+$("section").addEventListener("wheel", (e) => {
+  e.preventDefault();
+  const [x, y] = svgPoint(e), f = Math.exp(e.deltaY * 0.0015);
+  view = { ...view, cx: x + (view.cx - x) * f, cy: y + (view.cy - y) * f, half: view.half * f, manual: true };
+  applyView();
+  drawPoints();
+}, { passive: false });
+$("fit").onclick = () => { fitView(true); drawPoints(); };
 
 function renderSection() {
-  fitView();
+  fitView(false);
   const onion = $("onion");
   onion.innerHTML = "";
   for (const k of [ui.keyframe - 1, ui.keyframe + 1]) {
@@ -243,7 +282,20 @@ function renderSection() {
   $("curve").setAttribute("d", d);
   $("curve-hit").setAttribute("d", d);
   $("curve").classList.toggle("bad", problemsOfKeyframe(ui.keyframe).length > 0);
+  const k = kf(), shared = [];
+  if (typeof k.moduli === "number") shared.push(`moduli ${k.moduli}`);
+  if (typeof k.thickness === "number") shared.push(`thickness ${k.thickness}`);
+  $("section-info").textContent = `at ${k.at ?? "?"}` + (shared.length ? ` · ${shared.join(" · ")} (all points)` : "");
   drawPoints();
+}
+
+// A point's label: its index, and its own modulus / thickness when the section has one per
+// point (one value for the whole section is said once, above the view).
+function pointLabel(k, i) {
+  const parts = [`${i}`];
+  if (Array.isArray(k.moduli)) parts.push(`M ${k.moduli[i]}`);
+  if (Array.isArray(k.thickness)) parts.push(`H ${k.thickness[i]}`);
+  return parts.join(" ");
 }
 
 function drawPoints() {
@@ -252,25 +304,74 @@ function drawPoints() {
   const pts = points();
   if (!pts) return;
   const k = kf();
-  const r = view.half * 0.028;
-  pts.forEach((p, i) => {
-    if (ui.drag && ui.drag.keyframe === ui.keyframe && ui.drag.index === i) p = ui.drag.value;
+  const upp = unitsPerPixel();
+  const r = 5 * upp;                                    // 5 px whatever the zoom
+  const shown = pts.map((p, i) => (ui.drag && ui.drag.keyframe === ui.keyframe && ui.drag.index === i ? ui.drag.value : p));
+  shown.forEach((p, i) => {
     const c = document.createElementNS(SVGNS, "circle");
     c.setAttribute("cx", p[0]); c.setAttribute("cy", p[1]); c.setAttribute("r", r);
     c.setAttribute("fill", modulusColour(modulusOf(k, i)));
     c.setAttribute("data-index", i);
     c.setAttribute("class", (i === ui.point ? "sel " : "") + (i === 0 ? "first" : ""));
+    const tip = document.createElementNS(SVGNS, "title");
+    tip.textContent = `point ${pointLabel(k, i)}  (${p[0]}, ${p[1]})`;
+    c.appendChild(tip);
     c.addEventListener("pointerdown", (e) => startDrag(e, i));
+    c.addEventListener("pointerenter", () => { ui.hover = i; placeLabels(shown, k, upp, r); });
+    c.addEventListener("pointerleave", () => { ui.hover = null; placeLabels(shown, k, upp, r); });
     g.appendChild(c);
-    const t = document.createElementNS(SVGNS, "text");
-    // labels sit on the inner side of their point, so none runs off the view
-    const right = p[0] > 0.3 * view.half;
-    t.setAttribute("x", p[0] + (right ? -r * 1.4 : r * 1.4)); t.setAttribute("y", -p[1] + (p[1] > 0 ? r * 3 : -r * 1.4));
-    t.setAttribute("text-anchor", right ? "end" : "start");
-    t.style.fontSize = `${view.half * 0.045}px`;
-    t.textContent = pointLabel(k, i);
-    labels.appendChild(t);
   });
+  placeLabels(shown, k, upp, r);
+}
+
+// Labels never overlap: each is put at the first of eight places around its point (outward
+// from the section's centre first) where its box meets no label already placed, no point
+// and stays in the view; a label with no such place is not drawn (its point's tooltip and
+// hovering it say it). The selected and the hovered point are placed first.
+function placeLabels(shown, k, upp, r) {
+  const labels = $("labels");
+  labels.innerHTML = "";
+  const fontPx = 11, pad = 2 * upp;
+  const n = shown.length;
+  const cx = shown.reduce((a, p) => a + p[0], 0) / n, cy = shown.reduce((a, p) => a + p[1], 0) / n;
+  const order = [...Array(n).keys()];
+  const first = [ui.point, ui.hover].filter((i) => i !== null && i !== undefined && i < n);
+  order.sort((a, b) => (first.includes(b) ? 1 : 0) - (first.includes(a) ? 1 : 0));
+  // boxes in the labels group's coordinates: x right, y down (y = -section y)
+  const taken = shown.map((p) => ({ x0: p[0] - r - pad, x1: p[0] + r + pad, y0: -p[1] - r - pad, y1: -p[1] + r + pad }));
+  const limits = { x0: view.cx - view.half, x1: view.cx + view.half, y0: -view.cy - view.half, y1: -view.cy + view.half };
+  const meets = (a, b) => a.x0 < b.x1 && b.x0 < a.x1 && a.y0 < b.y1 && b.y0 < a.y1;
+  for (const i of order) {
+    const p = shown[i];
+    const t = document.createElementNS(SVGNS, "text");
+    t.style.fontSize = `${fontPx * upp}px`;
+    t.textContent = pointLabel(k, i);
+    t.setAttribute("data-index", i);
+    labels.appendChild(t);
+    const bb = t.getBBox();
+    const w = bb.width, h = bb.height;
+    const out = Math.atan2(-(p[1] - cy), p[0] - cx);       // outward, in the labels' y-down frame
+    // the selected or hovered point's label may cover other points (never other labels)
+    const blockers = first.includes(i) ? taken.slice(n) : taken;
+    let placed = null;
+    const gap = r + 3 * upp;
+    for (let j = 0; j < 8 && !placed; j++) {
+      const a = out + (j % 2 ? 1 : -1) * Math.ceil(j / 2) * (Math.PI / 4);
+      const ax = p[0] + Math.cos(a) * gap, ay = -p[1] + Math.sin(a) * gap;
+      // the box hangs off the anchor on the side the direction points to
+      const x0 = Math.cos(a) > 0.3 ? ax : Math.cos(a) < -0.3 ? ax - w : ax - w / 2;
+      const y0 = Math.sin(a) > 0.3 ? ay : Math.sin(a) < -0.3 ? ay - h : ay - h / 2;
+      const box = { x0, x1: x0 + w, y0, y1: y0 + h };
+      if (box.x0 < limits.x0 || box.x1 > limits.x1 || box.y0 < limits.y0 || box.y1 > limits.y1) continue;
+      if (blockers.some((b) => meets(b, box))) continue;
+      placed = box;
+    }
+    if (!placed) { labels.removeChild(t); continue; }
+    taken.push({ x0: placed.x0 - pad, x1: placed.x1 + pad, y0: placed.y0 - pad, y1: placed.y1 + pad });
+    t.setAttribute("x", placed.x0 - bb.x);
+    t.setAttribute("y", placed.y0 - bb.y);                // bb.y: the baseline's offset from the top
+    if (i === ui.point) t.setAttribute("class", "sel");
+  }
 }
 
 function svgPoint(e) {
@@ -445,7 +546,7 @@ $("kf-del").onclick = () => {
   ui.point = null;
   edit([{ op: "delete", path }], "delete keyframe");
 };
-$("balloon").onchange = () => { ui.balloon = +$("balloon").value; ui.keyframe = 0; ui.point = null; view.set = false; render(); requestMesh(); };
+$("balloon").onchange = () => { ui.balloon = +$("balloon").value; ui.keyframe = 0; ui.point = null; render(); requestMesh(); };
 
 // --- save, reload, the file on disk --------------------------------------------------
 $("save").onclick = async () => {
@@ -457,7 +558,7 @@ $("save").onclick = async () => {
 };
 async function reload(message) {
   const r = await call("POST", "/api/reload", {});
-  if (r.ok) { setState(r.data, false); requestMesh(); banner(message || ""); }
+  if (r.ok) { view.key = null; setState(r.data, false); requestMesh(); banner(message || ""); }
   else banner(r.data.error);
 }
 $("reload").onclick = () => reload("");
