@@ -9,6 +9,7 @@
     povballoon export-mesh SPEC.yaml (--frame N | --all-frames) --balloon ID -o FILE.glb
     povballoon schema
     povballoon import-svg FILE.svg [--scale S] [--at A] [--moduli M]
+    povballoon design TARGET.yaml --balloon ID --ratio R -o DESIGNED.yaml
     povballoon edit SPEC.yaml [--port N] [--no-browser]
     povballoon render SPEC.yaml -o DIR --watch            (re-render on every save)
 
@@ -243,6 +244,19 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_design(args) -> int:
+    from .design.command import run
+
+    if not args.ratio > 1.0:
+        raise UsageError(f"--ratio: must be > 1 (got {args.ratio:g}; the balloon is blown up from its rest "
+                         "shape to this many times its rest volume)")
+    output = output_file(args.output, example="designed.yaml")
+    match = run(args.spec, args.balloon, args.ratio, output)
+    print(f"wrote {args.output} (its last frame is within RMS {100 * match.rms:.2f}%, "
+          f"max {100 * match.max:.2f}% of the target's size)")
+    return 0
+
+
 def cmd_schema(args) -> int:
     from .storyboard import schema
 
@@ -330,6 +344,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE.png", help="also draw pressure against volume (matplotlib)")
     p.add_argument("--strict", **strict)
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("design", help="the rest keyframes that inflate into a balloon drawn as it should "
+                                      "look blown up (docs/design.md)")
+    p.add_argument("spec", metavar="TARGET.yaml")
+    p.add_argument("--balloon", required=True, metavar="ID", help="the physics balloon to design")
+    p.add_argument("--ratio", required=True, type=float, metavar="R",
+                   help="inflated volume over rest volume at the last frame (> 1)")
+    p.add_argument("-o", "--output", required=True, metavar="DESIGNED.yaml")
+    p.set_defaults(func=cmd_design)
 
     p = sub.add_parser("schema", help="print the storyboard's JSON Schema")
     p.set_defaults(func=cmd_schema)

@@ -19,7 +19,9 @@ PACKAGE = Path(__file__).resolve().parent.parent / "povballoon"
 #: The stages, first to last.  One entry per top-level module or folder of the
 #: package; names on one row share a rank.  geometry is pure maths (arrays in,
 #: arrays out) that the loader's own section checks use, so it comes before
-#: the storyboard; pipeline.py and cli.py compose the stages.
+#: the storyboard; design runs the physics of a whole storyboard backwards (it
+#: writes a storyboard), so it comes after every stage a frame goes through;
+#: pipeline.py and cli.py compose the stages.
 STAGES: list[tuple[str, ...]] = [
     ("errors", "atomic", "progress", "digests"),
     ("geometry",),
@@ -30,6 +32,7 @@ STAGES: list[tuple[str, ...]] = [
     ("scene",),
     ("render",),
     ("output",),
+    ("design",),
     ("pipeline",),
     ("editor",),
     ("cli", "__main__", "__init__"),

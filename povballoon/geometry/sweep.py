@@ -170,20 +170,33 @@ def ring_budget(interval_lengths: np.ndarray, extra: int) -> np.ndarray:
 
 
 def _section(keyframe: SweepKeyframe, around: int) -> tuple[np.ndarray, np.ndarray]:
-    """A keyframe's ring in section (x, y): (A, 2), and its moduli around: (A,).
+    """A keyframe's ring in section (x, y): (A, 2), and its moduli around: (A,), read-only.
 
     The ring is counter-clockwise (the sweep's orientation convention); a
     clockwise section is traversed backwards from the same first point, its
-    control points' u positions mirrored, f -> (1 - f) mod 1.
+    control points' u positions mirrored, f -> (1 - f) mod 1.  Memoised on the
+    section's numbers: resampling is most of a sweep's cost, and a sweep again
+    after one keyframe changed (an editor's drag, a design's finite differences)
+    resamples only that one.
     """
-    ring, frac = resample_section(keyframe.points, around)
+    points = np.ascontiguousarray(keyframe.points, dtype=np.float64)
+    moduli = np.ascontiguousarray(np.broadcast_to(keyframe.moduli, (len(points),)), dtype=np.float64)
+    return _resampled(points.tobytes(), moduli.tobytes(), around)
+
+
+@functools.lru_cache(maxsize=512)
+def _resampled(points_bytes: bytes, moduli_bytes: bytes, around: int) -> tuple[np.ndarray, np.ndarray]:
+    points = np.frombuffer(points_bytes).reshape(-1, 2)
+    moduli = np.frombuffer(moduli_bytes)
+    ring, frac = resample_section(points, around)
     x, y = ring[:, 0], ring[:, 1]
     if np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y) < 0:   # shoelace: clockwise
         ring = np.concatenate([ring[:1], ring[:0:-1]])
         frac = (1.0 - frac) % 1.0
     u = np.arange(around) / around
-    moduli = np.broadcast_to(keyframe.moduli, (len(keyframe.points),))   # a scalar is broadcast
-    return ring, periodic_pchip(frac, moduli, u)
+    around_moduli = periodic_pchip(frac, moduli, u)
+    ring.flags.writeable = around_moduli.flags.writeable = False
+    return ring, around_moduli
 
 
 def _centroid(ring: np.ndarray) -> np.ndarray:

@@ -1,0 +1,173 @@
+"""Inverse design (povballoon/design): the rest shape that inflates into a target.
+
+Derivatives first: the rest-position derivative of the membrane force, and the
+adjoint and tangent of the volume-controlled equilibrium, against finite
+differences of full equilibrium solves.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from povballoon.design.sensitivity import Sensitivity, assemble, rest_force_blocks
+from povballoon.geometry.sweep import sweep
+from povballoon.physics import Law, Membrane, VolumeSolver
+from povballoon.physics.balloon import BalloonPhysics
+from povballoon.storyboard import loads
+
+from test_physics import LAWS, uv_sphere
+
+SMALL_BALLOON = """
+version: 1
+output: {width: 64, height: 48, frames: 6}
+balloons:
+  - id: b
+    resolution: {around: 12, along: 10}
+    physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}
+    keyframes:
+      - {at: 0.0, points: [[0.07, 0], [0, 0.07], [-0.07, 0], [0, -0.07]]}
+      - {at: 0.06, points: [[0.05, 0], [0, 0.05], [-0.05, 0], [0, -0.05]]}
+      - {at: 0.3, points: [[0.3, 0], [0, 0.25], [-0.3, 0], [0, -0.3]]}
+      - {at: 0.8, points: [[0.6, 0], [0, 0.55], [-0.5, 0], [0, -0.6]]}
+      - {at: 1.3, points: [[0.4, 0], [0, 0.4], [-0.45, 0], [0, -0.4]]}
+      - {at: 1.6, pole: true}
+"""
+
+
+@pytest.mark.parametrize("law", LAWS, ids=lambda l: l.model)
+def test_rest_force_derivative_matches_finite_differences(law):
+    rest, faces = uv_sphere(4, 6)
+    rng = np.random.default_rng(3)
+    rest = rest + rng.normal(scale=0.03, size=rest.shape)
+    x = rest * 1.3 + rng.normal(scale=0.05, size=rest.shape)
+    thickness = np.linspace(0.01, 0.02, len(faces))
+    m = Membrane(rest, faces, thickness, law)
+    b = assemble(m, rest_force_blocks(m, x)).toarray()
+    h = 1e-6
+    fd = np.empty_like(b)
+    for i in range(b.shape[1]):
+        e = np.zeros(b.shape[1])
+        e[i] = h
+        ahead = Membrane(rest + e.reshape(-1, 3), faces, thickness, law).energy_gradient(x).ravel()
+        behind = Membrane(rest - e.reshape(-1, 3), faces, thickness, law).energy_gradient(x).ravel()
+        fd[:, i] = (ahead - behind) / (2 * h)
+    assert np.max(np.abs(b - fd)) <= 1e-8 * np.max(np.abs(b))
+
+
+@pytest.fixture(scope="module")
+def inflated():
+    """A small lopsided balloon with an open, pinned neck, inflated to twice its volume."""
+    balloon = loads(SMALL_BALLOON).balloons[0]
+    physics = BalloonPhysics(balloon, sweep(balloon))
+    state = physics.solver.advance(physics.solver.rest_state(), 2.0 * physics.rest_volume)
+    return physics, state
+
+
+def _solve_with_rest(physics: BalloonPhysics, rest: np.ndarray, start, ratio: float):
+    """The equilibrium of the same membrane with rest positions ``rest``, to a tight tolerance."""
+    m = physics.membrane
+    membrane = Membrane(rest, m.faces, m.weight / m.rest_area, m.law)
+    x = start.x.copy()
+    x[physics.fixed] = rest[physics.fixed]
+    solver = VolumeSolver(membrane, physics.fixed, force_tol=1e-12)
+    return solver.solve(x, start.pressure, ratio * membrane.volume(rest))
+
+
+def test_adjoint_gradient_matches_finite_differences_of_the_equilibrium(inflated):
+    physics, state = inflated
+    ratio = 2.0
+    rng = np.random.default_rng(0)
+    y = state.x + rng.normal(scale=0.02, size=state.x.shape)
+
+    def phi(x):
+        return 0.5 * float(np.sum((x - y) ** 2))
+
+    sens = Sensitivity(physics.membrane, physics.fixed, state.x, state.pressure, ratio)
+    gradient = sens.gradient((state.x - y).ravel())
+    rest = physics.membrane.rest
+    # a smooth rest change (every vertex, neck included) and a rough one
+    smooth = np.column_stack([np.sin(3 * rest[:, 1]), rest[:, 0] * rest[:, 2], np.cos(2 * rest[:, 1])]).ravel()
+    rough = rng.normal(size=rest.size)
+    h = 1e-6
+    for direction in (smooth, rough):
+        ahead = _solve_with_rest(physics, rest + h * direction.reshape(-1, 3), state, ratio)
+        behind = _solve_with_rest(physics, rest - h * direction.reshape(-1, 3), state, ratio)
+        fd = (phi(ahead.x) - phi(behind.x)) / (2 * h)
+        assert abs(gradient @ direction - fd) <= 1e-5 * abs(fd)
+        # the tangent (forward) map: the same linearisation, column by column
+        fd_x = (ahead.x - behind.x).ravel() / (2 * h)
+        assert np.max(np.abs(sens.tangent(direction) - fd_x)) <= 1e-5 * np.max(np.abs(fd_x))
+        # and the pinned neck follows its rest change exactly
+        pinned = np.repeat(physics.fixed, 3)
+        np.testing.assert_allclose(sens.tangent(direction)[pinned], direction[pinned], rtol=0, atol=1e-14)
+
+
+def test_tangent_of_a_scaled_rest_shape_is_the_scaling(inflated):
+    """Scaling the rest shape about the pinned pole scales the equilibrium (the law has no
+    length scale; thickness fixed, the volume follows the rest volume): dx = x ds."""
+    physics, state = inflated
+    rest = physics.membrane.rest
+    base = rest[0]
+    sens = Sensitivity(physics.membrane, physics.fixed, state.x, state.pressure, 2.0)
+    dx = sens.tangent((rest - base).ravel())
+    np.testing.assert_allclose(dx, (state.x - base).ravel(), atol=1e-6 * np.max(np.abs(state.x)))
+
+
+def test_closest_points_on_a_mesh_match_brute_force():
+    from povballoon.design.target import MeshSurface, closest_on_triangles
+
+    balloon = loads(SMALL_BALLOON).balloons[0]
+    skin = sweep(balloon)
+    physics = BalloonPhysics(balloon, skin)
+    vertices, faces = np.array(skin.vertices), physics.membrane.faces
+    mesh = MeshSurface(vertices, faces)
+    rng = np.random.default_rng(5)
+    queries = vertices[rng.integers(0, len(vertices), 300)] + rng.normal(scale=0.04, size=(300, 3))
+    found = mesh.closest(queries)
+    best = np.full(len(queries), np.inf)
+    for face in faces:
+        on, _ = closest_on_triangles(queries, *(np.broadcast_to(vertices[face[k]], queries.shape) for k in range(3)))
+        best = np.minimum(best, np.linalg.norm(queries - on, axis=1))
+    np.testing.assert_allclose(found.distance, best, rtol=0, atol=1e-12)
+    # the reported point is on the reported face, at its barycentric weights
+    corners = vertices[faces[found.faces]]
+    np.testing.assert_allclose(np.einsum("qk,qki->qi", found.weights, corners), found.points, atol=1e-12)
+    assert np.all(found.weights >= -1e-12)
+
+
+# --- the command --------------------------------------------------------------------
+
+
+def _cli(*argv):
+    from povballoon.cli import main
+
+    return main(list(argv))
+
+
+def test_design_refuses_a_ratio_that_does_not_blow_up(tmp_path, capsys):
+    spec = tmp_path / "target.yaml"
+    spec.write_text(SMALL_BALLOON)
+    out = tmp_path / "designed.yaml"
+    assert _cli("design", str(spec), "--balloon", "b", "--ratio", "0.9", "-o", str(out)) == 2
+    assert "--ratio: must be > 1 (got 0.9" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_design_names_an_unknown_balloon(tmp_path, capsys):
+    spec = tmp_path / "target.yaml"
+    spec.write_text(SMALL_BALLOON)
+    out = tmp_path / "designed.yaml"
+    assert _cli("design", str(spec), "--balloon", "bx", "--ratio", "2", "-o", str(out)) == 2
+    assert capsys.readouterr().err.strip() == "povballoon: --balloon: no balloon 'bx' (did you mean 'b'?)"
+    assert not out.exists()
+
+
+def test_design_needs_a_physics_balloon(tmp_path, capsys):
+    spec = tmp_path / "target.yaml"
+    spec.write_text(SMALL_BALLOON.replace("    physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}\n", ""))
+    out = tmp_path / "designed.yaml"
+    assert _cli("design", str(spec), "--balloon", "b", "--ratio", "2", "-o", str(out)) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{spec}:5:5: balloons[0]: balloon 'b' has no physics: design needs the rubber")
+    assert not out.exists()
