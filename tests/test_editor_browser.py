@@ -255,31 +255,33 @@ def test_undo_of_ten_mixed_edits_gives_back_the_file_byte_for_byte(session, spec
     set_field(page, "#pt-mod", 2.7)
     done(2)
     select_keyframe(session, 4)
-    set_field(page, "#kf-mod", 3.3)                                 # 3. all points' modulus
+    set_field(page, "#kf-thick", 0.003)                             # 3. all points' thickness
     done(3)
-    set_field(page, "#kf-at", 0.9)                                  # 4. a keyframe's at
+    select_keyframe(session, 2)
+    page.click("#kf-del")                                           # 4. a keyframe removed
     done(4)
+    select_keyframe(session, 3)
     page.click("#kf-add")                                           # 5. a keyframe added
     done(5)
-    select_keyframe(session, 2)
-    page.click("#kf-del")                                           # 6. a keyframe removed
-    done(6)
-    select_keyframe(session, 2)                                     # 7. a point added on the curve
+    select_keyframe(session, 2)                                     # 6. a point added on the curve
     sec = session.state()["sections"][0][2]
     page.mouse.click(*session.screen_of(*sec["curve"][len(sec["curve"]) // 8]))
-    done(7)
-    select_keyframe(session, 3)                                     # 8. a point deleted
-    page.mouse.click(*session.screen_of(0.0, -0.7))
-    page.wait_for_function("() => window.editorUI.point === 3")
-    page.keyboard.press("Delete")
-    done(8)
+    done(6)
     n = len(kfs())
-    select_keyframe(session, n - 1)                                 # 9. the top pole made a section
+    select_keyframe(session, n - 1)                                 # 7. the top pole made a section
     page.uncheck("#kf-pole")
-    done(9)
+    done(7)
     page.evaluate("() => { const c = document.getElementById('b-color'); c.value = '#3366cc';"
-                  " c.dispatchEvent(new Event('change', {bubbles: true})); }")     # 10. the colour
+                  " c.dispatchEvent(new Event('change', {bubbles: true})); }")     # 8. the colour
+    done(8)
+    per = page.evaluate("() => geometry().per")                     # 9. a track's first frame
+    x, y = centre(session, "#tracks .handle[data-track='0'][data-part='first']")
+    session.drag((x + 2, y), (x + 2 + 5 * per, y), steps=5)
+    done(9)
+    page.select_option("#track-form label:has-text('law') select", "linear")   # 10. a track's law
     done(10)
+    values = session.state()["values"]
+    assert values["timeline"][0]["frames"][0] == 6 and values["timeline"][0]["law"] == "linear"
     assert session.state()["values"]["balloons"][0]["material"]["color"] == [0.2, 0.4, 0.8]
     page.click("#save")
     page.wait_for_function("() => document.getElementById('status').textContent === 'saved'")
@@ -305,6 +307,76 @@ def test_undo_of_ten_mixed_edits_gives_back_the_file_byte_for_byte(session, spec
     assert spec.read_bytes() == edited
     spec.write_bytes(original)
     page.click("#reload")
+    session.settle()
+    assert session.errors == []
+
+
+def centre(session, selector: str) -> tuple[float, float]:
+    """The screen centre of an element, measured at once (the timeline is redrawn whenever
+    an answer comes, so a located element may be replaced before a second look)."""
+    return tuple(session.page.evaluate(
+        "(s) => { const r = document.querySelector(s).getBoundingClientRect();"
+        " return [r.left + r.width / 2, r.top + r.height / 2]; }", selector))
+
+
+def test_the_timeline_edits_tracks_from_the_actions_own_declarations(session, spec):
+    from povballoon.storyboard.keys import TRACKS
+    page = session.page
+    reloaded(session)
+    before = spec.read_text()
+    options = page.eval_on_selector_all("#track-action option", "os => os.map(o => [o.value, o.disabled])")
+    assert [o[0] for o in options] == [k.model.action for k in TRACKS]        # served, not hard-coded
+    assert {"inflate", "join"} <= {o[0] for o in options} and "stretch" not in {o[0] for o in options}
+    assert dict(options)["inflate"] and dict(options)["join"] and not dict(options)["twist"]   # no physics here
+
+    # drag the puff track's last frame from 48 back to 36
+    per = page.evaluate("() => geometry().per")
+    x, y = centre(session, "#tracks .handle[data-track='0'][data-part='last']")
+    session.drag((x - 2, y), (x - 2 - 12 * per, y), steps=12)
+    session.settle()
+    assert session.state()["values"]["timeline"][0]["frames"] == [1, 36]
+    assert page.text_content("#track-title") == "track 0: red · puff"
+    assert page.get_attribute("#undo", "title") == "Undo: drag the last frame of track 0 (puff) (Ctrl-Z)"
+    page.click("#save")
+    page.wait_for_function("() => document.getElementById('status').textContent === 'saved'")
+    (old, new), = [(a, b) for a, b in zip(before.splitlines(), spec.read_text().splitlines()) if a != b]
+    assert old == "  - {balloon: red, action: puff, frames: [1, 48], pressure: [0, 1], law: deceleration}"
+    assert new == "  - {balloon: red, action: puff, frames: [1, 36], pressure: [0, 1], law: deceleration}"
+    assert load(spec).timeline[0].last == 36
+
+    # the whole bar moved by 6 frames, then a value changed in its form
+    x, y = centre(session, "#tracks .bar[data-track='0']")
+    session.drag((x, y), (x + 6 * per, y), steps=6)
+    session.settle()
+    assert session.state()["values"]["timeline"][0]["frames"] == [7, 42]
+    set_field(page, "#track-form label:has-text('pressure') input[data-index='1']", 0.8)   # [0, 1] -> [0, 0.8]
+    session.settle()
+    assert session.state()["values"]["timeline"][0]["pressure"] == [0, 0.8]
+
+    # a twist track added from the current frame, its angle set, then removed
+    page.select_option("#track-action", "twist")
+    page.click("#track-add")
+    session.settle()
+    tracks = session.state()["values"]["timeline"]
+    frame = page.evaluate("() => window.editorUI.frame")
+    assert len(tracks) == 2 and tracks[1] == {"balloon": "red", "action": "twist",
+                                              "frames": [frame, min(48, frame + 12)]}
+    assert page.text_content("#track-title") == "track 1: red · twist"
+    assert "default" in page.get_attribute("#track-form label:has-text('angle')", "class")
+    set_field(page, "#track-form label:has-text('angle') input[data-index='1']", 45)
+    session.settle()
+    assert session.state()["values"]["timeline"][1]["angle"] == [0, 45]
+    assert session.page.locator("#problems li").count() == 0
+    page.click("#track-del")
+    session.settle()
+    assert len(session.state()["values"]["timeline"]) == 1
+    for _ in range(5):                                               # back to the saved file
+        page.keyboard.press("Control+z")
+    session.settle()
+    assert session.state()["dirty"] is False
+    spec.write_text(before)
+    session.page.wait_for_function(
+        "() => window.editorUI.state.values.timeline[0].frames[1] === 48", timeout=10_000)
     session.settle()
     assert session.errors == []
 

@@ -137,7 +137,7 @@ def test_page_loads_nothing_from_outside(client):
     page = client.get("/").text
     refs = re.findall(r'(?:src|href)="([^"]*)"', page)
     assert refs and all(r.startswith("/static/") or r.startswith("data:") for r in refs), refs
-    for name in ("editor.js", "view3d.js", "editor.css"):
+    for name in ("editor.js", "view3d.js", "timeline.js", "editor.css"):
         text = client.get(f"/static/{name}").text
         assert not re.search(r"https?://(?!www\.w3\.org/2000/svg)", text), name
 
@@ -422,3 +422,35 @@ def test_the_editor_opens_every_shipped_spec(name, tmp_path):
         mesh = c.get("/api/mesh?frame=1")
         assert mesh.status_code == 200
         assert [m["id"] for m in mesh.json()["balloons"]] == [b.id for b in sb.balloons]
+
+
+def test_the_action_catalogue_is_the_storyboards_declarations_and_its_starters_load(client):
+    from povballoon.storyboard.keys import TRACKS
+    catalogue = client.get("/api/actions").json()["actions"]
+    assert [a["action"] for a in catalogue] == [k.model.action for k in TRACKS]
+    for entry, keys in zip(catalogue, TRACKS):
+        assert entry["schema"] == keys.json_object({})               # keys, bounds, defaults, docs
+        assert entry["colour"] == api.ACTION_COLOURS[entry["action"]]
+    by_action = {a["action"]: a for a in catalogue}
+    assert by_action["inflate"]["starters"] == {} and by_action["join"]["starters"] == {}   # no physics
+    assert by_action["squash"]["schema"]["properties"]["indenter"] == {"$ref": "#/$defs/Indenter",
+                                                                        "description": "The finger."}
+    finger = by_action["squash"]["starters"]["red"]["indenter"]
+    for action in ("squash", "twist", "burst"):                     # a new track of each loads
+        track = {"balloon": "red", "action": action, **by_action[action]["starters"]["red"]}
+        track.update({"frame": 30} if action == "burst" else {"frames": [30, 40]})
+        state = client.post("/api/edit", json={"ops": [{"op": "insert", "path": ["timeline", 1],
+                                                         "value": track}]}).json()
+        assert state["problems"] == [], (action, state["problems"])
+        client.post("/api/undo", json={})
+    # the finger comes from the camera's side (-z), across the axis (y), inside the balloon's length
+    assert finger["direction"] == [0.0, 0.0, -1.0] and 0 < finger["at"] < 2.4 and finger["radius"] > 0
+
+
+def test_a_join_starter_joins_two_membrane_balloons(tmp_path):
+    spec = tmp_path / "two_balloons.yaml"
+    shutil.copy(SPECS / "two_balloons.yaml", spec)
+    editor = Editor(spec, "two_balloons.yaml", tmp_path)
+    entry = next(a for a in api.actions(editor.draft.storyboard) if a["action"] == "join")
+    assert entry["starters"]["small"] == {"balloons": ["small", "big"], "conductance": api.JOIN_CONDUCTANCE}
+    assert next(a for a in api.actions(None) if a["action"] == "join")["starters"] == {}

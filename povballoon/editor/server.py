@@ -54,6 +54,7 @@ STATIC = {
     "editor.js": ("editor.js", "text/javascript; charset=utf-8"),
     "editor.css": ("editor.css", "text/css; charset=utf-8"),
     "view3d.js": ("view3d.js", "text/javascript; charset=utf-8"),
+    "timeline.js": ("timeline.js", "text/javascript; charset=utf-8"),
 }
 #: no request may make the page fetch anything but this server
 CSP = ("default-src 'self'; img-src 'self' blob: data:; style-src 'self'; script-src 'self'; "
@@ -311,6 +312,9 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
             raise _BadRequest(f"frame must be 1..{frames}")
         return int(text)
 
+    def actions(request: Request) -> Response:
+        return JSONResponse({"actions": api.actions(editor.draft.storyboard)})
+
     def progress(request: Request) -> Response:
         return JSONResponse(editor.progress())
 
@@ -375,6 +379,7 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
         Route("/api/reload", reload, methods=["POST"]),
         Route("/api/mesh", mesh),
         Route("/api/progress", progress),
+        Route("/api/actions", actions),
         Route("/api/render", render, methods=["POST"]),
         Route("/api/frame.png", frame_png),
     ]

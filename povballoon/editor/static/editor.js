@@ -9,6 +9,8 @@ const SVGNS = "http://www.w3.org/2000/svg";
 const ui = {
   state: null,            // the server's answer: values, sections, problems, timeline, version
   balloon: 0, keyframe: 0, point: null,
+  track: null,            // the timeline's selected track (its index in `timeline`)
+  selected: null,         // "point" or "track": what Delete removes
   frame: 1,
   stats: { edits: [], meshes: [] },   // latencies (ms), read by the tests and the README numbers
 };
@@ -150,8 +152,6 @@ function renderKeyframes() {
   $("kf-pole").disabled = !(ui.keyframe === 0 || ui.keyframe === last);
   show("kf-mod", Array.isArray(k.moduli) ? "" : (k.moduli ?? ""));
   $("kf-mod").placeholder = Array.isArray(k.moduli) ? "per point" : "";
-  const physics = !!balloonValues().physics;
-  document.querySelectorAll(".physics-only").forEach((el) => { el.hidden = !physics; });
   show("kf-thick", Array.isArray(k.thickness) ? "" : (k.thickness ?? ""));
   $("kf-thick").placeholder = Array.isArray(k.thickness) ? "per point" : "";
   const color = (balloonValues().material || {}).color;
@@ -385,6 +385,7 @@ function svgPoint(e) {
 function startDrag(e, i) {
   e.preventDefault(); e.stopPropagation();
   ui.point = i;
+  ui.selected = "point";
   // the circles are redrawn whenever the server answers, so the drag is followed on
   // the window, and the dragged point drawn where the pointer is, not where the last answer was
   const path = [...kfPath(), "points", i];
@@ -476,7 +477,9 @@ document.addEventListener("keydown", (e) => {
     step(k === "y" || e.shiftKey ? "redo" : "undo");
     return;
   }
-  if ((e.key === "Delete" || e.key === "Backspace") && !["INPUT", "SELECT", "TEXTAREA"].includes(e.target.tagName)) deletePoint();
+  if ((e.key === "Delete" || e.key === "Backspace") && !["INPUT", "SELECT", "TEXTAREA"].includes(e.target.tagName)) {
+    if (ui.selected === "track") deleteTrack(); else deletePoint();
+  }
 });
 // a changed field's text is committed: it is what the storyboard now says
 document.addEventListener("change", (e) => { if (e.target.tagName === "INPUT") e.target.dataset.shown = e.target.value; }, true);
@@ -546,7 +549,7 @@ $("kf-del").onclick = () => {
   ui.point = null;
   edit([{ op: "delete", path }], "delete keyframe");
 };
-$("balloon").onchange = () => { ui.balloon = +$("balloon").value; ui.keyframe = 0; ui.point = null; render(); requestMesh(); };
+$("balloon").onchange = () => { ui.balloon = +$("balloon").value; ui.keyframe = 0; ui.point = null; render(); fillActionChoice(); requestMesh(); };
 
 // --- save, reload, the file on disk --------------------------------------------------
 $("save").onclick = async () => {
@@ -558,7 +561,7 @@ $("save").onclick = async () => {
 };
 async function reload(message) {
   const r = await call("POST", "/api/reload", {});
-  if (r.ok) { view.key = null; setState(r.data, false); requestMesh(); banner(message || ""); }
+  if (r.ok) { view.key = null; setState(r.data, false); requestMesh(); loadCatalogue(); banner(message || ""); }
   else banner(r.data.error);
 }
 $("reload").onclick = () => reload("");
@@ -614,60 +617,17 @@ async function requestMesh() {
   if (meshAgain) { meshAgain = false; requestMesh(); }
 }
 let pauseTimer = null;
-$("frame").addEventListener("input", () => {
-  ui.frame = +$("frame").value;
-  $("frame-no").textContent = ui.frame;
+// the frame shown: the 3-D view's mesh, the timeline's cursor, a render on the pause
+function setFrame(f) {
+  ui.frame = f;
+  $("frame").value = f;
+  $("frame-no").textContent = f;
   moveCursor();
   requestMesh();
   clearTimeout(pauseTimer);
   if ($("render-pause").checked) pauseTimer = setTimeout(renderFrame, 600);
-});
-const ACTION_COLOURS = { fill: "#8bc34a", puff: "#ef9a9a", squash: "#90caf9", twist: "#ce93d8", stretch: "#ffcc80", burst: "#e53935" };
-function renderTracks() {
-  const tl = ui.state.timeline;
-  const svg = $("tracks");
-  svg.innerHTML = "";
-  if (!tl) return;
-  $("frame").max = tl.frames;
-  const x = (f) => ((f - 1) / Math.max(1, tl.frames - 1)) * 1000;
-  const rows = Math.max(1, tl.tracks.length);
-  tl.tracks.forEach((t, i) => {
-    const y = (i * 40) / rows, h = 40 / rows - 1;
-    const r = document.createElementNS(SVGNS, "rect");
-    r.setAttribute("x", x(t.first)); r.setAttribute("width", Math.max(2, x(t.last) - x(t.first)));
-    r.setAttribute("y", y); r.setAttribute("height", h);
-    r.setAttribute("fill", ACTION_COLOURS[t.action] || "#bbb");
-    svg.appendChild(r);
-    const tx = document.createElementNS(SVGNS, "text");
-    tx.setAttribute("x", x(t.first) + 3); tx.setAttribute("y", y + h - 2);
-    tx.textContent = `${t.balloon} ${t.action} ${t.first}–${t.last}`;
-    svg.appendChild(tx);
-  });
-  const cursor = document.createElementNS(SVGNS, "rect");
-  cursor.setAttribute("id", "cursor");
-  cursor.setAttribute("width", 2); cursor.setAttribute("y", 0); cursor.setAttribute("height", 40);
-  cursor.setAttribute("fill", "#1565c0");
-  svg.appendChild(cursor);
-  moveCursor();
-  for (const [id, f] of Object.entries(tl.bursts || {})) {
-    if (f == null) continue;
-    const l = document.createElementNS(SVGNS, "rect");
-    l.setAttribute("x", x(f) - 1); l.setAttribute("width", 3); l.setAttribute("y", 0); l.setAttribute("height", 40);
-    l.setAttribute("fill", "#b71c1c");
-    l.setAttribute("class", "burst");
-    svg.appendChild(l);
-    const tx = document.createElementNS(SVGNS, "text");
-    tx.setAttribute("x", x(f) + 4); tx.setAttribute("y", 10);
-    tx.textContent = `${id} bursts at ${f}`;
-    svg.appendChild(tx);
-  }
 }
-
-function moveCursor() {
-  const tl = ui.state && ui.state.timeline, c = $("cursor");
-  if (tl && c) c.setAttribute("x", ((ui.frame - 1) / Math.max(1, tl.frames - 1)) * 1000 - 1);
-}
-
+$("frame").addEventListener("input", () => setFrame(+$("frame").value));
 async function renderFrame() {
   $("render-info").textContent = "rendering…";
   const t0 = performance.now();
@@ -685,7 +645,7 @@ $("render").onclick = renderFrame;
   const r = await call("GET", "/api/state");
   if (!r.ok) { banner(`cannot load: ${r.status}`); return; }
   setState(r.data, false);
-  await requestMesh();
+  await Promise.all([requestMesh(), loadCatalogue()]);
   ui.ready = true;
   watchDisk();
 })();

@@ -1,0 +1,357 @@
+// The timeline: one row per track of the storyboard's `timeline` (as written in the text,
+// so a draft with errors is still drawn), a ruler to scrub, and a form for the selected
+// track. Everything about an action — its keys, their kinds, bounds, defaults and
+// descriptions, its colour, what a new one needs — comes from the server's catalogue
+// (/api/actions), which reads the storyboard's own declarations: nothing here knows an
+// action by name. Edits go through editor.js's edit(), so each is one undoable step.
+"use strict";
+
+const TL = {
+  catalogue: {},          // action -> {schema, defs, colour, doc, starters}
+  order: [],              // the actions in declaration order
+  drag: null,             // a track's ends being dragged: {index, mode, from, value, x, group}
+  rowH: 18, rulerH: 18, labelW: 132, pad: 10,
+};
+
+async function loadCatalogue() {
+  const r = await call("GET", "/api/actions");
+  if (!r.ok) return;
+  TL.catalogue = {};
+  TL.order = r.data.actions.map((a) => a.action);
+  for (const a of r.data.actions) TL.catalogue[a.action] = a;
+  fillActionChoice();
+  renderTracks();
+}
+
+const trackValues = () => (Array.isArray((ui.state.values || {}).timeline) ? ui.state.values.timeline : []);
+const trackPath = (i) => ["timeline", i];
+const balloonIds = () => (((ui.state.values || {}).balloons) || []).map((b) => b.id);
+
+// [first, last] of a track as written (a one-frame track: its frame); null when unreadable
+function span(t, i) {
+  if (ui.trackDrag && ui.trackDrag.index === i) return ui.trackDrag.value;
+  if (Array.isArray(t.frames) && t.frames.length === 2 && t.frames.every(Number.isFinite)) return t.frames;
+  if (Number.isFinite(t.frame)) return [t.frame, t.frame];
+  return null;
+}
+const oneFrame = (t) => !Array.isArray(t.frames) && "frame" in t;
+const trackName = (t) => `${Array.isArray(t.balloons) ? t.balloons.join(" + ") : t.balloon} · ${t.action}`;
+
+function geometry() {
+  const svg = $("tracks"), tl = ui.state.timeline;
+  const frames = (tl && tl.frames) || ((ui.state.values || {}).output || {}).frames || 1;
+  const W = Math.max(200, svg.clientWidth || 800);
+  // frame f is the cell [x(f) - per/2, x(f) + per/2]
+  const per = (W - TL.pad - TL.labelW) / Math.max(1, frames);
+  const x0 = TL.labelW + per / 2;
+  return { W, frames, per, x: (f) => x0 + (f - 1) * per, frameAt: (px) => Math.round((px - x0) / per) + 1 };
+}
+
+function el(name, attrs, parent) {
+  const e = document.createElementNS(SVGNS, name);
+  for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
+  if (parent) parent.appendChild(e);
+  return e;
+}
+
+function renderTracks() {
+  if (!ui.state) return;
+  const svg = $("tracks");
+  const g = geometry(), tracks = trackValues();
+  const H = TL.rulerH + Math.max(1, tracks.length) * TL.rowH + 2;
+  svg.setAttribute("viewBox", `0 0 ${g.W} ${H}`);
+  svg.setAttribute("height", H);
+  svg.innerHTML = "";
+  $("frame").max = g.frames;
+  // the ruler: frame numbers at a 1-2-5 step, drag on it to scrub
+  const ruler = el("rect", { x: 0, y: 0, width: g.W, height: TL.rulerH, class: "ruler" }, svg);
+  ruler.addEventListener("pointerdown", scrub);
+  const step = niceStep(Math.max(1, 48 / g.per));
+  for (let f = 1; f <= g.frames; f += (f === 1 && step > 1 ? step - 1 : step)) {
+    el("line", { x1: g.x(f), x2: g.x(f), y1: TL.rulerH - 5, y2: H, class: "tick" }, svg);
+    if (g.x(f) + 24 < g.W) el("text", { x: g.x(f) + 2, y: TL.rulerH - 6, class: "tick" }, svg).textContent = f;
+  }
+  const bad = new Set(ui.state.problems.map((p) => (/^timeline\[(\d+)\]/.exec(p.path) || [])[1]).filter(Boolean).map(Number));
+  tracks.forEach((t, i) => {
+    const y = TL.rulerH + i * TL.rowH;
+    const row = el("rect", { x: 0, y, width: g.W, height: TL.rowH, class: "row" + (i === ui.track ? " sel" : "") }, svg);
+    row.addEventListener("pointerdown", (e) => { selectTrack(i); scrub(e); });
+    const name = el("text", { x: 6, y: y + TL.rowH - 5, class: "name" + (bad.has(i) ? " bad" : "") }, svg);
+    name.textContent = trackName(t);
+    name.addEventListener("pointerdown", () => selectTrack(i));
+    const s = span(t, i);
+    if (!s) return;
+    const colour = (TL.catalogue[t.action] || {}).colour || "#bbb";
+    const [a, b] = s, left = g.x(a) - g.per / 2, right = g.x(b) + g.per / 2;    // frames are cells
+    const cls = (i === ui.track ? " sel" : "") + (bad.has(i) ? " bad" : "");
+    if (oneFrame(t)) {                                  // a burst: one frame, a diamond to drag
+      const d = el("path", { d: `M${g.x(a)} ${y + 2} l6 ${TL.rowH / 2 - 2} l-6 ${TL.rowH / 2 - 2} l-6 ${-(TL.rowH / 2 - 2)} Z`,
+                            fill: colour, class: "bar" + cls, "data-track": i, "data-part": "frame" }, svg);
+      d.addEventListener("pointerdown", (e) => startTrackDrag(e, i, "frame"));
+      return;
+    }
+    const w = Math.max(6, right - left);
+    const bar = el("rect", { x: left, y: y + 2, width: w, height: TL.rowH - 4, rx: 3, fill: colour,
+                             class: "bar" + cls, "data-track": i, "data-part": "move" }, svg);
+    bar.addEventListener("pointerdown", (e) => startTrackDrag(e, i, "move"));
+    el("text", { x: left + 4, y: y + TL.rowH - 6, class: "span" }, svg).textContent = `${a}–${b}`;
+    for (const [part, x] of [["first", left], ["last", left + w]]) {
+      const h = el("rect", { x: x - 4, y: y + 2, width: 8, height: TL.rowH - 4, class: "handle",
+                             "data-track": i, "data-part": part }, svg);
+      h.addEventListener("pointerdown", (e) => startTrackDrag(e, i, part));
+    }
+  });
+  for (const [id, f] of Object.entries((ui.state.timeline || {}).bursts || {})) {
+    if (f == null) continue;
+    el("rect", { x: g.x(f) - 1, y: 0, width: 3, height: H, fill: "#b71c1c", class: "burst" }, svg);
+    el("text", { x: g.x(f) + 4, y: 11, class: "burst" }, svg).textContent = `${id} bursts at ${f}`;
+  }
+  el("rect", { id: "cursor", x: g.x(ui.frame) - 1, y: 0, width: 2, height: H, fill: "#1565c0" }, svg);
+  renderTrackForm();
+}
+
+function moveCursor() {
+  const c = $("cursor");
+  if (c && ui.state) c.setAttribute("x", geometry().x(ui.frame) - 1);
+}
+
+// the ruler and the rows' background: press and drag to move the frame
+function scrub(e) {
+  const svg = $("tracks");
+  const to = (ev) => {
+    const r = svg.getBoundingClientRect(), g = geometry();
+    const f = Math.max(1, Math.min(g.frames, g.frameAt((ev.clientX - r.left) * (g.W / r.width))));
+    if (f !== ui.frame) setFrame(f);
+  };
+  to(e);
+  const up = () => { window.removeEventListener("pointermove", to); window.removeEventListener("pointerup", up); };
+  window.addEventListener("pointermove", to);
+  window.addEventListener("pointerup", up);
+}
+
+function selectTrack(i) {
+  ui.track = i;
+  ui.selected = "track";
+  renderTracks();
+}
+
+// drag a track's first or last frame, or the whole track, or a one-frame track's frame;
+// every move is an edit of the draft (the loader says at once if tracks now overlap)
+function startTrackDrag(e, i, mode) {
+  e.preventDefault(); e.stopPropagation();
+  selectTrack(i);
+  const t = trackValues()[i], from = span(t, i);
+  if (!from) return;
+  const svg = $("tracks"), group = newGroup();
+  const drag = { index: i, mode, from: from.slice(), value: from.slice(), x: e.clientX };
+  ui.trackDrag = drag;
+  const move = (ev) => {
+    const r = svg.getBoundingClientRect(), g = geometry();
+    const df = Math.round(((ev.clientX - drag.x) * (g.W / r.width)) / g.per);
+    let [a, b] = drag.from;
+    if (mode === "first") a = Math.max(1, Math.min(b, a + df));
+    else if (mode === "last") b = Math.min(g.frames, Math.max(a, b + df));
+    else {
+      const d = Math.max(1 - a, Math.min(g.frames - b, df));
+      a += d; b += d;
+    }
+    if (a === drag.value[0] && b === drag.value[1]) return;
+    drag.value = [a, b];
+    renderTracks();
+    const path = [...trackPath(i), mode === "frame" ? "frame" : "frames"];
+    const value = mode === "frame" ? a : [a, b];
+    const what = mode === "move" || mode === "frame" ? "move" : `drag the ${mode} frame of`;
+    edit([{ op: "set", path, value }], `${what} track ${i} (${t.action})`, { key: JSON.stringify(path), group });
+  };
+  const up = () => {
+    window.removeEventListener("pointermove", move);
+    window.removeEventListener("pointerup", up);
+    ui.trackDrag = null;
+    renderTracks();
+  };
+  window.addEventListener("pointermove", move);
+  window.addEventListener("pointerup", up);
+}
+
+// --- the selected track's form, made from its action's schema ---------------------------
+
+function resolve(schema, defs) {
+  if (schema && schema.$ref) return defs[schema.$ref.split("/").pop()] || {};
+  return schema || {};
+}
+function nullable(schema) {
+  const alt = (schema.anyOf || []).filter((s) => s.type !== "null");
+  return alt.length === 1 && schema.anyOf.length === 2 ? { inner: alt[0] } : null;
+}
+
+function renderTrackForm() {
+  const form = $("track-form"), tracks = trackValues();
+  $("track-del").disabled = !tracks[ui.track];      // (a track being added is selected before it exists)
+  if (document.activeElement && form.contains(document.activeElement) && form.dataset.track === String(ui.track)) {
+    return;                                          // not while a field of it is being typed in
+  }
+  form.innerHTML = "";
+  form.dataset.track = String(ui.track);
+  const t = tracks[ui.track];
+  if (!t) { $("track-title").textContent = "click a track to edit it; drag its ends or its bar"; return; }
+  const entry = TL.catalogue[t.action];
+  $("track-title").textContent = `track ${ui.track}: ${trackName(t)}`;
+  $("track-title").title = entry ? entry.doc : "";
+  if (!entry) return;
+  for (const [key, schema] of Object.entries(entry.schema.properties)) {
+    if (key === "action") continue;
+    addField(form, [key], schema, entry.defs, t[key], key in t);
+  }
+}
+
+// one key's field(s); path: the key path inside the track
+function addField(form, path, schema, defs, value, written) {
+  const key = path[path.length - 1];
+  const s = resolve(schema, defs);
+  const label = document.createElement("label");
+  label.className = "field" + (written ? "" : " default");
+  label.title = (schema.description || s.description || "") + (written ? "" : "  (not written: the default)");
+  label.append(key);                                  // (inside a section's box, its own name)
+  const shown = written ? value : s.default ?? schema.default;
+  const change = (v) => {
+    edit([{ op: "set", path: [...trackPath(ui.track), ...path], value: v }], `${path.join(".")} of track ${ui.track}`);
+  };
+  if (s.type === "object" && s.properties) {          // a section (the squash's finger): its keys
+    const box = document.createElement("fieldset");
+    const legend = document.createElement("legend");
+    legend.textContent = key;
+    legend.title = label.title;
+    box.appendChild(legend);
+    const v = value && typeof value === "object" ? value : {};
+    for (const [k, sub] of Object.entries(s.properties)) addField(box, [...path, k], sub, defs, v[k], written && k in v);
+    form.appendChild(box);
+    return;
+  }
+  const opt = nullable(s);
+  const base = opt ? resolve(opt.inner, defs) : s;
+  if (key === "balloon" || (base.type === "array" && base.items && base.items.type === "string")) {
+    const many = base.type === "array";
+    const current = many ? (Array.isArray(shown) ? shown : []) : [shown];
+    const n = many ? base.minItems || current.length : 1;
+    for (let j = 0; j < n; j++) {
+      const sel = document.createElement("select");
+      for (const id of balloonIds()) sel.add(new Option(id, id));
+      sel.value = current[j] ?? "";
+      sel.onchange = () => {
+        if (!many) return change(sel.value);
+        const list = current.slice(); list[j] = sel.value; change(list);
+      };
+      label.appendChild(sel);
+    }
+  } else if (base.enum) {
+    const sel = document.createElement("select");
+    for (const c of base.enum) sel.add(new Option(c, c));
+    sel.value = shown ?? "";
+    sel.onchange = () => change(sel.value);
+    label.appendChild(sel);
+  } else if (base.type === "boolean") {
+    const box = document.createElement("input");
+    box.type = "checkbox";
+    box.checked = !!shown;
+    box.onchange = () => change(box.checked);
+    label.appendChild(box);
+  } else if (base.type === "array" && base.items && ["number", "integer"].includes(base.items.type)) {
+    const n = base.minItems || (Array.isArray(shown) ? shown.length : 2);
+    const list = Array.isArray(shown) ? shown.slice() : Array(n).fill(0);
+    for (let j = 0; j < n; j++) {
+      if (j) label.append(n === 2 ? " → " : " ");
+      const inp = numberInput(base.items, list[j]);
+      inp.dataset.index = j;
+      inp.onchange = () => {
+        const v = readNumber(inp, base.items);
+        if (v === null) return;
+        const next = list.slice(); next[j] = v; change(next);
+      };
+      label.appendChild(inp);
+    }
+  } else if (["number", "integer"].includes(base.type)) {
+    const inp = numberInput(base, shown);
+    if (opt) inp.placeholder = "none";
+    inp.onchange = () => {
+      if (opt && inp.value.trim() === "") return change(null);
+      const v = readNumber(inp, base);
+      if (v !== null) change(v);
+    };
+    label.appendChild(inp);
+  } else {
+    const inp = document.createElement("input");
+    inp.value = shown ?? "";
+    inp.onchange = () => change(inp.value);
+    label.appendChild(inp);
+  }
+  form.appendChild(label);
+}
+
+function numberInput(s, value) {
+  const inp = document.createElement("input");
+  inp.type = "number";
+  inp.step = s.type === "integer" ? "1" : "any";
+  if (Number.isFinite(s.minimum)) inp.min = s.minimum;
+  if (Number.isFinite(s.maximum) && s.maximum < 1e6) inp.max = s.maximum;
+  show(inp, value ?? "");
+  return inp;
+}
+function readNumber(inp, s) {
+  const v = parseFloat(inp.value);
+  if (!Number.isFinite(v)) return null;
+  return s.type === "integer" ? Math.round(v) : v;
+}
+
+// --- adding and removing tracks ------------------------------------------------------------
+
+function fillActionChoice() {
+  const sel = $("track-action"), id = balloonIds()[ui.balloon];
+  const keep = sel.value;
+  sel.innerHTML = "";
+  for (const action of TL.order) {
+    const entry = TL.catalogue[action];
+    const o = new Option(action, action);
+    o.title = entry.doc;
+    o.disabled = !(id in entry.starters);
+    if (o.disabled) o.title += "  (not for this balloon)";
+    sel.add(o);
+  }
+  if (keep && !sel.querySelector(`option[value="${keep}"]:disabled`)) sel.value = keep;
+  if (!sel.value || sel.selectedOptions[0].disabled) {
+    const first = [...sel.options].find((o) => !o.disabled);
+    if (first) sel.value = first.value;
+  }
+}
+
+$("track-add").onclick = async () => {
+  await loadCatalogue();                               // the starters of the draft as it is now
+  const action = $("track-action").value, entry = TL.catalogue[action];
+  const id = balloonIds()[ui.balloon];
+  if (!entry || !(id in entry.starters)) return;
+  const g = geometry();
+  const props = entry.schema.properties;
+  const track = {};
+  if ("balloon" in props) track.balloon = id;
+  track.action = action;
+  const starter = entry.starters[id];
+  if ("balloons" in starter) track.balloons = starter.balloons;
+  if ("frames" in props) track.frames = [ui.frame, Math.min(g.frames, ui.frame + Math.max(1, Math.round(g.frames / 4)))];
+  if ("frame" in props) track.frame = ui.frame;
+  for (const [k, v] of Object.entries(starter)) if (!(k in track)) track[k] = v;
+  const n = trackValues().length;
+  const op = Array.isArray((ui.state.values || {}).timeline)
+    ? { op: "insert", path: ["timeline", n], value: track }
+    : { op: "set", path: ["timeline"], value: [track] };
+  ui.track = n;
+  ui.selected = "track";
+  edit([op], `add a ${action} track`);
+};
+
+function deleteTrack() {
+  if (ui.track === null) return;
+  const t = trackValues()[ui.track];
+  edit([{ op: "delete", path: trackPath(ui.track) }], `delete track ${ui.track} (${t ? t.action : "?"})`);
+  ui.track = null;
+}
+$("track-del").onclick = deleteTrack;
+window.addEventListener("resize", () => renderTracks());
