@@ -16,9 +16,9 @@ from typing import Any, get_args
 import numpy as np
 
 from . import checks
-from .fields import (Boolean, Choice, Color, Discriminator, Entries, File, Identifier, ImageFile, Integer, Keys,
-                     ListOf, Nullable, Number, OneOrMany, Pair, Section, String, Tagged, Text, Vector,
-                     fmt, index_path, json_schema, key_path, reference_markdown as _reference)
+from .fields import (Boolean, Choice, Color, Discriminator, Entries, Exclusive, File, Identifier, ImageFile, Integer,
+                     Keys, ListOf, Nullable, Number, OneOrMany, Pair, Requires, Section, String, Tagged, Text,
+                     Vector, fmt, index_path, json_schema, key_path, reference_markdown as _reference)
 from .model import (Axis, Background, Balloon, BurstTrack, Camera, CameraKey, Decal, FillTrack, Indenter, Keyframe,
                     InflateTrack, JoinTrack, Law, Light, Material, Output, Physics, PuffTrack, Resolution,
                     SquashTrack, Storyboard,
@@ -104,6 +104,9 @@ def _check_look_at(e: Entries) -> None:
 class CameraKeys(Keys, model=Camera):
     """The camera (POV-Ray coordinates: left-handed, y up): still, or moving through `keys`."""
 
+    rules = (Exclusive((("keys",), ("location", "look_at", "angle")), required=False,
+                       expected="a still camera, or keys"),)
+
     location = Vector("Where the camera stands.")
     look_at = Vector("The point the camera looks at.")
     angle = Number("Horizontal field of view in degrees.", gt=0, lt=180)
@@ -115,11 +118,7 @@ class CameraKeys(Keys, model=Camera):
 
     @classmethod
     def check(cls, e: Entries) -> None:
-        if e.given("keys") and e["keys"] is not None:
-            for key in ("location", "look_at", "angle"):
-                if e.given(key):
-                    e.error(key, f"'{key}' cannot be combined with 'keys' (expected a still camera, "
-                                 "or keys)")
+        if e.chosen("keys"):
             if e.ok("keys"):
                 previous = None
                 for i, k in enumerate(e["keys"]):
@@ -177,7 +176,7 @@ class TextBackgroundKeys(Keys, model=TextBackground):
 class BackgroundKeys(Keys, model=Background):
     """What is behind the balloons."""
 
-    exactly_one = ("color", "image", "text")
+    rules = (Exclusive((("color",), ("image",), ("text",))),)
     color = Color("A plain colour.")
     image = ImageFile("An image file (relative to the storyboard) filling the background.",
                       max_pixels=MAX_IMAGE_PIXELS)
@@ -189,6 +188,9 @@ class BackgroundKeys(Keys, model=Background):
 
 class AxisKeys(Keys, model=Axis):
     """The line the balloon is swept along: straight (`base`, `direction`) or a curved spine (`points`)."""
+
+    rules = (Exclusive((("points",), ("base", "direction")), required=False,
+                       expected="a straight axis, or points"),)
 
     base = Vector("Where the balloon starts (the neck end); keyframe `at` is measured from here.")
     direction = Vector("Direction from the base towards the top; any length but zero.", nonzero=True)
@@ -202,13 +204,7 @@ class AxisKeys(Keys, model=Axis):
 
     @classmethod
     def check(cls, e: Entries) -> None:
-        if not (e.given("points") and e["points"] is not None):
-            return
-        for key in ("base", "direction"):
-            if e.given(key):
-                e.error(key, f"'{key}' cannot be combined with 'points' (expected a straight axis, "
-                             "or points)")
-        if e.ok("points"):
+        if e.chosen("points") and e.ok("points"):
             items = e.nodes["points"].items
             for i in range(1, len(e["points"])):
                 if np.allclose(e["points"][i], e["points"][i - 1], rtol=0, atol=1e-9):
@@ -230,11 +226,13 @@ class ResolutionKeys(Keys, model=Resolution):
 
 
 class KeyframeKeys(Keys, model=Keyframe):
-    """A keyframe cross-section: a closed curve through control points, at a distance along the axis.
-    Exactly one of `points`, `pole: true`, `pinch` or `svg` says what the section is."""
+    """A keyframe cross-section: a closed curve through control points, at a distance along the axis."""
 
-    schema_extra = {"oneOf": [{"required": ["points"]}, {"required": ["pinch"]}, {"required": ["svg"]},
-                              {"properties": {"pole": {"const": True}}, "required": ["pole"]}]}
+    rules = (Exclusive((("pole",), ("points",), ("pinch",), ("svg",)),
+                       expected="one of: points, pinch, svg, pole: true",
+                       missing="missing required key 'points' (expected points: a list of points, "
+                               "pole: true, pinch: RADIUS or svg: FILE)"),
+             Requires("scale", "svg", expected="svg: FILE beside it"))
 
     at = Number("Distance along the axis from its base (on a curved spine: arc length from its first "
                 "point); strictly increasing from keyframe to keyframe.")
@@ -269,13 +267,9 @@ class KeyframeKeys(Keys, model=Keyframe):
 
     @classmethod
     def check(cls, e: Entries) -> None:
+        # which kind of section, and that there is one, is the rules' (above)
         pole, moduli, thickness = e["pole"], e["moduli"], e["thickness"]
-        kinds = [k for k in ("points", "pinch", "svg") if e.given(k) and e[k] is not None]
-        for extra in kinds[1:]:
-            e.error(extra, f"'{extra}' cannot be combined with '{kinds[0]}' (expected one of: points, "
-                           "pinch, svg, pole: true)")
-        if e.given("scale") and "svg" not in kinds:
-            e.error("scale", "'scale' only goes with 'svg' (expected svg: FILE beside it)")
+        kinds = [k for k in ("points", "pinch", "svg") if e.chosen(k)]
         if pole is True and isinstance(thickness, tuple) and len(thickness) != 1:
             e.error("thickness", f"wrong length: got {len(thickness)} thicknesses for a pole "
                                  "(expected one number)")
@@ -287,15 +281,10 @@ class KeyframeKeys(Keys, model=Keyframe):
             e.error("thickness", f"wrong length: got {len(thickness)} thicknesses for "
                                  f"{len(e['points'])} points (expected one per point, or a single number)")
         if pole is True:
-            for k in kinds:
-                e.error(k, f"a pole has no {k} (remove '{k}' or 'pole')")
             if isinstance(moduli, tuple) and len(moduli) != 1:
                 e.error("moduli", f"wrong length: got {len(moduli)} moduli for a pole (expected one number)")
-        elif pole is False:
-            if not kinds:
-                e.error(None, "missing required key 'points' (expected points: a list of points, "
-                              "pole: true, pinch: RADIUS or svg: FILE)")
-            elif kinds[0] != "points":
+        elif pole is False and kinds:
+            if kinds[0] != "points":
                 if isinstance(moduli, tuple) and len(moduli) != 1:
                     e.error("moduli", f"wrong length: got {len(moduli)} moduli for a {kinds[0]} "
                                       "section (expected a single number)")
@@ -387,7 +376,7 @@ class MaterialKeys(Keys, model=Material):
 class DecalKeys(Keys, model=Decal):
     """A text or an image printed on the skin; it stretches with the skin."""
 
-    exactly_one = ("text", "image")
+    rules = (Exclusive((("text",), ("image",))),)
     text = Text("Text to print, e.g. 生日快樂, drawn with `font`; line breaks start new lines.",
                 nonempty=True, max_length=MAX_TEXT)
     image = ImageFile("Image file to print, relative to the storyboard.", max_pixels=MAX_IMAGE_PIXELS)
@@ -422,6 +411,9 @@ class ThinningKeys(Keys, model=Thinning):
 class RegionKeys(Keys, model=Region):
     """A part of the skin painted its own colour: a stripe or rectangle in uv, or a polygon."""
 
+    rules = (Exclusive((("u", "v"), ("polygon",)), expected="a polygon, or a u x v rectangle",
+                       missing="missing 'u', 'v' or 'polygon' (expected where the region lies)"),)
+
     color = Color("Colour of the region.")
     filter = Nullable(Number(ge=0, le=1), "Filter transparency of the region; null for the balloon's.")
     transmit = Nullable(Number(ge=0, le=1), "Transmit transparency of the region; null for the balloon's.")
@@ -434,19 +426,14 @@ class RegionKeys(Keys, model=Region):
                               min_items=3, max_items=MAX_SECTION_POINTS),
                        "Corners [u, v] of a polygon in uv, instead of `u` and `v`.")
 
-    @classmethod
-    def check(cls, e: Entries) -> None:
-        if e.given("polygon") and (e.given("u") or e.given("v")):
-            e.error("polygon", "a polygon cannot be combined with 'u' or 'v' (expected a polygon, "
-                               "or a u x v rectangle)")
-        elif not (e.given("polygon") or e.given("u") or e.given("v")):
-            e.error(None, "missing 'u', 'v' or 'polygon' (expected where the region lies)")
 
 
 class PhysicsKeys(Keys, model=Physics):
     """Membrane physics: the skin is a thin incompressible rubber membrane around the gas, its
     rest (stress-free) shape the swept keyframes; an `inflate` track sets the gas volume and the
     pressure comes out of the equilibrium (instead of the thesis' atan puff)."""
+
+    rules = (Requires("alpha", "model", "mooney-rivlin"), Requires("jm", "model", "gent"))
 
     model = Choice("The rubber law: `neo-hookean`, `mooney-rivlin` (with `alpha`) or `gent` "
                    "(with `jm`).", choices=("neo-hookean", "mooney-rivlin", "gent"))
@@ -459,12 +446,6 @@ class PhysicsKeys(Keys, model=Physics):
     jm = Number("Gent only: the limiting value of I1 - 3, where the chains lock (smaller locks "
                 "sooner).", gt=0, le=1e6)
 
-    @classmethod
-    def check(cls, e: Entries) -> None:
-        model = e["model"]
-        for key, owner in (("alpha", "mooney-rivlin"), ("jm", "gent")):
-            if e.given(key) and model not in (owner, None) and e.ok("model"):
-                e.error(key, f"only for model: {owner} (got model: {model})")
 
 
 class BalloonKeys(Keys, model=Balloon):
@@ -675,7 +656,7 @@ class PlaneKeys(Keys, model=Plane):
 class PropKeys(Keys, model=Prop):
     """A simple object in the scene."""
 
-    exactly_one = ("sphere", "box", "cylinder", "plane")
+    rules = (Exclusive((("sphere",), ("box",), ("cylinder",), ("plane",))),)
     sphere = Section(SphereKeys, "A sphere.")
     box = Section(BoxKeys, "A box.")
     cylinder = Section(CylinderKeys, "A cylinder.")
