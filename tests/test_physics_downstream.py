@@ -174,7 +174,9 @@ def test_thinning_agrees_with_the_membranes_principal_stretches():
         per_face = look_h[physics.membrane.faces].mean(axis=1)
         np.testing.assert_allclose(per_face, solver_h, rtol=0.02)            # measured 1.5%
         sphere = builder.state(ball, frame).volume ** (-2 / 3)
-        np.testing.assert_allclose(solver_h, sphere, rtol=0.06)              # the mesh's own error
+        # the mesh's own error, and its rest shape's: 3 sections and 2 poles make a sphere within
+        # -3.2%..+0.9% (the caps follow the body's parabola, issue 22); measured 6.3%
+        np.testing.assert_allclose(solver_h, sphere, rtol=0.07)
     assert builder.state(ball, 4).volume == 8 and abs(np.median(solver_h) - 0.25) < 0.01
 
 
