@@ -20,6 +20,7 @@ from ..deform.burst import Pieces, Shreds
 from ..deform.squash import press_line
 from ..errors import BurstError
 from ..look.appearance import SkinAppearance, skin_appearance, skin_areas, skin_thickness, thinning_of
+from ..look.decal import PrintPlacement, place_print
 from .emit import BalloonView, balloon_view, finger_view, frame_text, scene_include
 from ..geometry.surface import Surface, TriMesh, triangulate
 from ..geometry.sweep import spine_of, sweep
@@ -27,7 +28,7 @@ from ..physics.balloon import BalloonPhysics, rest_thickness
 from ..physics.join import Gas
 from ..physics.solver import Equilibrium, Finger
 from ..storyboard.model import Balloon, Storyboard
-from ..storyboard.timeline import BalloonState, balloon_state
+from ..storyboard.timeline import BalloonState, balloon_state, camera_at
 
 
 class FrameBuilder:
@@ -45,6 +46,7 @@ class FrameBuilder:
         self._physics: dict[str, BalloonPhysics] = {}
         self._rest_thickness: dict[str, np.ndarray] = {}
         self._gas: Gas | None = None
+        self._placements: dict[str, PrintPlacement] = {}
 
     def rest_surface(self, balloon: Balloon) -> Surface:
         """The smooth, unpressurised skin swept from the keyframes (cached)."""
@@ -294,8 +296,23 @@ class FrameBuilder:
             self._rest_areas[balloon.id] = skin_areas(rest)
         thickness = skin_thickness(rest, skin, params.strength, self._rest_areas[balloon.id],
                                    self.rest_thickness(balloon))
-        return skin_appearance(balloon.material, balloon.regions, mesh, thickness,
-                               params, decal=balloon.decal)
+        where = self.placement(balloon)
+        return skin_appearance(balloon.material, balloon.regions, mesh, thickness, params,
+                               decal=balloon.decal, inked=None if where is None else where.faces)
+
+    def placement(self, balloon: Balloon) -> PrintPlacement | None:
+        """Where a ``facing`` decal lies on the rest skin (cached); None for a u x v box or no decal."""
+        decal = balloon.decal
+        if decal is None or decal.facing is None:
+            return None
+        if balloon.id not in self._placements:
+            from ..look.textures import print_aspect
+
+            camera = camera_at(self.storyboard, 1)
+            self._placements[balloon.id] = place_print(self.rest_surface(balloon), decal.facing, decal.size,
+                                                       decal.rotate, print_aspect(decal), camera.location,
+                                                       camera.look_at)
+        return self._placements[balloon.id]
 
     def rest_thickness(self, balloon: Balloon) -> np.ndarray | None:
         """A membrane's rest thickness over its ``physics.thickness`` per vertex, where a keyframe
@@ -309,8 +326,10 @@ class FrameBuilder:
     def balloon_view(self, balloon: Balloon, frame: int) -> BalloonView:
         skin = self.skin(balloon, frame)
         mesh = triangulate(skin)
+        where = self.placement(balloon)
         return balloon_view(balloon.id, mesh, balloon.material,
-                            appearance=self.appearance(balloon, skin, mesh), decal=balloon.decal)
+                            appearance=self.appearance(balloon, skin, mesh), decal=balloon.decal,
+                            print_coords=None if where is None else where.coords)
 
     def frame_pov(self, frame: int) -> str:
         views = [self.balloon_view(b, frame) for b in self.storyboard.balloons
@@ -325,7 +344,7 @@ class FrameBuilder:
         """
         if self._assets is None:
             from ..look.textures import storyboard_assets
-            self._assets = storyboard_assets(self.storyboard, self.rest_surface)
+            self._assets = storyboard_assets(self.storyboard, self.rest_surface, self.placement)
         return self._assets
 
 

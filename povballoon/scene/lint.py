@@ -23,7 +23,10 @@ output: they only read the storyboard and the frames the builder would make.
   a couple of frames (the conductance is off by a factor the warning names), or whose
   balloons have the same pressure when the valve opens (nothing flows); an inflate
   track after a join that starts from another volume than the join left; a joined
-  balloon that bursts by its stretch while the valve is open.
+  balloon that bursts by its stretch while the valve is open;
+- a decal's ``u``/``v`` box on the side of the balloon away from the camera at frame 1
+  (seen mirrored through the skin; ``facing: camera`` is what was meant), or a
+  ``facing`` print too large for the skin around it (left bare where it would fold).
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ from __future__ import annotations
 import functools
 import math
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..errors import Diagnostic
 from ..storyboard.fields import fmt
@@ -271,8 +276,48 @@ def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
     return out
 
 
+def decal_out_of_sight(lint: Lint) -> list[Diagnostic]:
+    """A ``u``/``v`` decal box on the far side of the balloon from the camera (frame 1), and a
+    ``facing`` print too large for the skin around it (where it would fold over itself it is
+    left bare: look.decal)."""
+    from ..look.appearance import decal_extent
+    from ..storyboard.timeline import camera_at
+
+    out = []
+    camera = np.asarray(camera_at(lint.storyboard, 1).location, dtype=np.float64)
+    for balloon in lint.storyboard.balloons:
+        decal = balloon.decal
+        if decal is None:
+            continue
+        where = lint.builder.placement(balloon)
+        if where is not None:
+            # (a sharp crease in the skin turns over a few faces: not the print's size)
+            if not where.whole or where.folded > 0.02 * where.faces.sum():
+                key = "size" if "size" in decal.key_locs else "facing"
+                out.append(Diagnostic(decal.loc_of(key), f"{decal.path}.{key}",
+                                      WARNING + f"the print is larger than the skin around it can take: "
+                                      f"it is {fmt(where.width)} x {fmt(where.height)}, and where it would "
+                                      "run round the balloon and fold back over itself it is left bare "
+                                      "(expected a smaller size)"))
+            continue
+        if (decal.u[1] - decal.u[0]) >= 0.5 or "u" not in decal.key_locs:
+            continue                                   # a band round the balloon, or the default
+        rest = lint.builder.rest_surface(balloon)
+        _, _, centre = decal_extent(rest, decal.u, decal.v)
+        from ..geometry.surface import triangulate
+        mesh = triangulate(rest)
+        i = int(np.argmin(np.linalg.norm(mesh.vertices - centre, axis=1)))
+        if mesh.normals[i] @ (camera - centre) < 0:
+            out.append(Diagnostic(decal.loc_of("u"), f"{decal.path}.u",
+                                  WARNING + "the decal's box lies on the side of the balloon away from the "
+                                  "camera, so it is seen mirrored through the skin, or not at all (u runs "
+                                  "from section x toward section y whatever order the points are drawn "
+                                  "in); `facing: camera` instead of `u`/`v` prints it facing the camera"))
+    return out
+
+
 CHECKS = (track_after_burst, press_misses, volume_kept_anyway, constant_tracks, camera_keys_past_the_end,
-          bailout_hides_reflection, unread_keyframe_keys, join_flow_timing, after_join)
+          bailout_hides_reflection, unread_keyframe_keys, join_flow_timing, after_join, decal_out_of_sight)
 
 
 def lint(source: Storyboard | FrameBuilder) -> tuple[list[Diagnostic], FrameBuilder | None]:

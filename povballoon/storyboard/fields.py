@@ -744,6 +744,33 @@ class Nullable(Option):
         return self.inner.sections()
 
 
+class Either(Option):
+    """A word (``word``, e.g. a :class:`Choice`) or a list (``listed``, e.g. a :class:`Vector`),
+    told apart by the YAML node: ``facing: camera`` or ``facing: [0, 0, -1]``."""
+
+    def __init__(self, word: Option, listed: Option, doc: str = "", **kw: Any):
+        super().__init__(doc, **kw)
+        self.word, self.listed = word, listed
+
+    @property
+    def expected(self) -> str:  # type: ignore[override]
+        word = self.word.describe() if isinstance(self.word, Choice) else self.word.expected
+        return f"{word.removeprefix('one of ')} or {self.listed.expected}"
+
+    def check(self, node: YNode, ctx: Ctx, path: str) -> Any:
+        if isinstance(node, YSeq):
+            return self.listed.validate(node, ctx, path)
+        if isinstance(node, YScalar) and isinstance(node.value, str):
+            return self.word.validate(node, ctx, path)
+        return ctx.wrong_type(node, path, self.expected)
+
+    def json_schema(self, defs: dict) -> dict:
+        return {"anyOf": [self.word.json_schema(defs), self.listed.json_schema(defs)]}
+
+    def describe(self) -> str:
+        return f"{self.word.describe()}, or {self.listed.describe()}"
+
+
 class Section(Option):
     """A nested mapping declared by a :class:`Keys` class (and built into its model)."""
 

@@ -16,9 +16,9 @@ from typing import Any, get_args
 import numpy as np
 
 from . import checks
-from .fields import (Boolean, Choice, Color, Discriminator, Entries, Exclusive, File, Identifier, ImageFile, Integer,
-                     Keys, ListOf, Nullable, Number, OneOrMany, Pair, Requires, Section, String, Tagged, Text,
-                     Vector, fmt, index_path, json_schema, key_path, reference_markdown as _reference)
+from .fields import (Boolean, Choice, Color, Discriminator, Either, Entries, Exclusive, File, Identifier,
+                     ImageFile, Integer, Keys, ListOf, Nullable, Number, OneOrMany, Pair, Requires, Section,
+                     String, Tagged, Text, Vector, fmt, index_path, json_schema, key_path, reference_markdown as _reference)
 from .model import (Axis, Background, Balloon, BurstTrack, Camera, CameraKey, Decal, FillTrack, Indenter, Keyframe,
                     InflateTrack, JoinTrack, Law, Light, Material, Output, Physics, PuffTrack, Resolution,
                     SquashTrack, Storyboard,
@@ -374,18 +374,45 @@ class MaterialKeys(Keys, model=Material):
 
 
 class DecalKeys(Keys, model=Decal):
-    """A text or an image printed on the skin; it stretches with the skin."""
+    """A text or an image printed on the skin; it stretches with the skin.  Placed by
+    `facing` (centred where the skin faces that way, upright, reading left to right from
+    outside, whatever the order of the sections' points), or in the box `u` x `v` of the
+    skin's texture coordinates."""
 
-    rules = (Exclusive((("text",), ("image",))),)
-    text = Text("Text to print, e.g. 生日快樂, drawn with `font`; line breaks start new lines.",
+    rules = (Exclusive((("text",), ("image",))),
+             Exclusive((("facing",), ("u", "v")), required=False,
+                       expected="a print placed by facing, or a u x v box"),
+             Requires("size", "facing", expected="facing: camera or facing: [x, y, z] beside it"),
+             Requires("rotate", "facing", expected="facing: camera or facing: [x, y, z] beside it"))
+    text = Text("Text to print, e.g. 生日快樂, drawn with `font`; line breaks start new lines "
+                "(with `facing` the lines are as written; in a `u` x `v` box they are wrapped "
+                "to fill it, never to one character per line).",
                 nonempty=True, max_length=MAX_TEXT)
     image = ImageFile("Image file to print, relative to the storyboard.", max_pixels=MAX_IMAGE_PIXELS)
     color = Color("Colour of the text.")
     font = Nullable(File(), "TTF/OTF/TTC font file for `text`; null for the default CJK font.")
-    u = Pair("Span around the balloon: 0..1 starting at the first control point.",
+    u = Pair("Span around the balloon (instead of `facing`): 0..1 from the first control point, "
+             "turning about the axis from section x toward section y (y = axis × x) whatever "
+             "order the points are drawn in — seen from outside with the top up, u grows to "
+             "the left; the picture is laid so that it reads left to right from outside.",
              item=Number(ge=0, le=1), names=("u0", "u1"), order="<")
-    v = Pair("Span along the balloon: 0 at the base end, 1 at the top.",
+    v = Pair("Span along the balloon (instead of `facing`): 0 at the base end, 1 at the top "
+             "(by arc length along the skin).",
              item=Number(ge=0, le=1), names=("v0", "v1"), order="<")
+    facing = Nullable(Either(Choice(choices=("camera",)), Vector(nonzero=True)),
+                      "Where the print goes (instead of `u`/`v`): `camera` — centred on the point "
+                      "of the rest skin that looks most squarely at the camera (its location at "
+                      "frame 1) — or a direction [x, y, z] — centred where the skin's outward "
+                      "normal points most nearly that way (the middle of such points where many "
+                      "do, as along a straight tube).  Upright to the world's up (+y) as seen "
+                      "from there, reading left to right from outside; laid onto the skin as "
+                      "paper smoothed onto it from the centre, and stretching with the skin "
+                      "afterwards.")
+    size = Nullable(Number(gt=0), "With `facing`: the print's width on the rest skin (storyboard "
+                                  "units), its height following the text's or image's aspect; null: "
+                                  "half the balloon's width across the print.")
+    rotate = Number("With `facing`: degrees the print is turned, counter-clockwise as seen from "
+                    "outside.", ge=-360, le=360)
 
     @classmethod
     def check(cls, e: Entries) -> None:
