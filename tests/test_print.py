@@ -277,3 +277,41 @@ def test_a_box_on_the_far_side_and_a_print_too_big_are_warned_about(tmp_path):
     assert [d.path for d in big] == ["balloons[0].decal.size"] and "fold back" in big[0].message
     fits = storyboard_warnings(board(tmp_path, {"text": "F", "facing": "camera", "size": 0.6}, name="s.yaml"))
     assert fits == []
+
+
+# --- exported: the print baked into the skin picture reads from the mirrored camera ----------------
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".glb"])
+def test_an_exported_print_reads_left_to_right_from_the_mirrored_camera(tmp_path, suffix):
+    import trimesh
+
+    from conftest import FIXTURES
+    from povballoon.output.interchange import gltf_from_pov
+    from povballoon.look.textures import print_image
+    from povballoon.storyboard import load
+    from test_export import _ink_grid, _project, export, only_geometry
+
+    text = (FIXTURES / "good" / "press_front.yaml").read_text(encoding="utf-8")
+    text = text.replace("u: [0.15, 0.35], v: [0.55, 0.75]", "facing: camera, size: 0.9")
+    spec = tmp_path / "press_print.yaml"
+    spec.write_text(text, encoding="utf-8")
+    out = export(tmp_path, spec, "ball" + suffix, "--frame", "1", "--balloon", "ball")
+    mesh = only_geometry(trimesh.load(out, process=False))
+    material = mesh.visual.material
+    image = getattr(material, "image", None) or material.baseColorTexture
+    sb = load(spec)
+    camera = gltf_from_pov(np.array([sb.camera.location]))[0]
+    look_at = gltf_from_pov(np.array([sb.camera.look_at]))[0]
+    screen, colour = _project(mesh, np.asarray(image.convert("RGB")), np.asarray(mesh.visual.uv), camera, look_at)
+    ink = (colour[:, 0] > 0.6) & (colour[:, 1] > 0.6) & (colour[:, 2] < 0.5)
+    assert ink.sum() > 200, "the print is not on the side facing the mirrored camera"
+    lo, hi = screen[ink].min(axis=0), screen[ink].max(axis=0)
+    shape = (16, 48)
+    seen = _ink_grid(screen, colour, ((lo[0], hi[0]), (lo[1], hi[1])), shape)
+    letters = np.asarray(print_image(sb.balloon("ball").decal, 600))[..., 3]
+    ys, xs = np.nonzero(letters > 128)
+    crop = letters[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
+    truth = np.asarray(Image.fromarray(crop).resize(shape[::-1], Image.BILINEAR)) / 255.0
+    straight, mirrored = _corr(seen, truth), _corr(seen, truth[:, ::-1])
+    assert straight > 0.6 and straight > mirrored + 0.2, (straight, mirrored)
