@@ -544,5 +544,9 @@ def test_a_membrane_bursts_where_the_report_says_its_stretch_passes_the_limit():
     bursting = loads(spec(frames=6).replace("    physics:", f"    burst_stretch: {limit:.6f}\n    physics:"))
     burst = FrameBuilder(bursting).burst(bursting.balloons[0])
     assert burst.frame == 2 and burst.stretch == pytest.approx(rows[1].max_stretch, rel=1e-12)
-    first_over = next(r.frame for r in report_rows(bursting, "ball") if r.max_stretch > limit)
+    first_over = next(r.frame for r in rows if r.max_stretch > limit)
     assert first_over == burst.frame
+    # the bursting balloon's own report: no balloon from its burst frame on (issue 22)
+    burst_rows = report_rows(bursting, "ball")
+    assert [r.burst for r in burst_rows] == [r.frame >= burst.frame for r in burst_rows]
+    assert burst_rows[0].max_stretch == rows[0].max_stretch
