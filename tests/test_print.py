@@ -212,7 +212,8 @@ def read_glyph(sb, out) -> dict[str, float]:
     truth = _grid(truth_mask)
     turned = _grid(np.rot90(truth_mask))
     return {"upright": _corr(seen, truth), "mirrored": _corr(seen, truth[:, ::-1]),
-            "upside down": _corr(seen, truth[::-1]), "turned": max(_corr(seen, turned), _corr(seen, turned[::-1, ::-1]))}
+            "upside down": _corr(seen, truth[::-1]),
+            "turned": max(_corr(seen, turned), _corr(seen, turned[::-1, ::-1]))}
 
 
 INK = {"text": "F", "color": [0.02, 0.02, 0.02], "facing": "camera", "size": 0.7}

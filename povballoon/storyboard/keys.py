@@ -18,7 +18,8 @@ import numpy as np
 from . import checks
 from .fields import (Boolean, Choice, Color, Discriminator, Either, Entries, Exclusive, File, Identifier,
                      ImageFile, Integer, Keys, ListOf, Nullable, Number, OneOrMany, Pair, Requires, Section,
-                     String, Tagged, Text, Vector, fmt, index_path, json_schema, key_path, reference_markdown as _reference)
+                     String, Tagged, Text, Vector, fmt, index_path, json_schema, key_path,
+                     reference_markdown as _reference)
 from .model import (Axis, Background, Balloon, BurstTrack, Camera, CameraKey, Decal, FillTrack, Indenter, Keyframe,
                     InflateTrack, JoinTrack, Law, Light, Material, Output, Physics, PuffTrack, Resolution,
                     SquashTrack, Storyboard,
