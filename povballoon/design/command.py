@@ -103,7 +103,13 @@ def run(target_path: str, balloon_id: str, ratio: float, output: Path,
                                  "design needs the rubber it designs for (expected physics: {model: ..., "
                                  "shear_modulus: ..., thickness: ...})")
     progress = Progress(report)
-    result: Design = design(target, ratio, progress)
+    try:
+        result: Design = design(target, ratio, progress)
+    except SolveError as err:
+        raise StoryboardError.at(target.loc, target.path, f"balloon '{balloon_id}' could not be designed: its "
+                                 f"membrane would not blow up to --ratio {ratio:g} ({err}); a dent or a fold "
+                                 "in the drawn shape, or a ratio past what the rubber holds, are the usual "
+                                 "causes") from None
     text = Path(target_path).read_text(encoding="utf-8-sig")
     command = " ".join(shlex.quote(str(a)) for a in (target_path, "--balloon", balloon_id, "--ratio",
                                                       f"{ratio:g}", "-o", output))
