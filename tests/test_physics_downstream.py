@@ -481,6 +481,21 @@ def test_keyframe_keys_the_balloons_law_does_not_read_are_warned_about(tmp_path,
     assert lint(loads(spec(neck=", thickness: 0.02")))[0] == []
 
 
+def test_moduli_on_every_keyframe_of_a_membrane_are_one_warning_gh22():
+    """Once per balloon, not once per keyframe: at the first keyframe that gives moduli,
+    naming them all."""
+    from povballoon.scene.lint import lint
+
+    text = spec().replace("{at: 0.0, pole: true}", "{at: 0.0, pole: true, moduli: 2}")
+    text = text.replace("[0, -1]]}", "[0, -1]], moduli: 3}").replace("[0, -0.707]]}", "[0, -0.707]], moduli: 3}")
+    board = loads(text)
+    assert sum("moduli" in kf.key_locs for kf in board.balloons[0].keyframes) == 4
+    (found,), _ = lint(board)
+    assert found.path == "balloons[0].keyframes[0].moduli"
+    assert found.message.startswith("warning: the keyframes' moduli change nothing (keyframes 0, 1, 2 and 3 "
+                                    "give them): balloon 'ball' has membrane physics")
+
+
 # --- a burst is looked for only as far as a frame needs --------------------------------------------
 
 def _bursting(frames=6):

@@ -258,7 +258,8 @@ def bailout_hides_reflection(lint: Lint) -> list[Diagnostic]:
 def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
     """``moduli`` under membrane physics (with no fill track, the only stage that still reads
     them there: a squash presses the membrane itself), ``thickness`` without it: keys nothing
-    of the balloon reads."""
+    of the balloon reads; one warning per balloon, at the first keyframe that gives the key,
+    naming every keyframe that does."""
     out = []
     for balloon in lint.storyboard.balloons:
         if balloon.physics is not None and any(t.action == "fill" for t in lint.storyboard.tracks_for(balloon.id)):
@@ -269,11 +270,21 @@ def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
                     if balloon.physics is not None else
                     ("thickness", "has no membrane physics; only the membrane reads a rest thickness "
                      "(expected `physics:` on the balloon, or `moduli` for the atan law)"))
-        for kf in balloon.keyframes:
-            if key in kf.key_locs:
-                out.append(Diagnostic(kf.loc_of(key), f"{kf.path}.{key}" if kf.path else key,
-                                      WARNING + f"the keyframe's {key} changes nothing: balloon '{balloon.id}' {why}"))
+        given = [i for i, kf in enumerate(balloon.keyframes) if key in kf.key_locs]
+        if not given:
+            continue
+        kf = balloon.keyframes[given[0]]              # once per balloon, at the first that gives it
+        what = (f"the keyframe's {key} changes nothing" if len(given) == 1 else
+                f"the keyframes' {key} change nothing (keyframes {_counted(given)} give them)")
+        out.append(Diagnostic(kf.loc_of(key), f"{kf.path}.{key}" if kf.path else key,
+                              WARNING + f"{what}: balloon '{balloon.id}' {why}"))
     return out
+
+
+def _counted(indices: list[int]) -> str:
+    """'1, 2 and 4' (keyframe indices as the key paths count them, from 0)."""
+    words = [str(i) for i in indices]
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
 
 
 def decal_out_of_sight(lint: Lint) -> list[Diagnostic]:
