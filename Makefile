@@ -23,6 +23,7 @@ bench: venv system-deps
 	$(BIN)/pip install -q -e '.[bench]'
 	$(BIN)/python bench/run.py
 	$(BIN)/python bench/editor.py
+	$(BIN)/python bench/design.py
 
 # The README's picture of the editor, taken by its browser test (a small palette PNG).
 editor-screenshot: venv system-deps test-deps

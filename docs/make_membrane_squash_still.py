@@ -23,19 +23,25 @@ FRAMES = (24, 34, 41, 52)
 CELL = (240, 180)
 
 
-def main() -> int:
-    out = ROOT / "out" / "membrane_squash_still"
-    code = povballoon(["render", str(ROOT / "specs" / "membrane_squash.yaml"), "-o", str(out),
-                       "--frames", ",".join(map(str, FRAMES)), "--quiet"])
+def still_row(spec: str, frames, work: str, picture: str, cell=CELL) -> int:
+    """Render ``frames`` of ``spec`` (a path under the repository) into out/``work``/ and put
+    them in a row, each labelled with its frame, as docs/``picture``; the render's exit code."""
+    out = ROOT / "out" / work
+    code = povballoon(["render", str(ROOT / spec), "-o", str(out),
+                       "--frames", ",".join(map(str, frames)), "--quiet"])
     if code:
         return code
-    sheet = Image.new("RGB", (CELL[0] * len(FRAMES), CELL[1]))
-    for i, frame in enumerate(FRAMES):
-        cell = Image.open(out / f"frame_{frame:04d}.png").convert("RGB").resize(CELL, Image.LANCZOS)
-        ImageDraw.Draw(cell).text((6, 4), f"frame {frame}", fill=(60, 60, 60))
-        sheet.paste(cell, (i * CELL[0], 0))
-    sheet.save(ROOT / "docs" / "membrane_squash.png", optimize=True)
+    sheet = Image.new("RGB", (cell[0] * len(frames), cell[1]))
+    for i, frame in enumerate(frames):
+        image = Image.open(out / f"frame_{frame:04d}.png").convert("RGB").resize(cell, Image.LANCZOS)
+        ImageDraw.Draw(image).text((6, 4), f"frame {frame}", fill=(60, 60, 60))
+        sheet.paste(image, (i * cell[0], 0))
+    sheet.save(ROOT / "docs" / picture, optimize=True)
     return 0
+
+
+def main() -> int:
+    return still_row("specs/membrane_squash.yaml", FRAMES, "membrane_squash_still", "membrane_squash.png")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ from povballoon.cli import main
 from povballoon.deform import cut_pieces, puff, shreds_at
 from povballoon.deform.burst import GONE_AFTER
 from povballoon.errors import BurstError
-from povballoon.memo import Stage
 from povballoon.scene.build import FrameBuilder
 from povballoon.storyboard import loads
 from test_puff import uv_sphere
@@ -42,10 +41,11 @@ timeline:
     return loads(text)
 
 
-def SphereBuilder(board) -> FrameBuilder:
-    """The storyboard's timeline on the analytic sphere (radius R, modulus M everywhere):
-    the graph's rest stage replaced by one of the test's."""
-    return FrameBuilder(board, stages={"rest": Stage("analytic sphere", lambda shape: SPHERE)})
+class SphereBuilder(FrameBuilder):
+    """The storyboard's timeline on the analytic sphere (radius R, modulus M everywhere)."""
+
+    def rest_surface(self, balloon):
+        return SPHERE
 
 
 def test_automatic_burst_frame_equals_the_hand_computation():
@@ -190,3 +190,22 @@ def test_tracks_after_the_burst_change_nothing(burst_builder):
     for frame in (22, 26):
         a, b = burst_builder.shreds(balloon, frame), plain.shreds(balloon, frame)
         assert np.array_equal(a.vertices, b.vertices)
+
+
+def test_report_shows_the_balloon_burst_from_its_burst_frame_gh22(capsys):
+    """After the burst there is no balloon: the report's rows say the frame and leave the
+    volume, pressure and stretch empty (NaN to numpy and pandas); before, its intact rows."""
+    import io
+
+    from povballoon.output.report import report_csv, report_rows
+
+    board = storyboard(tracks="  - {balloon: ball, action: burst, frame: 30}")
+    rows = report_rows(board, "ball")
+    text = report_csv(rows)
+    lines = text.splitlines()
+    assert lines[0] == "frame,volume_ratio,pressure,max_stretch"
+    assert lines[30] == "30,,," and lines[48] == "48,,,"
+    assert all(line.count(",") == 3 and ",," not in line for line in lines[1:30])
+    table = np.genfromtxt(io.StringIO(text), delimiter=",", names=True)
+    assert np.isnan(table["pressure"][29:]).all() and np.isfinite(table["pressure"][:29]).all()
+    assert table["pressure"][28] == pytest.approx(28 / 40)          # P at frame 29, intact

@@ -171,3 +171,81 @@ def test_design_needs_a_physics_balloon(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"{spec}:5:5: balloons[0]: balloon 'b' has no physics: design needs the rubber")
     assert not out.exists()
+
+
+# --- designing targets the rest shape cannot copy --------------------------------------
+
+#: the test targets' mesh: small, so the suite stays quick (the bench designs them at the
+#: default resolution)
+TEST_MESH = {"around": 16, "along": 18}
+
+
+def _two_way_distances(inflated, faces, target_vertices, target_faces):
+    """(RMS, max) of the closest-point distances both ways, by trimesh (an independent
+    reader of the two meshes), the RMS weighted by the target's vertex areas."""
+    import trimesh
+
+    skin = trimesh.Trimesh(inflated, faces, process=False)
+    target = trimesh.Trimesh(target_vertices, target_faces, process=False)
+    forward = trimesh.proximity.closest_point_naive(target, inflated)[1]
+    backward = trimesh.proximity.closest_point_naive(skin, target_vertices)[1]
+    area = np.zeros(len(target_vertices))
+    np.add.at(area, target_faces.ravel(), np.repeat(target.area_faces / 3.0, 3))
+    w = area / area.sum()
+    rms = np.sqrt(0.5 * (w @ forward ** 2 + w @ backward ** 2))
+    return rms, max(forward.max(), backward.max())
+
+
+@pytest.mark.parametrize("name", ["egg", "peanut", "pear"])
+def test_designed_balloon_inflates_into_its_target(name, tmp_path, capsys):
+    """The written storyboard, rendered the usual way (the frame builder's membrane at its
+    last frame), matches the target within RMS 1% and max 3% of its diagonal."""
+    from design_targets import target_text
+
+    from povballoon.geometry.surface import grid_faces
+    from povballoon.scene.build import FrameBuilder
+    from povballoon.storyboard import load
+
+    spec = tmp_path / f"{name}.yaml"
+    spec.write_text(target_text(name, **TEST_MESH))
+    out = tmp_path / f"{name}_designed.yaml"
+    assert _cli("design", str(spec), "--balloon", name, "--ratio", "2", "-o", str(out)) == 0
+    err = capsys.readouterr().err
+    assert "design: iteration 1" in err and "% of the target's size" in err
+
+    target = load(spec).balloons[0]
+    designed_board = load(out)
+    designed = designed_board.balloons[0]
+    # the rest shape is not a copy of the target: it inflates into it
+    assert len(designed.keyframes) >= len(target.keyframes)
+    assert [t.action for t in designed_board.timeline] == ["inflate"]
+    assert designed_board.timeline[0].volume == (1.0, 2.0)
+    assert (designed_board.timeline[0].first, designed_board.timeline[0].last) == (1, designed_board.output.frames)
+    builder = FrameBuilder(designed_board)
+    state = builder.equilibrium(designed, designed_board.output.frames)
+    rest_volume = builder.physics(designed).rest_volume
+    target_skin = sweep(target)
+    faces = grid_faces(target_skin.n_rings, target_skin.n_around)
+    target_volume = Membrane(target_skin.vertices, faces, 0.01, Law()).volume(np.array(target_skin.vertices))
+    assert state.volume == pytest.approx(2.0 * rest_volume, rel=1e-6)
+    assert rest_volume == pytest.approx(target_volume / 2.0, rel=0.03)
+    skin = sweep(designed)
+    rms, worst = _two_way_distances(state.x, grid_faces(skin.n_rings, skin.n_around),
+                                    np.array(target_skin.vertices), faces)
+    diagonal = np.linalg.norm(np.ptp(np.array(target_skin.vertices), axis=0))
+    assert rms <= 0.01 * diagonal
+    assert worst <= 0.03 * diagonal
+    # a copy scaled down to the target's volume over 2 would not do (the target is not trivial)
+    copy = scaled_copy_misfit(target, 2.0)
+    assert copy > 2.0 * rms / diagonal
+
+
+def scaled_copy_misfit(target, ratio):
+    """RMS misfit (share of the diagonal) of the first guess, the target shrunk by ratio^-1/3."""
+    from povballoon.design.inverse import target_surface
+    from povballoon.design.optimise import Designer
+    from povballoon.design.shape import RestShape, neck_keyframes, scaled_copy
+
+    neck = neck_keyframes(target)
+    shape = RestShape(target, scaled_copy(target, ratio ** (-1.0 / 3.0), neck), neck)
+    return Designer(shape, target_surface(target), ratio).evaluate(np.zeros(shape.n_params)).rms

@@ -37,6 +37,7 @@ import yaml
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from mutation_helpers import entry_at, tree_paths
 from povballoon.errors import StoryboardError
 from povballoon.pipeline import compile_frames
 from povballoon.storyboard import loads
@@ -357,25 +358,14 @@ anything = st.recursive(
 )
 
 
-def _paths(obj, path=()):
-    if path:
-        yield path
-    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
-    for k, v in items:
-        yield from _paths(v, path + (k,))
-
-
 @st.composite
 def mutated(draw):
     doc = copy.deepcopy(draw(st.sampled_from(BASES)))
     for _ in range(draw(st.integers(1, 4))):
-        paths = list(_paths(doc))
+        paths = list(tree_paths(doc))
         if not paths:
             break
-        *parent_path, last = paths[draw(st.integers(0, len(paths) - 1))]
-        parent = doc
-        for k in parent_path:
-            parent = parent[k]
+        parent, last = entry_at(doc, paths[draw(st.integers(0, len(paths) - 1))])
         op = draw(st.sampled_from(["replace", "replace", "scale", "delete", "duplicate", "reverse", "shuffle"]))
         value = parent[last]
         if op == "delete":

@@ -441,3 +441,85 @@ def test_vertex_normals_are_the_normalised_sum_of_face_cross_products_gh14():
     scaled = np.array(vertices * [1.0, 2.0, 1.0])
     scaled.flags.writeable = False
     assert not np.allclose(vertex_normals(scaled, faces), first)
+
+
+# --- a tube between poles comes out as drawn (issue 22) ----------------------------------------
+
+
+def sausage(ats=(0.3, 1.0, 1.7, 2.4), poles=(0.0, 2.7), radius=0.3, axis=Axis(), around=48, along=60):
+    """A modelling balloon as a user draws it: equal round sections, a pole at each end."""
+    keyframes = ((pole(poles[0], 1.0),) + tuple(section(a, circle(radius, 8), 1.0) for a in ats)
+                 + (pole(poles[1], 1.0),))
+    return Balloon(id="sausage", keyframes=keyframes, axis=axis,
+                   resolution=Resolution(around=around, along=along))
+
+
+def ring_radii(balloon: Balloon, surface) -> tuple[np.ndarray, np.ndarray]:
+    """(s, radius) of every ring point: its arc length along the axis or spine, and its
+    distance from the axis or spine there; (R, A) each."""
+    from povballoon.geometry.sweep import spine_of
+
+    spine = spine_of(balloon.axis)
+    R, A = surface.n_rings, surface.n_around
+    if spine is None:
+        s = axial(balloon, surface.rings)
+        d = np.asarray(balloon.axis.direction, float) / np.linalg.norm(balloon.axis.direction)
+        foot = np.asarray(balloon.axis.base, float) + s[..., None] * d
+    else:
+        s = surface.spine_s[1:-1].reshape(R, A)
+        foot = spine.point(s.ravel()).reshape(R, A, 3)
+    return s, np.linalg.norm(surface.rings - foot, axis=2)
+
+
+@pytest.mark.parametrize("ats", [(0.3, 1.0, 1.7, 2.4), (0.3, 2.4), tuple(np.linspace(0.3, 2.4, 8))],
+                         ids=["4 sections", "2 sections", "8 sections"])
+@pytest.mark.parametrize("axis", [Axis(direction=(1.0, 0.0, 0.0)),
+                                  Axis(points=((0.0, 0.0, 0.0), (1.2, 0.5, 0.3), (2.0, 1.6, 0.2),
+                                               (2.2, 2.8, -0.4)))],
+                         ids=["straight", "curved"])
+def test_a_sausage_stays_within_1_percent_of_its_drawn_radius_gh22(ats, axis):
+    """Equal round sections between two poles: every ring between the end sections has
+    the drawn radius (to the 8-point section spline's own 0.2%), and the caps never pass
+    it.  Before: the pole was a knot of the body's C2 spline, and the tube bulged by 15%
+    beside each pole (89% with two sections), rippling by 4% beyond."""
+    balloon = sausage(ats, axis=axis)
+    surface = sweep(balloon)
+    s, radius = ring_radii(balloon, surface)
+    body = (s >= ats[0] - 1e-9) & (s <= ats[-1] + 1e-9)
+    assert body.sum() > 0.6 * body.size
+    assert np.abs(radius[body] / 0.3 - 1.0).max() < 0.01
+    assert np.abs(radius[body] / 0.3 - 1.0).max() < 0.003          # the section spline's own error
+    assert radius.max() < 0.3 * 1.003                              # caps included
+    # the caps close round: the radius falls steadily to the poles
+    ring_r = radius.mean(axis=1)
+    caps = ~body.all(axis=1)
+    first, last = np.flatnonzero(~caps)[[0, -1]]
+    assert np.all(np.diff(ring_r[:first + 1]) > 0) and np.all(np.diff(ring_r[last:]) < 0)
+
+
+def test_one_section_between_two_poles_is_an_ellipsoid():
+    """The caps of a lone section are quarter ellipses: semi-axes the section's radius and
+    the distances to the poles (a body with no length ends straight, axially)."""
+    balloon = Balloon(id="egg", keyframes=(pole(0.0, 1.0), section(0.6, circle(0.5, 12), 1.0),
+                                           pole(1.0, 1.0)),
+                      resolution=Resolution(around=48, along=40))
+    surface = sweep(balloon)
+    p = surface.vertices
+    axial_half = np.where(p[:, 1] < 0.6, 0.6, 0.4)
+    level = np.hypot(np.linalg.norm(p[:, [0, 2]], axis=1) / 0.5, (p[:, 1] - 0.6) / axial_half)
+    assert np.abs(level - 1.0).max() < 0.003        # the cubic's quarter ellipse: 2.7e-4 off, and the section's
+
+
+def test_the_cap_continues_the_body_smoothly_gh22():
+    """G1 across the end section: the vertex normals of the rings either side of it
+    differ by no more than those within the body do."""
+    balloon = sausage(around=32, along=80)
+    surface = sweep(balloon)
+    mesh = triangulate(surface)
+    R, A = surface.n_rings, surface.n_around
+    n = mesh.normals[1:-1].reshape(R, A, 3)
+    turn = np.degrees(np.arccos(np.clip(np.sum(n[1:] * n[:-1], axis=2), -1, 1))).max(axis=1)
+    assert turn.max() < 12                        # a cap's 90 degrees over its rings, no kink
+    s, _ = ring_radii(balloon, surface)
+    k = int(np.argmin(np.abs(s.mean(axis=1) - 0.3)))                 # the first section's ring
+    assert turn[k] < 0.5 * turn[:k].max()         # no step in the normal at the joint

@@ -119,7 +119,7 @@ def test_the_flow_integrates_the_tube_law():
     frames' pressures lie on the membrane's own pressure curve."""
     board = loads(two())
     builder = FrameBuilder(board)
-    flow = builder.flow(board.timeline[2])
+    flow = builder.gas().flow(board.timeline[2])
     G = lambda q: np.interp(q, flow.q, flow.g)
     times = np.linspace(0, flow.duration, 9)
     ode = solve_ivp(lambda t, q: flow.conductance * G(q), (0, flow.duration), [0.0], t_eval=times,
@@ -225,8 +225,10 @@ def test_rendered_the_small_one_shrinks_and_the_big_one_grows(tmp_path):
     for frame in (JOIN, 24):
         px = render_pixels(board, tmp_path / f"f{frame}", frame)
         balloon = ~np.all(np.abs(px - [242, 237, 224]) <= 6, axis=-1)
-        half = balloon.shape[1] // 2
-        widths.append([balloon[:, :half].sum(axis=1).max(), balloon[:, half:].sum(axis=1).max()])
+        # split where the two are farthest apart (the grown big one reaches past the middle)
+        third = balloon.shape[1] // 3
+        split = third + int(np.argmin(balloon[:, third:2 * third].sum(axis=0)))
+        widths.append([balloon[:, :split].sum(axis=1).max(), balloon[:, split:].sum(axis=1).max()])
     widths, ratios = np.array(widths, dtype=float), np.array(ratios)
     np.testing.assert_allclose(widths[1] / widths[0], np.cbrt(ratios[1] / ratios[0]), rtol=0.06)
     assert widths[1, 0] < 0.75 * widths[0, 0] and widths[1, 1] > 1.05 * widths[0, 1]

@@ -6,7 +6,6 @@ Schema and the reference come from the same declarations as the validator.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 import re
@@ -19,6 +18,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mutation_helpers import mutate
 from povballoon.errors import StoryboardError
 from povballoon.storyboard import (BurstTrack, FillTrack, Output, PuffTrack, SquashTrack, Storyboard,
                                    TwistTrack, load, loads, reference_markdown, schema)
@@ -304,31 +304,11 @@ _REPLACEMENTS = [None, True, 0, -1, 2.5, 1e9, float("nan"), "x", "red", [], [1],
                  [[1, 0]], {}, {"a": 1}, [0, 0, 0], "fill", 85, "DELETE"]
 
 
-def _paths(obj, path=()):
-    if path:
-        yield path
-    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
-    for k, v in items:
-        yield from _paths(v, path + (k,))
-
-
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.integers(0, 10_000), st.sampled_from(_REPLACEMENTS)), min_size=1, max_size=3))
 def test_any_mutation_of_the_example_gives_located_errors_or_a_storyboard(edits):
     """No input makes the loader fail other than with located StoryboardError lines."""
-    doc = copy.deepcopy(_EXAMPLE)
-    for index, value in edits:
-        paths = list(_paths(doc))
-        if not paths:
-            break
-        *parent_path, last = paths[index % len(paths)]
-        parent = doc
-        for k in parent_path:
-            parent = parent[k]
-        if value == "DELETE":
-            del parent[last]
-        else:
-            parent[last] = copy.deepcopy(value)
+    doc = mutate(_EXAMPLE, edits)
     text = yaml.safe_dump(doc, allow_unicode=True)
     try:
         loads(text, "fuzz.yaml")

@@ -126,7 +126,8 @@ def test_svg_and_points_together_and_a_stray_scale_are_errors(tmp_path):
            "(expected one of: points, pinch, svg, pole: true)" in msg
     assert "k.yaml:5:61: balloons[0].keyframes[1].scale: 'scale' only goes with 'svg' " \
            "(expected svg: FILE beside it)" in msg
-    assert "k.yaml:6:36: balloons[0].keyframes[2].pinch: a pole has no pinch (remove 'pinch' or 'pole')" in msg
+    assert "k.yaml:6:36: balloons[0].keyframes[2].pinch: 'pinch' cannot be combined with 'pole' " \
+           "(expected one of: points, pinch, svg, pole: true)" in msg
 
 
 def test_import_svg_prints_a_keyframe_that_loads(tmp_path, capsys):

@@ -24,9 +24,11 @@ import numpy as np
 from ..atomic import write_atomic
 from ..errors import Diagnostic, SolveError, StoryboardError, UsageError
 from ..geometry.sweep import sweep
+from ..physics.balloon import BalloonPhysics
 from ..storyboard import load
 from ..storyboard.load import loads
 from ..storyboard.model import Balloon, Storyboard
+from ..storyboard.timeline import balloon_state
 from .inverse import Design, design
 from .optimise import Progress
 from .shape import section_coordinates
@@ -70,11 +72,10 @@ def compare(inflated: np.ndarray, faces: np.ndarray, target: MeshSurface) -> Mat
 def last_frame(storyboard: Storyboard, balloon: Balloon) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (n, 3), faces (m, 3)): the balloon's membrane at the storyboard's last
     frame, solved frame by frame along its tracks exactly as the renderer solves it."""
-    from ..scene.build import FrameBuilder
-
-    builder = FrameBuilder(storyboard)
-    state = builder.equilibrium(balloon, storyboard.output.frames)
-    return state.x, builder.physics(balloon).membrane.faces
+    physics = BalloonPhysics(balloon, sweep(balloon))
+    frames = storyboard.output.frames
+    state = physics.at(frames, lambda f: balloon_state(storyboard, balloon.id, f).volume)
+    return state.x, physics.membrane.faces
 
 
 def _nearest_keyframe(target: Balloon, vertex: int) -> int:
@@ -102,7 +103,13 @@ def run(target_path: str, balloon_id: str, ratio: float, output: Path,
                                  "design needs the rubber it designs for (expected physics: {model: ..., "
                                  "shear_modulus: ..., thickness: ...})")
     progress = Progress(report)
-    result: Design = design(target, ratio, progress)
+    try:
+        result: Design = design(target, ratio, progress)
+    except SolveError as err:
+        raise StoryboardError.at(target.loc, target.path, f"balloon '{balloon_id}' could not be designed: its "
+                                 f"membrane would not blow up to --ratio {ratio:g} ({err}); a dent or a fold "
+                                 "in the drawn shape, or a ratio past what the rubber holds, are the usual "
+                                 "causes") from None
     text = Path(target_path).read_text(encoding="utf-8-sig")
     command = " ".join(shlex.quote(str(a)) for a in (target_path, "--balloon", balloon_id, "--ratio",
                                                       f"{ratio:g}", "-o", output))

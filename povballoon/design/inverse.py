@@ -12,13 +12,14 @@ the sweep move to make room for the new keyframe).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import SolveError
 from ..geometry.surface import grid_faces
 from ..geometry.sweep import sweep
-from ..storyboard.model import Balloon
+from ..storyboard.model import Balloon, Resolution
 from .optimise import Designer, Fit, Progress
 from .shape import RestShape, inserted, neck_keyframes, scaled_copy
 from .target import MeshSurface
@@ -28,6 +29,10 @@ GOAL_RMS, GOAL_MAX = 0.002, 0.006
 #: outer iterations per round, and rounds of refinement
 ROUND_ITERATIONS = 12
 MAX_ROUNDS = 5
+#: targets finer than this (around, along) are designed on this mesh first, then polished
+#: at their own in POLISH_ROUNDS rounds
+COARSE = (32, 28)
+POLISH_ROUNDS = 2
 #: an interval is refined when its share of the misfit is this many times the mean share
 REFINE_SHARE = 1.5
 #: ... and it is at least this many of the skin's ring spacings long
@@ -57,11 +62,42 @@ def design(target: Balloon, ratio: float, progress: Progress | None = None,
            goal: tuple[float, float] = (GOAL_RMS, GOAL_MAX), rounds: int = MAX_ROUNDS,
            iterations: int = ROUND_ITERATIONS) -> Design:
     """The rest keyframes of ``target`` (a physics balloon drawn inflated) that inflate
-    into it at ``ratio`` times their rest volume."""
-    surface = target_surface(target)
+    into it at ``ratio`` times their rest volume.
+
+    A target finer than COARSE is designed on a coarse copy of its mesh first (the
+    keyframes do not depend on the mesh; a coarse membrane solves many times faster),
+    then polished at its own resolution."""
+    progress = progress or Progress()
     neck = neck_keyframes(target)
-    shape = RestShape(target, scaled_copy(target, ratio ** (-1.0 / 3.0), neck), neck)
+    sections = scaled_copy(target, ratio ** (-1.0 / 3.0), neck)
+    iterations_done = 0
+    coarse = coarse_resolution(target.resolution)
+    if coarse is not None:
+        rough = replace(target, resolution=coarse)
+        progress(f"design: on a {coarse.around} x {coarse.along} mesh first")
+        first = _rounds(RestShape(rough, sections, neck), target_surface(rough), ratio, progress, goal, rounds,
+                        iterations)
+        sections = first.shape.rebased(first.fit.theta).sections
+        iterations_done = first.iterations
+        progress(f"design: at the balloon's own {target.resolution.around} x {target.resolution.along} mesh")
+        rounds = POLISH_ROUNDS
+    out = _rounds(RestShape(target, sections, neck), target_surface(target), ratio, progress, goal, rounds,
+                  iterations, iterations_done)
+    return out
+
+
+def coarse_resolution(resolution: Resolution) -> Resolution | None:
+    """The coarse mesh a fine target is designed on first, or None (it is coarse already)."""
+    if resolution.around <= COARSE[0] and resolution.along <= COARSE[1]:
+        return None
+    return replace(resolution, around=min(resolution.around, COARSE[0]), along=min(resolution.along, COARSE[1]))
+
+
+def _rounds(shape: RestShape, surface: MeshSurface, ratio: float, progress: Progress, goal, rounds: int,
+            iterations: int, done: int = 0) -> Design:
+    target, neck = shape.balloon, shape.neck
     designer = Designer(shape, surface, ratio, progress)
+    designer.iterations = done
     fit = designer.evaluate(np.zeros(shape.n_params))
     for round_ in range(rounds):
         fit = designer.run(fit, iterations, goal[0])
@@ -77,12 +113,19 @@ def design(target: Balloon, ratio: float, progress: Progress | None = None,
                  if shares[k] >= REFINE_SHARE / len(shares) and ats[k + 1] - ats[k] >= REFINE_RINGS * spacing]
         if not worst:
             break
-        shape, theta = designer.shape, fit.theta
+        before, theta = designer.shape, fit.theta
+        shape = before
         for k in sorted(worst, reverse=True):
             shape = inserted(shape, theta, 0.5 * (ats[k] + ats[k + 1]))
             theta = np.zeros(shape.n_params)
         designer.shape = shape
+        try:
+            refined = designer.evaluate(theta)
+        except SolveError:                  # the refined skin does not blow up: keep the last design
+            designer.shape = before
+            break
+        designer.reset()
         designer.progress(f"design: keyframes added at {', '.join(f'{0.5 * (ats[k] + ats[k + 1]):.3g}' for k in worst)}"
                           f" ({len(shape.sections)} keyframes)")
-        fit = designer.evaluate(theta)
+        fit = refined
     return Design(designer.shape, fit, surface, designer.iterations)

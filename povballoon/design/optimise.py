@@ -50,7 +50,11 @@ TRIAL_ITERATIONS = 25
 TRIAL_FORCE_TOL = 1e-5
 #: weight of the regulariser: a second difference of the offsets of D costs as much as an
 #: RMS misfit of D times sqrt(REGULARISER)
-REGULARISER = 0.01
+REGULARISER = 1e-4
+#: fixed-point iterations (:meth:`Designer.settle`) before Levenberg-Marquardt, at most
+SETTLE_ITERATIONS = 8
+#: a round ends when two iterations in a row shrink the objective by less than this share
+STALL = 0.02
 #: outer iterations between two finite-difference Jacobians of the sweep
 SWEEP_REFRESH = 4
 #: the closest two keyframes may come, as a share of the balloon's length
@@ -111,6 +115,10 @@ class Designer:
         self._narrowest = min((size(s) for s in shape.sections[:shape.neck] if not s.pole), default=0.0)
         self._first_area: np.ndarray | None = None
         self.iterations = 0
+
+    def reset(self) -> None:
+        """Forget the rest shape's first triangles (after keyframes were added)."""
+        self._first_area = None
 
     # --- one design --------------------------------------------------------------
 
@@ -216,6 +224,49 @@ class Designer:
         """The regulariser: 1/2 REGULARISER |L theta|^2 / D^2 (``shape.roughness``)."""
         return 0.5 * REGULARISER * float(np.sum((self._rough @ theta) ** 2)) / self.target.diagonal ** 2
 
+    def settle(self, fit: Fit, max_iterations: int) -> Fit:
+        """Fixed-point steps before Levenberg-Marquardt: move the rest skin by the inflated
+        skin's miss, shrunk by the local stretch (dX = (c - x) / l, l the square root of
+        the inflated over the rest vertex area; the inverse of inflating a patch), fitted
+        to the keyframes by least squares through the sweep's Jacobian.  The equilibrium's
+        own Jacobian is replaced by that local one: cheap, and far from the target it
+        points the right way when Gauss-Newton's local model does not."""
+        faces = fit.physics.membrane.faces
+        sweep_j = self.shape.jacobian(fit.theta, self.step)
+        weight = np.sqrt(REGULARISER) / self.target.diagonal
+        # the same weights as the objective's: sqrt(w_i) per vertex, the regulariser's rows
+        root = np.repeat(np.sqrt(fit.weights[0]), 3)[:, None]
+        for _ in range(max_iterations):
+            stretch = np.sqrt(np.maximum(MeshSurface(fit.state.x, faces).vertex_area, 1e-300)
+                              / np.maximum(MeshSurface(fit.rest, faces).vertex_area, 1e-300))
+            miss = (fit.forward.points - fit.state.x) / stretch[:, None]
+            rows = np.vstack([root * sweep_j, weight * self._rough])
+            rhs = np.concatenate([root[:, 0] * miss.ravel(), -weight * (self._rough @ fit.theta)])
+            delta = np.linalg.lstsq(rows, rhs, rcond=None)[0]
+            for scale in (1.0, 0.5, 0.25):
+                # inflated from rest, as a render inflates it: a long step may carry a warm
+                # start onto another branch (two bulbs past their pressure peak share the gas
+                # unevenly when blown from rest, evenly when moved there)
+                try:
+                    trial = self.evaluate(fit.theta + scale * delta, None)
+                except SolveError:
+                    continue
+                if trial.phi < fit.phi and self.feasible(trial):
+                    break
+            else:
+                return fit
+            gain = trial.phi / fit.phi
+            moved = (trial.rest - fit.rest).ravel()
+            step = scale * delta
+            sweep_j += np.outer(moved - sweep_j @ step, step) / float(step @ step)
+            fit = trial
+            self.iterations += 1
+            self.progress(f"design: iteration {self.iterations} (fixed point): RMS {100 * fit.rms:.3f}%, "
+                          f"max {100 * fit.max_distance() / self.target.diagonal:.3f}% of the target's size")
+            if gain > 0.8:
+                break
+        return fit
+
     def run(self, fit: Fit, max_iterations: int, goal: float, lam: float = 0.1) -> Fit:
         """Levenberg-Marquardt from ``fit`` until Phi stalls, ``goal`` (RMS, units of D) is
         met or ``max_iterations`` outer iterations are spent.
@@ -226,8 +277,9 @@ class Designer:
         finite differences are most of an iteration's cost."""
         self.feasible(fit)
         self._rough = roughness(self.shape)
+        fit = self.settle(fit, SETTLE_ITERATIONS)
         weight = np.sqrt(REGULARISER) / self.target.diagonal
-        sweep_j, age = None, SWEEP_REFRESH
+        sweep_j, age, slow = None, SWEEP_REFRESH, 0
         for _ in range(max_iterations):
             if fit.rms <= goal:
                 break
@@ -262,6 +314,10 @@ class Designer:
             age += 1
             self.progress(f"design: iteration {self.iterations}: RMS {100 * fit.rms:.3f}%, "
                           f"max {100 * fit.max_distance() / self.target.diagonal:.3f}% of the target's size")
+            now = fit.phi + self.penalty(fit.theta)
+            slow = slow + 1 if improved and now > (1.0 - STALL) * current else 0
+            if slow >= 2:                    # creeping: more freedom (a keyframe) helps more
+                break
             if not improved:
                 if age > 1:                  # an older Jacobian may be why: retry with a fresh one
                     age = SWEEP_REFRESH

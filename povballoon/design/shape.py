@@ -180,8 +180,45 @@ def scaled_copy(balloon: Balloon, scale: float, neck: int) -> list[Section]:
         if s.pole:
             out.append(replace(s, at=at))
         else:
-            points = centre + scale * (s.points - centre)
+            points = centre + scale * (convex(s.points) - centre)
             out.append(replace(s, at=at, points=points, normals=outward_normals(points)))
+    return out
+
+
+def convex(points: np.ndarray) -> np.ndarray:
+    """A section's control points pushed out along their normals onto the convex hull of
+    its curve (k, 2) -> (k, 2); a convex section comes back as it is.
+
+    The first guess starts convex: a membrane under pressure pushes a dent of its rest
+    shape outward, through hoop compression (slack rubber) that the equilibrium does not
+    pass; from a convex start the design carves the dent in small steps instead, each
+    from a taut equilibrium."""
+    from scipy.spatial import ConvexHull
+
+    from ..geometry.splines import resample_equal_arc
+
+    curve = resample_equal_arc(points, 256)
+    chull = ConvexHull(curve)
+    hull = curve[chull.vertices]
+    normals = outward_normals(points)
+    out = points.copy()
+    edges = np.roll(hull, -1, axis=0) - hull
+    # signed distances to the hull's edge lines (negative inside): a point on the curve's
+    # convex part lies on the hull, to the sampling's sagitta
+    depth = np.max(points @ chull.equations[:, :2].T + chull.equations[:, 2], axis=1)
+    size = float(np.ptp(curve, axis=0).max())
+    for j, (p, n) in enumerate(zip(points, normals)):
+        if depth[j] > -1e-3 * size:
+            continue
+        # the ray p + s n (s >= 0) against every hull edge a + u e (0 <= u <= 1)
+        a = hull - p
+        det = n[0] * (-edges[:, 1]) - n[1] * (-edges[:, 0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s_ = (a[:, 0] * (-edges[:, 1]) - a[:, 1] * (-edges[:, 0])) / det
+            u = (n[0] * a[:, 1] - n[1] * a[:, 0]) / det
+        hits = s_[(np.abs(det) > 1e-15) & (u >= -1e-9) & (u <= 1 + 1e-9) & (s_ >= -1e-9)]
+        if len(hits):
+            out[j] = p + max(float(hits.min()), 0.0) * n
     return out
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..scene.build import FrameBuilder
+from ..scene.carry import solved_frames
 from ..geometry.splines import closed_section
 from ..storyboard.model import JoinTrack, Storyboard
 
@@ -83,10 +84,11 @@ def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
         balloon = " + ".join(track.balloons) if isinstance(track, JoinTrack) else track.balloon
         tracks.append({"balloon": balloon, "action": track.action, "first": first, "last": last})
     bursts, scanned = {}, {}
+    solved = solved_frames(builder)
     for balloon in storyboard.balloons:
-        # a membrane's burst is told as far as its frames are at hand (solved by the mesh and
-        # render requests, or before); solving them all here would hold every edit for as long
-        known = builder.known_frames(balloon)
+        # a membrane's burst is told as far as its frames are solved (by the mesh and render
+        # requests); solving them all here would hold every edit for as long
+        known = storyboard.output.frames if balloon.physics is None else solved.get(balloon.id, 0)
         burst = builder.burst_by(balloon, known)
         bursts[balloon.id] = None if burst is None else burst.frame
         scanned[balloon.id] = known if burst is None else burst.frame

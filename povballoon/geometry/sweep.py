@@ -6,17 +6,25 @@ Steps (each a vectorised array stage):
    equal arc length, from its first control point (thesis 3.1.2.2), and
    traversed counter-clockwise in section coordinates (x, y) — a clockwise
    section is read backwards from the same first point, so the skin is outward;
-2. column j (the j-th point of every keyframe, plus the pole point where an end
-   is ``pole: true``) is an open C2 cubic spline on its own cumulative chord
-   length, not-a-knot at free ends (thesis 4.2.3), clamped at a pole with the
-   unit slope perpendicular to the axis (the skin meets the axis at a right
-   angle: a round pole, no cone tip);
-3. the in-between rings sample every column at the same fractions of each
+2. column j (the j-th point of every section keyframe) is an open C2 cubic
+   spline on its own cumulative chord length, not-a-knot at both end sections
+   (thesis 4.2.3) — the body;
+3. a ``pole: true`` end closes the body by a cap (:func:`_pole_caps`): each
+   column runs on from the end section, G1 (its tangent continues the body's),
+   to the pole point on the axis, which it meets at a right angle (a round pole,
+   no cone tip), along the cubic on the triangle of the two tangent lines —
+   exactly a circle's arc where the body ends on a sphere, a quarter ellipse
+   where it ends straight, as a sausage's tube does.  The pole is not a knot
+   of the body's spline: a C2 joint to a round cap cannot be had where the body
+   is straight (a cylinder's curvature is 0 along it, a cap's is not), and
+   through the pole knot the spline rang along the whole body (a tube of equal
+   sections bulged 15% beside each pole, with a 4% ripple beyond);
+4. the in-between rings sample every column at the same fractions of each
    keyframe interval; the keyframe rings are the resampled sections themselves,
    exactly at their ``at``;
-4. an open (non-pole) end is closed by a rolled neck lip of ``NECK_CAP_RINGS``
+5. an open (non-pole) end is closed by a rolled neck lip of ``NECK_CAP_RINGS``
    extra rings curling into a pole vertex on the section's centroid line;
-5. u, v, and the moduli (around by periodic PCHIP at the control points' arc
+6. u, v, and the moduli (around by periodic PCHIP at the control points' arc
    positions, then along by PCHIP at the keyframes) complete the :class:`Surface`.
 
 Everything is computed in section coordinates (x, y, s) — s the distance
@@ -207,13 +215,64 @@ def _centroid(ring: np.ndarray) -> np.ndarray:
     return np.array([np.sum((x + xn) * cross), np.sum((y + yn) * cross)]) / (3.0 * np.sum(cross))
 
 
-def _pole_slope(ring: np.ndarray) -> np.ndarray:
-    """Column slopes (A, 3) leaving a base pole toward the ring (A, 2): unit,
-    radial from the ring's centroid, perpendicular to the axis (a round pole;
-    unit because the column parameter is chord length, ~ arc length)."""
+def _radial(ring: np.ndarray) -> np.ndarray:
+    """Unit directions (A, 3) from the ring's (A, 2) centroid to its points,
+    perpendicular to the axis: the directions in which the columns leave a pole."""
     radial = ring - _centroid(ring)
     radial /= np.linalg.norm(radial, axis=1, keepdims=True)
     return np.column_stack([radial, np.zeros(len(ring))])
+
+
+def _pole_caps(end: np.ndarray, tangent: np.ndarray, pole: np.ndarray, radial: np.ndarray) -> np.ndarray:
+    """Bézier control points (4, A, 3) of the cap closing the body at a pole.
+
+    end: (A, 3) the end section's ring (x, y, s); tangent: (A, 3) unit tangents
+    of the body's columns there, heading toward the pole; pole: (3,) the pole
+    point on the axis; radial: (A, 3) unit, the directions in which the columns
+    leave the pole (:func:`_radial`), so each arrives along -radial, at a right
+    angle to the axis.
+
+    Column j is the cubic Bézier E, E + hA T, O + hB r, O (E the end point, T
+    its tangent, O the pole, r its radial): G1 with the body at E, round at O.
+    The handles come from the triangle of the two tangent lines: they meet at
+    E + a T = O + b r (least squares where they are skew), and with α the angle
+    the column turns through, hA = κ a, hB = κ b with
+
+        κ = (4/3) tan(α/4) / tan(α/2) = (2/3) (1 - tan²(α/4))
+
+    the circle's handle: the cap is a circle's arc when E lies on a circle
+    about the pole's centre of curvature, and κ = 4(√2 - 1)/3 at α = 90°, the
+    quarter ellipse of a straight body's end (a tube: its radius never passes
+    the body's).  Where the triangle is degenerate (the body's tangent line
+    misses the pole's side of the axis, or runs radially) a and b are held
+    within [L, 2(ρ + L)] and [ρ/4, 2(ρ + L)], L and ρ the axial and radial
+    distances from E to the pole: continuous in the data, and an S-shaped cap
+    rather than a spike.
+    """
+    w = pole - end                                             # (A, 3) E -> O
+    axis_dir = np.array([0.0, 0.0, 1.0])
+    L = np.abs(w @ axis_dir)
+    rho = np.linalg.norm(w[:, :2], axis=1)
+    c = np.einsum("ij,ij->i", tangent, radial)                  # T . r
+    p, q = np.einsum("ij,ij->i", tangent, w), -np.einsum("ij,ij->i", radial, w)
+    det = np.maximum(1.0 - c * c, 1e-12)
+    a = (p + c * q) / det                                      # E + a T = O + b r
+    b = (c * p + q) / det
+    top = 2.0 * (rho + L)
+    a = np.clip(a, L, top)
+    b = np.clip(b, 0.25 * rho, top)
+    alpha = np.arccos(np.clip(-c, -1.0, 1.0))                  # angle from T to -r
+    kappa = (2.0 / 3.0) * (1.0 - np.tan(np.minimum(alpha, np.radians(170.0)) / 4.0) ** 2)
+    return np.stack([end, end + (kappa * a)[:, None] * tangent,
+                     pole + (kappa * b)[:, None] * radial, np.broadcast_to(pole, end.shape)])
+
+
+def _bezier(controls: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Cubic Bézier curves (4, A, 3) at the parameters f (m,): (m, A, 3)."""
+    f = np.asarray(f, dtype=np.float64)[:, None, None]
+    g = 1.0 - f
+    return (g ** 3 * controls[0] + 3.0 * g * g * f * controls[1]
+            + 3.0 * g * f * f * controls[2] + f ** 3 * controls[3])
 
 
 def _beyond(slope: np.ndarray, sign: float) -> np.ndarray:
@@ -288,14 +347,26 @@ def sweep(balloon: SweepBalloon) -> Surface:
     M = np.stack(knot_moduli)                               # (K, A)
     K = len(Q)
 
-    # 2. columns: chord parameters (K, A) and knot slopes (K, A, 3), thesis 4.2.3
-    t = np.concatenate([np.zeros((1, A)), np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=2), axis=0)])
-    start = _pole_slope(ring_list[0]) if base_pole else None
-    end = -_pole_slope(ring_list[-1]) if top_pole else None
-    slopes = open_profile_slopes(t, Q, start, end) if K > 1 else np.zeros((1, A, 3))
+    # 2. the body's columns: chord parameters (S, A) and knot slopes (S, A, 3) through the
+    #    sections alone, not-a-knot at both end sections (thesis 4.2.3); one section: axial
+    body = Q[int(base_pole):K - int(top_pole)]              # (S, A, 3)
+    t = np.concatenate([np.zeros((1, A)), np.cumsum(np.linalg.norm(np.diff(body, axis=0), axis=2), axis=0)])
+    slopes = (open_profile_slopes(t, body) if len(body) > 1
+              else np.broadcast_to([0.0, 0.0, 1.0], (1, A, 3)))
 
-    # 3. rings: keyframe rings exactly, in-betweens at shared interval fractions
-    lengths = np.diff(t, axis=0).mean(axis=1)               # (K-1,) mean chord per interval
+    # 3. caps from the end sections to the poles (thesis: none; see _pole_caps)
+    def cap(k: int, sign: float) -> np.ndarray:
+        tangent = sign * slopes[k]
+        tangent = tangent / np.linalg.norm(tangent, axis=1, keepdims=True)
+        return _pole_caps(body[k], tangent, Q[0 if sign < 0 else -1, 0], _radial(body[k][:, :2]))
+    base_cap = cap(0, -1.0) if base_pole else None
+    top_cap = cap(-1, 1.0) if top_pole else None
+
+    # 4. rings: keyframe rings exactly, in-betweens at shared interval fractions
+    # (K-1,) mean chord per interval, pole spans included (through the cumulative sum, as the
+    # columns' parameters are: ties in the ring budget fall the same way on every machine)
+    t_all = np.concatenate([np.zeros((1, A)), np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=2), axis=0)])
+    lengths = np.diff(t_all, axis=0).mean(axis=1)
     counts = ring_budget(lengths, balloon.resolution.along - len(sections))
     x_knots = np.concatenate([[0.0], np.cumsum(lengths)])   # mean-chord ring parameter at the knots
     rings, x_rings = [], []
@@ -307,26 +378,29 @@ def sweep(balloon: SweepBalloon) -> Surface:
             f = np.arange(1, counts[k] + 1) / (counts[k] + 1)
             if k == 0 and base_pole:
                 f = f - POLE_GRADING * f * (1.0 - f)
+                rings.append(_bezier(base_cap, 1.0 - f))       # the cap runs section -> pole
             elif k == K - 2 and top_pole:
                 f = f + POLE_GRADING * f * (1.0 - f)
-            rings.append(hermite_eval(t, Q, slopes, k, f))
+                rings.append(_bezier(top_cap, f))
+            else:
+                rings.append(hermite_eval(t, body, slopes, k - int(base_pole), f))
             x_rings.append(x_knots[k] + f * lengths[k])
     x_rings = np.concatenate(x_rings)
     from scipy.interpolate import PchipInterpolator     # here: importing it takes ~0.7 s
 
     moduli = (PchipInterpolator(x_knots, M, axis=0)(x_rings) if K > 1 else M.copy())  # thesis: around, then along
 
-    # 4. poles, or neck lips closing the open ends
+    # 5. poles, or neck lips closing the open ends
     if base_pole:
         base = Q[0, 0]
     else:
-        lip, base = _neck_lip(ring_list[0], sections[0].at, _beyond(slopes[0], -1.0), -1.0)
+        lip, base = _neck_lip(ring_list[0], sections[0].at, _beyond(np.asarray(slopes[0]), -1.0), -1.0)
         rings.insert(0, lip[::-1])
         moduli = np.concatenate([np.tile(M[0], (NECK_CAP_RINGS, 1)), moduli])
     if top_pole:
         top = Q[-1, 0]
     else:
-        lip, top = _neck_lip(ring_list[-1], sections[-1].at, _beyond(slopes[-1], 1.0), 1.0)
+        lip, top = _neck_lip(ring_list[-1], sections[-1].at, _beyond(np.asarray(slopes[-1]), 1.0), 1.0)
         rings.append(lip)
         moduli = np.concatenate([moduli, np.tile(M[K - 1], (NECK_CAP_RINGS, 1))])
     grid = np.concatenate(rings)                            # (R, A, 3) section coordinates
@@ -336,7 +410,7 @@ def sweep(balloon: SweepBalloon) -> Surface:
         keyframes[-1].moduli[0] if top_pole else M[-1].mean(),
     ])
 
-    # 5. u: arc fraction around; v: cumulative mean arc length, 0 at the base pole
+    # 6. u: arc fraction around; v: cumulative mean arc length, 0 at the base pole
     chain = np.concatenate([np.broadcast_to(poles[0], (1, A, 3)), grid,
                             np.broadcast_to(poles[1], (1, A, 3))])
     along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(chain, axis=0), axis=2).mean(axis=1))])

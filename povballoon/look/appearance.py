@@ -310,17 +310,22 @@ def decal_faces(mesh: TriMesh, u: tuple[float, float], v: tuple[float, float]) -
 
 
 def skin_appearance(material, regions, mesh: TriMesh, thickness: np.ndarray,
-                    params: ThinningParams, decal=None) -> SkinAppearance:
+                    params: ThinningParams, decal=None, inked: np.ndarray | None = None) -> SkinAppearance:
     """The palette of a balloon whose vertices have relative thickness ``thickness`` (n,).
 
     Colours are the scene's (:func:`~povballoon.look.color.scene_color` of the
-    storyboard's sRGB); ``decal`` the balloon's decal (its ``u``, ``v``) or None.
+    storyboard's sRGB); ``decal`` the balloon's decal (its ``u``, ``v``) or None;
+    ``inked`` (m,) bool the faces that wear it, where that is known already (a
+    ``facing`` print's: ``look.decal.PrintPlacement.faces``), else those meeting u x v.
     """
     level, h_of_level = quantise(thickness, params.levels)
     n_levels = len(h_of_level)
     region = face_regions(regions, mesh)                                    # (m,)
-    with_decal = (decal_faces(mesh, decal.u, decal.v) if decal is not None
-                  else np.zeros(len(mesh.faces), dtype=bool)).astype(np.int64)
+    if decal is None:
+        inked = np.zeros(len(mesh.faces), dtype=bool)
+    elif inked is None:
+        inked = decal_faces(mesh, decal.u, decal.v)
+    with_decal = inked.astype(np.int64)
     if params.blend:
         corner_level = level[mesh.faces]                                               # (m, 3)
     else:                         # one texture per face (see the module docstring):
@@ -350,10 +355,17 @@ def skin_appearance(material, regions, mesh: TriMesh, thickness: np.ndarray,
 
 
 def decal_aspect(rest: Surface, u: tuple[float, float], v: tuple[float, float]) -> float:
-    """Width over height of the uv rectangle u x v as it lies on the rest skin.
+    """Width over height of the uv rectangle u x v as it lies on the rest skin."""
+    width, height, _ = decal_extent(rest, u, v)
+    return width / height
+
+
+def decal_extent(rest: Surface, u: tuple[float, float], v: tuple[float, float]) -> tuple[float, float, np.ndarray]:
+    """(width, height, centre (3,)) of the uv rectangle u x v as it lies on the rest skin.
 
     Width: the mean perimeter of the rings within v, times the u extent;
-    height: the mean meridian length from v0 to v1 over the columns within u.
+    height (at least 1e-9): the mean meridian length from v0 to v1 over the columns
+    within u; centre: the ring point nearest the rectangle's middle in uv.
     """
     rings, vs = rest.rings, rest.v
     inside = (vs >= min(v)) & (vs <= max(v))
@@ -372,5 +384,8 @@ def decal_aspect(rest: Surface, u: tuple[float, float], v: tuple[float, float]) 
     if not cols.any():
         cols[:] = True
     lengths = [np.interp(v[1], v_all, arc[:, j]) - np.interp(v[0], v_all, arc[:, j]) for j in np.nonzero(cols)[0]]
-    height = float(np.mean(lengths))
-    return width / max(height, 1e-9)
+    height = max(float(np.mean(lengths)), 1e-9)
+    u_mid = (u[0] + 0.5 * ((u[1] - u[0]) % 1.0 or 1.0)) % 1.0
+    i = int(np.argmin(np.abs(vs - 0.5 * (v[0] + v[1]))))
+    j = int(np.argmin(np.abs((rest.u - u_mid + 0.5) % 1.0 - 0.5)))
+    return width, height, rings[i, j].copy()

@@ -231,11 +231,18 @@ def caption_image(text: str, color, paper, font_path: Path, size: tuple[int, int
 
 
 def _best_lines(text: str, font_path: Path, aspect: float, size: int) -> TextBlock:
-    """The wrapping of ``text`` whose block aspect is nearest ``aspect`` (w / h)."""
+    """The wrapping of ``text`` whose block aspect is nearest ``aspect`` (w / h).
+
+    1 to 6 lines per paragraph, and never more than half as many lines as the
+    longest paragraph has units (a CJK character, a word): a tall thin box does
+    not re-lay 我愛你 one character per line (it keeps the line, smaller).
+    """
     font = load_font(font_path, size)
-    natural = max(font.getlength(p) for p in text.split("\n")) or 1.0
+    paragraphs = text.split("\n")
+    natural = max(font.getlength(p) for p in paragraphs) or 1.0
+    units = max(sum(1 for u in _units(p) if u != " ") for p in paragraphs)
     best, best_err = None, None
-    for n in range(1, 7):                    # try 1..6 lines
+    for n in range(1, min(6, max(1, units // 2)) + 1):
         block = _block(text, font_path, size, natural / n * 1.02 if n > 1 else None)
         if block.height <= 0 or block.width <= 0:
             continue
@@ -268,6 +275,48 @@ def text_decal_image(text: str, color, font_path: Path, aspect: float, height: i
     block = _block("\n".join(block.lines), font_path, size, None)
     _draw_block(image, block, font_path, ink + (255,))
     return image
+
+
+#: the text of a print fills this fraction of its picture's width and height
+PRINT_FILL = 0.92
+
+
+def _print_block(text: str, font_path: Path, size: int) -> TextBlock:
+    """The text of a print at font ``size``: its lines as written (no wrapping)."""
+    return _block(text, font_path, size, None)
+
+
+def text_print_aspect(text: str, font_path: Path) -> float:
+    """Width over height of a print of ``text`` (lines as written, PRINT_FILL margins)."""
+    block = _print_block(text, font_path, 100)
+    return max(block.width, 1e-9) / max(block.height, 1e-9)
+
+
+def text_print_image(text: str, color, font_path: Path, width: int) -> Image.Image:
+    """A print of ``text``: RGBA, ``color`` ink on full transparency, ``width`` pixels wide
+    (at most MAX_SIDE each way), its lines as written, centred, filling PRINT_FILL of it."""
+    aspect = float(np.clip(text_print_aspect(text, font_path), 1.0 / 64.0, 64.0))
+    W = int(np.clip(width, 8, MAX_SIDE))
+    H = int(round(W / aspect))
+    if H > MAX_SIDE:
+        W, H = max(8, int(round(MAX_SIDE * aspect))), MAX_SIDE
+    ink = _srgb8(color)
+    image = Image.new("RGBA", (W, max(H, 8)), ink + (0,))
+    probe = _print_block(text, font_path, 100)
+    scale = min(PRINT_FILL * W / max(probe.width, 1e-9), PRINT_FILL * max(H, 8) / max(probe.height, 1e-9))
+    _draw_block(image, _print_block(text, font_path, max(4, int(100 * scale))), font_path, ink + (255,))
+    return image
+
+
+def image_print(image: Image.Image, width: int) -> Image.Image:
+    """A user image as a print: RGBA, ``width`` pixels wide (its own aspect; at most MAX_SIDE each way)."""
+    image = image.convert("RGBA")
+    w, h = image.size
+    W = int(np.clip(width, 8, MAX_SIDE))
+    H = max(1, int(round(W * h / w)))
+    if H > MAX_SIDE:
+        W, H = max(1, int(round(MAX_SIDE * w / h))), MAX_SIDE
+    return image.resize((W, H), Image.LANCZOS)
 
 
 def _limit(image: Image.Image, max_side: int = MAX_SIDE) -> Image.Image:
@@ -342,13 +391,33 @@ def _key(node, key: str) -> tuple[Loc, str]:
     return node.loc_of(key), path
 
 
-def decal_image(decal, aspect: float) -> Image.Image:
-    """The RGBA image of a balloon's ``decal`` (text or image), for its uv aspect."""
+def _decal_font(decal) -> Path:
+    font = resolve_font(decal.font, *_key(decal, "font"))
+    check_glyphs(font, decal.text, *_key(decal, "text"))
+    return font
+
+
+def decal_image(decal, aspect: float, height: int = 256) -> Image.Image:
+    """The RGBA image of a balloon's ``decal`` (text or image) in a u x v box, for its
+    aspect on the skin; a text's is ``height`` pixels high (a user image keeps its pixels)."""
     if decal.text is not None:
-        font = resolve_font(decal.font, *_key(decal, "font"))
-        check_glyphs(font, decal.text, *_key(decal, "text"))
-        return text_decal_image(decal.text, decal.color, font, aspect)
+        return text_decal_image(decal.text, decal.color, _decal_font(decal), aspect, height)
     return image_decal(open_image(decal.image, *_key(decal, "image")), aspect)
+
+
+def print_aspect(decal) -> float:
+    """Width over height of a ``facing`` decal's picture (its text as written, or its image)."""
+    if decal.text is not None:
+        return text_print_aspect(decal.text, _decal_font(decal))
+    w, h = open_image(decal.image, *_key(decal, "image")).size
+    return w / h
+
+
+def print_image(decal, width: int) -> Image.Image:
+    """The RGBA picture of a ``facing`` decal, ``width`` pixels wide."""
+    if decal.text is not None:
+        return text_print_image(decal.text, decal.color, _decal_font(decal), width)
+    return image_print(open_image(decal.image, *_key(decal, "image")), width)
 
 
 def background_image(background, width: int, height: int) -> Image.Image | None:
@@ -364,20 +433,55 @@ def background_image(background, width: int, height: int) -> Image.Image | None:
     return None
 
 
-def texture_assets(background, width: int, height: int, decals) -> dict[str, bytes]:
+def cameras(storyboard) -> list[tuple[tuple[float, float, float], float]]:
+    """(location, angle) of every place the camera stands still or passes a key."""
+    cam = storyboard.camera
+    if cam.keys is None:
+        return [(tuple(cam.location), float(cam.angle))]
+    return [(tuple(k.location), float(k.angle)) for k in cam.keys]
+
+
+def skin_stretch(storyboard, balloon) -> float:
+    """How much a membrane's inflate tracks stretch its rest skin at most, linearly: the
+    cube root of their largest volume ratio (1 for the atan puff, which barely stretches)."""
+    volumes = [max(t.volume) for t in storyboard.timeline
+               if getattr(t, "action", None) == "inflate" and t.balloon == balloon.id]
+    return float(max(volumes, default=1.0)) ** (1.0 / 3.0) if balloon.physics is not None else 1.0
+
+
+def decal_pixels(storyboard, balloon, length: float, point) -> int:
+    """Texture pixels for ``length`` of a decal at ``point`` of the rest skin: from its size on
+    screen as the nearest camera sees it, its skin's stretch, within the texture limits."""
+    from .decal import screen_pixels, texture_side
+
+    on_screen = screen_pixels(length, point, cameras(storyboard), storyboard.output.width)
+    return texture_side(on_screen, skin_stretch(storyboard, balloon))
+
+
+def storyboard_assets(storyboard, rest_surface, placement=None) -> dict[str, bytes]:
     """Every image a storyboard's frames refer to: {generated file name: PNG bytes}.
 
-    background: the storyboard's; width, height: its image size; decals: (balloon id,
-    decal, rest skin) of every balloon with a decal (the rest skin gives its aspect).
-    Names: ``tex_background.png``, ``tex_<balloon id>_decal.png``.
+    rest_surface(balloon) -> Surface gives the rest skin (a box decal's aspect and
+    size); placement(balloon) -> PrintPlacement a ``facing`` decal's place on it
+    (its size).  A decal's picture has as many pixels as its size on screen needs
+    (:func:`decal_pixels`).  Names: ``tex_background.png``, ``tex_<balloon id>_decal.png``.
     """
-    from .appearance import decal_aspect
+    from .appearance import decal_extent
 
     assets: dict[str, bytes] = {}
-    image = background_image(background, width, height)
+    out = storyboard.output
+    image = background_image(storyboard.background, out.width, out.height)
     if image is not None:
         assets[BACKGROUND_ASSET] = png_bytes(image)
-    for balloon_id, decal, rest in decals:
-        aspect = decal_aspect(rest, decal.u, decal.v)
-        assets[decal_asset(balloon_id)] = png_bytes(decal_image(decal, aspect))
+    for balloon in storyboard.balloons:
+        decal = balloon.decal
+        if decal is None:
+            continue
+        if decal.facing is not None:
+            where = placement(balloon)
+            picture = print_image(decal, decal_pixels(storyboard, balloon, where.width, where.centre))
+        else:
+            width, height, centre = decal_extent(rest_surface(balloon), decal.u, decal.v)
+            picture = decal_image(decal, width / height, decal_pixels(storyboard, balloon, height, centre))
+        assets[decal_asset(balloon.id)] = png_bytes(picture)
     return assets

@@ -106,7 +106,7 @@ def obj_files(storyboard: Storyboard, balloon_id: str, frame: int, path: Path,
     balloon = storyboard.balloon(balloon_id)
     mtl = path.with_suffix(".mtl")
     files: dict[Path, bytes | str] = {path: obj_text(storyboard, balloon_id, frame, mtl.name, builder)}
-    look = skin_look(balloon, builder.rest_surface(balloon))
+    look = skin_look(balloon, builder.rest_surface(balloon), placement=builder.placement(balloon))
     picture = None
     if look.picture is not None:
         picture = path.with_name(path.stem + "_skin.png")

@@ -188,7 +188,7 @@ def glb_bytes(storyboard: Storyboard, balloon_id: str, frames: list[int],
 
     images: list = []
     textures: list = []
-    look = skin_look(balloon, builder.rest_surface(balloon))
+    look = skin_look(balloon, builder.rest_surface(balloon), placement=builder.placement(balloon))
     material = _material(blob, balloon, look, images, textures)
     primitive = g.Primitive(attributes=attributes, indices=indices, material=0, mode=g.TRIANGLES,
                             targets=targets or None)

@@ -120,7 +120,66 @@ def _decal_layer(decal, rest: Surface, size: tuple[int, int]) -> np.ndarray:
     return np.asarray(layer, dtype=np.float64) / 255.0
 
 
-def skin_look(balloon, rest: Surface, size: tuple[int, int] = SKIN_PICTURE) -> SkinLook:
+def uv_lookup(surface: Surface, values: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-vertex ``values`` (n, k) read at texture coordinates ``uv`` (p, 2) as the mesh's
+    triangles interpolate them (``geometry.surface.grid_faces`` / ``grid_uv``): (values (p, k),
+    the face each point lies in (p,)).  Points in a pole fan's uv strip outside its
+    triangle take its nearest edge's values."""
+    R, A = surface.n_rings, surface.n_around
+    v_rings = np.asarray(surface.v)
+    u, v = uv[:, 0], uv[:, 1]
+    j = np.clip(np.floor(u * A).astype(np.int64), 0, A - 1)
+    fu = np.clip(u * A - j, 0.0, 1.0)
+    vertex = lambda i, jj: 1 + i * A + jj % A  # noqa: E731
+    out = np.empty((len(uv), values.shape[1]))
+    face = np.empty(len(uv), dtype=np.int64)
+
+    body = (v >= v_rings[0]) & (v <= v_rings[-1])
+    i = np.clip(np.searchsorted(v_rings, v[body], side="right") - 1, 0, R - 2)
+    jb, a_u = j[body], fu[body]
+    a_v = np.clip((v[body] - v_rings[i]) / (v_rings[i + 1] - v_rings[i]), 0.0, 1.0)
+    a, b = values[vertex(i, jb)], values[vertex(i, jb + 1)]
+    c, d = values[vertex(i + 1, jb)], values[vertex(i + 1, jb + 1)]
+    lower = (a_u >= a_v)[:, None]                   # triangle (a, b, d), else (a, d, c)
+    out[body] = np.where(lower, a + a_u[:, None] * (b - a) + a_v[:, None] * (d - b),
+                         a + a_v[:, None] * (c - a) + a_u[:, None] * (d - c))
+    face[body] = A + 2 * (i * A + jb) + (~lower[:, 0])
+
+    for fan, pole, ring, v_edge in ((v < v_rings[0], 0, 0, v_rings[0]), (v > v_rings[-1], -1, R - 1, v_rings[-1])):
+        if not fan.any():
+            continue
+        jf = j[fan]
+        near = (v[fan] / v_edge) if pole == 0 else ((1.0 - v[fan]) / (1.0 - v_edge))   # 1 at the ring
+        u_mid = (jf + 0.5) / A
+        w = np.clip(((u[fan] - (1.0 - near) * u_mid) / np.maximum(near, 1e-12) - jf / A) * A, 0.0, 1.0)
+        edge = (1.0 - w)[:, None] * values[vertex(ring, jf)] + w[:, None] * values[vertex(ring, jf + 1)]
+        out[fan] = (1.0 - near)[:, None] * values[pole] + near[:, None] * edge
+        face[fan] = jf if pole == 0 else A + 2 * (R - 1) * A + jf
+    return out, face
+
+
+def _print_layer(decal, placement, rest: Surface, size: tuple[int, int]) -> np.ndarray:
+    """A ``facing`` print's RGBA (H, W, 4) float over the whole uv square: every pixel (u, v)
+    reads the print at the print coordinates the mesh interpolates there, on the faces that
+    wear it (``look.decal.PrintPlacement``)."""
+    from ..look.textures import print_image
+
+    W, H = size
+    picture = np.asarray(print_image(decal, 1024), dtype=np.float64) / 255.0     # (h, w, 4)
+    ph, pw = picture.shape[:2]
+    layer = np.zeros((H, W, 4))
+    u = (np.arange(W) + 0.5) / W
+    v = 1.0 - (np.arange(H) + 0.5) / H
+    uu, vv = np.meshgrid(u, v)
+    st, face = uv_lookup(rest, placement.coords, np.stack([uu.ravel(), vv.ravel()], axis=1))
+    inside = placement.faces[face] & (st >= 0).all(axis=1) & (st <= 1).all(axis=1)
+    x = np.clip((st[inside, 0] * pw).astype(np.int64), 0, pw - 1)
+    y = np.clip(((1.0 - st[inside, 1]) * ph).astype(np.int64), 0, ph - 1)
+    layer.reshape(-1, 4)[inside] = picture[y, x]
+    return layer
+
+
+def skin_look(balloon, rest: Surface, size: tuple[int, int] = SKIN_PICTURE, placement=None) -> SkinLook:
     """The balloon's colour, regions and decal baked into one picture over uv.
 
     Per pixel (u, v) at its centre: the material's colour, painted over by the
@@ -128,7 +187,8 @@ def skin_look(balloon, rest: Surface, size: tuple[int, int] = SKIN_PICTURE) -> S
     then the decal's ink over that with opacity alpha * INK_OPACITY (the ink at
     rest thickness, appearance.ink_opacity(1)), mixed in linear light.
     Thinning (paler, clearer skin where it stretches) is not baked: the picture
-    is the rest look, the same for every frame.
+    is the rest look, the same for every frame.  placement: a ``facing`` decal's place on
+    the rest skin (``FrameBuilder.placement``), read back through the mesh's uv.
     """
     material = balloon.material
     clear = _clear(material.filter, material.transmit)
@@ -153,7 +213,8 @@ def skin_look(balloon, rest: Surface, size: tuple[int, int] = SKIN_PICTURE) -> S
     rgb = rgb.reshape(H, W, 3)
     clear_map = clear_map.reshape(H, W)
     if balloon.decal is not None:
-        layer = _decal_layer(balloon.decal, rest, size)
+        layer = (_decal_layer(balloon.decal, rest, size) if placement is None
+                 else _print_layer(balloon.decal, placement, rest, size))
         ink = linear_from_srgb(layer[..., :3])
         a = layer[..., 3:] * INK_OPACITY
         rgb = rgb * (1.0 - a) + ink * a

@@ -11,8 +11,10 @@ frame of the storyboard:
   the measured volume of its skin (fill, puff, twist, squash) over the rest
   shape's, and the largest local linear stretch (the burst criterion's).
 
-Rows are the intact skin's, also after a burst (the gas state the burst
-ended).  ``--plot FILE.png`` draws pressure against volume ratio with
+From the frame a balloon bursts (the frame that shows the pop) on there is
+no balloon: its rows say the frame and leave the other columns empty (read
+as NaN by numpy, pandas and spreadsheets); the last intact row is the state
+it burst from.  ``--plot FILE.png`` draws pressure against volume ratio with
 matplotlib, with the closed-form thin-sphere curve of the balloon's law for
 comparison (H/R of the sphere with the rest volume and the mean rest thickness), and
 the rows of any balloon a join connects it to (the other side of the flow).
@@ -42,7 +44,14 @@ class Row:
     max_stretch: float
 
     def csv(self) -> str:
+        if self.burst:
+            return f"{self.frame},,,"
         return f"{self.frame},{self.volume_ratio:.6f},{self.pressure:.9g},{self.max_stretch:.6f}"
+
+    @property
+    def burst(self) -> bool:
+        """No balloon at this frame (it has burst): the values are NaN."""
+        return bool(np.isnan(self.volume_ratio))
 
 
 def report_rows(storyboard: Storyboard, balloon_id: str, builder: FrameBuilder | None = None) -> list[Row]:
@@ -50,8 +59,11 @@ def report_rows(storyboard: Storyboard, balloon_id: str, builder: FrameBuilder |
     balloon = next(b for b in storyboard.balloons if b.id == balloon_id)
     rest = builder.rest_surface(balloon)
     rows = []
+    burst = builder.burst(balloon)
     for frame in range(1, storyboard.output.frames + 1):
-        if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
+        if burst is not None and frame >= burst.frame:
+            rows.append(Row(frame, float("nan"), float("nan"), float("nan")))
+        elif balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
             physics = builder.physics(balloon)
             eq = builder.membrane_state(balloon, frame)
             rows.append(Row(frame, eq.volume / physics.rest_volume, eq.pressure, physics.max_stretch(eq)))
@@ -90,6 +102,7 @@ def plot_png(storyboard: Storyboard, balloon_id: str, rows: list[Row], builder: 
     from matplotlib.figure import Figure
 
     balloon = next(b for b in storyboard.balloons if b.id == balloon_id)
+    rows = [r for r in rows if not r.burst] or rows[:1]
     ratio = np.array([r.volume_ratio for r in rows])
     pressure = np.array([r.pressure for r in rows])
     fig = Figure(figsize=(6.0, 4.0), dpi=100)
@@ -98,7 +111,7 @@ def plot_png(storyboard: Storyboard, balloon_id: str, rows: list[Row], builder: 
         ax.plot(ratio, pressure, "o-", ms=3, label=f"membrane ({balloon.physics.model})")
         top = float(ratio.max())
         for other in joined_to(storyboard, balloon_id):        # the other side of the flow
-            theirs = report_rows(storyboard, other, builder)
+            theirs = [r for r in report_rows(storyboard, other, builder) if not r.burst]
             ax.plot([r.volume_ratio for r in theirs], [r.pressure for r in theirs], "s", ms=2.5,
                     color="0.55", label=f"{other}, joined to it")
             top = max(top, max(r.volume_ratio for r in theirs))

@@ -132,6 +132,13 @@ class DecalView:
                                               # fades into: the ink's colour for text, white for images
 
 
+def print_view(balloon_id: str, decal) -> DecalView:
+    """A ``facing`` print: the image's unit square is the print's own coordinates, which
+    the mesh carries as its uv (``look.decal``: read from outside, s right, t up)."""
+    clear = (scene_color(decal.color) if decal.text is not None else (1.0, 1.0, 1.0)) + (1.0,)
+    return DecalView(decal_asset(balloon_id), (1.0, 1.0, 1.0), (0.0, 0.0, 0.0), clear)
+
+
 def decal_view(balloon_id: str, decal) -> DecalView:
     """Place the image's unit square on the decal's rectangle u x v.
 
@@ -248,12 +255,16 @@ def _uniform_appearance(material: Material, n_faces: int) -> SkinAppearance:
 
 
 def balloon_view(balloon_id: str, mesh: TriMesh, material: Material, *,
-                 appearance: SkinAppearance | None = None, decal=None) -> BalloonView:
+                 appearance: SkinAppearance | None = None, decal=None,
+                 print_coords: np.ndarray | None = None) -> BalloonView:
     """The emitter's view of one balloon.
 
     appearance: the skin's palette and per-corner textures (appearance stage);
     None = the material's own look everywhere (still view-dependent).
     decal: the balloon's storyboard ``decal`` (its image is ``decal_asset(id)``).
+    print_coords: (n, 2) float, a ``facing`` decal's print coordinates per vertex
+    (``look.decal.PrintPlacement.coords``): the mesh's uv is then these, one per
+    vertex (only the decal reads a balloon's uv in POV-Ray), else the skin's u, v.
     """
     balloon_id = _identifier(balloon_id)
     if appearance is None:
@@ -270,19 +281,20 @@ def balloon_view(balloon_id: str, mesh: TriMesh, material: Material, *,
         id=balloon_id,
         n_vertices=len(mesh.vertices),
         n_faces=len(mesh.faces),
-        n_uv=len(mesh.uv),
+        n_uv=len(mesh.uv if print_coords is None else print_coords),
         vertices=povtext.vector_list(mesh.vertices, 6),
         normals=povtext.vector_list(mesh.normals, 5),
-        uv=_block(mesh.uv, 6),
+        uv=_block(mesh.uv if print_coords is None else print_coords, 6),
         faces=faces,
-        uv_faces=_block(mesh.uv_faces),
+        uv_faces=_block(mesh.uv_faces if print_coords is None else mesh.faces),
         # any direction works for a closed mesh; one unlikely to graze a face
         inside_vector=(0.0, 0.0, 1.0),
         material=material_view(material),
         ink=replace(material_view(material), reflection=0.0),
         textures=textures,
         texture_list=texture_list,
-        decal=None if decal is None else decal_view(balloon_id, decal),
+        decal=(None if decal is None else decal_view(balloon_id, decal) if print_coords is None
+               else print_view(balloon_id, decal)),
     )
 
 

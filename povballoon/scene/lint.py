@@ -23,14 +23,19 @@ output: they only read the storyboard and the frames the builder would make.
   a couple of frames (the conductance is off by a factor the warning names), or whose
   balloons have the same pressure when the valve opens (nothing flows); an inflate
   track after a join that starts from another volume than the join left; a joined
-  balloon that bursts by its stretch while the valve is open.
+  balloon that bursts by its stretch while the valve is open;
+- a decal's ``u``/``v`` box on the side of the balloon away from the camera at frame 1
+  (seen mirrored through the skin; ``facing: camera`` is what was meant), or a
+  ``facing`` print too large for the skin around it (left bare where it would fold).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..errors import Diagnostic
 from ..storyboard.fields import fmt
@@ -53,20 +58,15 @@ def _warn(track: Track, key: str, message: str) -> Diagnostic:
 class Lint:
     """What the checks read: the storyboard, and a frame builder made only when a check needs
     the built balloons (``povballoon check`` stays quick: building imports the deformation
-    and emission stages, and a sweep imports scipy).  ``make`` makes it (a workspace's
-    builder, sharing its stage cache); default: a builder of its own."""
+    and emission stages, and a sweep imports scipy)."""
 
-    def __init__(self, storyboard: Storyboard, builder: FrameBuilder | None = None,
-                 make: Callable[[], FrameBuilder] | None = None):
+    def __init__(self, storyboard: Storyboard, builder: FrameBuilder | None = None):
         self.storyboard = storyboard
-        self._make = make
         if builder is not None:
             self.__dict__["builder"] = builder
 
     @functools.cached_property
     def builder(self) -> FrameBuilder:
-        if self._make is not None:
-            return self._make()
         from .build import FrameBuilder
 
         return FrameBuilder(self.storyboard)
@@ -155,7 +155,7 @@ def join_flow_timing(lint: Lint) -> list[Diagnostic]:
     for track in lint.storyboard.timeline:
         if not isinstance(track, JoinTrack):
             continue
-        flow = lint.builder.flow(track)
+        flow = lint.builder.gas().flow(track)
         if flow.sign == 0:
             a, b = track.balloons
             out.append(_warn(track, "frames", (
@@ -195,6 +195,7 @@ def after_join(lint: Lint) -> list[Diagnostic]:
     for track in board.timeline:
         if not isinstance(track, JoinTrack):
             continue
+        gas = lint.builder.gas()
         for balloon_id in track.balloons:
             balloon = board.balloon(balloon_id)
             if balloon.burst_stretch is not None:
@@ -209,7 +210,7 @@ def after_join(lint: Lint) -> list[Diagnostic]:
             following = min(later, key=lambda t: t.first, default=None)
             if not isinstance(following, InflateTrack):
                 continue
-            left = lint.builder.gas_volume(balloon, track.last)
+            left = gas.volume(balloon_id, track.last)
             start = following.volume[0]
             if abs(start - left) > JUMP_TOL * left:
                 out.append(_warn(following, "volume", (
@@ -257,7 +258,8 @@ def bailout_hides_reflection(lint: Lint) -> list[Diagnostic]:
 def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
     """``moduli`` under membrane physics (with no fill track, the only stage that still reads
     them there: a squash presses the membrane itself), ``thickness`` without it: keys nothing
-    of the balloon reads."""
+    of the balloon reads; one warning per balloon, at the first keyframe that gives the key,
+    naming every keyframe that does."""
     out = []
     for balloon in lint.storyboard.balloons:
         if balloon.physics is not None and any(t.action == "fill" for t in lint.storyboard.tracks_for(balloon.id)):
@@ -268,24 +270,72 @@ def unread_keyframe_keys(lint: Lint) -> list[Diagnostic]:
                     if balloon.physics is not None else
                     ("thickness", "has no membrane physics; only the membrane reads a rest thickness "
                      "(expected `physics:` on the balloon, or `moduli` for the atan law)"))
-        for kf in balloon.keyframes:
-            if key in kf.key_locs:
-                out.append(Diagnostic(kf.loc_of(key), f"{kf.path}.{key}" if kf.path else key,
-                                      WARNING + f"the keyframe's {key} changes nothing: balloon '{balloon.id}' {why}"))
+        given = [i for i, kf in enumerate(balloon.keyframes) if key in kf.key_locs]
+        if not given:
+            continue
+        kf = balloon.keyframes[given[0]]              # once per balloon, at the first that gives it
+        what = (f"the keyframe's {key} changes nothing" if len(given) == 1 else
+                f"the keyframes' {key} change nothing (keyframes {_counted(given)} give them)")
+        out.append(Diagnostic(kf.loc_of(key), f"{kf.path}.{key}" if kf.path else key,
+                              WARNING + f"{what}: balloon '{balloon.id}' {why}"))
+    return out
+
+
+def _counted(indices: list[int]) -> str:
+    """'1, 2 and 4' (keyframe indices as the key paths count them, from 0)."""
+    words = [str(i) for i in indices]
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
+
+
+def decal_out_of_sight(lint: Lint) -> list[Diagnostic]:
+    """A ``u``/``v`` decal box on the far side of the balloon from the camera (frame 1), and a
+    ``facing`` print too large for the skin around it (where it would fold over itself it is
+    left bare: look.decal)."""
+    from ..look.appearance import decal_extent
+    from ..storyboard.timeline import camera_at
+
+    out = []
+    camera = np.asarray(camera_at(lint.storyboard, 1).location, dtype=np.float64)
+    for balloon in lint.storyboard.balloons:
+        decal = balloon.decal
+        if decal is None:
+            continue
+        where = lint.builder.placement(balloon)
+        if where is not None:
+            # (a sharp crease in the skin turns over a few faces: not the print's size)
+            if not where.whole or where.folded > 0.02 * where.faces.sum():
+                key = "size" if "size" in decal.key_locs else "facing"
+                out.append(Diagnostic(decal.loc_of(key), f"{decal.path}.{key}",
+                                      WARNING + f"the print is larger than the skin around it can take: "
+                                      f"it is {fmt(where.width)} x {fmt(where.height)}, and where it would "
+                                      "run round the balloon and fold back over itself it is left bare "
+                                      "(expected a smaller size)"))
+            continue
+        if (decal.u[1] - decal.u[0]) >= 0.5 or "u" not in decal.key_locs:
+            continue                                   # a band round the balloon, or the default
+        rest = lint.builder.rest_surface(balloon)
+        _, _, centre = decal_extent(rest, decal.u, decal.v)
+        from ..geometry.surface import triangulate
+        mesh = triangulate(rest)
+        i = int(np.argmin(np.linalg.norm(mesh.vertices - centre, axis=1)))
+        if mesh.normals[i] @ (camera - centre) < 0:
+            out.append(Diagnostic(decal.loc_of("u"), f"{decal.path}.u",
+                                  WARNING + "the decal's box lies on the side of the balloon away from the "
+                                  "camera, so it is seen mirrored through the skin, or not at all (u runs "
+                                  "from section x toward section y whatever order the points are drawn "
+                                  "in); `facing: camera` instead of `u`/`v` prints it facing the camera"))
     return out
 
 
 CHECKS = (track_after_burst, press_misses, volume_kept_anyway, constant_tracks, camera_keys_past_the_end,
-          bailout_hides_reflection, unread_keyframe_keys, join_flow_timing, after_join)
+          bailout_hides_reflection, unread_keyframe_keys, join_flow_timing, after_join, decal_out_of_sight)
 
 
-def lint(source: Storyboard | FrameBuilder,
-         make: Callable[[], FrameBuilder] | None = None) -> tuple[list[Diagnostic], FrameBuilder | None]:
+def lint(source: Storyboard | FrameBuilder) -> tuple[list[Diagnostic], FrameBuilder | None]:
     """Every warning of a storyboard (or a frame builder's), sorted by position in the file,
     and the frame builder the checks built balloons with (None when none needed one), so
-    the command that goes on to compile or render does not build them again.  ``make``:
-    how to make a builder of the storyboard if a check needs one."""
-    lint = Lint(source, make=make) if isinstance(source, Storyboard) else Lint(source.storyboard, source)
+    the command that goes on to compile or render does not build them again."""
+    lint = Lint(source) if isinstance(source, Storyboard) else Lint(source.storyboard, source)
     found = [d for check in CHECKS for d in check(lint)]
     found.sort(key=lambda d: (d.loc.file, d.loc.line, d.loc.col, d.path, d.message))
     return found, lint.__dict__.get("builder")

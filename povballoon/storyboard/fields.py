@@ -376,15 +376,32 @@ class String(Option):
         return v
 
     def json_schema(self, defs: dict) -> dict:
-        s: dict[str, Any] = {"type": "string"}
-        if self.nonempty:
-            s["minLength"] = 1
-        if self.max_length is not None:
-            s["maxLength"] = self.max_length
-        return s
+        return _string_schema(min_length=1 if self.nonempty else None, max_length=self.max_length,
+                              patterns=(_NOT_BLANK,) if self.nonempty else ())
 
     def describe(self) -> str:
         return "string"
+
+
+#: JSON Schema patterns (ECMA-262 and Python ``re`` alike) for what :class:`String` checks
+_NOT_BLANK = r"\S"                                       # nonempty: more than white space
+_NO_NUL = r"^[^\u0000]*$"                                # a file name
+#: :class:`Text`: no control characters but tabs and line breaks (CR, VT, FF, FS-RS, NEL)
+_PRINTABLE = r"^[^\u0000-\u0008\u000e-\u001b\u001f\u007f-\u0084\u0086-\u009f]*$"
+
+
+def _string_schema(*, min_length: int | None = None, max_length: int | None = None,
+                   patterns: tuple[str, ...] = ()) -> dict:
+    s: dict[str, Any] = {"type": "string"}
+    if min_length is not None:
+        s["minLength"] = min_length
+    if max_length is not None:
+        s["maxLength"] = max_length
+    if len(patterns) == 1:
+        s["pattern"] = patterns[0]
+    elif patterns:
+        s["allOf"] = [{"pattern": p} for p in patterns]
+    return s
 
 
 class Text(String):
@@ -405,6 +422,10 @@ class Text(String):
             return ctx.error(node.loc, path, f"control character U+{ord(ch):04X} at character {i + 1} "
                                              "(expected printable text; line breaks and tabs are allowed)")
         return text
+
+    def json_schema(self, defs: dict) -> dict:
+        return _string_schema(min_length=1 if self.nonempty else None, max_length=self.max_length,
+                              patterns=((_NOT_BLANK,) if self.nonempty else ()) + (_PRINTABLE,))
 
 
 class Identifier(String):
@@ -508,7 +529,10 @@ class Vector(Option):
 
     def json_schema(self, defs: dict) -> dict:
         n = len(self.names)
-        return {"type": "array", "items": self.item.json_schema(defs), "minItems": n, "maxItems": n}
+        s = {"type": "array", "items": self.item.json_schema(defs), "minItems": n, "maxItems": n}
+        if self.nonzero:
+            s["not"] = {"items": {"const": 0}}
+        return s
 
     def describe(self) -> str:
         r = self.item.range_text() if isinstance(self.item, Number) else ""
@@ -639,7 +663,10 @@ class File(String):
         return p
 
     def json_schema(self, defs: dict) -> dict:
-        return {"type": "string", "minLength": 1}
+        return _string_schema(min_length=1, patterns=(_NOT_BLANK, _NO_NUL))
+
+    def describe(self) -> str:
+        return "file path"
 
 
 class ImageFile(File):
@@ -690,9 +717,6 @@ def image_problem(path: Path, max_pixels: int) -> str | None:
         return f"cannot read image {path.name!r}: {reason} (expected a PNG, JPEG, GIF, BMP, TIFF or WebP image)"
     return None
 
-    def describe(self) -> str:
-        return "file path"
-
 
 class Nullable(Option):
     """``null`` or ``inner``."""
@@ -718,6 +742,33 @@ class Nullable(Option):
 
     def sections(self) -> list[tuple[str, type["Keys"], str]]:
         return self.inner.sections()
+
+
+class Either(Option):
+    """A word (``word``, e.g. a :class:`Choice`) or a list (``listed``, e.g. a :class:`Vector`),
+    told apart by the YAML node: ``facing: camera`` or ``facing: [0, 0, -1]``."""
+
+    def __init__(self, word: Option, listed: Option, doc: str = "", **kw: Any):
+        super().__init__(doc, **kw)
+        self.word, self.listed = word, listed
+
+    @property
+    def expected(self) -> str:  # type: ignore[override]
+        word = self.word.describe() if isinstance(self.word, Choice) else self.word.expected
+        return f"{word.removeprefix('one of ')} or {self.listed.expected}"
+
+    def check(self, node: YNode, ctx: Ctx, path: str) -> Any:
+        if isinstance(node, YSeq):
+            return self.listed.validate(node, ctx, path)
+        if isinstance(node, YScalar) and isinstance(node.value, str):
+            return self.word.validate(node, ctx, path)
+        return ctx.wrong_type(node, path, self.expected)
+
+    def json_schema(self, defs: dict) -> dict:
+        return {"anyOf": [self.word.json_schema(defs), self.listed.json_schema(defs)]}
+
+    def describe(self) -> str:
+        return f"{self.word.describe()}, or {self.listed.describe()}"
 
 
 class Section(Option):
@@ -805,6 +856,11 @@ class Entries:
     def given(self, key: str) -> bool:
         return key in self.nodes
 
+    def chosen(self, key: str) -> bool:
+        """``key`` is written with a value other than null or false (``pole: false`` is no
+        pole, ``keys: null`` no camera move); an invalid value counts as chosen."""
+        return key in self.nodes and self.values.get(key) is not None and self.values.get(key) is not False
+
     def loc(self, key: str | None = None) -> Loc:
         return self.nodes[key].loc if key in self.nodes else self.node.loc
 
@@ -818,22 +874,126 @@ class Entries:
         self.ctx.error(loc or self.loc(key), self.key_path(key) if path is None else path, message)
 
 
+# --- rules across the keys of one mapping ------------------------------------------------
+
+
+def _chosen_schema(keys: type["Keys"], key: str) -> dict:
+    """JSON Schema of :meth:`Entries.chosen`: the key is there, and not null or false."""
+    s: dict[str, Any] = {"required": [key]}
+    if isinstance(keys.options[key], (Nullable, Boolean)):
+        s["properties"] = {key: {"not": {"enum": [None, False]}}}
+    return s
+
+
+@dataclass(frozen=True)
+class Exclusive:
+    """Keys of a mapping that exclude each other, in ``groups``: the keys of one group
+    go together, keys of two groups never (a still camera's ``location``/``look_at``/
+    ``angle``, or its ``keys``).  ``required``: one group must be chosen.
+
+    The one declaration both the validator (:meth:`check`) and the JSON Schema
+    (:meth:`json_schema`, a ``oneOf`` of the groups) come from.  Groups are in order
+    of precedence: when two are chosen, each key of the later one is reported,
+    "``'angle' cannot be combined with 'keys' (expected ...)``"; ``expected`` words
+    the "(expected ...)" and ``missing`` the whole message when none is chosen.
+    """
+
+    groups: tuple[tuple[str, ...], ...]
+    required: bool = True
+    expected: str | None = None
+    missing: str | None = None
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return tuple(k for group in self.groups for k in group)
+
+    def check(self, e: "Entries") -> None:
+        chosen = [[k for k in group if e.chosen(k)] for group in self.groups]
+        first = next((ks[0] for ks in chosen if ks), None)
+        if first is None:
+            if self.required:
+                e.error(None, self.missing or f"missing one of: {', '.join(self.keys)} (expected exactly one)")
+            return
+        expected = self.expected or f"exactly one of: {', '.join(self.keys)}"
+        winner = next(i for i, ks in enumerate(chosen) if ks)
+        for ks in chosen[winner + 1:]:
+            for k in ks:
+                e.error(k, f"'{k}' cannot be combined with '{first}' (expected {expected})")
+
+    def json_schema(self, keys: type["Keys"]) -> dict:
+        def group(g: tuple[str, ...]) -> dict:
+            return _chosen_schema(keys, g[0]) if len(g) == 1 else {"anyOf": [_chosen_schema(keys, k) for k in g]}
+
+        branches = [group(g) for g in self.groups]
+        if not self.required:
+            branches.append({"not": {"anyOf": [group(g) for g in self.groups]}})
+        return {"oneOf": branches}
+
+    def describe(self, keys: type["Keys"]) -> str:
+        def group(g: tuple[str, ...]) -> str:
+            return "/".join(f"`{k}: true`" if isinstance(keys.options[k], Boolean) else f"`{k}`" for k in g)
+
+        alternatives = [group(g) for g in self.groups]
+        if self.required:
+            return f"Exactly one of {', '.join(alternatives)} is given."
+        if len(alternatives) == 2:
+            return f"{alternatives[0]} or {alternatives[1]}, not both."
+        return f"At most one of {', '.join(alternatives)} is given."
+
+
+@dataclass(frozen=True)
+class Requires:
+    """``key`` is only read beside ``other`` (chosen), or beside ``other: value``
+    when ``value`` is given: ``scale`` only with ``svg``, ``alpha`` only with
+    ``model: mooney-rivlin``.  Checked by :meth:`check`, published by :meth:`json_schema`."""
+
+    key: str
+    other: str
+    value: Any = _UNSET
+    expected: str | None = None
+
+    def check(self, e: "Entries") -> None:
+        if not e.chosen(self.key):
+            return
+        if self.value is _UNSET:
+            if not e.chosen(self.other):
+                e.error(self.key, f"'{self.key}' only goes with '{self.other}' "
+                                  f"(expected {self.expected or self.other + ' beside it'})")
+        elif e.ok(self.other) and e[self.other] != self.value:
+            e.error(self.key, f"only for {self.other}: {self.value} (got {self.other}: {e[self.other]})")
+
+    def json_schema(self, keys: type["Keys"]) -> dict:
+        if self.value is _UNSET:
+            then = _chosen_schema(keys, self.other)
+        else:
+            then = {"properties": {self.other: {"const": self.value}}}
+            if keys.options[self.other].default != self.value:
+                then["required"] = [self.other]
+        return {"if": _chosen_schema(keys, self.key), "then": then}
+
+    def describe(self, keys: type["Keys"]) -> str:
+        other = f"`{self.other}`" if self.value is _UNSET else f"`{self.other}: {self.value}`"
+        return f"`{self.key}` only with {other}."
+
+
+Rule = Exclusive | Requires
+
+
 class Keys:
     """Declaration of one storyboard mapping: one :class:`Option` per key.
 
     Subclass with ``model=`` the dataclass it builds; the class docstring is the
     mapping's description.  Class attributes:
 
-    * ``exactly_one`` -- keys of which exactly one must be given;
-    * ``schema_extra`` -- extra JSON Schema for constraints across keys;
+    * ``rules`` -- :class:`Exclusive` and :class:`Requires` declarations across keys
+      (the validator checks them, the JSON Schema states them, the reference lists them);
     * ``extra_fields`` -- model fields that :meth:`build` fills from elsewhere;
     * ``model_only`` -- model fields with no key here (their model default holds).
     """
 
     model: ClassVar[type | None] = None
     options: ClassVar[dict[str, Option]] = {}
-    exactly_one: ClassVar[tuple[str, ...]] = ()
-    schema_extra: ClassVar[dict] = {}
+    rules: ClassVar[tuple[Rule, ...]] = ()
     extra_fields: ClassVar[tuple[str, ...]] = ()
     model_only: ClassVar[tuple[str, ...]] = ()
 
@@ -852,7 +1012,13 @@ class Keys:
 
     @classmethod
     def check(cls, e: Entries) -> None:
-        """Checks involving several keys; report with ``e.error``.  Values may be INVALID."""
+        """Checks involving several keys beyond :attr:`rules` (values against each other);
+        report with ``e.error``.  Values may be INVALID."""
+
+    @classmethod
+    def exclusive(cls) -> Exclusive | None:
+        """The required :class:`Exclusive` rule (the mapping is one of several kinds), if any."""
+        return next((r for r in cls.rules if isinstance(r, Exclusive) and r.required), None)
 
     @classmethod
     def build(cls, e: Entries) -> dict[str, Any]:
@@ -898,9 +1064,11 @@ class Keys:
         if required:
             s["required"] = required
         s["additionalProperties"] = False
-        if cls.exactly_one:
-            s["oneOf"] = [{"required": [k]} for k in cls.exactly_one]
-        s.update(copy.deepcopy(cls.schema_extra))
+        rules = [rule.json_schema(cls) for rule in cls.rules]
+        if len(rules) == 1:
+            s.update(rules[0])
+        elif rules:
+            s["allOf"] = rules
         return s
 
 
@@ -950,14 +1118,8 @@ def validate_keys(keys: type[Keys], node: YNode, ctx: Ctx, path: str, *, what: s
             e.values[name] = INVALID
         else:
             e.values[name] = opt.default
-    if keys.exactly_one:
-        given = [k for k in keys.exactly_one if k in e.nodes]
-        if not given:
-            e.error(None, f"missing one of: {', '.join(keys.exactly_one)} (expected exactly one)")
-        for extra in given[1:]:
-            e.error(extra, f"'{extra}' cannot be combined with '{given[0]}' "
-                           f"(expected exactly one of: {', '.join(keys.exactly_one)})",
-                    loc=node.key(extra).loc, path=path)
+    for rule in keys.rules:
+        rule.check(e)
     keys.check(e)
     if e.failed or not all(valid(v) for v in e.values.values()):
         return INVALID
@@ -1002,9 +1164,9 @@ def _status(opt: Option) -> str:
         return "required"
     d = opt.default
     if dataclasses.is_dataclass(d):
-        # a nested mapping's own keys say their defaults; an exactly-one mapping cannot
-        exactly_one = isinstance(opt, Section) and opt.keys.exactly_one
-        return f"optional, default `{_yaml_text(plain(d))}`" if exactly_one else "optional"
+        # a nested mapping's own keys say their defaults; a mapping of several kinds cannot
+        kinds = isinstance(opt, Section) and opt.keys.exclusive()
+        return f"optional, default `{_yaml_text(plain(d))}`" if kinds else "optional"
     if d is None and not isinstance(opt, Nullable):
         return "optional"
     return f"default `{_yaml_text(plain(d))}`"
@@ -1025,8 +1187,8 @@ def reference_markdown(root: type[Keys], *, heading: str = "###") -> str:
         if keys.description():
             out.append(keys.description())
             out.append("")
-        if keys.exactly_one:
-            out.append("Exactly one of " + ", ".join(f"`{k}`" for k in keys.exactly_one) + " is given.")
+        for rule in keys.rules:
+            out.append(rule.describe(keys))
             out.append("")
         nested: list[tuple[str, type[Keys], str]] = []
         for key, opt in keys.options.items():

@@ -16,9 +16,10 @@ from typing import Any, get_args
 import numpy as np
 
 from . import checks
-from .fields import (Boolean, Choice, Color, Discriminator, Entries, File, Identifier, ImageFile, Integer, Keys,
-                     ListOf, Nullable, Number, OneOrMany, Pair, Section, String, Tagged, Text, Vector,
-                     fmt, index_path, json_schema, key_path, reference_markdown as _reference)
+from .fields import (Boolean, Choice, Color, Discriminator, Either, Entries, Exclusive, File, Identifier,
+                     ImageFile, Integer, Keys, ListOf, Nullable, Number, OneOrMany, Pair, Requires, Section,
+                     String, Tagged, Text, Vector, fmt, index_path, json_schema, key_path,
+                     reference_markdown as _reference)
 from .model import (Axis, Background, Balloon, BurstTrack, Camera, CameraKey, Decal, FillTrack, Indenter, Keyframe,
                     InflateTrack, JoinTrack, Law, Light, Material, Output, Physics, PuffTrack, Resolution,
                     SquashTrack, Storyboard,
@@ -104,6 +105,9 @@ def _check_look_at(e: Entries) -> None:
 class CameraKeys(Keys, model=Camera):
     """The camera (POV-Ray coordinates: left-handed, y up): still, or moving through `keys`."""
 
+    rules = (Exclusive((("keys",), ("location", "look_at", "angle")), required=False,
+                       expected="a still camera, or keys"),)
+
     location = Vector("Where the camera stands.")
     look_at = Vector("The point the camera looks at.")
     angle = Number("Horizontal field of view in degrees.", gt=0, lt=180)
@@ -115,11 +119,7 @@ class CameraKeys(Keys, model=Camera):
 
     @classmethod
     def check(cls, e: Entries) -> None:
-        if e.given("keys") and e["keys"] is not None:
-            for key in ("location", "look_at", "angle"):
-                if e.given(key):
-                    e.error(key, f"'{key}' cannot be combined with 'keys' (expected a still camera, "
-                                 "or keys)")
+        if e.chosen("keys"):
             if e.ok("keys"):
                 previous = None
                 for i, k in enumerate(e["keys"]):
@@ -177,7 +177,7 @@ class TextBackgroundKeys(Keys, model=TextBackground):
 class BackgroundKeys(Keys, model=Background):
     """What is behind the balloons."""
 
-    exactly_one = ("color", "image", "text")
+    rules = (Exclusive((("color",), ("image",), ("text",))),)
     color = Color("A plain colour.")
     image = ImageFile("An image file (relative to the storyboard) filling the background.",
                       max_pixels=MAX_IMAGE_PIXELS)
@@ -189,6 +189,9 @@ class BackgroundKeys(Keys, model=Background):
 
 class AxisKeys(Keys, model=Axis):
     """The line the balloon is swept along: straight (`base`, `direction`) or a curved spine (`points`)."""
+
+    rules = (Exclusive((("points",), ("base", "direction")), required=False,
+                       expected="a straight axis, or points"),)
 
     base = Vector("Where the balloon starts (the neck end); keyframe `at` is measured from here.")
     direction = Vector("Direction from the base towards the top; any length but zero.", nonzero=True)
@@ -202,13 +205,7 @@ class AxisKeys(Keys, model=Axis):
 
     @classmethod
     def check(cls, e: Entries) -> None:
-        if not (e.given("points") and e["points"] is not None):
-            return
-        for key in ("base", "direction"):
-            if e.given(key):
-                e.error(key, f"'{key}' cannot be combined with 'points' (expected a straight axis, "
-                             "or points)")
-        if e.ok("points"):
+        if e.chosen("points") and e.ok("points"):
             items = e.nodes["points"].items
             for i in range(1, len(e["points"])):
                 if np.allclose(e["points"][i], e["points"][i - 1], rtol=0, atol=1e-9):
@@ -230,11 +227,13 @@ class ResolutionKeys(Keys, model=Resolution):
 
 
 class KeyframeKeys(Keys, model=Keyframe):
-    """A keyframe cross-section: a closed curve through control points, at a distance along the axis.
-    Exactly one of `points`, `pole: true`, `pinch` or `svg` says what the section is."""
+    """A keyframe cross-section: a closed curve through control points, at a distance along the axis."""
 
-    schema_extra = {"oneOf": [{"required": ["points"]}, {"required": ["pinch"]}, {"required": ["svg"]},
-                              {"properties": {"pole": {"const": True}}, "required": ["pole"]}]}
+    rules = (Exclusive((("pole",), ("points",), ("pinch",), ("svg",)),
+                       expected="one of: points, pinch, svg, pole: true",
+                       missing="missing required key 'points' (expected points: a list of points, "
+                               "pole: true, pinch: RADIUS or svg: FILE)"),
+             Requires("scale", "svg", expected="svg: FILE beside it"))
 
     at = Number("Distance along the axis from its base (on a curved spine: arc length from its first "
                 "point); strictly increasing from keyframe to keyframe.")
@@ -269,13 +268,9 @@ class KeyframeKeys(Keys, model=Keyframe):
 
     @classmethod
     def check(cls, e: Entries) -> None:
+        # which kind of section, and that there is one, is the rules' (above)
         pole, moduli, thickness = e["pole"], e["moduli"], e["thickness"]
-        kinds = [k for k in ("points", "pinch", "svg") if e.given(k) and e[k] is not None]
-        for extra in kinds[1:]:
-            e.error(extra, f"'{extra}' cannot be combined with '{kinds[0]}' (expected one of: points, "
-                           "pinch, svg, pole: true)")
-        if e.given("scale") and "svg" not in kinds:
-            e.error("scale", "'scale' only goes with 'svg' (expected svg: FILE beside it)")
+        kinds = [k for k in ("points", "pinch", "svg") if e.chosen(k)]
         if pole is True and isinstance(thickness, tuple) and len(thickness) != 1:
             e.error("thickness", f"wrong length: got {len(thickness)} thicknesses for a pole "
                                  "(expected one number)")
@@ -287,15 +282,10 @@ class KeyframeKeys(Keys, model=Keyframe):
             e.error("thickness", f"wrong length: got {len(thickness)} thicknesses for "
                                  f"{len(e['points'])} points (expected one per point, or a single number)")
         if pole is True:
-            for k in kinds:
-                e.error(k, f"a pole has no {k} (remove '{k}' or 'pole')")
             if isinstance(moduli, tuple) and len(moduli) != 1:
                 e.error("moduli", f"wrong length: got {len(moduli)} moduli for a pole (expected one number)")
-        elif pole is False:
-            if not kinds:
-                e.error(None, "missing required key 'points' (expected points: a list of points, "
-                              "pole: true, pinch: RADIUS or svg: FILE)")
-            elif kinds[0] != "points":
+        elif pole is False and kinds:
+            if kinds[0] != "points":
                 if isinstance(moduli, tuple) and len(moduli) != 1:
                     e.error("moduli", f"wrong length: got {len(moduli)} moduli for a {kinds[0]} "
                                       "section (expected a single number)")
@@ -385,18 +375,45 @@ class MaterialKeys(Keys, model=Material):
 
 
 class DecalKeys(Keys, model=Decal):
-    """A text or an image printed on the skin; it stretches with the skin."""
+    """A text or an image printed on the skin; it stretches with the skin.  Placed by
+    `facing` (centred where the skin faces that way, upright, reading left to right from
+    outside, whatever the order of the sections' points), or in the box `u` x `v` of the
+    skin's texture coordinates."""
 
-    exactly_one = ("text", "image")
-    text = Text("Text to print, e.g. 生日快樂, drawn with `font`; line breaks start new lines.",
+    rules = (Exclusive((("text",), ("image",))),
+             Exclusive((("facing",), ("u", "v")), required=False,
+                       expected="a print placed by facing, or a u x v box"),
+             Requires("size", "facing", expected="facing: camera or facing: [x, y, z] beside it"),
+             Requires("rotate", "facing", expected="facing: camera or facing: [x, y, z] beside it"))
+    text = Text("Text to print, e.g. 生日快樂, drawn with `font`; line breaks start new lines "
+                "(with `facing` the lines are as written; in a `u` x `v` box they are wrapped "
+                "to fill it, never to one character per line).",
                 nonempty=True, max_length=MAX_TEXT)
     image = ImageFile("Image file to print, relative to the storyboard.", max_pixels=MAX_IMAGE_PIXELS)
     color = Color("Colour of the text.")
     font = Nullable(File(), "TTF/OTF/TTC font file for `text`; null for the default CJK font.")
-    u = Pair("Span around the balloon: 0..1 starting at the first control point.",
+    u = Pair("Span around the balloon (instead of `facing`): 0..1 from the first control point, "
+             "turning about the axis from section x toward section y (y = axis × x) whatever "
+             "order the points are drawn in — seen from outside with the top up, u grows to "
+             "the left; the picture is laid so that it reads left to right from outside.",
              item=Number(ge=0, le=1), names=("u0", "u1"), order="<")
-    v = Pair("Span along the balloon: 0 at the base end, 1 at the top.",
+    v = Pair("Span along the balloon (instead of `facing`): 0 at the base end, 1 at the top "
+             "(by arc length along the skin).",
              item=Number(ge=0, le=1), names=("v0", "v1"), order="<")
+    facing = Nullable(Either(Choice(choices=("camera",)), Vector(nonzero=True)),
+                      "Where the print goes (instead of `u`/`v`): `camera` — centred on the point "
+                      "of the rest skin that looks most squarely at the camera (its location at "
+                      "frame 1) — or a direction [x, y, z] — centred where the skin's outward "
+                      "normal points most nearly that way (the middle of such points where many "
+                      "do, as along a straight tube).  Upright to the world's up (+y) as seen "
+                      "from there, reading left to right from outside; laid onto the skin as "
+                      "paper smoothed onto it from the centre, and stretching with the skin "
+                      "afterwards.")
+    size = Nullable(Number(gt=0), "With `facing`: the print's width on the rest skin (storyboard "
+                                  "units), its height following the text's or image's aspect; null: "
+                                  "half the balloon's width across the print.")
+    rotate = Number("With `facing`: degrees the print is turned, counter-clockwise as seen from "
+                    "outside.", ge=-360, le=360)
 
     @classmethod
     def check(cls, e: Entries) -> None:
@@ -422,6 +439,9 @@ class ThinningKeys(Keys, model=Thinning):
 class RegionKeys(Keys, model=Region):
     """A part of the skin painted its own colour: a stripe or rectangle in uv, or a polygon."""
 
+    rules = (Exclusive((("u", "v"), ("polygon",)), expected="a polygon, or a u x v rectangle",
+                       missing="missing 'u', 'v' or 'polygon' (expected where the region lies)"),)
+
     color = Color("Colour of the region.")
     filter = Nullable(Number(ge=0, le=1), "Filter transparency of the region; null for the balloon's.")
     transmit = Nullable(Number(ge=0, le=1), "Transmit transparency of the region; null for the balloon's.")
@@ -434,19 +454,14 @@ class RegionKeys(Keys, model=Region):
                               min_items=3, max_items=MAX_SECTION_POINTS),
                        "Corners [u, v] of a polygon in uv, instead of `u` and `v`.")
 
-    @classmethod
-    def check(cls, e: Entries) -> None:
-        if e.given("polygon") and (e.given("u") or e.given("v")):
-            e.error("polygon", "a polygon cannot be combined with 'u' or 'v' (expected a polygon, "
-                               "or a u x v rectangle)")
-        elif not (e.given("polygon") or e.given("u") or e.given("v")):
-            e.error(None, "missing 'u', 'v' or 'polygon' (expected where the region lies)")
 
 
 class PhysicsKeys(Keys, model=Physics):
     """Membrane physics: the skin is a thin incompressible rubber membrane around the gas, its
     rest (stress-free) shape the swept keyframes; an `inflate` track sets the gas volume and the
     pressure comes out of the equilibrium (instead of the thesis' atan puff)."""
+
+    rules = (Requires("alpha", "model", "mooney-rivlin"), Requires("jm", "model", "gent"))
 
     model = Choice("The rubber law: `neo-hookean`, `mooney-rivlin` (with `alpha`) or `gent` "
                    "(with `jm`).", choices=("neo-hookean", "mooney-rivlin", "gent"))
@@ -459,12 +474,6 @@ class PhysicsKeys(Keys, model=Physics):
     jm = Number("Gent only: the limiting value of I1 - 3, where the chains lock (smaller locks "
                 "sooner).", gt=0, le=1e6)
 
-    @classmethod
-    def check(cls, e: Entries) -> None:
-        model = e["model"]
-        for key, owner in (("alpha", "mooney-rivlin"), ("jm", "gent")):
-            if e.given(key) and model not in (owner, None) and e.ok("model"):
-                e.error(key, f"only for model: {owner} (got model: {model})")
 
 
 class BalloonKeys(Keys, model=Balloon):
@@ -675,7 +684,7 @@ class PlaneKeys(Keys, model=Plane):
 class PropKeys(Keys, model=Prop):
     """A simple object in the scene."""
 
-    exactly_one = ("sphere", "box", "cylinder", "plane")
+    rules = (Exclusive((("sphere",), ("box",), ("cylinder",), ("plane",))),)
     sphere = Section(SphereKeys, "A sphere.")
     box = Section(BoxKeys, "A box.")
     cylinder = Section(CylinderKeys, "A cylinder.")

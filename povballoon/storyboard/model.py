@@ -183,7 +183,8 @@ class Region(Node):
 
 @dataclass(frozen=True)
 class Decal(Node):
-    """Exactly one of ``text`` / ``image``; placed in the uv rectangle u x v."""
+    """Exactly one of ``text`` / ``image``; placed in the uv rectangle u x v, or (``facing``
+    given) centred where the rest skin faces that way (``look.decal``)."""
 
     text: str | None = None
     image: Path | None = None
@@ -191,6 +192,9 @@ class Decal(Node):
     font: Path | None = None
     u: Vec2 = (0.0, 1.0)
     v: Vec2 = (0.4, 0.7)
+    facing: str | Vec3 | None = None     # "camera" or a direction; None: the u x v box
+    size: float | None = None            # the print's width on the rest skin; None: see look.decal
+    rotate: float = 0.0                  # degrees, counter-clockwise seen from outside
 
 
 @dataclass(frozen=True)

@@ -350,6 +350,58 @@ for _tag, _regexp, _first in _CORE_RESOLVERS:
 # --- entry point -----------------------------------------------------------
 
 
+def _lines_above(lines: list[str], row: int) -> list[tuple[int, int, str]]:
+    """The lines a line at ``row`` could line up with: (indent, row, first word) of the nearest
+    line above, then of each line further up indented less than the last (its parents)."""
+    out: list[tuple[int, int, str]] = []
+    for r in range(row - 1, -1, -1):
+        text = lines[r]
+        body = text.lstrip(" ")
+        if not body.strip() or body.startswith("#"):
+            continue
+        indent = len(text) - len(body)
+        if out and indent >= out[-1][0]:
+            continue
+        word = body.split(":")[0].strip() if ":" in body else body.split()[0]
+        out.append((indent, r, word[:40]))
+        if indent == 0:
+            break
+    return out
+
+
+def _indentation_hint(err: yaml.MarkedYAMLError, text: str) -> tuple[str, int] | None:
+    """Plain words for a key indented where no key above it is (PyYAML says "expected <block
+    end>, but found '<block mapping start>'", or "mapping values are not allowed here" for a
+    key indented deeper than a key that already has its value), and the column (0-based) of
+    the line's first character, where it is reported; None for other errors."""
+    mark = err.problem_mark
+    if mark is None or not text:
+        return None
+    lines = text.split("\n")
+    if mark.line >= len(lines):
+        return None
+    line = lines[mark.line]
+    indent = len(line) - len(line.lstrip(" "))
+    problem = err.problem or ""
+    above = _lines_above(lines, mark.line)
+    if not above:
+        return None
+    if problem.startswith("expected <block end>") and mark.column == indent:
+        choices = [f"{i} like `{w}` (line {r + 1})" for i, r, w in above if i != indent]
+        if not choices:
+            return None
+        return (f"invalid YAML: this line is indented {indent} spaces, which lines up with no key "
+                f"above it: keys of one mapping start in the same column, so indent it "
+                + " or ".join(choices[:3]), indent)
+    if problem == "mapping values are not allowed here" and indent > above[0][0]:
+        i, r, w = above[0]
+        return (f"invalid YAML: this line is indented deeper ({indent} spaces) than `{w}` on line "
+                f"{r + 1}, which already has its value: line it up with `{w}` ({i} spaces) to give "
+                f"the same mapping another key, or move `{w}`'s value below it to make a mapping "
+                f"under `{w}`", indent)
+    return None
+
+
 def _syntax_message(err: yaml.MarkedYAMLError, text: str = "") -> str:
     problem = err.problem or "invalid YAML"
     if "'\\t'" in problem:
@@ -365,6 +417,9 @@ def _syntax_message(err: yaml.MarkedYAMLError, text: str = "") -> str:
         m = err.context_mark
         first = f"first at line {m.line + 1}, column {m.column + 1}; " if m is not None else ""
         return f"{name} ({first}expected each anchor name once)"
+    hint = _indentation_hint(err, text)
+    if hint is not None:
+        return hint[0]
     message = f"invalid YAML: {problem}"
     if err.context and err.context_mark is not None and err.context_mark is not err.problem_mark:
         m = err.context_mark
@@ -391,6 +446,9 @@ def parse(text: str, filename: str) -> tuple[YMap, list[Diagnostic]]:
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
         loc = loader.loc(mark) if mark is not None else top
+        hint = _indentation_hint(err, text)
+        if hint is not None:                            # at the start of the misplaced line
+            loc = Loc(loc.file, loc.line, hint[1] + 1)
         raise StoryboardError.at(loc, "", _syntax_message(err, text)) from None
     except yaml.YAMLError as err:                           # e.g. a reader error
         raise StoryboardError.at(top, "", f"invalid YAML: {err}") from None
