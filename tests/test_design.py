@@ -249,3 +249,56 @@ def scaled_copy_misfit(target, ratio):
     neck = neck_keyframes(target)
     shape = RestShape(target, scaled_copy(target, ratio ** (-1.0 / 3.0), neck), neck)
     return Designer(shape, target_surface(target), ratio).evaluate(np.zeros(shape.n_params)).rms
+
+
+TWO_BALLOONS = """# a header the design keeps
+version: 1
+output: {width: 64, height: 48, frames: 12}
+camera: {location: [0, 1.5, -9], look_at: [0, 1.3, 0], angle: 38}   # kept as written
+balloons:
+  - id: a
+    physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}
+    keyframes:             # replaced
+      - {at: 0.0, points: [[0.07, 0], [0, 0.07], [-0.07, 0], [0, -0.07]]}
+      - {at: 0.5, points: [[0.3, 0], [0, 0.3], [-0.3, 0], [0, -0.3]]}
+      - {at: 0.9, pole: true}
+    material: {color: [0.2, 0.4, 0.9]}
+  - id: b
+    keyframes:
+      - {at: 0.0, points: [[0.1, 0], [0, 0.1], [-0.1, 0], [0, -0.1]]}
+      - {at: 0.6, pole: true}
+timeline:
+  - {balloon: b, action: puff, frames: [1, 12], pressure: [0, 1]}    # b's own, kept
+  - {balloon: a, action: inflate, frames: [3, 9], volume: [1, 3]}
+  - {balloon: b, action: twist, frames: [4, 8], angle: [0, 90]}
+"""
+
+
+def test_designed_text_keeps_everything_but_the_balloon(tmp_path):
+    from povballoon.design.write import designed_text
+    from povballoon.storyboard.model import Keyframe
+
+    board = loads(TWO_BALLOONS)
+    keyframes = (board.balloons[0].keyframes[0],
+                 Keyframe(at=0.31, points=np.array([[0.2, 0.0], [0.0, 0.21], [-0.2, 0.0], [0.0, -0.2]]),
+                          moduli=np.ones(4), thickness=np.full(4, 0.02)),
+                 Keyframe(at=0.777777, points=None, moduli=np.ones(1), pole=True))
+    text = designed_text(TWO_BALLOONS, board, 0, keyframes, 2.5, ["made by a test", ""])
+    assert text.startswith("# made by a test\n#\n# a header the design keeps\n")
+    lines = text.splitlines()
+    assert "      - {at: 0.31, points: [[0.2, 0], [0, 0.21], [-0.2, 0], [0, -0.2]], thickness: 0.02}" in lines
+    assert "      - {at: 0.77778, pole: true}" in lines
+    # everything outside the balloon's keyframes and its tracks is byte for byte the same
+    for kept in ("camera: {location: [0, 1.5, -9], look_at: [0, 1.3, 0], angle: 38}   # kept as written",
+                 "    material: {color: [0.2, 0.4, 0.9]}",
+                 "  - {balloon: b, action: puff, frames: [1, 12], pressure: [0, 1]}    # b's own, kept",
+                 "  - {balloon: b, action: twist, frames: [4, 8], angle: [0, 90]}",
+                 "      - {at: 0.0, points: [[0.1, 0], [0, 0.1], [-0.1, 0], [0, -0.1]]}"):
+        assert kept in lines
+    assert "inflate, frames: [3, 9]" not in text
+    assert lines[-1] == "  - {balloon: a, action: inflate, frames: [1, 12], volume: [1, 2.5], law: linear}"
+    designed = loads(text)
+    assert [kf.at for kf in designed.balloons[0].keyframes] == [0.0, 0.31, 0.77778]
+    np.testing.assert_array_equal(designed.balloons[1].keyframes[0].points, board.balloons[1].keyframes[0].points)
+    assert designed.balloons[0].material == board.balloons[0].material
+    assert [(t.balloon, t.action) for t in designed.timeline] == [("b", "puff"), ("b", "twist"), ("a", "inflate")]
