@@ -21,9 +21,10 @@ dX/dtheta the sweep's (``shape.py``) and dx/dX the equilibrium's tangent
 (``sensitivity.py``).  The gradient J^T r of Phi is computed by the adjoint
 (one solve, :meth:`Sensitivity.gradient`); the Gauss-Newton matrix J^T J needs
 the tangent's columns (one solve each with the same factorisation).  A step
-solves (J^T J + lam diag(J^T J)) dtheta = -J^T r; it is tried with the
-equilibrium warm-started along the tangent (x + dx/dtheta dtheta: Newton then
-converges in a few iterations), kept if Phi falls (lam shrinks) and refused
+solves (J^T J + lam diag(J^T J)) dtheta = -J^T r; it is tried by blowing the
+new rest shape up from rest in volume steps, as a render does (a rest shape the
+solve cannot take off rest is refused, and past a pressure peak the path picks
+the branch a render gets), kept if Phi falls (lam shrinks) and refused
 otherwise (lam grows), and refused too if the rest shape stops being one a
 balloon can have (:meth:`Designer.feasible`).
 """
@@ -297,9 +298,11 @@ class Designer:
             improved = False
             for _ in range(8):
                 delta = np.linalg.solve(jtj + lam * np.diag(scale), -grad)
-                warm = (fit.state.x + (dx @ delta).reshape(-1, 3), fit.state.pressure)
+                # blown up from rest, the way a render blows it up: a design whose rest shape
+                # the solve cannot take off rest (slack rubber at a dent) is refused here, not
+                # found out by the render; and past a pressure peak the path picks the branch
                 try:
-                    trial = self.evaluate(fit.theta + delta, warm)
+                    trial = self.evaluate(fit.theta + delta, None)
                 except SolveError:
                     lam *= 4.0
                     continue
