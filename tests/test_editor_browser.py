@@ -470,6 +470,59 @@ def test_screenshot(session, tmp_path):
     assert len(img.resize((64, 38)).getcolors(maxcolors=1 << 16)) > 50     # not a blank page
 
 
+PINCH = Path(__file__).resolve().parent / "fixtures" / "good" / "editor_pinch.yaml"
+
+#: pixels of the 3-D canvas by what they show: a finger (its skin colour, any shade), the floor
+COUNT_PIXELS = """() => {
+    const c = document.getElementById('view3d'), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let finger = 0, floor = 0;
+    for (let i = 0; i < d.length; i += 4) {
+        const r = d[i], g = d[i + 1], b = d[i + 2];
+        if (r > 60 && Math.abs(g / r - 0.79) < 0.04 && Math.abs(b / r - 0.66) < 0.05) finger++;
+        if (Math.abs(r - 119) < 8 && Math.abs(g - 134) < 8 && Math.abs(b - 152) < 8) floor++;
+    }
+    return {finger, floor};
+}"""
+
+
+def show_frame(session, frame: int) -> None:
+    session.page.evaluate(f"() => {{ const f = document.getElementById('frame'); f.value = {frame};"
+                          " f.dispatchEvent(new Event('input')); }")
+    session.page.wait_for_function(f"() => (window.editorUI.meshVersion || '').endsWith(':{frame}')",
+                                   timeout=120_000)
+    session.settle()
+
+
+def test_the_3d_view_draws_the_fingers_and_the_floor_and_tells_the_gas(tmp_path):
+    from povballoon.output.report import report_rows
+    from povballoon.scene.build import FrameBuilder
+    spec = tmp_path / "pinch.yaml"
+    shutil.copy(PINCH, spec)
+    board = load(spec)
+    rows = report_rows(board, "red", FrameBuilder(board))
+    s = EditorSession(spec)
+    try:
+        s.open()
+        show_frame(s, 3)                                        # blown up, no finger yet
+        before = s.page.evaluate(COUNT_PIXELS)
+        gas = s.page.text_content("#gas")
+        m = re.fullmatch(r"red: volume ([0-9.e+-]+) \(([0-9.]+) × rest\) · pressure ([0-9.e+-]+)", gas)
+        assert m, gas
+        assert float(m.group(2)) == pytest.approx(rows[2].volume_ratio, abs=5e-4)
+        assert float(m.group(3)) == pytest.approx(rows[2].pressure, rel=1e-3)
+        show_frame(s, 6)                                        # pinched by two fingers
+        after = s.page.evaluate(COUNT_PIXELS)
+        assert before["finger"] < 20 < 1000 < after["finger"], (before, after)
+        assert before["floor"] > 5000 and after["floor"] > 5000
+        m = re.search(r"pressure ([0-9.e+-]+)", s.page.text_content("#gas"))
+        assert float(m.group(1)) == pytest.approx(rows[5].pressure, rel=1e-3)
+        assert rows[5].pressure > rows[2].pressure
+        s.page.screenshot(path=str(tmp_path / "pinch.png"))
+        assert s.errors == []
+    finally:
+        s.close()
+
+
 def test_no_request_left_127_0_0_1(session):
     assert session.requests, "no requests recorded"
     outside = [u for u in session.requests if not u.startswith(session.origin)]

@@ -454,3 +454,35 @@ def test_a_join_starter_joins_two_membrane_balloons(tmp_path):
     entry = next(a for a in api.actions(editor.draft.storyboard) if a["action"] == "join")
     assert entry["starters"]["small"] == {"balloons": ["small", "big"], "conductance": api.JOIN_CONDUCTANCE}
     assert next(a for a in api.actions(None) if a["action"] == "join")["starters"] == {}
+
+
+PINCH = Path(__file__).resolve().parent / "fixtures" / "good" / "editor_pinch.yaml"
+
+
+def test_the_mesh_has_the_frames_fingers_floor_props_and_a_membranes_gas():
+    """What the 3-D view draws around the skin is the builder's own: its fingers of the frame
+    (as the .pov draws them), the floor and props, and the gas as `report` gives it."""
+    from povballoon.output.report import report_rows
+    board = load(PINCH)
+    builder = FrameBuilder(board)
+    rows = report_rows(board, "red", builder)
+    for frame in (3, 6):
+        answer = api.mesh(builder, frame)
+        drawn = builder.fingers(frame)
+        assert len(answer["fingers"]) == len(drawn) == (0 if frame < 4 else 2)   # mirrored from frame 4
+        for finger, (balloon_id, dent) in zip(answer["fingers"], drawn):
+            assert finger["balloon"] == balloon_id == "red" and finger["radius"] == 0.4
+            np.testing.assert_allclose(finger["centre"], dent.centre, atol=1e-5)
+        gas = answer["balloons"][0]["gas"]
+        row = rows[frame - 1]
+        assert gas["volume_ratio"] == pytest.approx(row.volume_ratio, rel=1e-12)
+        assert gas["pressure"] == pytest.approx(row.pressure, rel=1e-12) and gas["pressure"] > 0
+        assert gas["volume"] == pytest.approx(row.volume_ratio * builder.physics(board.balloons[0]).rest_volume)
+    assert answer["scene"] == {
+        "floor": {"height": 0.0, "color": [0.55, 0.62, 0.7]},
+        "props": [{"sphere": {"center": [1.4, 0.3, 0.2], "radius": 0.3}, "color": [0.2, 0.5, 0.3]},
+                  {"box": {"corner1": [-1.8, 0.0, -0.3], "corner2": [-1.2, 0.6, 0.3]}, "color": [0.8, 0.8, 0.8]}]}
+    # the fingers press where the finger comes from: the side of direction (1, 0, -0.7) and opposite
+    a, b = (np.array(f["centre"]) for f in answer["fingers"])
+    assert a[0] > 0.5 and b[0] < -0.5 and a[1] == pytest.approx(1.5, abs=1e-9)
+    assert api.mesh(FrameBuilder(load(SPECS / "puff.yaml")), 1)["balloons"][0]["gas"] is None   # no membrane

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..scene.build import FrameBuilder
 from ..scene.carry import solved_frames
+from ..scene.emit import FINGER_COLOR
 from ..geometry.splines import closed_section
 from ..storyboard.model import JoinTrack, Storyboard
 
@@ -177,16 +178,24 @@ MESH_DECIMALS = 5
 
 
 def mesh(builder: FrameBuilder, frame: int) -> dict:
-    """Every balloon's deformed, triangulated skin at ``frame`` (POV-Ray coordinates).
+    """Every balloon's deformed, triangulated skin at ``frame`` (POV-Ray coordinates), and
+    what the 3-D view draws around it.
 
     {"frame": f, "balloons": [{"id", "burst": bool, "color": [r, g, b],
-    "vertices": [x0, y0, z0, x1, ...], "faces": [a0, b0, c0, ...]}]}; from its
-    burst frame on a balloon's arrays are its flying shreds (an open mesh; empty
-    once they are all gone).
+    "vertices": [x0, y0, z0, x1, ...], "faces": [a0, b0, c0, ...], "gas"}], "fingers",
+    "scene"}; from its burst frame on a balloon's arrays are its flying shreds (an open
+    mesh; empty once they are all gone).  ``gas``: a membrane balloon's {"volume" (storyboard
+    units³), "volume_ratio" (over the rest shape's), "pressure" (gauge, the units of
+    ``shear_modulus``)} at the frame, as ``povballoon report`` gives them (None: not a
+    membrane, not blown yet, or burst).  ``fingers``: the squash fingers the frame draws
+    (the builder's own list, as the .pov has them): [{"balloon", "centre", "radius",
+    "color"}].  ``scene``: :func:`scene_shapes`.
     """
+    from ..output.report import report_row
+
     out = []
     for balloon in builder.storyboard.balloons:
-        entry = {"id": balloon.id, "color": list(balloon.material.color), "burst": False}
+        entry = {"id": balloon.id, "color": list(balloon.material.color), "burst": False, "gas": None}
         if builder.is_burst(balloon, frame):
             entry["burst"] = True
             shreds = builder.shreds(balloon, frame)
@@ -195,10 +204,36 @@ def mesh(builder: FrameBuilder, frame: int) -> dict:
         else:
             tri = builder.mesh(balloon, frame)
             vertices, faces = tri.vertices, tri.faces
+            if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
+                row = report_row(builder, balloon, frame)
+                entry["gas"] = {"volume": row.volume_ratio * builder.physics(balloon).rest_volume,
+                                "volume_ratio": float(row.volume_ratio), "pressure": float(row.pressure)}
         entry["vertices"] = np.round(vertices, MESH_DECIMALS).ravel().tolist()
         entry["faces"] = faces.astype(np.int64).ravel().tolist()
         out.append(entry)
-    return {"frame": frame, "balloons": out}
+    fingers = [{"balloon": balloon_id, "centre": np.round(dent.centre, MESH_DECIMALS).tolist(),
+                "radius": float(dent.radius), "color": list(FINGER_COLOR)}
+               for balloon_id, dent in builder.fingers(frame)]
+    return {"frame": frame, "balloons": out, "fingers": fingers, "scene": scene_shapes(builder.storyboard)}
+
+
+def scene_shapes(storyboard: Storyboard) -> dict:
+    """The floor and the props as the 3-D view draws them: {"floor": {"height", "color"} or
+    None, "props": [{"sphere": {"center", "radius"}} | {"box": {"corner1", "corner2"}} |
+    {"cylinder": {"base", "cap", "radius"}} | {"plane": {"normal", "distance"}}, each with
+    "color"]} (the storyboard's own values: a still scene)."""
+    from dataclasses import fields
+
+    floor = storyboard.scene.floor
+    props = []
+    for prop in storyboard.scene.props:
+        kind = next(k for k in ("sphere", "box", "cylinder", "plane") if getattr(prop, k) is not None)
+        value = getattr(prop, kind)
+        shape = {f.name: (list(v) if isinstance(v := getattr(value, f.name), tuple) else v)
+                 for f in fields(value) if f.compare}            # its own keys, not where it was written
+        props.append({kind: shape, "color": list(prop.material.color)})
+    return {"floor": None if floor is None else {"height": floor.height, "color": list(floor.material.color)},
+            "props": props}
 
 
 def render_preview(storyboard: Storyboard, work_dir: Path, frame: int,

@@ -57,22 +57,24 @@ class Row:
 def report_rows(storyboard: Storyboard, balloon_id: str, builder: FrameBuilder | None = None) -> list[Row]:
     builder = builder or FrameBuilder(storyboard)
     balloon = next(b for b in storyboard.balloons if b.id == balloon_id)
-    rest = builder.rest_surface(balloon)
-    rows = []
     burst = builder.burst(balloon)
-    for frame in range(1, storyboard.output.frames + 1):
-        if burst is not None and frame >= burst.frame:
-            rows.append(Row(frame, float("nan"), float("nan"), float("nan")))
-        elif balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
-            physics = builder.physics(balloon)
-            eq = builder.membrane_state(balloon, frame)
-            rows.append(Row(frame, eq.volume / physics.rest_volume, eq.pressure, physics.max_stretch(eq)))
-        else:
-            skin = builder.intact_skin(balloon, frame)
-            pressure = builder.state(balloon, frame).pressure
-            rows.append(Row(frame, surface_volume(skin) / surface_volume(rest), pressure,
-                            float(np.max(vertex_stretch(rest, skin)))))
-    return rows
+    return [Row(frame, float("nan"), float("nan"), float("nan")) if burst is not None and frame >= burst.frame
+            else report_row(builder, balloon, frame)
+            for frame in range(1, storyboard.output.frames + 1)]
+
+
+def report_row(builder: FrameBuilder, balloon: Balloon, frame: int) -> Row:
+    """The row of a frame the balloon is intact at (the editor shows it at the frame it is on;
+    the caller knows the burst, which under physics takes solving every frame to find)."""
+    if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
+        physics = builder.physics(balloon)
+        eq = builder.membrane_state(balloon, frame)
+        return Row(frame, eq.volume / physics.rest_volume, eq.pressure, physics.max_stretch(eq))
+    rest = builder.rest_surface(balloon)
+    skin = builder.intact_skin(balloon, frame)
+    pressure = builder.state(balloon, frame).pressure
+    return Row(frame, surface_volume(skin) / surface_volume(rest), pressure,
+               float(np.max(vertex_stretch(rest, skin))))
 
 
 def report_csv(rows: list[Row]) -> str:

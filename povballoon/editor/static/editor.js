@@ -604,7 +604,8 @@ async function requestMesh() {
   const r = await call("GET", `/api/mesh?frame=${ui.frame}`);
   clearInterval(poll);
   if (r.ok) {
-    view3d.setMesh(r.data.balloons, true);
+    view3d.setMesh(r.data, true);
+    showGas(r.data);
     if (r.data.timeline && ui.state && r.data.version === ui.state.version) {   // a burst its solve found
       ui.state.timeline = r.data.timeline;
       renderTracks();
@@ -615,6 +616,19 @@ async function requestMesh() {
   }
   meshBusy = false;
   if (meshAgain) { meshAgain = false; requestMesh(); }
+}
+// a membrane balloon's gas at the frame, as `povballoon report` gives it
+const sig = (x, n = 4) => (Math.abs(x) >= 1e5 || (Math.abs(x) < 1e-3 && x !== 0) ? x.toExponential(n - 1) : +x.toPrecision(n));
+function showGas(answer) {
+  const lines = [];
+  for (const b of answer.balloons) {
+    if (b.burst) { if (b.gas === null && (ui.state.values.balloons.find((v) => v.id === b.id) || {}).physics) lines.push(`${b.id}: burst`); continue; }
+    if (!b.gas) continue;
+    lines.push(`${b.id}: volume ${sig(b.gas.volume)} (${b.gas.volume_ratio.toFixed(3)} × rest) · pressure ${sig(b.gas.pressure)}`);
+  }
+  const el = $("gas");
+  el.textContent = lines.join("\n");
+  el.title = lines.length ? `at frame ${answer.frame}; pressure in the units of shear_modulus (gauge)` : "";
 }
 let pauseTimer = null;
 // the frame shown: the 3-D view's mesh, the timeline's cursor, a render on the pause

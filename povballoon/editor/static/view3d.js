@@ -1,18 +1,76 @@
 // The 3-D view: the server's deformed mesh drawn on a 2-D canvas (no library, no
-// WebGL: it works in any browser, headless ones included). Painter's algorithm
-// with back faces culled, Lambert shading, or a wireframe (the thesis' display).
-// Coordinates are POV-Ray's (left-handed, y up); the view orbits the mesh's centre.
+// WebGL: it works in any browser, headless ones included), with what the frame has
+// around it: the squash's fingers, the floor (and each balloon's shadow straight down
+// on it) and the props. Painter's algorithm over the triangles of everything at once
+// (so a finger pressing into the skin is drawn in front of or behind it as it is), back
+// faces culled, Lambert shading, or a wireframe (the thesis' display). Coordinates are
+// POV-Ray's (left-handed, y up); the view orbits the balloons' centre.
 "use strict";
+
+const FINGER_SEGMENTS = [16, 10];     // around, pole to pole: a sphere of 320 triangles
+
+// a closed triangle mesh {v: Float64Array xyz, f: Uint32Array abc}, outward by the
+// (b - a) x (c - a) winding the balloon meshes have (left-handed: clockwise seen from outside)
+function sphereMesh(c, r, [na, nb] = FINGER_SEGMENTS) {
+  const v = [], f = [];
+  for (let j = 0; j <= nb; j++) {
+    const th = (Math.PI * j) / nb;
+    for (let i = 0; i < na; i++) {
+      const ph = (2 * Math.PI * i) / na;
+      v.push(c[0] + r * Math.sin(th) * Math.cos(ph), c[1] + r * Math.cos(th), c[2] + r * Math.sin(th) * Math.sin(ph));
+    }
+  }
+  for (let j = 0; j < nb; j++) {
+    for (let i = 0; i < na; i++) {
+      const a = j * na + i, b = j * na + ((i + 1) % na), d = a + na, e = b + na;
+      if (j > 0) f.push(a, b, e);
+      if (j < nb - 1) f.push(a, e, d);
+    }
+  }
+  return { v: Float64Array.from(v), f: Uint32Array.from(f) };
+}
+function boxMesh(p, q) {
+  const lo = [0, 1, 2].map((k) => Math.min(p[k], q[k])), hi = [0, 1, 2].map((k) => Math.max(p[k], q[k]));
+  const v = [];
+  for (let i = 0; i < 8; i++) v.push(i & 1 ? hi[0] : lo[0], i & 2 ? hi[1] : lo[1], i & 4 ? hi[2] : lo[2]);
+  // each face as two triangles wound outward (checked against the sphere's rule in draw)
+  const quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+  const f = [];
+  for (const [a, b, c, d] of quads) f.push(a, b, c, a, c, d);
+  return { v: Float64Array.from(v), f: Uint32Array.from(f), anyWinding: true };
+}
+function cylinderMesh(base, cap, r, n = 20) {
+  const axis = [0, 1, 2].map((k) => cap[k] - base[k]);
+  const len = Math.hypot(...axis) || 1;
+  const t = axis.map((x) => x / len);
+  const ref = Math.abs(t[0]) < 0.9 ? [1, 0, 0] : [0, 0, 1];
+  let u = [t[1] * ref[2] - t[2] * ref[1], t[2] * ref[0] - t[0] * ref[2], t[0] * ref[1] - t[1] * ref[0]];
+  const ul = Math.hypot(...u); u = u.map((x) => x / ul);
+  const w = [t[1] * u[2] - t[2] * u[1], t[2] * u[0] - t[0] * u[2], t[0] * u[1] - t[1] * u[0]];
+  const v = [...base, ...cap];
+  for (const end of [base, cap])
+    for (let i = 0; i < n; i++) {
+      const a = (2 * Math.PI * i) / n;
+      for (let k = 0; k < 3; k++) v.push(end[k] + r * (Math.cos(a) * u[k] + Math.sin(a) * w[k]));
+    }
+  const f = [];
+  for (let i = 0; i < n; i++) {
+    const j = (i + 1) % n, a = 2 + i, b = 2 + j, c = 2 + n + i, d = 2 + n + j;
+    f.push(0, b, a, 1, c, d, a, b, d, a, d, c);
+  }
+  return { v: Float64Array.from(v), f: Uint32Array.from(f), anyWinding: true };
+}
 
 class View3D {
   constructor(canvas) {
     this.canvas = canvas;
     this.ctx = canvas.getContext("2d");
     this.azimuth = -0.5;       // radians about y
-    this.elevation = 0.25;     // radians about the view's x
+    this.elevation = -0.3;     // radians about the view's x; < 0: the eye above the balloons' centre
     this.zoom = 1.0;
     this.wireframe = false;
     this.meshes = [];
+    this.floor = null;
     this.center = [0, 0, 0];
     this.radius = 1;
     let drag = null;
@@ -34,13 +92,26 @@ class View3D {
     }, { passive: false });
   }
 
-  // balloons: [{id, color, burst, vertices: flat xyz, faces: flat abc}]
-  setMesh(balloons, keepView) {
+  // the server's /api/mesh answer: balloons [{id, color, burst, vertices, faces}], fingers
+  // [{centre, radius, color}], scene {floor: {height, color} | null, props: [...]}
+  setMesh(answer, keepView) {
+    const balloons = answer.balloons || [];
     // a burst balloon's arrays are its shreds: open pieces, seen from both sides
     this.meshes = balloons.filter((b) => b.faces.length).map((b) => ({
-      color: b.color, v: Float64Array.from(b.vertices), f: Uint32Array.from(b.faces), twoSided: b.burst,
+      color: b.color, v: Float64Array.from(b.vertices), f: Uint32Array.from(b.faces), twoSided: b.burst, balloon: true,
     }));
     this.burst = balloons.filter((b) => b.burst).map((b) => b.id);
+    this.fingers = (answer.fingers || []).length;
+    for (const g of answer.fingers || []) this.meshes.push({ ...sphereMesh(g.centre, g.radius), color: g.color, finger: true });
+    const scene = answer.scene || {};
+    for (const p of scene.props || []) {
+      let m = null;
+      if (p.sphere) m = sphereMesh(p.sphere.center, p.sphere.radius, [24, 14]);
+      else if (p.box) m = boxMesh(p.box.corner1, p.box.corner2);
+      else if (p.cylinder) m = cylinderMesh(p.cylinder.base, p.cylinder.cap, p.cylinder.radius);
+      if (m) this.meshes.push({ ...m, color: p.color, prop: true, twoSided: !!m.anyWinding });
+    }
+    this.floor = scene.floor || null;
     if (!keepView) this.framed = false;
     this.frameAll();
     this.draw();
@@ -49,11 +120,13 @@ class View3D {
   frameAll() {
     let lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
     for (const m of this.meshes) {
+      if (!m.balloon && !m.finger) continue;          // the view is framed on the balloons
       for (let i = 0; i < m.v.length; i += 3) {
         for (let k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], m.v[i + k]); hi[k] = Math.max(hi[k], m.v[i + k]); }
       }
     }
-    if (!this.meshes.length) return;
+    if (!Number.isFinite(lo[0])) return;
+    this.box = { lo, hi };
     const center = lo.map((l, k) => (l + hi[k]) / 2);
     const radius = Math.max(1e-6, Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2);
     // the view only widens (a balloon blown up is seen growing, not rescaled to fit)
@@ -61,31 +134,37 @@ class View3D {
     this.framed = true;
   }
 
+  // world -> view: returns [x, y, z] with the eye at (0, 0, -dist) looking down +z
+  _viewOf(x, y, z) {
+    const c = this.center;
+    x -= c[0]; y -= c[1]; z -= c[2];
+    const x1 = this._ca * x + this._sa * z, z1 = -this._sa * x + this._ca * z;   // about y
+    return [x1, this._ce * y - this._se * z1, this._se * y + this._ce * z1];      // about x
+  }
+
   draw() {
     const ctx = this.ctx, W = this.canvas.width, H = this.canvas.height;
     ctx.fillStyle = "#eeebe3";
     ctx.fillRect(0, 0, W, H);
-    const ca = Math.cos(this.azimuth), sa = Math.sin(this.azimuth);
-    const ce = Math.cos(this.elevation), se = Math.sin(this.elevation);
+    this._ca = Math.cos(this.azimuth); this._sa = Math.sin(this.azimuth);
+    this._ce = Math.cos(this.elevation); this._se = Math.sin(this.elevation);
     const dist = this.radius * 3.2;
     const focal = Math.min(W, H) * 1.5 * this.zoom;
-    const c = this.center;
+    const screen = (p) => { const w = focal / (dist + p[2]); return [W / 2 + p[0] * w, H / 2 - p[1] * w]; };
     const light = [-0.45, 0.6, -0.66];       // towards the light: upper left, in front (-z)
-    let drawn = 0;
-    for (const m of this.meshes) {
+    this.floorDrawn = this.floor ? this._drawFloor(ctx, screen, dist) : false;
+    // every triangle of every mesh, sorted far to near together
+    const tris = [];                          // [depth, mesh index, face index, shade]
+    const projected = this.meshes.map((m, mi) => {
       const n = m.v.length / 3;
       const px = new Float64Array(n), py = new Float64Array(n), pz = new Float64Array(n);
       const vx = new Float64Array(n), vy = new Float64Array(n);
       for (let i = 0; i < n; i++) {
-        const x = m.v[3 * i] - c[0], y = m.v[3 * i + 1] - c[1], z = m.v[3 * i + 2] - c[2];
-        const x1 = ca * x + sa * z, z1 = -sa * x + ca * z;          // about y
-        const y2 = ce * y - se * z1, z2 = se * y + ce * z1;         // about x
-        px[i] = x1; py[i] = y2; pz[i] = z2;
-        const w = focal / (dist + z2);
-        vx[i] = W / 2 + x1 * w; vy[i] = H / 2 - y2 * w;
+        const p = this._viewOf(m.v[3 * i], m.v[3 * i + 1], m.v[3 * i + 2]);
+        px[i] = p[0]; py[i] = p[1]; pz[i] = p[2];
+        [vx[i], vy[i]] = screen(p);
       }
       const nf = m.f.length / 3;
-      const depth = new Float64Array(nf), shade = new Float64Array(nf), keep = [];
       for (let t = 0; t < nf; t++) {
         const a = m.f[3 * t], b = m.f[3 * t + 1], d = m.f[3 * t + 2];
         const ux = px[b] - px[a], uy = py[b] - py[a], uz = pz[b] - pz[a];
@@ -99,36 +178,88 @@ class View3D {
         let facing = nx * cx + ny * cy + nz * cz;                    // < 0: faces the eye
         if (m.twoSided && facing > 0) { nx = -nx; ny = -ny; nz = -nz; facing = -facing; }
         if (facing >= 0 && !this.wireframe) continue;
-        depth[t] = cz;
-        shade[t] = Math.max(0, nx * light[0] + ny * light[1] + nz * light[2]);
-        keep.push(t);
+        tris.push([cz, mi, t, Math.max(0, nx * light[0] + ny * light[1] + nz * light[2])]);
       }
-      keep.sort((s, t) => depth[t] - depth[s]);                       // far to near
-      const [r, g, bl] = m.color;
-      if (this.wireframe) {
-        ctx.lineWidth = 0.6;
-        ctx.strokeStyle = "rgba(60, 40, 40, 0.25)";
+      return { vx, vy };
+    });
+    tris.sort((s, t) => t[0] - s[0]);                                 // far to near
+    if (this.wireframe) {
+      ctx.lineWidth = 0.6;
+      for (const [, mi, t] of tris) {
+        const m = this.meshes[mi];
+        ctx.strokeStyle = m.balloon ? "rgba(60, 40, 40, 0.25)" : "rgba(60, 60, 90, 0.35)";
         ctx.beginPath();
-        for (const t of keep) this._tri(ctx, m.f, t, vx, vy);
+        this._tri(ctx, m.f, t, projected[mi].vx, projected[mi].vy);
         ctx.stroke();
-      } else {
-        for (const t of keep) {
-          const k = 0.28 + 0.72 * shade[t];
-          ctx.fillStyle = `rgb(${Math.round(255 * Math.min(1, r * k + 0.04))},${Math.round(255 * Math.min(1, g * k + 0.04))},${Math.round(255 * Math.min(1, bl * k + 0.04))})`;
-          ctx.beginPath();
-          this._tri(ctx, m.f, t, vx, vy);
-          ctx.fill();
-          ctx.strokeStyle = ctx.fillStyle;         // closes the hairline gaps between triangles
-          ctx.lineWidth = 0.5;
-          ctx.stroke();
-        }
       }
-      drawn += keep.length;
+    } else {
+      for (const [, mi, t, shade] of tris) {
+        const m = this.meshes[mi], [r, g, bl] = m.color;
+        const k = 0.28 + 0.72 * shade;
+        ctx.fillStyle = `rgb(${Math.round(255 * Math.min(1, r * k + 0.04))},${Math.round(255 * Math.min(1, g * k + 0.04))},${Math.round(255 * Math.min(1, bl * k + 0.04))})`;
+        ctx.beginPath();
+        this._tri(ctx, m.f, t, projected[mi].vx, projected[mi].vy);
+        ctx.fill();
+        ctx.strokeStyle = ctx.fillStyle;         // closes the hairline gaps between triangles
+        ctx.lineWidth = 0.5;
+        ctx.stroke();
+      }
     }
     ctx.fillStyle = "#776";
     ctx.font = "12px system-ui, sans-serif";
     if (this.burst && this.burst.length) ctx.fillText(`burst: ${this.burst.join(", ")} (shreds)`, 10, H - 10);
-    this.drawnFaces = drawn;
+    this.drawnFaces = tris.length;
+  }
+
+  // the floor: a square around the balloons at its height, seen from above only (from
+  // below it would hide them), its grid, and each balloon's shadow straight down on it
+  _drawFloor(ctx, screen, dist) {
+    const h = this.floor.height, c = this.center, s = Math.max(this.radius * 2.5, 1e-3);
+    const corners = [[-1, -1], [1, -1], [1, 1], [-1, 1]].map(([a, b]) => this._viewOf(c[0] + a * s, h, c[2] + b * s));
+    const eyeAbove = this._viewOf(c[0], h + 1, c[2]).map((x, k) => x - this._viewOf(c[0], h, c[2])[k]);   // the up normal
+    const toEye = [-corners[0][0], -corners[0][1], -dist - corners[0][2]];
+    if (eyeAbove[0] * toEye[0] + eyeAbove[1] * toEye[1] + eyeAbove[2] * toEye[2] <= 0) return false;
+    if (corners.some((p) => dist + p[2] <= 1e-6)) return false;        // behind the eye
+    const [r, g, b] = this.floor.color;
+    ctx.fillStyle = `rgb(${Math.round(255 * r * 0.85)},${Math.round(255 * g * 0.85)},${Math.round(255 * b * 0.85)})`;
+    ctx.beginPath();
+    corners.map(screen).forEach(([x, y], i) => (i ? ctx.lineTo(x, y) : ctx.moveTo(x, y)));
+    ctx.closePath();
+    ctx.fill();
+    ctx.strokeStyle = "rgba(255, 255, 255, 0.35)";
+    ctx.lineWidth = 1;
+    const n = 8;
+    ctx.beginPath();
+    for (let i = 0; i <= n; i++) {
+      const t = -1 + (2 * i) / n;
+      for (const [p, q] of [[[t, -1], [t, 1]], [[-1, t], [1, t]]]) {
+        const [x0, y0] = screen(this._viewOf(c[0] + p[0] * s, h, c[2] + p[1] * s));
+        const [x1, y1] = screen(this._viewOf(c[0] + q[0] * s, h, c[2] + q[1] * s));
+        ctx.moveTo(x0, y0); ctx.lineTo(x1, y1);
+      }
+    }
+    ctx.stroke();
+    ctx.fillStyle = "rgba(0, 0, 0, 0.16)";
+    for (const m of this.meshes) {
+      if (!m.balloon && !m.finger && !m.prop) continue;
+      let lo = [Infinity, Infinity], hi = [-Infinity, -Infinity], low = Infinity;
+      for (let i = 0; i < m.v.length; i += 3) {
+        lo = [Math.min(lo[0], m.v[i]), Math.min(lo[1], m.v[i + 2])];
+        hi = [Math.max(hi[0], m.v[i]), Math.max(hi[1], m.v[i + 2])];
+        low = Math.min(low, m.v[i + 1]);
+      }
+      if (low < h - 1e-9) continue;                    // reaches through the floor: no shadow
+      const ex = (hi[0] - lo[0]) / 2, ez = (hi[1] - lo[1]) / 2, mx = (hi[0] + lo[0]) / 2, mz = (hi[1] + lo[1]) / 2;
+      ctx.beginPath();
+      for (let i = 0; i < 32; i++) {
+        const a = (2 * Math.PI * i) / 32;
+        const [x, y] = screen(this._viewOf(mx + ex * Math.cos(a), h, mz + ez * Math.sin(a)));
+        i ? ctx.lineTo(x, y) : ctx.moveTo(x, y);
+      }
+      ctx.closePath();
+      ctx.fill();
+    }
+    return true;
   }
 
   _tri(ctx, f, t, vx, vy) {
