@@ -34,7 +34,9 @@ def chromium_missing() -> str | None:
 class EditorSession:
     """A running editor on ``spec`` and a page open on it."""
 
-    def __init__(self, spec: Path, viewport=(1280, 760)):
+    def __init__(self, spec: Path, viewport=(1280, 760), beside: "EditorSession | None" = None):
+        """``beside``: a running session whose browser this one opens its page in (Playwright's
+        sync API runs one browser driver per thread)."""
         self.proc = subprocess.Popen([sys.executable, "-m", "povballoon", "edit", str(spec), "--no-browser"],
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         line = self.proc.stdout.readline()
@@ -45,9 +47,13 @@ class EditorSession:
         self.url, self.port = m.group(1), int(m.group(2))
         self.origin = f"http://127.0.0.1:{self.port}/"
         from playwright.sync_api import sync_playwright
+        self._own = beside is None
         try:
-            self._pw = sync_playwright().start()
-            self.browser = self._pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            if beside is None:
+                self._pw = sync_playwright().start()
+                self.browser = self._pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            else:
+                self._pw, self.browser = beside._pw, beside.browser
         except BaseException:
             self.proc.kill()
             self.proc.communicate()
@@ -73,8 +79,9 @@ class EditorSession:
     def close(self) -> None:
         try:
             self.context.close()
-            self.browser.close()
-            self._pw.stop()
+            if self._own:
+                self.browser.close()
+                self._pw.stop()
         finally:
             self.proc.send_signal(signal.SIGTERM)
             try:

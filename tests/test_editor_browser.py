@@ -493,14 +493,14 @@ def show_frame(session, frame: int) -> None:
     session.settle()
 
 
-def test_the_3d_view_draws_the_fingers_and_the_floor_and_tells_the_gas(tmp_path):
+def test_the_3d_view_draws_the_fingers_and_the_floor_and_tells_the_gas(session, tmp_path):
     from povballoon.output.report import report_rows
     from povballoon.scene.build import FrameBuilder
     spec = tmp_path / "pinch.yaml"
     shutil.copy(PINCH, spec)
     board = load(spec)
     rows = report_rows(board, "red", FrameBuilder(board))
-    s = EditorSession(spec)
+    s = EditorSession(spec, beside=session)
     try:
         s.open()
         show_frame(s, 3)                                        # blown up, no finger yet
