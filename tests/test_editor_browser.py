@@ -255,7 +255,7 @@ def test_undo_of_ten_mixed_edits_gives_back_the_file_byte_for_byte(session, spec
     set_field(page, "#pt-mod", 2.7)
     done(2)
     select_keyframe(session, 4)
-    set_field(page, "#kf-thick", 0.003)                             # 3. all points' thickness
+    set_field(page, "#kf-at", 0.9)                                  # 3. a keyframe's at
     done(3)
     select_keyframe(session, 2)
     page.click("#kf-del")                                           # 4. a keyframe removed

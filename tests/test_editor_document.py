@@ -192,6 +192,7 @@ def test_history_gives_back_every_text_exactly_and_a_drag_is_one_step():
         ([{"op": "insert", "path": KF + [5, "points", 1], "value": [0.6, 0.6]},
           {"op": "insert", "path": KF + [5, "moduli", 1], "value": 2.1}], "add point", None),
         ([{"op": "delete", "path": KF + [2]}], "delete keyframe", None),
+        ([{"op": "set", "path": KF + [3, "thickness"], "value": [0.02, 0.03, 0.02, 0.03]}], "thickness", None),
         ([{"op": "set", "path": ["balloons", 0, "material", "color"], "value": [0.2, 0.4, 0.8]}], "colour", None),
         ([{"op": "set", "path": ["scene", "floor", "height"], "value": 0}], "floor", None),
         ([{"op": "set", "path": ["timeline", 0, "frames", 1], "value": 40}], "track end", None),
@@ -204,7 +205,7 @@ def test_history_gives_back_every_text_exactly_and_a_drag_is_one_step():
             texts.append(doc.text)
         else:
             texts[-1] = doc.text                  # the second move of the drag: the same step
-    assert "0.80, 0.02" not in texts[0] and len(history) == len(texts) - 1 == 7
+    assert "0.80, 0.02" not in texts[0] and len(history) == len(texts) - 1 == 8
     assert history.undo_label == "track end" and history.redo_label is None
     for expected in reversed(texts[:-1]):
         doc = history.undo(doc)

@@ -438,7 +438,7 @@ def test_the_page_keeps_a_membranes_thickness_with_its_points(tmp_path):
         session.settle()
         kfs = lambda: session.state()["values"]["balloons"][0]["keyframes"]  # noqa: E731
         before = kfs()
-        assert "0: H 0.02" in session.page.evaluate("() => document.getElementById('section').textContent")
+        assert "0 H 0.02" in session.page.evaluate("() => document.getElementById('section').textContent")
         sec = session.state()["sections"][0][1]
         x, y = sec["curve"][len(sec["curve"]) // 8]          # half way along span 0 -> 1
         session.page.mouse.click(*session.screen_of(x, y))

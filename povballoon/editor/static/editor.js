@@ -152,6 +152,9 @@ function renderKeyframes() {
   $("kf-pole").disabled = !(ui.keyframe === 0 || ui.keyframe === last);
   show("kf-mod", Array.isArray(k.moduli) ? "" : (k.moduli ?? ""));
   $("kf-mod").placeholder = Array.isArray(k.moduli) ? "per point" : "";
+  // only a membrane reads a rest thickness (the loader warns about one elsewhere)
+  const physics = !!balloonValues().physics;
+  document.querySelectorAll(".physics-only").forEach((el) => { el.hidden = !physics; });
   show("kf-thick", Array.isArray(k.thickness) ? "" : (k.thickness ?? ""));
   $("kf-thick").placeholder = Array.isArray(k.thickness) ? "per point" : "";
   const color = (balloonValues().material || {}).color;
