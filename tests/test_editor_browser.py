@@ -456,6 +456,8 @@ def test_screenshot(session, tmp_path):
     x, y = session.screen_of(0.0, 0.8)
     page.mouse.click(x, y)                                     # select point 1: its modulus shows
     page.wait_for_function("() => window.editorUI.point === 1")
+    page.mouse.click(*centre(session, "#tracks .bar[data-track='0']"))   # the track's form shows
+    page.wait_for_function("() => window.editorUI.track === 0")
     from povballoon.render.povray import povray_path
     if povray_path() is not None:
         page.click("#render")

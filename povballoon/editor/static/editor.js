@@ -652,11 +652,13 @@ async function renderFrame() {
   if (!r.ok) { $("render-info").textContent = "render failed"; banner(r.data.error); return; }
   const img = $("png");
   await new Promise((res) => { img.onload = res; img.onerror = res; img.src = r.data.url; });
+  img.hidden = false;
   const ms = Math.round(performance.now() - t0);
   ui.stats.render = ms;
   $("render-info").textContent = `frame ${r.data.frame}: ${ms} ms${r.data.cached ? " (unchanged, cached)" : ""}`;
 }
 $("render").onclick = renderFrame;
+$("png").onclick = () => $("png").classList.toggle("big");
 
 (async function start() {
   const r = await call("GET", "/api/state");
