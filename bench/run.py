@@ -12,12 +12,16 @@ Prints, with the machine it ran on:
    storyboard (the default at resolution 400 x 250, ~200k triangles);
 4. an unchanged re-render's time as a fraction of the first render's;
 5. peak memory of compiling a 100- and a 1,000-frame storyboard;
-6. issue 14's figures (bench/cost.py): POV-Ray CPU and PSNR per frame against
+6. membrane physics: solve per frame, and a finger's press;
+7. a second command on a physics storyboard (issue 18): ``report`` after a
+   ``render`` of specs/membrane.yaml, against the first solve;
+8. the builder's peak memory over 100 and 1,000 frames (atan law and membrane);
+9. issue 14's figures (bench/cost.py): POV-Ray CPU and PSNR per frame against
    the scene before issue 14, own CPU at 200k triangles, start-up, disk.
 
 Wall times are only as good as the machine is quiet: the CPU other processes
 used during each measurement is printed beside it.  Runs in a few minutes.
-Usage: python bench/run.py [--skip-strategies]
+Usage: python bench/run.py [--skip-strategies] [--only-physics | --only-stages | --only-cost]
 """
 
 from __future__ import annotations
@@ -44,8 +48,9 @@ sys.path.insert(0, str(ROOT))
 from povballoon.scene import emit, povtext                                  # noqa: E402
 from povballoon.scene.build import FrameBuilder                                  # noqa: E402
 from povballoon.geometry.surface import triangulate                         # noqa: E402
-from povballoon.pipeline import (LocalBackend, RenderPlan, available_cores, default_plan,  # noqa: E402
-                                 render_frames, render_settings)
+from povballoon.memo import MEMORY_BUDGET                                      # noqa: E402
+from povballoon.pipeline import render_frames, render_settings                   # noqa: E402
+from povballoon.render.backend import LocalBackend, RenderPlan, available_cores, default_plan  # noqa: E402
 from povballoon.render.povray import povray_version, render_frame                  # noqa: E402
 from povballoon.storyboard import load                                      # noqa: E402
 
@@ -58,7 +63,7 @@ STRATEGY_FRAMES = list(range(1, 49, 3))
 #: --jobs 1 renders these (a quarter of the frames: it is the slow baseline)
 JOBS1_FRAMES = list(range(1, 49, 4))
 TARGETS = {"ratio": 1.15, "own": 0.10, "mb_s": 200.0, "x_naive": 10.0, "x_vapory": 15.0,
-           "rerender": 0.05, "memory_mb": 200.0}
+           "rerender": 0.05, "memory_mb": 200.0, "second_command": 0.10}
 
 
 def verdict(ok: bool) -> str:
@@ -389,6 +394,20 @@ def bench_memory(work: Path) -> float:
     return peaks[1000]
 
 
+def _counting_factorisations() -> list[int]:
+    """[n]: the sparse factorisations every membrane solver has made since (counted from now)."""
+    from povballoon.physics.solver import VolumeSolver
+
+    count = [0]
+    real = VolumeSolver._factor
+
+    def counting(self, *args, **kwargs):
+        count[0] += 1
+        return real(self, *args, **kwargs)
+    VolumeSolver._factor = counting
+    return count
+
+
 def bench_physics(work: Path, frames: int = 16) -> dict:
     """Membrane physics (issue 12): solve CPU per frame of specs/membrane.yaml at the default
     resolution, frames 1..N in order as the builder does, beside POV-Ray's CPU per frame."""
@@ -401,13 +420,14 @@ def bench_physics(work: Path, frames: int = 16) -> dict:
     physics = builder.physics(balloon)
     setup = clock() - t
     times, iterations, factorisations = [], [], []
+    factored = _counting_factorisations()
     for frame in range(1, frames + 1):
-        before = physics.solver.factorisations
+        before = factored[0]
         t = clock()
         eq = builder.equilibrium(balloon, frame)
         times.append(clock() - t)
         iterations.append(eq.iterations)
-        factorisations.append(physics.solver.factorisations - before)
+        factorisations.append(factored[0] - before)
     n_vertices = len(physics.membrane.rest)
     steady = times[2:] if len(times) > 3 else times
     parse, trace, _wall = povray_cpu(board, [frames // 2, frames], work / "membrane")
@@ -446,11 +466,93 @@ def bench_press(povray: float, frames: int = 8) -> float:
     return float(np.mean(times))
 
 
+def _command(argv: list[str], env: dict) -> tuple[float, float]:
+    """(wall seconds, CPU seconds) of ``python -m povballoon ARGV`` in a process of its own."""
+    before = os.times()
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "povballoon", *argv], env=env, check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    after = os.times()
+    return time.perf_counter() - t, (after.children_user - before.children_user
+                                     + after.children_system - before.children_system)
+
+
+def bench_second_command(work: Path) -> float:
+    """Issue 18: the stage cache persists solved states, so a second command reuses the first
+    one's solves.  specs/membrane.yaml: ``report`` with nothing stored (the first solve), then
+    ``render`` (preview) of a fresh cache, then ``report`` after it."""
+    print("\n== 7. a second command on a physics storyboard (specs/membrane.yaml, separate processes)")
+    env = dict(os.environ, XDG_CACHE_HOME=str(work / "cache-first"))
+    first_wall, first_cpu = _command(["report", str(MEMBRANE_SPEC), "--balloon", "red"], env)
+    print(f"  report, nothing stored (the first solve): {first_wall:5.1f} s wall, {first_cpu:5.1f} CPU-s")
+    env = dict(os.environ, XDG_CACHE_HOME=str(work / "cache-second"))
+    render_wall, render_cpu = _command(["render", str(MEMBRANE_SPEC), "-o", str(work / "membrane-render"),
+                                        "--quality", "preview", "--quiet"], env)
+    print(f"  render --quality preview, nothing stored: {render_wall:5.1f} s wall, {render_cpu:5.1f} CPU-s")
+    again_wall, again_cpu = _command(["report", str(MEMBRANE_SPEC), "--balloon", "red"], env)
+    share = again_cpu / first_cpu
+    print(f"  report after the render:                  {again_wall:5.1f} s wall, {again_cpu:5.1f} CPU-s")
+    print(f"  target: report after render <= 10% of the first solve: {100 * share:.1f}%  "
+          f"{verdict(share <= TARGETS['second_command'])}")
+    shutil.rmtree(work / "membrane-render", ignore_errors=True)
+    return share
+
+
+_BUILDER_MEMORY_CHILD = """
+import sys, tracemalloc
+from povballoon.storyboard import load
+from povballoon.workspace import Workspace
+ws = Workspace()
+ws.use(load(sys.argv[1]))
+tracemalloc.start()
+for frame in range(1, ws.storyboard.output.frames + 1):
+    ws.builder.frame_pov(frame)
+print(tracemalloc.get_traced_memory()[1], ws.cache.memory)
+"""
+
+
+def membrane_storyboard(frames: int, folder: Path) -> Path:
+    """specs/membrane.yaml over ``frames`` frames at a coarse resolution (a long physics run)."""
+    text = MEMBRANE_SPEC.read_text(encoding="utf-8")
+    text = re.sub(r"frames: \d+\n", f"frames: {frames}\n", text, count=1)
+    text = re.sub(r"resolution: \{around: \d+, along: \d+\}", "resolution: {around: 24, along: 16}", text)
+    text = re.sub(r"frames: \[1, \d+\]", f"frames: [1, {frames}]", text)
+    path = folder / f"membrane_{frames}.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def bench_builder_memory(work: Path) -> dict:
+    """Issue 18: the builder's peak memory (Python heap, tracemalloc) over a workspace's frames
+    1..N, for the default storyboard (atan law) and a long membrane run: results of past
+    frames are kept in a memory bounded in bytes, the membrane's states on disk."""
+    print("\n== 8. the builder's peak memory over frames 1..N (tracemalloc; frame_pov of every frame)")
+    env = dict(os.environ, XDG_CACHE_HOME=str(work / "cache-memory"))
+    peaks = {}
+    for name, make in (("membrane, 24 x 16", membrane_storyboard), ("default storyboard", long_storyboard)):
+        for frames in (100, 1000):
+            spec = make(frames, work)
+            t = time.perf_counter()
+            proc = subprocess.run([sys.executable, "-c", _BUILDER_MEMORY_CHILD, str(spec)], env=env,
+                                  capture_output=True, text=True, check=True)
+            peak, kept = (int(x) for x in proc.stdout.split())
+            peaks[name, frames] = peak / 1e6
+            print(f"  {name}: {frames:5d} frames: peak {peak / 1e6:6.1f} MB, per-frame results kept "
+                  f"{kept / 1e6:5.1f} MB  ({time.perf_counter() - t:5.1f} s)")
+        grow = peaks[name, 1000] - peaks[name, 100]
+        bound = MEMORY_BUDGET / 1e6
+        print(f"  {name}: 100 -> 1,000 frames {grow:+.1f} MB  {verdict(grow <= bound)}"
+              f" (target: flat — what grows is bounded by the memory budget, {bound:.0f} MB, not by the frames)")
+    return peaks
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--skip-strategies", action="store_true", help="do not compare the parallel strategies")
     parser.add_argument("--only-cost", action="store_true", help="only issue 14's figures (bench/cost.py)")
     parser.add_argument("--only-physics", action="store_true", help="only the membrane physics section")
+    parser.add_argument("--only-stages", action="store_true",
+                        help="only the stage cache's figures (a second command, the builder's memory)")
     args = parser.parse_args()
     if args.only_cost:
         import cost
@@ -458,6 +560,11 @@ def main() -> int:
     if args.only_physics:
         with tempfile.TemporaryDirectory(prefix="povballoon-bench-") as tmp:
             bench_physics(Path(tmp))
+        return 0
+    if args.only_stages:
+        with tempfile.TemporaryDirectory(prefix="povballoon-bench-") as tmp:
+            bench_second_command(Path(tmp))
+            bench_builder_memory(Path(tmp))
         return 0
     start = time.perf_counter()
     print("povballoon bench (issue 5)")
@@ -485,6 +592,8 @@ def main() -> int:
         bench_rerender(first)
         bench_memory(work)
         bench_physics(work)
+        bench_second_command(work)
+        bench_builder_memory(work)
     import cost                                  # bench/cost.py, beside this file
     cost.main([])
     print(f"\nbench finished in {time.perf_counter() - start:.0f} s")

@@ -99,50 +99,37 @@ def _check_writable(folder: Path, text: str) -> None:
                          "(expected a folder you can write in)") from None
 
 
-def _load_built(args):
-    """The validated storyboard of ``args.spec`` and the frame builder its warning checks
-    made (None when they needed none); the warnings printed on stderr.
+def _open(args, workspace=None):
+    """The workspace (:mod:`povballoon.workspace`) of ``args.spec``: the storyboard loaded
+    and checked, its warnings printed on stderr.  With ``--strict`` a warning is an error:
+    they are raised together (exit 2) before anything is written."""
+    from .workspace import Workspace
 
-    With ``--strict`` a warning is an error: they are raised together (exit 2)
-    before anything is written.
-    """
-    from .scene.lint import lint
-    from .storyboard import load
-
-    sb = load(args.spec)
-    found, builder = lint(sb)
-    if found and getattr(args, "strict", False):
-        raise StoryboardError(found)
-    for warning in found:
+    workspace = workspace or Workspace()
+    for warning in workspace.open(args.spec, strict=getattr(args, "strict", False)):
         print(warning, file=sys.stderr)
-    return sb, builder
-
-
-def _load(args):
-    """The validated storyboard of ``args.spec`` (see :func:`_load_built`)."""
-    return _load_built(args)[0]
+    return workspace
 
 
 def cmd_check(args) -> int:
-    sb = _load(args)
+    sb = _open(args).storyboard
     n = len(sb.balloons)
     print(f"{args.spec}: ok ({n} balloon{'s' if n != 1 else ''}, {sb.output.frames} frames)")
     return 0
 
 
 def cmd_compile(args) -> int:
-    from .pipeline import compile_frames
-
-    sb, builder = _load_built(args)
-    frames = parse_frames(args.frames, sb.output.frames)
-    paths = compile_frames(sb, output_dir(args.output), frames, builder)
+    ws = _open(args)
+    frames = parse_frames(args.frames, ws.storyboard.output.frames)
+    ws.set_output(output_dir(args.output))
+    paths = ws.compile(frames)
     print(f"wrote {len(paths)} frame(s) to {args.output}")
     return 0
 
 
 def cmd_render(args) -> int:
-    from .pipeline import render_frames
     from .progress import Progress
+    from .workspace import Workspace
 
     if args.jobs is not None and args.jobs < 1:
         raise UsageError("--jobs: must be >= 1")
@@ -151,25 +138,13 @@ def cmd_render(args) -> int:
     if args.scheduler is not None:
         from .render.farm import require_dask
         require_dask()
-    out_dir = output_dir(args.output)
+    ws = Workspace(output_dir(args.output))      # --watch: one workspace, its cache kept across saves
 
-    last: list = []                      # --watch: the last save's builder, whose solves carry over
-
-    def render_once(loaded) -> None:
-        sb, builder = loaded
-        if args.watch:
-            from .scene.build import FrameBuilder
-            from .scene.carry import carry_physics
-
-            builder = builder or FrameBuilder(sb)
-            if last:
-                carry_physics(last.pop(), builder)
-            last.append(builder)
-        frames = parse_frames(args.frames, sb.output.frames)
+    def render_once(_warnings=None) -> None:
+        frames = parse_frames(args.frames, ws.storyboard.output.frames)
         with Progress(len(frames), mode="quiet" if args.quiet else "auto") as progress:
-            report = render_frames(sb, out_dir, frames, jobs=args.jobs, quality=args.quality,
-                                   force=args.force, progress=progress, scheduler=args.scheduler,
-                                   onion=args.onion, pov_files=args.pov_files, builder=builder)
+            report = ws.render(frames, jobs=args.jobs, quality=args.quality, force=args.force, progress=progress,
+                               scheduler=args.scheduler, onion=args.onion, pov_files=args.pov_files)
         if not args.quiet:
             made = [p.name for p in report.outputs] + [f"{p.name} (unchanged)" for p in report.outputs_cached]
             tail = f"; {', '.join(made)}" if made else ""
@@ -178,8 +153,8 @@ def cmd_render(args) -> int:
 
     if args.watch:
         from .editor.watch import watch
-        return watch(args.spec, lambda: _load_built(args), render_once)
-    render_once(_load_built(args))
+        return watch(args.spec, lambda: _open(args, ws), render_once)
+    render_once(_open(args, ws))
     return 0
 
 
@@ -200,15 +175,15 @@ def _check_balloon(sb, balloon: str) -> None:
 
 
 def cmd_export_mesh(args) -> int:
-    sb, builder = _load_built(args)
-    total = sb.output.frames
+    ws = _open(args)
+    total = ws.storyboard.output.frames
     if args.all_frames and args.frame is not None:
         raise UsageError("--frame and --all-frames: give one of them (a frame, or the whole animation)")
     if not args.all_frames and args.frame is None:
         raise UsageError("--frame: missing (expected --frame N, or --all-frames with -o FILE.glb)")
     if args.frame is not None and not 1 <= args.frame <= total:
         raise UsageError(f"--frame: {args.frame} is outside the storyboard's frames (expected 1-{total})")
-    _check_balloon(sb, args.balloon)
+    _check_balloon(ws.storyboard, args.balloon)
     path = output_file(args.output)
     kind = path.suffix.lower()
     if kind not in (".obj", ".glb"):
@@ -216,28 +191,22 @@ def cmd_export_mesh(args) -> int:
     if args.all_frames and kind != ".glb":
         raise UsageError("--all-frames: an OBJ holds one frame (expected -o FILE.glb for the animation)")
     if kind == ".obj":
-        from .output.export import export_obj
-
-        written = export_obj(sb, args.balloon, args.frame, path, builder)
+        written = ws.export_obj(args.balloon, args.frame, path)
         print("wrote " + ", ".join(str(p) for p in written))
         return 0
-    from .output.gltf import export_glb
-
-    note = export_glb(sb, args.balloon, None if args.all_frames else args.frame, path, builder)
+    note = ws.export_glb(args.balloon, None if args.all_frames else args.frame, path)
     print(f"wrote {args.output}" + (f" ({note})" if note else ""))
     return 0
 
 
 def cmd_report(args) -> int:
-    from .output.report import plot_png, report_csv, report_rows, write_plot
-    from .scene.build import FrameBuilder
+    from .output.report import report_csv, write_plot
 
-    sb, builder = _load_built(args)
-    _check_balloon(sb, args.balloon)
+    ws = _open(args)
+    _check_balloon(ws.storyboard, args.balloon)
     plot = output_file(args.plot, "--plot", "pressure.png") if args.plot else None
-    builder = builder or FrameBuilder(sb)
-    rows = report_rows(sb, args.balloon, builder)
-    png = plot_png(sb, args.balloon, rows, builder) if plot is not None else None
+    rows = ws.report_rows(args.balloon)
+    png = ws.plot(args.balloon, rows) if plot is not None else None
     sys.stdout.write(report_csv(rows))
     if png is not None:
         write_plot(plot, png)

@@ -16,7 +16,9 @@ once, prints its message (never a traceback) and exits with its
     ├── EditError              exit 2   an edit the editor cannot apply to the text
     ├── SaveConflict           exit 1   the file changed on disk since the editor read it
     ├── FontNotFound           exit 1   no usable CJK font on this machine
-    └── SvgError               exit 2   an SVG file that gives no section
+    ├── SvgError               exit 2   an SVG file that gives no section
+    └── Uncached               (internal: a stage result asked for while only peeking; never
+                                reaches the user, memo.StageCache.peeking catches it)
 
 Any of them may say where in a storyboard it arose: ``loc`` (FILE:LINE:COL)
 and ``path`` (``balloons[0].keyframes[2]``), given when raised or added on the
@@ -200,3 +202,8 @@ class SvgError(PovballoonError):
     def __init__(self, message: str, position: tuple[int, int] = (1, 1)):
         super().__init__(message)
         self.position = position
+
+
+class Uncached(PovballoonError):
+    """A stage result that would have to be made, asked for inside
+    :meth:`povballoon.memo.StageCache.peeking` (caught there: never shown)."""

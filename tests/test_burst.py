@@ -11,6 +11,7 @@ from povballoon.cli import main
 from povballoon.deform import cut_pieces, puff, shreds_at
 from povballoon.deform.burst import GONE_AFTER
 from povballoon.errors import BurstError
+from povballoon.memo import Stage
 from povballoon.scene.build import FrameBuilder
 from povballoon.storyboard import loads
 from test_puff import uv_sphere
@@ -41,11 +42,10 @@ timeline:
     return loads(text)
 
 
-class SphereBuilder(FrameBuilder):
-    """The storyboard's timeline on the analytic sphere (radius R, modulus M everywhere)."""
-
-    def rest_surface(self, balloon):
-        return SPHERE
+def SphereBuilder(board) -> FrameBuilder:
+    """The storyboard's timeline on the analytic sphere (radius R, modulus M everywhere):
+    the graph's rest stage replaced by one of the test's."""
+    return FrameBuilder(board, stages={"rest": Stage("analytic sphere", lambda shape: SPHERE)})
 
 
 def test_automatic_burst_frame_equals_the_hand_computation():

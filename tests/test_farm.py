@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 
 from povballoon.render.farm import _safe_relative, render_scene
-from povballoon.pipeline import RenderPlan, LocalBackend, render_frames
+from povballoon.pipeline import render_frames
+from povballoon.render.backend import LocalBackend, RenderPlan
 from povballoon.render.povray import RenderSettings
 from povballoon.storyboard import load
 

@@ -21,9 +21,11 @@ PACKAGE = Path(__file__).resolve().parent.parent / "povballoon"
 #: arrays out) that the loader's own section checks use, so it comes before
 #: the storyboard; design runs the physics of a whole storyboard backwards (it
 #: writes a storyboard), so it comes after every stage a frame goes through;
-#: pipeline.py and cli.py compose the stages.
+#: pipeline.py and cli.py compose the stages.  memo.py (stage results keyed by
+#: their inputs) serves every stage; the workspace sits between the render
+#: pipeline and the commands (cli.py, the editor).
 STAGES: list[tuple[str, ...]] = [
-    ("errors", "atomic", "progress", "digests"),
+    ("errors", "atomic", "progress", "digests", "memo"),
     ("geometry",),
     ("storyboard",),
     ("deform",),
@@ -34,6 +36,7 @@ STAGES: list[tuple[str, ...]] = [
     ("output",),
     ("design",),
     ("pipeline",),
+    ("workspace",),
     ("editor",),
     ("cli", "__main__", "__init__"),
 ]

@@ -14,8 +14,8 @@ with warnings.catch_warnings():              # Starlette 1.x would rather have h
     from starlette.testclient import TestClient
 
 from povballoon.editor.server import Editor, make_app
+from povballoon.workspace import Workspace
 from povballoon.scene.build import FrameBuilder
-from povballoon.scene.carry import carry_physics
 from povballoon.storyboard import loads
 
 #: a small round physics balloon (the sphere of tests/test_physics_frames.py, coarser)
@@ -57,7 +57,7 @@ def editor(tmp_path):
     path.write_text(spec(frames=6))
     work = tmp_path / "work"
     work.mkdir()
-    return Editor(path, "ball.yaml", work)
+    return Editor(path, "ball.yaml", work, workspace=Workspace(persist=False))   # solves counted here
 
 
 def _edit(editor, *ops):
@@ -69,48 +69,50 @@ def test_an_edit_of_the_look_keeps_the_solved_frames_and_they_match_a_fresh_solv
     builder = editor.builder()
     ball = builder.storyboard.balloons[0]
     builder.mesh(ball, 6)
-    physics = builder.physics(ball)
-    solved = physics.solver.factorisations
+    made = builder.cache.made
+    solved = made["equilibria"]
+    assert solved == 6
     # a colour, the camera and more frames (holding the last volume): the same solves
     for ops in ([{"op": "set", "path": BALL + ["material", "color"], "value": [0.1, 0.3, 0.9]}],
                 [{"op": "set", "path": ["camera", "angle"], "value": 35}],
                 [{"op": "set", "path": ["output", "frames"], "value": 8}]):
         builder = _edit(editor, *ops)
         ball = builder.storyboard.balloons[0]
-        assert builder.physics(ball) is physics
         frames = builder.storyboard.output.frames
         mesh = builder.mesh(ball, frames).vertices
         fresh = FrameBuilder(editor.draft.storyboard)
         # byte-identical to the same draft solved from scratch (continuing the path is exact)
         assert np.array_equal(mesh, fresh.mesh(fresh.storyboard.balloons[0], frames).vertices)
-    assert physics.solved == 8                               # and went on to frames 7, 8
-    assert physics.solver.factorisations == solved          # (which hold frame 6's volume)
+    assert made["equilibria"] == solved + 2                  # only frames 7 and 8 went on
 
 
 def test_an_edit_of_the_gas_or_the_rubber_solves_again(editor):
     builder = editor.builder()
-    physics = builder.physics(builder.storyboard.balloons[0])
     builder.equilibrium(builder.storyboard.balloons[0], 4)
-    for ops in ([{"op": "set", "path": ["timeline", 0, "volume"], "value": [1, 5]}],
-                [{"op": "set", "path": BALL + ["physics", "shear_modulus"], "value": 2.0}],
-                [{"op": "set", "path": BALL + ["physics", "thickness"], "value": 0.02}],
-                [{"op": "set", "path": BALL + ["keyframes", 2, "points", 0], "value": [1.1, 0]}]):
+    made = builder.cache.made
+    # frame 1 holds volume 1 whatever the track's end: an edit of the end keeps it
+    for again, ops in ((3, [{"op": "set", "path": ["timeline", 0, "volume"], "value": [1, 5]}]),
+                       (4, [{"op": "set", "path": BALL + ["physics", "shear_modulus"], "value": 2.0}]),
+                       (4, [{"op": "set", "path": BALL + ["physics", "thickness"], "value": 0.02}]),
+                       (4, [{"op": "set", "path": BALL + ["keyframes", 2, "points", 0], "value": [1.1, 0]}])):
+        solved = made["equilibria"]
         builder = _edit(editor, *ops)
         ball = builder.storyboard.balloons[0]
-        assert builder.physics(ball) is not physics
-        physics = builder.physics(ball)
         fresh = FrameBuilder(editor.draft.storyboard)
         assert np.array_equal(builder.mesh(ball, 4).vertices, fresh.mesh(fresh.storyboard.balloons[0], 4).vertices)
+        assert made["equilibria"] == solved + again          # the frames it changes, solved again
 
 
-def test_a_balloon_that_was_not_physics_is_not_carried():
+def test_a_balloon_that_was_not_physics_shares_nothing_with_its_physics_self(editor):
     atan = loads(spec().replace("    physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}\n", "")
                  .replace("action: inflate, frames: [1, 4], volume: [1, 4]", "action: puff, frames: [1, 4], pressure: [0, 1]"))
-    old = FrameBuilder(loads(spec()))
-    old.equilibrium(old.storyboard.balloons[0], 2)
-    assert carry_physics(old, FrameBuilder(atan)) == []
-    assert carry_physics(FrameBuilder(atan), FrameBuilder(loads(spec()))) == []
-    assert carry_physics(old, FrameBuilder(loads(spec()))) == ["ball"]
+    physical = loads(spec())
+    workspace = editor.workspace
+    for board in (physical, atan, physical):
+        workspace.use(board)
+        built = workspace.builder
+        assert built.frame_pov(3) == FrameBuilder(board).frame_pov(3)
+    assert workspace.cache.made["equilibria"] == 3           # the physics balloon's, solved once
 
 
 def test_the_render_button_uses_the_solved_frames(editor):
@@ -119,8 +121,8 @@ def test_the_render_button_uses_the_solved_frames(editor):
     with TestClient(make_app(editor, TOKEN, PORT), base_url=f"http://127.0.0.1:{PORT}") as client:
         client.headers["X-Povballoon-Token"] = TOKEN
         assert client.get("/api/mesh?frame=5").status_code == 200
-        physics = editor.builder().physics(editor.builder().storyboard.balloons[0])
-        solved = physics.solver.factorisations
+        made = editor.workspace.cache.made
+        solved = made["equilibria"]
         version = client.get("/api/state").json()["version"]
         r = client.post("/api/edit", json={"version": version, "ops": [
             {"op": "set", "path": BALL + ["material", "color"], "value": [0.2, 0.6, 0.2]}]})
@@ -128,9 +130,8 @@ def test_the_render_button_uses_the_solved_frames(editor):
         render = FrameBuilder(editor.draft.storyboard)
         expected = render.frame_pov(5)
         builder = editor.render_builder(5)
-        assert builder.physics(builder.storyboard.balloons[0]) is physics
         assert builder.frame_pov(5) == expected
-        assert physics.solver.factorisations == solved
+        assert made["equilibria"] == solved
 
 
 # --- check: the burst warnings scan only as far as the tracks they check ------------------------
@@ -141,7 +142,7 @@ def test_check_of_a_physics_balloon_with_a_burst_stretch_solves_only_what_the_wa
     board = loads(spec(frames=6).replace("    physics:", "    burst_stretch: 1.2\n    physics:"))
     found, builder = lint(board)
     assert found == []                                    # the inflate track starts at frame 1
-    assert builder.physics(board.balloons[0]).solved == 1
+    assert builder.known_frames(board.balloons[0]) == 1
     # a track after the burst (volume 2 at frame 2: stretch 1.26 > 1.2) is warned about, with the full scan's burst
     late = spec(frames=6, more="  - {balloon: ball, action: twist, frames: [5, 6], angle: [0, 90]}\n")
     board = loads(late.replace("    physics:", "    burst_stretch: 1.2\n    physics:"))
@@ -150,7 +151,7 @@ def test_check_of_a_physics_balloon_with_a_burst_stretch_solves_only_what_the_wa
     assert full is not None and full.frame < 5
     assert [d.path for d in found] == ["timeline[1].frames"]
     assert f"bursts at frame {full.frame}," in found[0].message
-    assert builder.physics(board.balloons[0]).solved == full.frame
+    assert builder.known_frames(board.balloons[0]) == full.frame
     # a scan that stops short finds no burst it should not: burst_by agrees with burst everywhere
     for frame in range(1, 7):
         by = FrameBuilder(board).burst_by(board.balloons[0], frame)
@@ -358,32 +359,27 @@ def test_a_decal_on_a_physics_balloon_stretches_and_thins_with_the_skin():
 
 
 @pytest.mark.povray
-def test_render_watch_keeps_the_solves_across_a_save_of_the_look(tmp_path, monkeypatch, capsys):
+def test_render_watch_keeps_the_solves_across_a_save_of_the_look(tmp_path, monkeypatch, capsys, solves):
     """``render --watch``: a save that changes the colour renders again without solving the
-    membrane again (one BalloonPhysics made); a save of the gas solves it afresh."""
+    membrane again; a save of the gas solves the frames it changes (the workspace's stage
+    cache is kept across saves)."""
     import povballoon.editor.watch as watch_module
-    import povballoon.physics.balloon as balloon_module
     from povballoon.cli import main
 
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))       # nothing stored before
     path = tmp_path / "ball.yaml"
     path.write_text(spec())
-    made = []
-    real = balloon_module.BalloonPhysics.__init__
-
-    def counting(self, *a, **k):
-        made.append(1)
-        real(self, *a, **k)
-
-    monkeypatch.setattr(balloon_module.BalloonPhysics, "__init__", counting)
+    solved = solves
 
     def saves(spec_path, load, render_once, **_):
         render_once(load())
+        assert solved == [1, 2, 3, 4]
         path.write_text(spec(color="[0.1, 0.2, 0.9]"))
         render_once(load())
-        assert len(made) == 1
+        assert solved == [1, 2, 3, 4]
         path.write_text(spec(color="[0.1, 0.2, 0.9]", volume=3))
         render_once(load())
-        assert len(made) == 2
+        assert solved == [1, 2, 3, 4, 2, 3, 4]          # frame 1 holds volume 1 either way
         return 0
 
     monkeypatch.setattr(watch_module, "watch", saves)
@@ -512,10 +508,10 @@ def test_a_frame_before_the_burst_solves_no_further_than_itself():
     ball = board.balloons[0]
     builder.frame_pov(1)
     builder.mesh(ball, 2)
-    assert builder.physics(ball).solved == 2 and not builder.is_burst(ball, 2)
+    assert builder.known_frames(ball) == 2 and not builder.is_burst(ball, 2)
     assert builder.shreds(ball, 2) is None
     assert builder.is_burst(ball, 4) and builder.burst(ball) == full
-    assert builder.physics(ball).solved == 3                     # the scan stopped at the burst
+    assert builder.known_frames(ball) == 3                       # the scan stopped at the burst
     assert builder.shreds(ball, 4) is not None
     assert builder.frame_pov(4) == FrameBuilder(board).frame_pov(4)
 
@@ -525,7 +521,7 @@ def test_an_edit_of_a_bursting_membrane_answers_without_solving_every_frame(tmp_
     path.write_text(_bursting())
     work = tmp_path / "work"
     work.mkdir()
-    editor = Editor(path, "ball.yaml", work)
+    editor = Editor(path, "ball.yaml", work, workspace=Workspace(persist=False))
     with TestClient(make_app(editor, TOKEN, PORT), base_url=f"http://127.0.0.1:{PORT}") as client:
         client.headers["X-Povballoon-Token"] = TOKEN
         state = client.get("/api/state").json()
@@ -533,13 +529,14 @@ def test_an_edit_of_a_bursting_membrane_answers_without_solving_every_frame(tmp_
         r = client.post("/api/edit", json={"version": state["version"], "ops": [
             {"op": "set", "path": ["timeline", 0, "volume"], "value": [1, 4.5]}]})
         assert r.status_code == 200
-        physics = editor.builder().physics(editor.builder().storyboard.balloons[0])
-        assert physics.solved == 0
+        solved = editor.builder().known_frames
+        ball = editor.builder().storyboard.balloons[0]
+        assert solved(ball) == 0
         mesh = client.get("/api/mesh?frame=1").json()
-        assert physics.solved == 1 and mesh["timeline"]["bursts"] == {"ball": None}
+        assert solved(ball) == 1 and mesh["timeline"]["bursts"] == {"ball": None}
         mesh = client.get("/api/mesh?frame=5").json()
         assert mesh["balloons"][0]["burst"] and mesh["timeline"]["bursts"] == {"ball": 3}
-        assert physics.solved == 3
+        assert solved(ball) == 3
 
 
 def test_a_membrane_bursts_where_the_report_says_its_stretch_passes_the_limit():

@@ -119,7 +119,7 @@ def test_the_flow_integrates_the_tube_law():
     frames' pressures lie on the membrane's own pressure curve."""
     board = loads(two())
     builder = FrameBuilder(board)
-    flow = builder.gas().flow(board.timeline[2])
+    flow = builder.flow(board.timeline[2])
     G = lambda q: np.interp(q, flow.q, flow.g)
     times = np.linspace(0, flow.duration, 9)
     ode = solve_ivp(lambda t, q: flow.conductance * G(q), (0, flow.duration), [0.0], t_eval=times,

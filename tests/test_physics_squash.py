@@ -129,39 +129,30 @@ def test_a_pinch_pops_the_balloon_past_its_stretch_limit(pinched):
     assert popping.burst(popping.storyboard.balloons[0]).frame in range(5, 9)
 
 
-def test_an_edited_squash_presses_a_carried_membrane_anew(pinched):
-    """The editor hands solved membranes to the next draft (scene/carry.py); a squash edit
-    keeps the unpressed frames but presses them anew, exactly as a fresh builder would."""
-    from povballoon.scene.carry import carry_physics
-
+def test_an_edited_squash_presses_the_kept_membrane_anew(pinched):
+    """A draft sharing the stage cache (the editor's) keeps the unpressed frames a squash edit
+    leaves alone and presses them anew, exactly as a fresh builder would."""
     b, builder = pinched
     builder.membrane_state(b.balloons[0], 8)
     edited = loads(BOARD.format(burst="null", more="").replace("depth: [0, 0.36]", "depth: [0, 0.3]")
                    .replace("depth: [0.36, 0]", "depth: [0.3, 0]"))
-    draft = FrameBuilder(edited)
-    assert carry_physics(builder, draft) == ["red"]
+    solved, pressed = builder.cache.made["equilibria"], builder.cache.made["pressed"]
+    draft = FrameBuilder(edited, cache=builder.cache)
     fresh = FrameBuilder(edited)
     assert draft.frame_pov(8) == fresh.frame_pov(8)
     assert draft.frame_pov(8) != builder.frame_pov(8)
+    assert builder.cache.made["equilibria"] == solved                # the unpressed chain: kept
+    assert builder.cache.made["pressed"] > pressed                   # the pressed frames: anew
 
 
 def test_the_frame_being_pressed_is_told_while_it_is_pressed():
-    """The editor's progress reads which frame a press is being solved for (scene/carry.py):
-    each pressed frame in turn while it is solved, nothing once it is done."""
-    from povballoon.scene.carry import pressing_frames
-
+    """The stages report each pressed frame as its press starts and ends (the editor's
+    progress line listens): frame 5 only touches, 6 and 7 are pressed."""
     b = board()
     builder = FrameBuilder(b)
-    red = b.balloons[0]
-    physics = builder.physics(red)
-    seen = []
-    unpressed = builder.equilibrium
-
-    def spy(balloon, frame):
-        seen.append(pressing_frames(builder).get("red"))
-        return unpressed(balloon, frame)
-    builder.equilibrium = spy
-    builder.membrane_state(red, 7)
-    told = [f for i, f in enumerate(seen) if f is not None and (i == 0 or seen[i - 1] != f)]
-    assert told == [6, 7]                                      # frame 5 only touches: not pressed
-    assert physics.pressing is None and pressing_frames(builder) == {}
+    events = []
+    builder.cache.listeners.append(events.append)
+    builder.membrane_state(b.balloons[0], 7)
+    pressed = [(e.kind, e.index) for e in events if e.name == "pressed"]
+    assert pressed == [("step", 6), ("stepped", 6), ("step", 7), ("stepped", 7)]
+    assert all(e.label == "red" for e in events)

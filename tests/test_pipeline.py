@@ -12,7 +12,9 @@ import pytest
 from povballoon import pipeline
 from povballoon.cli import main
 from povballoon.errors import RenderError
-from povballoon.pipeline import LocalBackend, RenderPlan, default_plan, render_frames
+from povballoon.pipeline import render_frames
+from povballoon.render import backend as backends
+from povballoon.render.backend import LocalBackend, RenderPlan, default_plan
 from povballoon.progress import Progress
 from povballoon.render.povray import BatchJob, RenderSettings, render_batch, render_frame, strip_png_metadata
 from povballoon.storyboard import load
@@ -58,10 +60,10 @@ def test_frames_subset_renders_them_but_makes_no_animation(tmp_path):
 
 
 def test_default_plan_oversubscribes_one_thread_processes(monkeypatch):
-    monkeypatch.setattr(pipeline, "available_cores", lambda: 8)
+    monkeypatch.setattr(backends, "available_cores", lambda: 8)
     plan = default_plan(3)
-    assert (plan.cores, plan.processes, plan.threads) == (3, 3 * pipeline.PROCESSES_PER_CORE, 1)
-    assert plan.batch == pipeline.DEFAULT_BATCH > 1                 # animation-mode batches
+    assert (plan.cores, plan.processes, plan.threads) == (3, 3 * backends.PROCESSES_PER_CORE, 1)
+    assert plan.batch == backends.DEFAULT_BATCH > 1                 # animation-mode batches
     assert default_plan().cores == 8
     assert default_plan(1000).cores == 8                           # never more cores than there are
 

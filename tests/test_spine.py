@@ -245,7 +245,7 @@ def test_squash_on_a_curved_spine_presses_across_the_local_tangent(curved):
     builder = FrameBuilder(board)
     state = builder.state(balloon, 36)
     skin = builder.unpressed_skin(balloon, 36)
-    dent_list = builder._dents(balloon, state, skin)
+    dent_list = builder.dents_at(balloon, 36)
     assert len(dent_list) == 2                        # mirror
     c, t, _, _ = spine_of(balloon.axis).frames(np.array(state.squeeze.indenter.at))
     for dent in dent_list:

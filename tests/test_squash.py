@@ -192,7 +192,7 @@ def test_the_finger_is_drawn_where_it_presses_and_only_once_it_has_arrived(squas
     assert _finger_spheres(builder.frame_pov(first - 1)) == []
     fingers = _finger_spheres(builder.frame_pov(36))
     state = builder.state(balloon, 36)
-    expected = builder._dents(balloon, state, None)                   # this frame's dents, kept
+    expected = builder.dents_at(balloon, 36)                          # this frame's dents
     assert len(fingers) == 2 == len(expected)                         # mirror: thumb and finger
     for (centre, radius), dent in zip(fingers, expected):
         np.testing.assert_allclose(centre, dent.centre, atol=1e-6)

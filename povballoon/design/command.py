@@ -24,11 +24,9 @@ import numpy as np
 from ..atomic import write_atomic
 from ..errors import Diagnostic, SolveError, StoryboardError, UsageError
 from ..geometry.sweep import sweep
-from ..physics.balloon import BalloonPhysics
 from ..storyboard import load
 from ..storyboard.load import loads
 from ..storyboard.model import Balloon, Storyboard
-from ..storyboard.timeline import balloon_state
 from .inverse import Design, design
 from .optimise import Progress
 from .shape import section_coordinates
@@ -72,10 +70,11 @@ def compare(inflated: np.ndarray, faces: np.ndarray, target: MeshSurface) -> Mat
 def last_frame(storyboard: Storyboard, balloon: Balloon) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (n, 3), faces (m, 3)): the balloon's membrane at the storyboard's last
     frame, solved frame by frame along its tracks exactly as the renderer solves it."""
-    physics = BalloonPhysics(balloon, sweep(balloon))
-    frames = storyboard.output.frames
-    state = physics.at(frames, lambda f: balloon_state(storyboard, balloon.id, f).volume)
-    return state.x, physics.membrane.faces
+    from ..scene.build import FrameBuilder
+
+    builder = FrameBuilder(storyboard)
+    state = builder.equilibrium(balloon, storyboard.output.frames)
+    return state.x, builder.physics(balloon).membrane.faces
 
 
 def _nearest_keyframe(target: Balloon, vertex: int) -> int:

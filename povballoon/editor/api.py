@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from ..scene.build import FrameBuilder
-from ..scene.carry import solved_frames
 from ..scene.emit import FINGER_COLOR
 from ..geometry.splines import closed_section
 from ..storyboard.model import JoinTrack, Storyboard
@@ -85,11 +84,10 @@ def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
         balloon = " + ".join(track.balloons) if isinstance(track, JoinTrack) else track.balloon
         tracks.append({"balloon": balloon, "action": track.action, "first": first, "last": last})
     bursts, scanned = {}, {}
-    solved = solved_frames(builder)
     for balloon in storyboard.balloons:
-        # a membrane's burst is told as far as its frames are solved (by the mesh and render
-        # requests); solving them all here would hold every edit for as long
-        known = storyboard.output.frames if balloon.physics is None else solved.get(balloon.id, 0)
+        # a membrane's burst is told as far as its frames are at hand (solved by the mesh and
+        # render requests, or before); solving them all here would hold every edit for as long
+        known = builder.known_frames(balloon)
         burst = builder.burst_by(balloon, known)
         bursts[balloon.id] = None if burst is None else burst.frame
         scanned[balloon.id] = known if burst is None else burst.frame

@@ -38,7 +38,7 @@ from starlette.routing import Route
 
 from ..errors import PovballoonError
 from ..scene.build import FrameBuilder
-from ..scene.carry import carry_physics, pressing_frames, solved_frames
+from ..workspace import Workspace
 from . import api
 from .document import Document, EditError, History, InvalidStoryboard, SaveConflict, digest
 
@@ -72,6 +72,9 @@ class Editor:
     ``loaded`` is the digest of the file as last read or saved: a save is refused
     when the file on disk no longer has it (an outside edit is never overwritten).
     ``history``: undo and redo of the draft (a reload from disk is a step too).
+    The drafts are worked on in one :class:`~povballoon.workspace.Workspace`: every
+    draft's builder shares its stage cache, so an edit reuses exactly what it leaves
+    alone (a membrane's solves when a colour changes), and nothing it does not.
     """
 
     path: Path
@@ -79,13 +82,17 @@ class Editor:
     work_dir: Path
     draft: Document = field(init=False)
     loaded: str = field(init=False)
-    lock: threading.RLock = field(default_factory=threading.RLock)
+    workspace: Workspace = field(default_factory=Workspace)
     render_lock: threading.Lock = field(default_factory=threading.Lock)
     history: History = field(default_factory=History)
-    _builder: tuple[str, FrameBuilder] | None = None
+    _version: str | None = None            # the draft the workspace is on
 
     def __post_init__(self) -> None:
         self.reload()
+
+    @property
+    def lock(self) -> threading.RLock:
+        return self.workspace.lock
 
     def reload(self) -> None:
         with self.lock:
@@ -117,35 +124,27 @@ class Editor:
             return None
 
     def builder(self) -> FrameBuilder | None:
-        """The frame builder of the current draft (kept while the draft is unchanged)."""
+        """The frame builder of the current draft (None while it does not load)."""
         with self.lock:
             sb = self.draft.storyboard
             if sb is None:
                 return None
-            if self._builder is None or self._builder[0] != self.draft.digest:
-                builder = FrameBuilder(sb)
-                if self._builder is not None:        # an edit that leaves a membrane alone keeps its solves
-                    carry_physics(self._builder[1], builder)
-                self._builder = (self.draft.digest, builder)
-            return self._builder[1]
+            if self._version != self.draft.digest:
+                self.workspace.use(sb)
+                self._version = self.draft.digest
+            return self.workspace.builder
 
     def progress(self) -> dict:
-        """How far the current draft's membranes are solved ({balloon id: last frame solved};
-        ``pressing``: the frame a finger's press is being solved for, only while one is), read
-        without the lock: the page polls it while a late frame's mesh is being solved."""
-        held = self._builder
-        if held is None:
-            return {"version": None, "solved": {}}
-        out = {"version": held[0], "solved": solved_frames(held[1])}
-        pressing = pressing_frames(held[1])
-        if pressing:                            # while a finger's press is being solved
-            out["pressing"] = pressing
-        return out
+        """How far the current draft's membranes are solved ({balloon id: last frame at hand};
+        ``pressing``: the frame a finger's press is being solved for, only while one is): what
+        the workspace has heard from the stages, read without the lock (the page asks while a
+        late frame's mesh is being solved)."""
+        return {"version": self._version, **self.workspace.progress()}
 
     def render_builder(self, frame: int) -> FrameBuilder | None:
         """A frame builder for rendering ``frame`` of the current draft outside the lock: the
-        draft's membranes solved up to ``frame`` (and its bursts found) under the lock, then
-        handed over, so the render solves nothing again and touches no shared solver."""
+        draft's membranes solved up to ``frame`` (and its bursts found) under the lock; the
+        render's own builder shares the cache, so it solves nothing again."""
         with self.lock:
             builder = self.builder()
             if builder is None:
@@ -153,10 +152,8 @@ class Editor:
             for balloon in builder.storyboard.balloons:
                 burst = builder.burst_by(balloon, frame)
                 if balloon.physics is not None and burst is None:
-                    builder.equilibrium(balloon, frame)
-            render = FrameBuilder(builder.storyboard)
-            carry_physics(builder, render)
-            return render
+                    builder.membrane_state(balloon, frame)
+            return self.workspace.fresh_builder()
 
     def state(self, full: bool = True) -> dict:
         with self.lock:

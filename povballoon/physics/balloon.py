@@ -1,4 +1,4 @@
-"""A storyboard balloon under membrane physics: its membrane and its solved frames.
+"""A storyboard balloon under membrane physics: its membrane and the step from one frame to the next.
 
 The rest (stress-free) shape is the swept keyframe skin; the rest thickness is
 swept like the moduli (the balloon's ``physics.thickness``, or a keyframe's
@@ -9,10 +9,13 @@ the whole lip is (a thick bead of rubber that does not stretch).
 
 Frames are solved in order: frame f's equilibrium is reached by volume
 continuation from frame f-1's (frame 0 is the rest shape), so the result at f
-is a deterministic function of the storyboard and f (the path 1..f), and a
-builder asking for frames in any order solves each frame once.
+is a deterministic function of the storyboard and f (the path 1..f).  The
+chain of states is the stage graph's (scene/graph.py): it keeps each frame's
+:class:`MembraneState` under the digest of the volumes of frames 1..f, and
+stores it on disk, so a builder asking for frames in any order — or the next
+command — solves each frame once.
 
-A squash track's fingers press the membrane itself (:meth:`BalloonPhysics.pressed`):
+A squash track's fingers press the membrane itself (:meth:`BalloonPhysics.press`):
 over each run of consecutive frames a finger presses, the pressed state of
 frame f is reached from frame f-1's (the finger grips the rubber, so the result
 depends on the path), starting at the run's first frame from the unpressed
@@ -23,8 +26,7 @@ depend on the other's.
 
 from __future__ import annotations
 
-from dataclasses import replace
-from typing import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -33,7 +35,8 @@ from ..geometry.sweep import NECK_CAP_RINGS, sweep
 from ..storyboard.model import Balloon, Physics
 from .laws import Law
 from .membrane import Membrane
-from .solver import Equilibrium, Finger, SolveError, VolumeSolver
+from ..errors import SolveError
+from .solver import Equilibrium, Finger, VolumeSolver, Warm
 
 
 #: a pressed state's force tolerance (times the solver's force scale: the nodes sit within
@@ -81,8 +84,30 @@ def gripped_neck(rest: Surface, pole_base: bool) -> np.ndarray:
     return grip
 
 
+@dataclass(frozen=True)
+class MembraneState:
+    """One frame of a membrane's unpressed chain: its equilibrium (with the tangent and the
+    substep states the next frame's warm start reads) and the solver's :class:`Warm` data,
+    so the chain goes on from here with the same bits in any process."""
+
+    eq: Equilibrium
+    warm: Warm | None = None
+
+
+@dataclass(frozen=True)
+class PressState:
+    """One frame of a press: the pressed equilibrium (``held``: the vertices each finger
+    holds) and the fingers it was solved with (the next frame's press starts from them)."""
+
+    eq: Equilibrium
+    fingers: tuple[Finger, ...]
+
+
 class BalloonPhysics:
-    """The membrane of one balloon and its memoised frame equilibria."""
+    """The membrane of one balloon, its held vertices and its solves, one frame at a time.
+
+    It keeps no frames: the stage graph (scene/graph.py) keeps and stores the chains of
+    states that :meth:`advance` and :meth:`press` step, keyed by what they were solved from."""
 
     def __init__(self, balloon: Balloon, rest: Surface):
         self.balloon_id = balloon.id
@@ -95,72 +120,51 @@ class BalloonPhysics:
         if not balloon.keyframes[0].pole:                 # ... and its rolled lip
             fixed[1:1 + NECK_CAP_RINGS * rest.n_around] = True
         self.fixed = fixed                                # (n,) bool: the held vertices
-        self.solver = VolumeSolver(self.membrane, fixed)
         self.press_solver = VolumeSolver(self.membrane, fixed | gripped_neck(rest, balloon.keyframes[0].pole),
                                          force_tol=PRESS_FORCE_TOL, max_iterations=PRESS_MAX_ITERATIONS)
-        self._frames: list[Equilibrium] = [self.solver.rest_state()]
-        self._pressed: dict[int, Equilibrium] = {}
-        self.pressing: int | None = None     # the frame a finger's press is being solved for, if any
+        self._rest_state = VolumeSolver(self.membrane, fixed).rest_state()
 
     @property
     def rest_volume(self) -> float:
-        return self._frames[0].volume
+        return self._rest_state.volume
+
+    def rest_state(self) -> MembraneState:
+        """Frame 0 of the chain: the rest shape, no gas pressure."""
+        return MembraneState(self._rest_state)
 
     @property
-    def solved(self) -> int:
-        """The last frame solved so far (0: none yet)."""
-        return len(self._frames) - 1
+    def solver(self) -> VolumeSolver:
+        """A new solver of the unpressed membrane (each time: a solver keeps its last
+        factorisation, so it is not shared)."""
+        return VolumeSolver(self.membrane, self.fixed)
 
-    def at(self, frame: int, volume_at: Callable[[int], float]) -> Equilibrium:
-        """The equilibrium at ``frame`` (>= 1); ``volume_at(f)`` is the timeline's volume ratio."""
-        while len(self._frames) <= frame:
-            f = len(self._frames)
-            target = volume_at(f) * self.rest_volume
-            try:
-                self._frames.append(self.solver.advance(self._frames[-1], target))
-                # only the newest frame's warm-start data (its tangent, the substep states before
-                # it) are read again: an older frame keeps its state alone (about half the memory)
-                self._frames[-2] = replace(self._frames[-2], tangent=None, past=())
-            except SolveError as err:
-                raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the membrane solve failed "
-                                 f"({err}); try smaller volume steps or a softer law") from None
-        return self._frames[frame]
-
-    def forget_presses(self) -> None:
-        """Drop the pressed states (a builder taking this membrane over may press it otherwise)."""
-        self._pressed.clear()
-
-    def pressed(self, frame: int, unpressed: Callable[[int], Equilibrium],
-                fingers_at: Callable[[int], tuple[tuple[Finger, ...], tuple[Finger, ...]]]) -> Equilibrium:
-        """The equilibrium at ``frame`` with its fingers pressed in (module docstring).
-
-        unpressed(f) is the unpressed equilibrium at frame f (its gas amount is the pressed
-        state's too); fingers_at(f) is (fingers, touching): where the fingers are at frame f
-        and where they would just touch the unpressed skin (empty where none press at f)."""
-        if frame in self._pressed:
-            return self._pressed[frame]
-        count = len(fingers_at(frame)[0])
-        run = [frame]                                    # back to the run's first frame, or a solved one
-        while run[-1] > 1 and run[-1] - 1 not in self._pressed and len(fingers_at(run[-1] - 1)[0]) == count:
-            run.append(run[-1] - 1)
-        first = run[-1]
-        if first - 1 in self._pressed and len(fingers_at(first - 1)[0]) == count:
-            state, before = self._pressed[first - 1], fingers_at(first - 1)[0]
-        else:
-            state, before = unpressed(first), fingers_at(first)[1]
+    def advance(self, state: MembraneState, ratio: float, frame: int,
+                solver: VolumeSolver | None = None) -> tuple[MembraneState, VolumeSolver]:
+        """The equilibrium at ``frame`` with the gas at ``ratio`` times the rest volume, by
+        volume continuation from ``state`` (frame - 1's).  ``solver``: the one that solved
+        ``state``, if at hand (it keeps its factorisation); else one resumed from the state's
+        warm data — the same bits either way.  Returns (the new state, the solver)."""
+        if solver is None:
+            solver = self.solver
+            solver.resume(state.warm)
+        target = ratio * self.rest_volume
         try:
-            for f in reversed(run):
-                fingers = fingers_at(f)[0]
-                self.pressing = f
-                try:
-                    state = self.press_solver.press(state, before, fingers, unpressed(f).volume)
-                except SolveError as err:
-                    raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the finger's press on the "
-                                     f"membrane failed ({err}); try a shallower or slower squash") from None
-                self._pressed[f], before = state, fingers
-        finally:
-            self.pressing = None
-        return state
+            eq = solver.advance(state.eq, target)
+        except SolveError as err:
+            raise SolveError(f"balloon '{self.balloon_id}', frame {frame}: the membrane solve failed "
+                             f"({err}); try smaller volume steps or a softer law") from None
+        return MembraneState(eq, solver.warm()), solver
+
+    def press(self, state: PressState, fingers: tuple[Finger, ...], volume: float, frame: int) -> PressState:
+        """The pressed equilibrium at ``frame``: the fingers moved from ``state.fingers`` to
+        ``fingers``, the gas at ``volume`` (the unpressed equilibrium's: it keeps its amount).
+        A pure function of its arguments (each press starts its solver afresh)."""
+        try:
+            eq = self.press_solver.press(state.eq, state.fingers, fingers, volume)
+        except SolveError as err:
+            raise SolveError(f"balloon '{self.balloon_id}', frame {frame}: the finger's press on the "
+                             f"membrane failed ({err}); try a shallower or slower squash") from None
+        return PressState(eq, fingers)
 
     def skin(self, equilibrium: Equilibrium) -> Surface:
         return self.rest.with_vertices(equilibrium.x)

@@ -60,9 +60,9 @@ from typing import Callable
 import numpy as np
 
 from ..storyboard.model import InflateTrack, JoinTrack, Storyboard
-from ..storyboard.timeline import balloon_state, lerp, progress
+from ..storyboard.timeline import lerp, progress
 from .balloon import BalloonPhysics
-from .solver import Equilibrium, SolveError, VolumeSolver
+from .solver import Equilibrium, VolumeSolver
 
 #: largest relative change of either balloon's volume between two points of the flow's table
 STEP = 0.04
@@ -204,51 +204,27 @@ def solve_flow(a: BalloonPhysics, b: BalloonPhysics, start_a: Equilibrium, start
     return Flow(volumes, sign, np.array(q), np.array(g), np.array(t), conductance, duration)
 
 
-class Gas:
-    """The gas volume of every physics balloon at every frame, joins included; each balloon's
-    frames are solved by its :class:`BalloonPhysics` (``physics_of(id)``), in order."""
+def gas_tracks(storyboard: Storyboard, balloon_id: str) -> tuple:
+    """The balloon's gas channel: its inflate and join tracks, in timeline order."""
+    return tuple(t for t in storyboard.tracks_for(balloon_id) if isinstance(t, (InflateTrack, JoinTrack)))
 
-    def __init__(self, storyboard: Storyboard, physics_of: Callable[[str], BalloonPhysics]):
-        self.storyboard = storyboard
-        self.physics_of = physics_of
-        self._flows: dict[int, Flow] = {}
 
-    def equilibrium(self, balloon_id: str, frame: int) -> Equilibrium:
-        return self.physics_of(balloon_id).at(frame, lambda f: self.volume(balloon_id, f))
+def gas_volume(tracks: tuple, balloon_id: str, frame: int, fps: float, rest_volume: float,
+               flow_of: Callable[[JoinTrack], Flow], before: int | None = None) -> float:
+    """The gas volume of ``balloon_id`` at ``frame`` over its rest volume (module docstring).
 
-    def _channel(self, balloon_id: str) -> list:
-        """The balloon's gas tracks, inflate and join, in timeline order."""
-        return [t for t in self.storyboard.tracks_for(balloon_id) if isinstance(t, (InflateTrack, JoinTrack))]
-
-    def volume(self, balloon_id: str, frame: int, before: int | None = None) -> float:
-        """The gas volume at ``frame`` over the rest volume; with ``before``, as if only the
-        tracks that start before that frame were written."""
-        tracks = [t for t in self._channel(balloon_id) if before is None or t.first < before]
-        if before is None and not any(isinstance(t, JoinTrack) for t in tracks):
-            return balloon_state(self.storyboard, balloon_id, frame).volume     # the timeline's own
-        started = [t for t in tracks if t.first <= frame]
-        if not started:                           # before the first: its start value holds
-            first = min(tracks, key=lambda t: t.first, default=None)
-            return float(first.volume[0]) if isinstance(first, InflateTrack) else 1.0
-        track = max(started, key=lambda t: t.first)
-        if isinstance(track, InflateTrack):       # as the timeline reads it
-            return lerp(track.volume, progress(track, frame))
-        flow = self.flow(track)
-        pair = flow.volume_pair((min(frame, track.last) - track.first) / self.storyboard.output.fps)
-        return pair[track.balloons.index(balloon_id)] / self.physics_of(balloon_id).rest_volume
-
-    def flow(self, track: JoinTrack) -> Flow:
-        """The join's flow, solved once: from both balloons' states the frame before it opens."""
-        key = self.storyboard.timeline.index(track)
-        if key not in self._flows:
-            physics = [self.physics_of(i) for i in track.balloons]
-            starts = [self.equilibrium(i, track.first - 1) for i in track.balloons]
-            volumes = tuple(self.volume(i, track.first, before=track.first) * p.rest_volume
-                            for i, p in zip(track.balloons, physics))
-            duration = (track.last - track.first) / self.storyboard.output.fps
-            try:
-                self._flows[key] = solve_flow(*physics, *starts, volumes, track.conductance, duration)
-            except SolveError as err:
-                raise SolveError(f"the join of balloons '{track.balloons[0]}' and '{track.balloons[1]}' "
-                                 f"(timeline[{key}]): a membrane solve of the flow failed ({err})") from None
-        return self._flows[key]
+    tracks: its gas channel (:func:`gas_tracks`); flow_of(join) -> that join's :class:`Flow`
+    (asked only for a join that speaks at ``frame``); with ``before``, as if only the
+    tracks that start before that frame were written.  Without a join it reads the
+    inflate tracks exactly as the timeline does (``storyboard.timeline``)."""
+    if before is not None:
+        tracks = tuple(t for t in tracks if t.first < before)
+    started = [t for t in tracks if t.first <= frame]
+    if not started:                           # before the first: its start value holds
+        first = min(tracks, key=lambda t: t.first, default=None)
+        return float(first.volume[0]) if isinstance(first, InflateTrack) else 1.0
+    track = max(started, key=lambda t: t.first)
+    if isinstance(track, InflateTrack):       # as the timeline reads it
+        return lerp(track.volume, progress(track, frame))
+    pair = flow_of(track).volume_pair((min(frame, track.last) - track.first) / fps)
+    return pair[track.balloons.index(balloon_id)] / rest_volume

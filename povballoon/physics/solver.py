@@ -101,6 +101,22 @@ class Equilibrium:
 
 
 @dataclass(frozen=True)
+class Warm:
+    """What a solver carries from one solve into the next besides its arguments: the
+    state its kept factorisation was made at (modified Newton reuses it across frames).
+
+    x: (n, 3) float, pressure, eps (the Levenberg shift then) and target (the volume the
+    residual was taken at).  :meth:`VolumeSolver.resume` rebuilds the factorisation from
+    it, so a chain of solves stored after any frame goes on with the same bits as one
+    that never stopped."""
+
+    x: np.ndarray
+    pressure: float
+    eps: float
+    target: float
+
+
+@dataclass(frozen=True)
 class Finger:
     """A rigid ball pressed into the skin: centre (3,) float, radius."""
 
@@ -134,7 +150,25 @@ class VolumeSolver:
         self.diag = np.repeat(membrane.law.mu * vertex_weight / self.length ** 2, 3)
         self._lu = None              # the last factorisation (modified Newton reuses it) ...
         self._border = None          # ... and its volume gradient g, K^-1 g and g . K^-1 g
+        self._warm: Warm | None = None   # ... and where it was made
         self.factorisations = 0
+
+    def warm(self) -> Warm | None:
+        """Where the kept factorisation was made (None: none kept; the next solve makes one)."""
+        return self._warm if self._lu is not None else None
+
+    def resume(self, warm: Warm | None) -> None:
+        """Take up the kept factorisation of a solver whose :meth:`warm` gave ``warm``:
+        the next solve then runs exactly as that solver's would have."""
+        if warm is None:
+            self._lu = None
+            return
+        with threadpool_limits(limits=1, user_api="blas"):
+            self._lu = self._factor(warm.x, warm.pressure, warm.eps, project=True)
+            rx, _, gv = self._residual(warm.x, warm.pressure, warm.target)
+            a, b = self._lu(np.column_stack([rx, gv])).T
+        self._border = (gv, b, float(np.dot(gv, b)))
+        self._warm = warm
 
     def _residual(self, x: np.ndarray, p: float, target: float):
         m = self.membrane
@@ -185,6 +219,7 @@ class VolumeSolver:
             if fresh:
                 # K and the volume gradient at this state: the Jacobian of (r_x, r_p)
                 self._lu = self._factor(x, p, eps, project=True)
+                self._warm = Warm(x, p, eps, target)
                 self.factorisations += 1
                 a, b = self._lu(np.column_stack([rx, gv])).T
                 self._border = (gv, b, float(np.dot(gv, b)))

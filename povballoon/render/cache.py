@@ -37,7 +37,6 @@ its cache.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import hashlib
 import importlib.resources
@@ -52,6 +51,7 @@ import numpy as np
 
 from ..atomic import write_atomic
 from ..digests import digest, file_digest
+from ..memo import canonical
 
 CACHE_FORMAT = 2
 MANIFEST_NAME = "povballoon-manifest.json"
@@ -154,34 +154,6 @@ def code_fingerprint() -> str:
     return h.hexdigest()
 
 
-def _canonical(value, files: dict[str, str]):
-    """A JSON-able canonical form of a storyboard value (location fields left out)."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        out = {"@": type(value).__name__}
-        for f in dataclasses.fields(value):
-            if f.compare:                          # path/loc/key_locs are compare=False
-                out[f.name] = _canonical(getattr(value, f.name), files)
-        return out
-    if isinstance(value, np.ndarray):
-        a = np.ascontiguousarray(value)
-        return {"array": str(a.dtype), "shape": list(a.shape), "sha256": digest(a.tobytes())}
-    if isinstance(value, Path):
-        if value.is_file() and str(value) not in files:
-            files[str(value)] = file_digest(value)
-        return {"path": str(value)}
-    if isinstance(value, (list, tuple)):
-        return [_canonical(v, files) for v in value]
-    if isinstance(value, dict):
-        return {str(k): _canonical(v, files) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
-    if isinstance(value, float):
-        return repr(value)
-    if value is None or isinstance(value, (bool, int, str)):
-        return value
-    if isinstance(value, np.generic):
-        return _canonical(value.item(), files)
-    return repr(value)
-
-
 def _default_font_identity() -> list | None:
     """Which default CJK font text textures use (path, size, time; not its 5 MB of bytes)."""
     try:
@@ -198,7 +170,7 @@ def storyboard_digest(storyboard) -> str:
     """Digest of everything a storyboard says, the files it names (and the default
     font), and povballoon's code."""
     files: dict[str, str] = {}
-    tree = _canonical(storyboard, files)
+    tree = canonical(storyboard, files)
     head = {"format": CACHE_FORMAT, "code": code_fingerprint(), "files": files,
             "default_font": _default_font_identity()}
     return digest(json.dumps([head, tree], sort_keys=True).encode("utf-8"))

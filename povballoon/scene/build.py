@@ -1,86 +1,129 @@
-"""A frame is a pure function of (storyboard, frame number).
+"""A frame is a pure function of (storyboard, frame number): the stage graph, walked.
 
-:class:`FrameBuilder` holds a storyboard and caches what does not change from
-frame to frame (each balloon's smooth swept skin, its burst frame — found once
-by a deterministic scan of the frames — and the pieces its skin tears into);
-everything else is computed afresh for each frame by the stage functions:
-timeline → sweep → deformation (fill → puff or membrane physics → twist → squash, then burst) →
-emission.  Under membrane physics the squash's fingers press the membrane
-itself (a contact in the solve, before the twist); elsewhere the squash is the
-thesis' kinematic dent, after the twist.
+:class:`FrameBuilder` asks the stages of :mod:`.graph` for what a frame needs,
+each with exactly the inputs its function reads; their results live in a
+:class:`~povballoon.memo.StageCache` under the digest of those inputs.  The
+builder keeps no results of its own, only the keys of its storyboard's
+stages, so two builders sharing a cache (the editor's drafts, the saves under
+``render --watch``, a workspace's commands) share every result their
+storyboards have in common, and nothing else.
+
+The order of a balloon's deformations: timeline → sweep → fill → puff (or the
+membrane's equilibrium) → twist → squash, then burst.  Under membrane physics
+the squash's fingers press the membrane itself (a contact in the solve, before
+the twist); elsewhere the squash is the thesis' kinematic dent, after the twist.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Mapping
+
 import numpy as np
 
-from ..deform.scan import Burst, find_burst
-from ..deform import Dent, cut_pieces, dents, fill, puff, seed_for, shreds_at, squash, twist
-from ..deform.burst import Pieces, Shreds
-from ..deform.squash import press_line
-from ..errors import BurstError
-from ..look.appearance import SkinAppearance, skin_appearance, skin_areas, skin_thickness, thinning_of
-from ..look.decal import PrintPlacement, place_print
-from .emit import BalloonView, balloon_view, finger_view, frame_text, scene_include
+from ..deform import Dent, seed_for, shreds_at
+from ..deform.burst import Shreds
+from ..deform.scan import Burst
+from ..errors import BurstError, SolveError
 from ..geometry.surface import Surface, TriMesh, triangulate
-from ..geometry.sweep import spine_of, sweep
-from ..physics.balloon import BalloonPhysics, rest_thickness
-from ..physics.join import Gas
+from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of
+from ..look.decal import PrintPlacement
+from ..memo import At, Chain, ChainRun, Ref, Stage, StageCache, key_of
+from ..physics.balloon import BalloonPhysics, PressState
+from ..physics.join import Flow, gas_tracks, gas_volume
 from ..physics.solver import Equilibrium, Finger
-from ..storyboard.model import Balloon, Storyboard
+from ..storyboard.model import Balloon, JoinTrack, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state, camera_at
+from . import graph
+from .emit import BalloonView, balloon_view, finger_view, frame_text, scene_include
 
 
 class FrameBuilder:
-    """Builds the scene of any frame of one storyboard."""
+    """Builds the scene of any frame of one storyboard, through a stage cache (its own, or
+    one shared with other builders: ``cache``).
 
-    def __init__(self, storyboard: Storyboard):
+    stages: stages to use in place of the graph's, by name ({"rest": Stage(...)}: a test's
+    analytic rest skin); a replacement has a name of its own, so its results have keys of
+    their own.
+    """
+
+    def __init__(self, storyboard: Storyboard, cache: StageCache | None = None,
+                 stages: Mapping[str, Stage | Chain] | None = None):
         self.storyboard = storyboard
-        self._rest: dict[str, Surface] = {}
-        self._rest_areas: dict[str, np.ndarray] = {}
-        self._burst: dict[str, Burst | None] = {}
-        self._clear: dict[str, int] = {}          # frames 1..n scanned and found intact (burst not yet known)
-        self._pieces: dict[str, tuple[Surface, Pieces]] = {}
-        self._assets: dict[str, bytes] | None = None
-        self._dents_of: dict[tuple[str, int], list[Dent]] = {}
-        self._physics: dict[str, BalloonPhysics] = {}
-        self._rest_thickness: dict[str, np.ndarray] = {}
-        self._gas: Gas | None = None
-        self._placements: dict[str, PrintPlacement] = {}
+        self.cache = StageCache() if cache is None else cache
+        self._stages = {s.name: s for s in graph.STAGES} | dict(stages or {})
+        # the keys of this storyboard's per-balloon stages and chains (refs, runs), by name
+        self._handles: dict[tuple, Ref | ChainRun] = {}
+
+    def _handle(self, name: str, balloon: Balloon, make, *more):
+        key = (name, balloon.id, *more)
+        if key not in self._handles:
+            self._handles[key] = make()
+        return self._handles[key]
+
+    # --- the rest skin and the membrane ---------------------------------------------------
+
+    def _rest(self, balloon: Balloon) -> Ref:
+        return self._handle("rest", balloon, lambda: self.cache.ref(self._stages["rest"], graph.shape_of(balloon)))
 
     def rest_surface(self, balloon: Balloon) -> Surface:
-        """The smooth, unpressurised skin swept from the keyframes (cached)."""
-        if balloon.id not in self._rest:
-            self._rest[balloon.id] = sweep(balloon)
-        return self._rest[balloon.id]
+        """The smooth, unpressurised skin swept from the keyframes."""
+        return self._rest(balloon).value
 
     def state(self, balloon: Balloon, frame: int) -> BalloonState:
         return balloon_state(self.storyboard, balloon.id, frame)
 
+    def _membrane(self, balloon: Balloon) -> Ref:
+        return self._handle("membrane", balloon, lambda: self.cache.ref(
+            self._stages["membrane"], graph.membrane_of(balloon), self._rest(balloon)))
+
     def physics(self, balloon: Balloon) -> BalloonPhysics:
-        """The balloon's membrane (``physics:`` balloons only), built once; it memoises its frames."""
-        if balloon.id not in self._physics:
-            self._physics[balloon.id] = BalloonPhysics(balloon, self.rest_surface(balloon))
-        return self._physics[balloon.id]
+        """The balloon's membrane (``physics:`` balloons only)."""
+        return self._membrane(balloon).value
+
+    # --- the gas and the unpressed chain ---------------------------------------------------
+
+    def gas_volume(self, balloon: Balloon, frame: int, before: int | None = None) -> float:
+        """The gas volume at ``frame`` over the rest volume: its inflate tracks and joins
+        (physics/join.py); with ``before``, as if only tracks starting before that frame were written."""
+        tracks = gas_tracks(self.storyboard, balloon.id)
+        rest_volume = (self.physics(balloon).rest_volume if any(isinstance(t, JoinTrack) for t in tracks)
+                       else 1.0)
+        return gas_volume(tracks, balloon.id, frame, self.storyboard.output.fps, rest_volume, self.flow, before)
+
+    def _equilibria(self, balloon: Balloon) -> ChainRun:
+        def make():
+            membrane = self._membrane(balloon)
+            return self.cache.chain(self._stages["equilibria"], membrane, lambda: membrane.value.rest_state(), "rest",
+                                    lambda f: self.gas_volume(balloon, f), label=balloon.id)
+        return self._handle("equilibria", balloon, make)
 
     def equilibrium(self, balloon: Balloon, frame: int) -> Equilibrium:
-        """The membrane's equilibrium at ``frame``: frames 1..frame solved in order, each once
-        (the gas volume of its inflate tracks, or of a join's flow: physics/join.py)."""
-        return self.gas().equilibrium(balloon.id, frame)
+        """The membrane's unpressed equilibrium at ``frame`` (frames 1..frame solved in order,
+        each once, whoever asks: the stage cache keeps them under the volumes they were solved for)."""
+        return self._equilibria(balloon).state(frame).eq
 
-    def gas(self) -> Gas:
-        """Every physics balloon's gas volume per frame (its inflate tracks and joins), built once."""
-        if self._gas is None:
-            self._gas = Gas(self.storyboard, lambda balloon_id: self.physics(self.storyboard.balloon(balloon_id)))
-        return self._gas
+    def flow(self, track: JoinTrack) -> Flow:
+        """The join's flow: from both balloons' states the frame before the valve opens."""
+        a, b = (self.storyboard.balloon(i) for i in track.balloons)
+        first = track.first
+        volumes = tuple(self.gas_volume(x, first, before=first) * self.physics(x).rest_volume for x in (a, b))
+        ref = self.cache.ref(self._stages["flow"], self._membrane(a), self._membrane(b), At(self._equilibria(a), first - 1),
+                             At(self._equilibria(b), first - 1), volumes, track.conductance,
+                             (track.last - first) / self.storyboard.output.fps)
+        try:
+            return ref.value
+        except SolveError as err:
+            raise SolveError(f"the join of balloons '{a.id}' and '{b.id}' "
+                             f"(timeline[{self.storyboard.timeline.index(track)}]): {err}") from None
 
-    def membrane_state(self, balloon: Balloon, frame: int) -> Equilibrium:
-        """The membrane's equilibrium as ``frame`` shows it: pressed by the squash's fingers
-        while they press it (:meth:`BalloonPhysics.pressed`), else :meth:`equilibrium`."""
-        if not self._presses_membrane(balloon, self.state(balloon, frame)):
-            return self.equilibrium(balloon, frame)
-        return self.physics(balloon).pressed(frame, lambda f: self.equilibrium(balloon, f),
-                                             lambda f: self._membrane_fingers(balloon, f))
+    def known_frames(self, balloon: Balloon) -> int:
+        """The last frame f such that the balloon's frames 1..f need no membrane solve (all
+        frames for the atan law): nothing is solved to tell."""
+        frames = self.storyboard.output.frames
+        return frames if balloon.physics is None else self._equilibria(balloon).known(frames)
+
+    # --- the membrane pressed by fingers ---------------------------------------------------
 
     def _presses_membrane(self, balloon: Balloon, state: BalloonState) -> bool:
         """A finger presses the membrane (not the limp skin of a fill) at this state."""
@@ -96,77 +139,103 @@ class FrameBuilder:
         return (tuple(Finger(d.centre, d.radius) for d in dent_list),
                 tuple(Finger(d.centre + d.depth * d.direction, d.radius) for d in dent_list))
 
+    def _run_start(self, balloon: Balloon, frame: int) -> int:
+        """The first frame of the run of pressed frames ``frame`` belongs to: back while the
+        frame before has as many fingers pressing (a run is pressed on from its start)."""
+        def make():
+            count = len(self._membrane_fingers(balloon, frame)[0])
+            first = frame
+            while first > 1 and len(self._membrane_fingers(balloon, first - 1)[0]) == count:
+                first -= 1
+            return first
+        return self._handle("run start", balloon, make, frame)
+
+    def _pressed(self, balloon: Balloon, first: int) -> ChainRun:
+        """The press run starting at ``first``: from the unpressed equilibrium there with the
+        fingers just touching, each frame pressed on from the one before."""
+        def make():
+            unpressed = At(self._equilibria(balloon), first)
+            touching = self._membrane_fingers(balloon, first)[1]
+            return self.cache.chain(
+                self._stages["pressed"], self._membrane(balloon), lambda: PressState(unpressed.value.eq, touching),
+                key_of(unpressed, touching),
+                lambda i: (self._membrane_fingers(balloon, first + i - 1)[0],
+                           self.equilibrium(balloon, first + i - 1).volume, first + i - 1),
+                label=balloon.id, frame_of=lambda i: first + i - 1)
+        return self._handle("pressed", balloon, make, first)
+
+    def _pressed_at(self, balloon: Balloon, frame: int) -> At:
+        first = self._run_start(balloon, frame)
+        return At(self._pressed(balloon, first), frame - first + 1)
+
+    def membrane_state(self, balloon: Balloon, frame: int) -> Equilibrium:
+        """The membrane's equilibrium as ``frame`` shows it: pressed by the squash's fingers
+        while they press it, else :meth:`equilibrium`."""
+        if not self._presses_membrane(balloon, self.state(balloon, frame)):
+            return self.equilibrium(balloon, frame)
+        return self._pressed_at(balloon, frame).value.eq
+
+    # --- the skin, stage by stage ------------------------------------------------------------
+
+    def _blown(self, balloon: Balloon, frame: int, state: BalloonState) -> Ref:
+        """The skin before puff and twist: the rest skin, the fill's limp one (fill < 1), or a
+        physics balloon's unpressed membrane."""
+        if state.fill < 1.0:                      # only a fill track makes it so
+            track = state.fill_track
+            return self.cache.ref(self._stages["limp"], self._rest(balloon), state.fill, balloon.axis,
+                                  seed_for(balloon.id) if track.seed is None else track.seed, track.creases)
+        if balloon.physics is not None:
+            return self.cache.ref(self._stages["membrane skin"], self._membrane(balloon), At(self._equilibria(balloon), frame))
+        return self._rest(balloon)
+
+    def _turned(self, balloon: Balloon, state: BalloonState, skin: Ref) -> Ref:
+        return self.cache.ref(self._stages["turned"], skin, state.pressure, state.twist, balloon.axis)
+
+    def _unpressed(self, balloon: Balloon, frame: int, state: BalloonState) -> Ref:
+        return self._turned(balloon, state, self._blown(balloon, frame, state))
+
+    def _dents(self, balloon: Balloon, frame: int, state: BalloonState) -> Ref:
+        """Where the fingers press: on the skin before the squeeze — under membrane physics the
+        unpressed membrane, before the twist."""
+        sq = state.squeeze
+        before = (self._blown(balloon, frame, state) if self._presses_membrane(balloon, state)
+                  else self._unpressed(balloon, frame, state))
+        return self.cache.ref(self._stages["dents"], before, sq.indenter, sq.depth, sq.mirror, balloon.axis)
+
+    def _intact(self, balloon: Balloon, frame: int) -> Ref:
+        state = self.state(balloon, frame)
+        if self._presses_membrane(balloon, state):
+            pressed = self.cache.ref(self._stages["membrane skin"], self._membrane(balloon), self._pressed_at(balloon, frame))
+            return self._turned(balloon, state, pressed)
+        unpressed = self._unpressed(balloon, frame, state)
+        if state.squeeze is None:
+            return unpressed
+        return self.cache.ref(self._stages["squashed"], unpressed, self._dents(balloon, frame, state),
+                              state.squeeze.track.conserve_volume)
+
     def blown_skin(self, balloon: Balloon, frame: int) -> Surface:
         """The skin at ``frame`` before puff and twist: the rest skin, the fill's limp one
         (fill < 1), or a physics balloon's unpressed membrane."""
-        state = self.state(balloon, frame)
-        axis = balloon.axis
-        surface = self.rest_surface(balloon)
-        if state.fill < 1.0:                      # only a fill track makes it so
-            track = state.fill_track
-            return fill(surface, state.fill, axis.base, axis.direction,
-                        seed=seed_for(balloon.id) if track.seed is None else track.seed,
-                        creases=track.creases, spine=spine_of(axis))
-        if balloon.physics is not None:
-            return self.physics(balloon).skin(self.equilibrium(balloon, frame))
-        return surface
-
-    def _turned(self, balloon: Balloon, state: BalloonState, surface: Surface) -> Surface:
-        """Puff, then twist (P = 0 and a zero angle leave the skin as it is)."""
-        axis = balloon.axis
-        surface = puff(surface, state.pressure)
-        return twist(surface, state.twist, axis.base, axis.direction, spine=spine_of(axis))
+        return self._blown(balloon, frame, self.state(balloon, frame)).value
 
     def unpressed_skin(self, balloon: Balloon, frame: int) -> Surface:
-        """The skin at ``frame`` before any finger presses it: fill → puff → twist.
-
-        A balloon with membrane physics takes its blown skin from the solver
-        (the gas volume of its inflate tracks) instead of the atan puff; while a
-        fill track still has it limp (fill < 1) it is the fill's skin.
-        """
-        return self._turned(balloon, self.state(balloon, frame), self.blown_skin(balloon, frame))
+        """The skin at ``frame`` before any finger presses it: fill → puff → twist (a membrane's
+        blown skin comes from its solve instead of the atan puff)."""
+        return self._unpressed(balloon, frame, self.state(balloon, frame)).value
 
     def intact_skin(self, balloon: Balloon, frame: int) -> Surface:
-        """The skin at ``frame`` as if it never burst: fill → puff → twist → squash.
-
-        The order is the contract's (docs/contract.md#the-order-of-deformations); the finger presses the
-        balloon as it stands in the world, after the twist.  Under membrane
-        physics the fingers press the membrane in the solve instead (the gas
-        keeps its amount, the pressure rises), and the twist turns the pressed skin.
-        """
-        state = self.state(balloon, frame)
-        if self._presses_membrane(balloon, state):
-            pressed = self.physics(balloon).skin(self.membrane_state(balloon, frame))
-            return self._turned(balloon, state, pressed)
-        surface = self.unpressed_skin(balloon, frame)
-        if state.squeeze is not None:
-            dent_list = self._dents(balloon, state, surface)
-            surface = squash(surface, dent_list, conserve_volume=state.squeeze.track.conserve_volume)
-        return surface
+        """The skin at ``frame`` as if it never burst: fill → puff → twist → squash, the
+        contract's order (docs/contract.md#the-order-of-deformations): the finger presses the
+        balloon as it stands in the world, after the twist; under membrane physics the
+        fingers press the membrane in the solve, and the twist turns the pressed skin."""
+        return self._intact(balloon, frame).value
 
     def dents_at(self, balloon: Balloon, frame: int) -> list[Dent]:
-        """Where the squash's fingers press at ``frame`` ([] without one): on the skin before
-        the squeeze — under membrane physics the unpressed membrane, before the twist."""
+        """Where the squash's fingers press at ``frame`` ([] without one)."""
         state = self.state(balloon, frame)
         if state.squeeze is None:
             return []
-        if (balloon.id, frame) not in self._dents_of:
-            surface = (self.blown_skin(balloon, frame) if self._presses_membrane(balloon, state)
-                       else self.unpressed_skin(balloon, frame))
-            self._dents(balloon, state, surface)
-        return self._dents_of[balloon.id, frame]
-
-    def _dents(self, balloon: Balloon, state: BalloonState, surface: Surface) -> list[Dent]:
-        """Where the finger(s) of ``state.squeeze`` press ``surface`` (the skin before the
-        squeeze); kept per frame, so a frame's fingers cost no second search."""
-        key = (balloon.id, state.frame)
-        if key not in self._dents_of:
-            sq = state.squeeze
-            base, direction = press_line(sq.indenter.at, balloon.axis.base, balloon.axis.direction,
-                                         spine_of(balloon.axis))
-            self._dents_of[key] = dents(surface, sq.indenter.radius, sq.indenter.direction,
-                                        sq.indenter.at, sq.depth, sq.mirror, base, direction)
-        return self._dents_of[key]
+        return self._dents(balloon, frame, state).value
 
     def fingers(self, frame: int) -> list[tuple[str, Dent]]:
         """The fingers to draw at ``frame``, as (balloon id, dent): shown from their
@@ -196,47 +265,45 @@ class FrameBuilder:
                             rotation @ dent.direction, after.vertices[i], dent.depth))
         return out
 
+    # --- the burst --------------------------------------------------------------------------
+
+    def _peak(self, balloon: Balloon, frame: int) -> Ref:
+        """The largest stretch of the intact skin at ``frame`` and where: a membrane's own
+        principal stretch of its elements, else the grid-line vertex stretch over the rest skin."""
+        if balloon.physics is not None:
+            return self.cache.ref(self._stages["membrane peak"], self._membrane(balloon), self._intact(balloon, frame))
+        return self.cache.ref(self._stages["peak"], self._rest(balloon), self._intact(balloon, frame))
+
+    def _scan(self, balloon: Balloon) -> ChainRun | None:
+        """The burst scan (None: nothing can burst the balloon)."""
+        explicit, limit = self.state(balloon, 1).burst_at, balloon.burst_stretch
+        if explicit is None and limit is None:
+            return None
+
+        def needs_peak(f: int) -> bool:
+            return f == explicit or (limit is not None and (explicit is None or f < explicit))
+        return self._handle("burst scan", balloon, lambda: self.cache.chain(
+            self._stages["burst scan"], (limit, explicit), lambda: None, "",
+            lambda f: self._peak(balloon, f) if needs_peak(f) else None, label=balloon.id))
+
     def burst(self, balloon: Balloon) -> Burst | None:
-        """The balloon's burst (explicit track or stretch limit), found once and cached."""
+        """The balloon's burst (explicit track or stretch limit)."""
         return self.burst_by(balloon, self.storyboard.output.frames)
 
     def burst_by(self, balloon: Balloon, frame: int) -> Burst | None:
         """The balloon's burst if it comes at or before ``frame``, else None.
 
-        The scan of the frames (in order, each once: ``deform.scan``) goes only as far as
-        asked, and goes on from there when asked further, so the answer is :meth:`burst`'s,
-        and a frame, a check or an editor preview of an early frame does not solve a
-        membrane's every frame."""
-        if balloon.id not in self._burst:
-            explicit = self.state(balloon, 1).burst_at
-            last = min(frame, self.storyboard.output.frames)
-            clear = self._clear.get(balloon.id, 0)             # frames 1..clear do not burst it
-            if explicit is None and balloon.burst_stretch is None:
-                self._burst[balloon.id] = None                 # nothing can burst it: no sweep needed
-            elif last > clear:
-                found = find_burst(explicit, balloon.burst_stretch, last,
-                                   lambda f: self.intact_skin(balloon, f), self.rest_surface(balloon), clear + 1,
-                                   self._membrane_peak(balloon))
-                if found is not None or last == self.storyboard.output.frames:
-                    self._burst[balloon.id] = found
-                else:
-                    self._clear[balloon.id] = last
-        burst = self._burst.get(balloon.id)
-        return burst if burst is not None and burst.frame <= frame else None
-
-    def _membrane_peak(self, balloon: Balloon):
-        """A membrane balloon's stretch for its burst: the largest principal stretch of any of
-        its elements (the material's own stretch, the report's max_stretch), torn at that
-        element's first corner; None (the grid-line vertex stretch) for the atan law."""
-        if balloon.physics is None:
+        The scan of the frames (in order, each once) goes only as far as asked and stops
+        at the burst, so a frame, a check or an editor preview of an early frame does
+        not solve a membrane's every frame."""
+        scan = self._scan(balloon)
+        if scan is None:
             return None
-        membrane = self.physics(balloon).membrane
-
-        def peak(skin: Surface) -> tuple[float, int]:
-            stretch = membrane.principal_stretches(skin.vertices)[:, 0]
-            k = int(np.argmax(stretch))
-            return float(stretch[k]), int(membrane.faces[k, 0])
-        return peak
+        for f in range(1, min(frame, self.storyboard.output.frames) + 1):
+            burst = scan.state(f)
+            if burst is not None:
+                return burst
+        return None
 
     def is_burst(self, balloon: Balloon, frame: int) -> bool:
         """True from the burst frame on: no intact balloon is drawn."""
@@ -261,11 +328,8 @@ class FrameBuilder:
         burst = self.burst_by(balloon, frame)
         if burst is None:
             return None
-        if balloon.id not in self._pieces:
-            at_burst = self.intact_skin(balloon, burst.frame)
-            rupture = at_burst.vertices[burst.vertex]
-            self._pieces[balloon.id] = (at_burst, cut_pieces(at_burst, seed_for(balloon.id), rupture))
-        at_burst, pieces = self._pieces[balloon.id]
+        at_burst, pieces = self.cache.ref(self._stages["pieces"], self._intact(balloon, burst.frame), seed_for(balloon.id),
+                                          burst.vertex).value
         age = (frame - burst.frame + 1) / self.storyboard.output.fps
         return shreds_at(at_burst, pieces, age)
 
@@ -291,37 +355,32 @@ class FrameBuilder:
     def appearance(self, balloon: Balloon, skin: Surface, mesh: TriMesh) -> SkinAppearance:
         """Palette and per-corner textures of ``skin`` (thinning against the rest skin)."""
         params = thinning_of(balloon)
-        rest = self.rest_surface(balloon)
-        if balloon.id not in self._rest_areas:
-            self._rest_areas[balloon.id] = skin_areas(rest)
-        thickness = skin_thickness(rest, skin, params.strength, self._rest_areas[balloon.id],
-                                   self.rest_thickness(balloon))
+        rest = self._rest(balloon)
+        areas = self.cache.ref(self._stages["rest areas"], rest).value
+        thickness = skin_thickness(rest.value, skin, params.strength, areas, self.rest_thickness(balloon))
         where = self.placement(balloon)
         return skin_appearance(balloon.material, balloon.regions, mesh, thickness, params,
                                decal=balloon.decal, inked=None if where is None else where.faces)
 
-    def placement(self, balloon: Balloon) -> PrintPlacement | None:
-        """Where a ``facing`` decal lies on the rest skin (cached); None for a u x v box or no decal."""
+    def _placement(self, balloon: Balloon) -> Ref | None:
         decal = balloon.decal
         if decal is None or decal.facing is None:
             return None
-        if balloon.id not in self._placements:
-            from ..look.textures import print_aspect
+        camera = camera_at(self.storyboard, 1)
+        return self.cache.ref(self._stages["print placement"], self._rest(balloon), decal, camera.location,
+                              camera.look_at, _default_font_identity())
 
-            camera = camera_at(self.storyboard, 1)
-            self._placements[balloon.id] = place_print(self.rest_surface(balloon), decal.facing, decal.size,
-                                                       decal.rotate, print_aspect(decal), camera.location,
-                                                       camera.look_at)
-        return self._placements[balloon.id]
+    def placement(self, balloon: Balloon) -> PrintPlacement | None:
+        """Where a ``facing`` decal lies on the rest skin; None for a u x v box or no decal."""
+        ref = self._placement(balloon)
+        return None if ref is None else ref.value
 
     def rest_thickness(self, balloon: Balloon) -> np.ndarray | None:
         """A membrane's rest thickness over its ``physics.thickness`` per vertex, where a keyframe
-        makes it thicker or thinner (the look follows it, ``look.appearance``); else None (cached)."""
+        makes it thicker or thinner (the look follows it, ``look.appearance``); else None."""
         if balloon.physics is None or all(kf.thickness is None for kf in balloon.keyframes):
             return None
-        if balloon.id not in self._rest_thickness:
-            self._rest_thickness[balloon.id] = rest_thickness(balloon) / balloon.physics.thickness
-        return self._rest_thickness[balloon.id]
+        return self.cache.ref(self._stages["rest thickness"], graph.membrane_of(balloon)).value
 
     def balloon_view(self, balloon: Balloon, frame: int) -> BalloonView:
         skin = self.skin(balloon, frame)
@@ -340,12 +399,23 @@ class FrameBuilder:
     def assets(self) -> dict[str, bytes]:
         """Images the frames refer to (decals, background): {safe file name: PNG bytes}.
 
-        The same for every frame of the storyboard; deterministic; computed once.
-        """
-        if self._assets is None:
-            from ..look.textures import storyboard_assets
-            self._assets = storyboard_assets(self.storyboard, self.rest_surface, self.placement)
-        return self._assets
+        The same for every frame of the storyboard; deterministic."""
+        sb = self.storyboard
+        return self.cache.ref(self._stages["textures"], graph.textures_of(sb),
+                              tuple(self._rest(b) for b in sb.balloons),
+                              tuple(self._placement(b) for b in sb.balloons), _default_font_identity()).value
+
+
+def _default_font_identity() -> list | None:
+    """Which default CJK font a text without ``font`` is drawn in (path, size, time)."""
+    from ..storyboard.fonts import FontNotFound, default_font
+
+    try:
+        font = default_font()
+        st = Path(font).stat()
+    except (FontNotFound, OSError):
+        return None
+    return [str(font), st.st_size, st.st_mtime_ns]
 
 
 def _rotation_between(before: Surface, after: Surface, vertex: int, neighbours: int = 16) -> np.ndarray:

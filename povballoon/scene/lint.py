@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -58,15 +58,20 @@ def _warn(track: Track, key: str, message: str) -> Diagnostic:
 class Lint:
     """What the checks read: the storyboard, and a frame builder made only when a check needs
     the built balloons (``povballoon check`` stays quick: building imports the deformation
-    and emission stages, and a sweep imports scipy)."""
+    and emission stages, and a sweep imports scipy).  ``make`` makes it (a workspace's
+    builder, sharing its stage cache); default: a builder of its own."""
 
-    def __init__(self, storyboard: Storyboard, builder: FrameBuilder | None = None):
+    def __init__(self, storyboard: Storyboard, builder: FrameBuilder | None = None,
+                 make: Callable[[], FrameBuilder] | None = None):
         self.storyboard = storyboard
+        self._make = make
         if builder is not None:
             self.__dict__["builder"] = builder
 
     @functools.cached_property
     def builder(self) -> FrameBuilder:
+        if self._make is not None:
+            return self._make()
         from .build import FrameBuilder
 
         return FrameBuilder(self.storyboard)
@@ -155,7 +160,7 @@ def join_flow_timing(lint: Lint) -> list[Diagnostic]:
     for track in lint.storyboard.timeline:
         if not isinstance(track, JoinTrack):
             continue
-        flow = lint.builder.gas().flow(track)
+        flow = lint.builder.flow(track)
         if flow.sign == 0:
             a, b = track.balloons
             out.append(_warn(track, "frames", (
@@ -195,7 +200,6 @@ def after_join(lint: Lint) -> list[Diagnostic]:
     for track in board.timeline:
         if not isinstance(track, JoinTrack):
             continue
-        gas = lint.builder.gas()
         for balloon_id in track.balloons:
             balloon = board.balloon(balloon_id)
             if balloon.burst_stretch is not None:
@@ -210,7 +214,7 @@ def after_join(lint: Lint) -> list[Diagnostic]:
             following = min(later, key=lambda t: t.first, default=None)
             if not isinstance(following, InflateTrack):
                 continue
-            left = gas.volume(balloon_id, track.last)
+            left = lint.builder.gas_volume(balloon, track.last)
             start = following.volume[0]
             if abs(start - left) > JUMP_TOL * left:
                 out.append(_warn(following, "volume", (
@@ -331,11 +335,13 @@ CHECKS = (track_after_burst, press_misses, volume_kept_anyway, constant_tracks, 
           bailout_hides_reflection, unread_keyframe_keys, join_flow_timing, after_join, decal_out_of_sight)
 
 
-def lint(source: Storyboard | FrameBuilder) -> tuple[list[Diagnostic], FrameBuilder | None]:
+def lint(source: Storyboard | FrameBuilder,
+         make: Callable[[], FrameBuilder] | None = None) -> tuple[list[Diagnostic], FrameBuilder | None]:
     """Every warning of a storyboard (or a frame builder's), sorted by position in the file,
     and the frame builder the checks built balloons with (None when none needed one), so
-    the command that goes on to compile or render does not build them again."""
-    lint = Lint(source) if isinstance(source, Storyboard) else Lint(source.storyboard, source)
+    the command that goes on to compile or render does not build them again.  ``make``:
+    how to make a builder of the storyboard if a check needs one."""
+    lint = Lint(source, make=make) if isinstance(source, Storyboard) else Lint(source.storyboard, source)
     found = [d for check in CHECKS for d in check(lint)]
     found.sort(key=lambda d: (d.loc.file, d.loc.line, d.loc.col, d.path, d.message))
     return found, lint.__dict__.get("builder")
