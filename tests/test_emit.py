@@ -6,10 +6,17 @@ Golden files live in tests/golden/; regenerate them only with
 
 from __future__ import annotations
 
+import dataclasses
 import re
+import types
+import typing
 from pathlib import Path
 
+import jinja2
+import jinja2.meta
 import numpy as np
+import pytest
+from jinja2 import nodes
 from PIL import Image
 
 from appearance_scenes import balloon, compile_into, storyboard
@@ -19,6 +26,9 @@ from povballoon.scene import povtext
 from povballoon.scene.build import FrameBuilder
 from povballoon.look.textures import ASSET_NAME
 from povballoon.look.color import scene_color
+from povballoon.scene.emit import (BackdropView, BalloonView, CameraView, FingerView, FrameContext,
+                                   MaterialView, SceneContext, environment, render)
+from povballoon.scene.shreds import ShredsContext
 
 DECAL = {"text": "生日快樂", "color": [1, 0.85, 0.2], "u": [0.1, 0.4], "v": [0.35, 0.65]}
 CAPTION = {"text": {"content": "模擬氣球\n吹氣變形", "color": [0.1, 0.1, 0.1], "paper": [0.95, 0.93, 0.88]}}
@@ -218,3 +228,108 @@ def test_adc_bailout_is_half_the_smallest_reflection_within_bounds_gh14():
     explicit = dataclasses.replace(board, output=dataclasses.replace(board.output, adc_bailout=0.1))
     assert adc_bailout(explicit) == 0.1
     assert "adc_bailout 0.1\n" in scene_include(explicit)
+
+
+# --- typed template contexts ---------------------------------------------------------------
+
+#: the top-level templates and their contexts; the included ones and the typed names they read
+CONTEXTS = {"frame.pov.j2": FrameContext, "scene.inc.j2": SceneContext, "shreds.pov.j2": ShredsContext}
+INCLUDED = {"balloon.pov.j2": {"balloon": BalloonView}, "camera.pov.j2": {"camera": CameraView},
+            "backdrop.pov.j2": {"backdrop": BackdropView}, "finger.pov.j2": {"finger": FingerView},
+            "material.pov.j2": {}}
+MACRO_ARGUMENTS = {"m": MaterialView}                 # material.pov.j2's finish(m)
+
+
+def _strip_optional(t):
+    """X for ``X | None``; the item type for ``tuple[X, ...]``; else t."""
+    args = typing.get_args(t)
+    if typing.get_origin(t) in (typing.Union, types.UnionType):
+        rest = [a for a in args if a is not type(None)]
+        return rest[0] if len(rest) == 1 else None
+    return t
+
+
+def _item_type(t):
+    t = _strip_optional(t)
+    if typing.get_origin(t) is tuple and len(typing.get_args(t)) == 2 and typing.get_args(t)[1] is Ellipsis:
+        return typing.get_args(t)[0]
+    return None
+
+
+def _type_of(expr, scope):
+    """The dataclass type of a Jinja expression (a name, or attributes of one), or None (not typed)."""
+    if isinstance(expr, nodes.Name):
+        return scope.get(expr.name)
+    if isinstance(expr, nodes.Getattr):
+        owner = _strip_optional(_type_of(expr.node, scope))
+        if owner is None or not dataclasses.is_dataclass(owner):
+            return None
+        hints = typing.get_type_hints(owner)
+        assert expr.attr in hints, f"{owner.__name__} has no field {expr.attr!r}"
+        return hints[expr.attr]
+    return None
+
+
+def _check_template(name: str, scope: dict) -> None:
+    """Every attribute the template reads of a typed value is a field of its dataclass
+    (loop variables and ``set`` names take the type of what they iterate or are set to)."""
+    ast = environment().parse(environment().loader.get_source(environment(), name)[0])
+    scope = dict(scope)
+    for node in ast.find_all((nodes.For, nodes.Assign)):
+        if isinstance(node.target, nodes.Name):
+            t = _type_of(node.iter, scope) if isinstance(node, nodes.For) else _type_of(node.node, scope)
+            t = _item_type(t) if isinstance(node, nodes.For) else t
+            if t is not None:
+                scope[node.target.name] = t
+    for node in ast.find_all(nodes.Getattr):
+        try:
+            _type_of(node, scope)
+        except AssertionError as err:
+            raise AssertionError(f"{name}:{node.lineno}: {err}") from None
+
+
+def _names_read(name: str) -> set[str]:
+    """The names a template reads from its context (not those it sets itself)."""
+    ast = environment().parse(environment().loader.get_source(environment(), name)[0])
+    assigned = {n.target.name for n in ast.find_all(nodes.Assign) if isinstance(n.target, nodes.Name)}
+    return jinja2.meta.find_undeclared_variables(ast) - assigned
+
+
+def test_every_template_reads_exactly_its_typed_context():
+    for name, context in CONTEXTS.items():
+        assert _names_read(name) == {f.name for f in dataclasses.fields(context)}, name
+        _check_template(name, typing.get_type_hints(context))
+    for name, scope in INCLUDED.items():
+        assert _names_read(name) == set(scope), name
+        _check_template(name, {**scope, **MACRO_ARGUMENTS})
+    assert set(CONTEXTS) | set(INCLUDED) == set(environment().list_templates())
+
+
+def test_the_type_check_catches_a_misspelt_attribute(monkeypatch):
+    env = jinja2.Environment(loader=jinja2.DictLoader({"x.j2": "{{ finger.centre | vector }} {{ finger.radios }}"}))
+    monkeypatch.setattr("test_emit.environment", lambda: env)
+    with pytest.raises(AssertionError, match="FingerView has no field 'radios'"):
+        _check_template("x.j2", {"finger": FingerView})
+
+
+def test_a_missing_field_is_an_error_not_a_missing_finger():
+    """Before, frame.pov.j2 tested ``fingers is defined``: a misspelt keyword silently
+    dropped the fingers.  Now the context refuses it, and a template that reads a field
+    its context lacks fails (StrictUndefined)."""
+    with pytest.raises(TypeError, match="finger"):
+        FrameContext(frame=1, frames=1, balloons=(), camera=None, backdrop=None, shreds=(), finger=())
+
+    @dataclasses.dataclass(frozen=True)
+    class WithoutFingers:
+        TEMPLATE: typing.ClassVar[str] = "frame.pov.j2"
+        frame: int
+        frames: int
+        balloons: tuple
+        camera: None
+        backdrop: None
+        shreds: tuple
+
+    with pytest.raises(jinja2.UndefinedError, match="fingers"):
+        render(WithoutFingers(1, 1, (), None, None, ()))
+    text = render(FrameContext(1, 1, (), None, None, (), ()))
+    assert text.startswith("// povballoon frame 1 of 1\n")

@@ -28,7 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..geometry.splines import closed_section, resample_section
-from ..geometry.surface import Surface
+from ..geometry.surface import Surface, unit
 from ..geometry.sweep import axis_frame, spine_of, sweep
 from ..storyboard.model import Balloon, Keyframe
 
@@ -60,7 +60,7 @@ def outward_normals(points: np.ndarray) -> np.ndarray:
     x, y = points[:, 0], points[:, 1]
     ccw = np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y) > 0
     normal = np.column_stack([tangent[:, 1], -tangent[:, 0]]) * (1.0 if ccw else -1.0)
-    return normal / np.linalg.norm(normal, axis=1, keepdims=True)
+    return unit(normal)
 
 
 def section_of(keyframe: Keyframe) -> Section:

@@ -25,8 +25,8 @@ import functools
 import math
 import re
 import weakref
-from dataclasses import dataclass, replace
-from pathlib import Path
+from dataclasses import dataclass, fields, replace
+from typing import ClassVar
 
 import jinja2
 import numpy as np
@@ -81,6 +81,21 @@ def environment() -> jinja2.Environment:
     env.filters["identifier"] = _identifier
     env.filters["asset"] = _asset
     return env
+
+
+def render(context) -> str:
+    """The text of ``context``'s template (its class's ``TEMPLATE``), from exactly its fields.
+
+    Each top-level template has one frozen dataclass, its context
+    (:class:`FrameContext`, :class:`SceneContext`, :class:`ShredsContext`); the
+    templates it includes read the typed views among its fields.  A missing or
+    misspelt field is a TypeError when the context is made, and a template
+    reading a name the context lacks an UndefinedError (``StrictUndefined``);
+    ``tests/test_emit.py`` checks every name and attribute the templates read
+    against these dataclasses.
+    """
+    values = {f.name: getattr(context, f.name) for f in fields(context)}
+    return environment().get_template(type(context).TEMPLATE).render(values)
 
 
 # --- materials ----------------------------------------------------------------
@@ -334,14 +349,81 @@ def backdrop_view(camera, aspect: float, file: str = BACKGROUND_ASSET) -> Backdr
     return BackdropView(file, tuple(float(x) for x in np.round(rows, 6)))
 
 
-def _prop_view(prop) -> dict:
+@dataclass(frozen=True)
+class CameraView:
+    """The camera as POV-Ray's ``camera`` block reads it (templates/camera.pov.j2)."""
+
+    location: tuple[float, float, float]
+    look_at: tuple[float, float, float]
+    angle: float
+    aspect: float                      # width / height: POV-Ray's ``right``
+
+
+def camera_view(camera, aspect: float) -> CameraView:
+    """The still camera or a moving camera's state at one frame, with the image's aspect."""
+    return CameraView(camera.location, camera.look_at, camera.angle, aspect)
+
+
+@dataclass(frozen=True)
+class LightView:
+    location: tuple[float, float, float]
+    color: tuple[float, ...]           # linear rgb times the intensity
+    fade_distance: float | None
+    fade_power: float
+
+
+@dataclass(frozen=True)
+class BackgroundView:
+    color: tuple[float, ...] | None    # POV-Ray's background colour (also what reflections see)
+    backdrop: BackdropView | None      # the image rectangle, when still and not a plain colour
+
+
+@dataclass(frozen=True)
+class FloorView:
+    height: float
+    material: MaterialView
+
+
+@dataclass(frozen=True)
+class PropView:
+    """A prop as numbers for scene.inc.j2: the fields of its ``kind``, the others None."""
+
+    kind: str                          # sphere | box | cylinder | plane
+    material: MaterialView
+    center: tuple[float, float, float] | None = None
+    radius: float | None = None
+    corner1: tuple[float, float, float] | None = None
+    corner2: tuple[float, float, float] | None = None
+    base: tuple[float, float, float] | None = None
+    cap: tuple[float, float, float] | None = None
+    normal: tuple[float, float, float] | None = None
+    distance: float | None = None
+
+
+#: the shape fields of each kind of prop
+PROP_FIELDS = {"sphere": ("center", "radius"), "box": ("corner1", "corner2"),
+               "cylinder": ("base", "cap", "radius"), "plane": ("normal", "distance")}
+
+
+def _prop_view(prop) -> PropView:
     """A prop (sphere, box, cylinder, plane) as numbers for scene.inc.j2."""
-    shape = prop.shape
-    view = {"kind": prop.kind, "material": material_view(prop.material, skin=False)}
-    fields = {"sphere": ("center", "radius"), "box": ("corner1", "corner2"),
-              "cylinder": ("base", "cap", "radius"), "plane": ("normal", "distance")}[prop.kind]
-    view.update({name: getattr(shape, name) for name in fields})
-    return view
+    return PropView(prop.kind, material_view(prop.material, skin=False),
+                    **{name: getattr(prop.shape, name) for name in PROP_FIELDS[prop.kind]})
+
+
+@dataclass(frozen=True)
+class SceneContext:
+    """What templates/scene.inc.j2 reads: everything the frames of one storyboard share."""
+
+    TEMPLATE: ClassVar[str] = "scene.inc.j2"
+    ambient: tuple[float, float, float]
+    max_trace_level: int
+    adc_bailout: float
+    camera: CameraView | None          # None: the camera moves, each frame has its own
+    lights: tuple[LightView, ...]
+    background: BackgroundView
+    floor: FloorView | None
+    props: tuple[PropView, ...]
 
 
 #: POV-Ray's own adc_bailout (a ray that would add less than one 8-bit level is not traced)
@@ -384,15 +466,15 @@ def scene_include(storyboard: Storyboard) -> str:
     """Text of ``scene.inc``: global settings, camera, lights, background, floor, props."""
     out = storyboard.output
     aspect = out.width / out.height
-    lights = [
-        {
-            "location": light.location,
-            "color": tuple(c * light.intensity for c in scene_color(light.color)),
-            "fade_distance": light.fade_distance,
-            "fade_power": 2.0 if light.fade_power is None else light.fade_power,
-        }
+    lights = tuple(
+        LightView(
+            location=light.location,
+            color=tuple(c * light.intensity for c in scene_color(light.color)),
+            fade_distance=light.fade_distance,
+            fade_power=2.0 if light.fade_power is None else light.fade_power,
+        )
         for light in storyboard.lights
-    ]
+    )
     background = storyboard.background
     still = storyboard.camera.keys is None     # a moving camera is in each frame, with the backdrop
     if background.color is not None:
@@ -407,19 +489,18 @@ def scene_include(storyboard: Storyboard) -> str:
         backdrop = backdrop_view(storyboard.camera, aspect) if still else None
         color = scene_color(mean_color(image))
     scene = storyboard.scene
-    floor = None if scene.floor is None else {
-        "height": scene.floor.height, "material": material_view(scene.floor.material, skin=False)}
-    return environment().get_template("scene.inc.j2").render(
+    floor = None if scene.floor is None else FloorView(
+        scene.floor.height, material_view(scene.floor.material, skin=False))
+    return render(SceneContext(
         ambient=(scene.ambient,) * 3,
         max_trace_level=16,
         adc_bailout=adc_bailout(storyboard),
-        camera=storyboard.camera if still else None,
-        aspect=aspect,
+        camera=camera_view(storyboard.camera, aspect) if still else None,
         lights=lights,
-        background={"color": color, "backdrop": backdrop},
+        background=BackgroundView(color, backdrop),
         floor=floor,
-        props=[_prop_view(p) for p in scene.props],
-    )
+        props=tuple(_prop_view(p) for p in scene.props),
+    ))
 
 
 #: the finger of a squash, as it looks: matte skin (sRGB)
@@ -441,18 +522,31 @@ def finger_view(balloon_id: str, centre, radius: float) -> FingerView:
                       scene_color(FINGER_COLOR))
 
 
-def frame_text(storyboard: Storyboard, frame: int, balloons: list[BalloonView], **extra) -> str:
-    """Text of ``frame_NNNN.pov``.  ``extra`` reaches the template as is
-    (e.g. the deformation stage's burst shreds)."""
+@dataclass(frozen=True)
+class FrameContext:
+    """What templates/frame.pov.j2 reads: one frame's scene below the shared scene.inc."""
+
+    TEMPLATE: ClassVar[str] = "frame.pov.j2"
+    frame: int
+    frames: int
+    balloons: tuple[BalloonView, ...]
+    camera: CameraView | None          # the frame's own camera when it moves (else in scene.inc)
+    backdrop: BackdropView | None      # and the background image facing it
+    shreds: tuple                      # ShredsView of the balloons burst by this frame
+    fingers: tuple[FingerView, ...]
+
+
+def frame_text(storyboard: Storyboard, frame: int, balloons, *, shreds=(), fingers=()) -> str:
+    """Text of ``frame_NNNN.pov``: the balloons' views, the burst balloons' shreds
+    (:class:`~povballoon.scene.shreds.ShredsView`), the fingers shown."""
     camera = backdrop = None
     if storyboard.camera.keys is not None:       # the camera moves: this frame's camera (and backdrop)
         from ..storyboard.timeline import camera_at
         out = storyboard.output
-        camera = camera_at(storyboard, frame)
+        state = camera_at(storyboard, frame)
+        camera = camera_view(state, out.width / out.height)
         if storyboard.background.color is None:
-            backdrop = backdrop_view(camera, out.width / out.height)
-        extra = {**extra, "aspect": out.width / out.height}
-    return environment().get_template("frame.pov.j2").render(
-        frame=frame, frames=storyboard.output.frames, balloons=balloons, camera=camera,
-        backdrop=backdrop, **extra,
-    )
+            backdrop = backdrop_view(state, out.width / out.height)
+    return render(FrameContext(frame=frame, frames=storyboard.output.frames, balloons=tuple(balloons),
+                               camera=camera, backdrop=backdrop, shreds=tuple(shreds),
+                               fingers=tuple(fingers)))

@@ -10,6 +10,7 @@ and transmit rise toward clear), on top of shrinking away.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from . import povtext
 from ..deform.burst import GONE_AFTER, Shreds
@@ -59,8 +60,16 @@ def shreds_view(balloon_id: str, shreds: Shreds, material: Material) -> ShredsVi
     )
 
 
+@dataclass(frozen=True)
+class ShredsContext:
+    """What templates/shreds.pov.j2 reads on its own (frame.pov.j2 includes it per shred)."""
+
+    TEMPLATE: ClassVar[str] = "shreds.pov.j2"
+    shred: ShredsView
+
+
 def shreds_text(view: ShredsView) -> str:
     """The shreds' mesh2 on its own (the frame template includes the same template)."""
-    from .emit import environment
+    from .emit import render
 
-    return environment().get_template("shreds.pov.j2").render(shred=view)
+    return render(ShredsContext(view))
