@@ -48,7 +48,7 @@ import numpy as np
 
 from .spine import Spine, first_normal
 from .splines import hermite_eval, open_profile_slopes, periodic_pchip, resample_section
-from .surface import Surface
+from .surface import Surface, unit
 
 __all__ = [
     "NECK_CAP_RINGS",
@@ -218,8 +218,7 @@ def _centroid(ring: np.ndarray) -> np.ndarray:
 def _radial(ring: np.ndarray) -> np.ndarray:
     """Unit directions (A, 3) from the ring's (A, 2) centroid to its points,
     perpendicular to the axis: the directions in which the columns leave a pole."""
-    radial = ring - _centroid(ring)
-    radial /= np.linalg.norm(radial, axis=1, keepdims=True)
+    radial = unit(ring - _centroid(ring))
     return np.column_stack([radial, np.zeros(len(ring))])
 
 
@@ -356,8 +355,7 @@ def sweep(balloon: SweepBalloon) -> Surface:
 
     # 3. caps from the end sections to the poles (thesis: none; see _pole_caps)
     def cap(k: int, sign: float) -> np.ndarray:
-        tangent = sign * slopes[k]
-        tangent = tangent / np.linalg.norm(tangent, axis=1, keepdims=True)
+        tangent = unit(sign * slopes[k])
         return _pole_caps(body[k], tangent, Q[0 if sign < 0 else -1, 0], _radial(body[k][:, :2]))
     base_cap = cap(0, -1.0) if base_pole else None
     top_cap = cap(-1, 1.0) if top_pole else None
