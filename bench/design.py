@@ -21,6 +21,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from povballoon.design.command import run                                   # noqa: E402
+from povballoon.errors import PovballoonError                               # noqa: E402
 from design_targets import target_text                                     # noqa: E402
 
 TARGET_MINUTES = 10.0
@@ -34,35 +35,30 @@ def busy_seconds() -> float:
 
 def main(names: list[str]) -> int:
     names = names or ["egg", "pear", "peanut", "heart", "heart_target"]
-    print("inverse design at the default resolution (96 x 72), --ratio 2")
+    print("inverse design at the default resolution (96 x 72; specs/heart_target.yaml at its own), --ratio 2")
     print(f"{'target':<14}{'minutes':>9}{'CPU-min':>9}{'others':>9}{'iterations':>12}{'RMS %':>8}{'max %':>8}  verdict")
     with tempfile.TemporaryDirectory() as folder:
         for name in names:
             if name == "heart_target":
-                spec, balloon, ratio = ROOT / "specs" / "heart_target.yaml", "heart", None
+                spec, balloon = ROOT / "specs" / "heart_target.yaml", "heart"
             else:
                 spec = Path(folder) / f"{name}.yaml"
                 spec.write_text(target_text(name, around=96, along=72), encoding="utf-8")
-                balloon, ratio = name, 2.0
-            if ratio is None:
-                from povballoon.storyboard import load
-                ratio = _ratio_of(load(ROOT / "specs" / "heart_designed.yaml"), balloon)
+                balloon = name
             lines: list[str] = []
             start, busy0, cpu0 = time.monotonic(), busy_seconds(), time.process_time()
-            match = run(str(spec), balloon, ratio, Path(folder) / f"{name}_designed.yaml", report=lines.append)
+            try:
+                match = run(str(spec), balloon, 2.0, Path(folder) / f"{name}_designed.yaml", report=lines.append)
+                result = f"{100 * match.rms:>8.2f}{100 * match.max:>8.2f}"
+            except PovballoonError as err:
+                result = f"{'-':>8}{'-':>8}  refused: {str(err).split(': ', 2)[-1][:90]}"
             wall, cpu = time.monotonic() - start, time.process_time() - cpu0
             others = max(busy_seconds() - busy0 - cpu, 0.0)
             iterations = sum(1 for line in lines if ": iteration " in line)
             minutes = wall / 60.0
-            print(f"{name:<14}{minutes:>9.2f}{cpu / 60:>9.2f}{others / 60:>9.2f}{iterations:>12d}"
-                  f"{100 * match.rms:>8.2f}{100 * match.max:>8.2f}  "
+            print(f"{name:<14}{minutes:>9.2f}{cpu / 60:>9.2f}{others / 60:>9.2f}{iterations:>12d}{result}  "
                   f"{'ok' if minutes <= TARGET_MINUTES else 'SLOW'} (target <= {TARGET_MINUTES:g} min)", flush=True)
     return 0
-
-
-def _ratio_of(storyboard, balloon: str) -> float:
-    track = next(t for t in storyboard.timeline if t.acts_on(balloon) and t.action == "inflate")
-    return float(track.volume[1])
 
 
 if __name__ == "__main__":

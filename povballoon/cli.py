@@ -219,8 +219,10 @@ def cmd_design(args) -> int:
     if not args.ratio > 1.0:
         raise UsageError(f"--ratio: must be > 1 (got {args.ratio:g}; the balloon is blown up from its rest "
                          "shape to this many times its rest volume)")
+    if args.max_iterations < 1:
+        raise UsageError(f"--max-iterations: must be >= 1 (got {args.max_iterations})")
     output = output_file(args.output, example="designed.yaml")
-    match = run(args.spec, args.balloon, args.ratio, output)
+    match = run(args.spec, args.balloon, args.ratio, output, args.max_iterations)
     print(f"wrote {args.output} (its last frame is within RMS {100 * match.rms:.2f}%, "
           f"max {100 * match.max:.2f}% of the target's size)")
     return 0
@@ -321,6 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ratio", required=True, type=float, metavar="R",
                    help="inflated volume over rest volume at the last frame (> 1)")
     p.add_argument("-o", "--output", required=True, metavar="DESIGNED.yaml")
+    p.add_argument("--max-iterations", type=int, default=80, metavar="N",
+                   help="give up after N outer iterations in all (default 80)")
     p.set_defaults(func=cmd_design)
 
     p = sub.add_parser("schema", help="print the storyboard's JSON Schema")

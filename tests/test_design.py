@@ -7,6 +7,8 @@ differences of full equilibrium solves.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -302,3 +304,34 @@ def test_designed_text_keeps_everything_but_the_balloon(tmp_path):
     np.testing.assert_array_equal(designed.balloons[1].keyframes[0].points, board.balloons[1].keyframes[0].points)
     assert designed.balloons[0].material == board.balloons[0].material
     assert [(t.balloon, t.action) for t in designed.timeline] == [("b", "puff"), ("b", "twist"), ("a", "inflate")]
+
+
+def test_a_target_with_flat_faces_is_refused_where_it_misses(tmp_path, capsys):
+    """A box with a square section: a membrane under pressure cannot hold a flat face; the
+    command exits 2 with a message located at a keyframe, and writes nothing."""
+    square = "[[0.5, -0.5], [0.5, 0], [0.5, 0.5], [0, 0.5], [-0.5, 0.5], [-0.5, 0], [-0.5, -0.5], [0, -0.5]]"
+    text = "\n".join([
+        "version: 1",
+        "output: {width: 64, height: 48, frames: 6}",
+        "balloons:",
+        "  - id: box",
+        "    resolution: {around: 16, along: 14}",
+        "    physics: {model: neo-hookean, shear_modulus: 1.0, thickness: 0.01}",
+        "    keyframes:",
+        "      - {at: 0, points: [[0.075, 0], [0, 0.075], [-0.075, 0], [0, -0.075]], thickness: 0.04}",
+        "      - {at: 0.05, points: [[0.045, 0], [0, 0.045], [-0.045, 0], [0, -0.045]], thickness: 0.04}",
+        "      - {at: 0.2, points: [[0.3, 0], [0, 0.3], [-0.3, 0], [0, -0.3]]}",
+        f"      - {{at: 0.4, points: {square}}}",
+        f"      - {{at: 1.2, points: {square}}}",
+        "      - {at: 1.4, points: [[0.3, 0], [0, 0.3], [-0.3, 0], [0, -0.3]]}",
+        "      - {at: 1.5, pole: true}",
+    ]) + "\n"
+    spec = tmp_path / "box.yaml"
+    spec.write_text(text)
+    out = tmp_path / "box_designed.yaml"
+    assert _cli("design", str(spec), "--balloon", "box", "--ratio", "2", "-o", str(out), "--max-iterations", "4") == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert re.match(rf"{re.escape(str(spec))}:\d+:9: balloons\[0\]\.keyframes\[\d\]: cannot be reached at --ratio 2: "
+                    r"the closest design found inflates to within RMS \d+\.\d\d% and at most \d+\.\d\d% of the "
+                    r"target's size \(expected at most 1% and 3%\); it misses most near this keyframe", err), err
+    assert not out.exists()

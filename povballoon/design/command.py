@@ -28,7 +28,7 @@ from ..storyboard import load
 from ..storyboard.load import loads
 from ..storyboard.model import Balloon, Storyboard
 from .inverse import Design, design
-from .optimise import Progress
+from .optimise import MAX_ITERATIONS, Progress
 from .shape import section_coordinates
 from .target import MeshSurface
 from .write import designed_text
@@ -84,7 +84,20 @@ def _nearest_keyframe(target: Balloon, vertex: int) -> int:
     return int(np.argmin(np.abs(ats - s)))
 
 
-def run(target_path: str, balloon_id: str, ratio: float, output: Path,
+def _unreachable(target: Balloon, ratio: float, match: Match) -> StoryboardError:
+    """The located refusal: at the target keyframe nearest the largest miss, how close it came."""
+    kf = target.keyframes[_nearest_keyframe(target, match.worst_vertex)]
+    where = ", ".join(f"{c:.3g}" for c in match.worst)
+    return StoryboardError([Diagnostic(
+        kf.loc, kf.path,
+        f"cannot be reached at --ratio {ratio:g}: the closest design found inflates to within RMS "
+        f"{100 * match.rms:.2f}% and at most {100 * match.max:.2f}% of the target's size (expected at most "
+        f"{100 * ACCEPT_RMS:g}% and {100 * ACCEPT_MAX:g}%); it misses most near this keyframe, at ({where}): "
+        "a membrane under pressure cannot hold a flat face or a sharp corner, nor a waist deeper than "
+        "its rubber can pull in; round the shape there or try another --ratio")])
+
+
+def run(target_path: str, balloon_id: str, ratio: float, output: Path, max_iterations: int = MAX_ITERATIONS,
         report: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True)) -> Match:
     """Design ``balloon_id`` of ``target_path`` for ``ratio`` and write ``output``; the
     progress lines go to ``report``.  Raises StoryboardError (located) when the target
@@ -103,12 +116,16 @@ def run(target_path: str, balloon_id: str, ratio: float, output: Path,
                                  "shear_modulus: ..., thickness: ...})")
     progress = Progress(report)
     try:
-        result: Design = design(target, ratio, progress)
+        result: Design = design(target, ratio, progress, budget=max_iterations)
     except SolveError as err:
         raise StoryboardError.at(target.loc, target.path, f"balloon '{balloon_id}' could not be designed: its "
                                  f"membrane would not blow up to --ratio {ratio:g} ({err}); a dent or a fold "
                                  "in the drawn shape, or a ratio past what the rubber holds, are the usual "
                                  "causes") from None
+    surface = result.target
+    found = compare(result.fit.state.x, result.fit.physics.membrane.faces, surface)
+    if found.rms > ACCEPT_RMS or found.max > ACCEPT_MAX:     # hopeless: no need to check it as a render
+        raise _unreachable(target, ratio, found)
     text = Path(target_path).read_text(encoding="utf-8-sig")
     command = " ".join(shlex.quote(str(a)) for a in (target_path, "--balloon", balloon_id, "--ratio",
                                                       f"{ratio:g}", "-o", output))
@@ -124,20 +141,10 @@ def run(target_path: str, balloon_id: str, ratio: float, output: Path,
     except SolveError as err:
         raise StoryboardError.at(target.loc, target.path, f"the designed balloon's inflation failed ({err}); "
                                  "try a smaller --ratio") from None
-    surface = result.target
     match = compare(x, faces, surface)
     progress(f"design: last frame RMS {100 * match.rms:.2f}%, max {100 * match.max:.2f}% of the target's size")
     if match.rms > ACCEPT_RMS or match.max > ACCEPT_MAX:
-        k = _nearest_keyframe(target, match.worst_vertex)
-        kf = target.keyframes[k]
-        where = ", ".join(f"{c:.3g}" for c in match.worst)
-        raise StoryboardError([Diagnostic(
-            kf.loc, kf.path,
-            f"cannot be reached at --ratio {ratio:g}: the closest design found inflates to within RMS "
-            f"{100 * match.rms:.2f}% and at most {100 * match.max:.2f}% of the target's size (expected at most "
-            f"{100 * ACCEPT_RMS:g}% and {100 * ACCEPT_MAX:g}%); it misses most near this keyframe, at ({where}): "
-            "a membrane under pressure cannot hold a flat face or a sharp corner, nor a waist deeper than "
-            "its rubber can pull in; round the shape there or try another --ratio")])
+        raise _unreachable(target, ratio, match)
     header[-1] = (f"comes out as {Path(target_path).name} draws it (RMS {100 * match.rms:.2f}%, "
                   f"max {100 * match.max:.2f}% of its size).")
     draft = designed_text(text, storyboard, index, result.balloon.keyframes, ratio, header)

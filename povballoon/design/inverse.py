@@ -20,7 +20,7 @@ from ..errors import SolveError
 from ..geometry.surface import grid_faces
 from ..geometry.sweep import sweep
 from ..storyboard.model import Balloon, Resolution
-from .optimise import Designer, Fit, Progress
+from .optimise import MAX_ITERATIONS, Designer, Fit, Progress
 from .shape import RestShape, inserted, neck_keyframes, scaled_copy
 from .target import MeshSurface
 
@@ -60,9 +60,9 @@ def target_surface(balloon: Balloon) -> MeshSurface:
 
 def design(target: Balloon, ratio: float, progress: Progress | None = None,
            goal: tuple[float, float] = (GOAL_RMS, GOAL_MAX), rounds: int = MAX_ROUNDS,
-           iterations: int = ROUND_ITERATIONS) -> Design:
+           iterations: int = ROUND_ITERATIONS, budget: int = MAX_ITERATIONS) -> Design:
     """The rest keyframes of ``target`` (a physics balloon drawn inflated) that inflate
-    into it at ``ratio`` times their rest volume.
+    into it at ``ratio`` times their rest volume, in at most ``budget`` outer iterations.
 
     A target finer than COARSE is designed on a coarse copy of its mesh first (the
     keyframes do not depend on the mesh; a coarse membrane solves many times faster),
@@ -76,13 +76,13 @@ def design(target: Balloon, ratio: float, progress: Progress | None = None,
         rough = replace(target, resolution=coarse)
         progress(f"design: on a {coarse.around} x {coarse.along} mesh first")
         first = _rounds(RestShape(rough, sections, neck), target_surface(rough), ratio, progress, goal, rounds,
-                        iterations)
+                        iterations, budget=budget)
         sections = first.shape.rebased(first.fit.theta).sections
         iterations_done = first.iterations
         progress(f"design: at the balloon's own {target.resolution.around} x {target.resolution.along} mesh")
         rounds = POLISH_ROUNDS
     out = _rounds(RestShape(target, sections, neck), target_surface(target), ratio, progress, goal, rounds,
-                  iterations, iterations_done)
+                  iterations, iterations_done, budget)
     return out
 
 
@@ -94,14 +94,15 @@ def coarse_resolution(resolution: Resolution) -> Resolution | None:
 
 
 def _rounds(shape: RestShape, surface: MeshSurface, ratio: float, progress: Progress, goal, rounds: int,
-            iterations: int, done: int = 0) -> Design:
+            iterations: int, done: int = 0, budget: int = MAX_ITERATIONS) -> Design:
     target, neck = shape.balloon, shape.neck
     designer = Designer(shape, surface, ratio, progress)
-    designer.iterations = done
+    designer.iterations, designer.budget = done, budget
     fit = designer.evaluate(np.zeros(shape.n_params))
     for round_ in range(rounds):
         fit = designer.run(fit, iterations, goal[0])
-        if fit.rms <= goal[0] and fit.max_distance() <= goal[1] * surface.diagonal or round_ == rounds - 1:
+        if (fit.rms <= goal[0] and fit.max_distance() <= goal[1] * surface.diagonal or round_ == rounds - 1
+                or designer.iterations >= budget):
             break
         shares = designer.interval_errors(fit)
         sections = designer.shape.current(fit.theta)

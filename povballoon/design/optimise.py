@@ -52,6 +52,8 @@ TRIAL_FORCE_TOL = 1e-5
 #: weight of the regulariser: a second difference of the offsets of D costs as much as an
 #: RMS misfit of D times sqrt(REGULARISER)
 REGULARISER = 1e-4
+#: outer iterations of a whole design, unless told otherwise (``--max-iterations``)
+MAX_ITERATIONS = 80
 #: fixed-point iterations (:meth:`Designer.settle`) before Levenberg-Marquardt, at most
 SETTLE_ITERATIONS = 8
 #: a round ends when two iterations in a row shrink the objective by less than this share
@@ -116,6 +118,7 @@ class Designer:
         self._narrowest = min((size(s) for s in shape.sections[:shape.neck] if not s.pole), default=0.0)
         self._first_area: np.ndarray | None = None
         self.iterations = 0
+        self.budget = MAX_ITERATIONS          # outer iterations in all, across rounds
 
     def reset(self) -> None:
         """Forget the rest shape's first triangles (after keyframes were added)."""
@@ -238,6 +241,8 @@ class Designer:
         # the same weights as the objective's: sqrt(w_i) per vertex, the regulariser's rows
         root = np.repeat(np.sqrt(fit.weights[0]), 3)[:, None]
         for _ in range(max_iterations):
+            if self.iterations >= self.budget:
+                break
             stretch = np.sqrt(np.maximum(MeshSurface(fit.state.x, faces).vertex_area, 1e-300)
                               / np.maximum(MeshSurface(fit.rest, faces).vertex_area, 1e-300))
             miss = (fit.forward.points - fit.state.x) / stretch[:, None]
@@ -282,7 +287,7 @@ class Designer:
         weight = np.sqrt(REGULARISER) / self.target.diagonal
         sweep_j, age, slow = None, SWEEP_REFRESH, 0
         for _ in range(max_iterations):
-            if fit.rms <= goal:
+            if fit.rms <= goal or self.iterations >= self.budget:
                 break
             if age >= SWEEP_REFRESH:
                 sweep_j, age = self.shape.jacobian(fit.theta, self.step), 0
