@@ -111,8 +111,20 @@ def _open(args, workspace=None):
     return workspace
 
 
+def _say_bursts(ws) -> None:
+    """Print on stderr at which frame each balloon of the workspace bursts (``lint.burst_notes``;
+    nothing is built when none can burst)."""
+    from .scene.lint import burst_notes, can_burst
+
+    if can_burst(ws.storyboard):
+        for note in burst_notes(ws.builder):
+            print(note, file=sys.stderr)
+
+
 def cmd_check(args) -> int:
-    sb = _open(args).storyboard
+    ws = _open(args)
+    _say_bursts(ws)
+    sb = ws.storyboard
     n = len(sb.balloons)
     print(f"{args.spec}: ok ({n} balloon{'s' if n != 1 else ''}, {sb.output.frames} frames)")
     return 0
@@ -141,6 +153,8 @@ def cmd_render(args) -> int:
     ws = Workspace(output_dir(args.output))      # --watch: one workspace, its cache kept across saves
 
     def render_once(_warnings=None) -> None:
+        if not args.quiet:
+            _say_bursts(ws)
         frames = parse_frames(args.frames, ws.storyboard.output.frames)
         with Progress(len(frames), mode="quiet" if args.quiet else "auto") as progress:
             report = ws.render(frames, jobs=args.jobs, quality=args.quality, force=args.force, progress=progress,

@@ -20,8 +20,7 @@ R, M = 1.0, 2.0
 SPHERE = uv_sphere(R, rings=40, around=64, moduli=M)
 
 
-def storyboard(extra_balloon: str = "", tracks: str = "", frames: int = 48, fps: int = 24):
-    text = f"""
+STORYBOARD_TEXT = """
 version: 1
 output: {{width: 32, height: 24, frames: {frames}, fps: {fps}, antialias: null}}
 camera: {{location: [0, 0, -6], look_at: [0, 0, 0], angle: 40}}
@@ -34,12 +33,15 @@ balloons:
       - {{at: 0.0, points: [[0.1, 0], [0, 0.1], [-0.1, 0], [0, -0.1]], moduli: 10}}
       - {{at: 1.0, points: [[0.9, 0], [0, 0.9], [-0.9, 0], [0, -0.9]], moduli: 2}}
       - {{at: 2.0, pole: true, moduli: 2}}
-{extra_balloon}
+{extra}
 timeline:
   - {{balloon: ball, action: puff, frames: [1, 41], pressure: [0, 1], law: linear}}
 {tracks}
 """
-    return loads(text)
+
+
+def storyboard(extra_balloon: str = "", tracks: str = "", frames: int = 48, fps: int = 24):
+    return loads(STORYBOARD_TEXT.format(extra=extra_balloon, tracks=tracks, frames=frames, fps=fps))
 
 
 def SphereBuilder(board) -> FrameBuilder:
@@ -209,3 +211,29 @@ def test_report_shows_the_balloon_burst_from_its_burst_frame_gh22(capsys):
     table = np.genfromtxt(io.StringIO(text), delimiter=",", names=True)
     assert np.isnan(table["pressure"][29:]).all() and np.isfinite(table["pressure"][:29]).all()
     assert table["pressure"][28] == pytest.approx(28 / 40)          # P at frame 29, intact
+
+
+def test_check_and_render_say_at_which_frame_a_balloon_bursts_gh22(tmp_path, capsys):
+    """As info on stderr, located at what makes it burst; exit 0, --strict too (nothing is wrong)."""
+    from povballoon.render.povray import povray_path
+
+    path = tmp_path / "pop.yaml"
+    path.write_text(STORYBOARD_TEXT.format(extra="    burst_stretch: 1.2", frames=48, fps=24,
+                                           tracks="  - {balloon: ball, action: burst, frame: 40}"))
+    assert main(["check", "--strict", str(path)]) == 0
+    out = capsys.readouterr()
+    found = FrameBuilder(storyboard("    burst_stretch: 1.2")).burst(storyboard("    burst_stretch: 1.2").balloons[0])
+    assert found.cause == "stretch" and found.frame < 40
+    assert out.err.splitlines() == [f"{path}:14:20: balloons[0].burst_stretch: info: balloon 'ball' bursts at "
+                                    f"frame {found.frame}, where its skin is stretched {found.stretch:.3g} times "
+                                    "(over its burst_stretch 1.2)"]
+    path.write_text(STORYBOARD_TEXT.format(extra="", frames=48, fps=24,
+                                           tracks="  - {balloon: ball, action: burst, frame: 3}"))
+    assert main(["check", str(path)]) == 0
+    assert capsys.readouterr().err.splitlines() == [
+        f"{path}:17:43: timeline[1].frame: info: balloon 'ball' bursts at frame 3 (its burst track)"]
+    if povray_path() is not None:
+        assert main(["render", str(path), "-o", str(tmp_path / "out"), "--frames", "1"]) == 0
+        assert "info: balloon 'ball' bursts at frame 3" in capsys.readouterr().err
+        assert main(["render", str(path), "-o", str(tmp_path / "out"), "--frames", "1", "--quiet"]) == 0
+        assert capsys.readouterr().err == ""

@@ -97,7 +97,8 @@ def test_each_warning_is_one_located_line_and_check_still_passes(tmp_path, case)
     path = spec(tmp_path, timeline)
     result = povballoon("check", path.name, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
-    assert result.stderr.splitlines() == [expected]
+    # (besides the warning, check says where a balloon bursts: an info line)
+    assert [line for line in result.stderr.splitlines() if ": info: " not in line] == [expected]
     assert "ok" in result.stdout
 
 

@@ -208,3 +208,16 @@ def test_show_false_presses_with_an_invisible_finger():
     builder = FrameBuilder(hidden)
     assert _finger_spheres(builder.frame_pov(36)) == []
     assert mean_dihedral(builder.skin(hidden.balloons[0], 36)) > mean_dihedral(builder.skin(hidden.balloons[0], 12))
+
+
+def test_the_finger_goes_when_its_balloon_bursts_gh22():
+    """From the burst frame on there is no skin to press: no finger is drawn (before, it
+    stayed in the air over the shreds)."""
+    text = (SPECS / "squash.yaml").read_text(encoding="utf-8")
+    frames = load(SPECS / "squash.yaml").output.frames
+    board = loads(text.rstrip("\n") + "\n  - {balloon: " + load(SPECS / "squash.yaml").balloons[0].id
+                  + ", action: burst, frame: 30}\n")
+    builder = FrameBuilder(board)
+    assert len(_finger_spheres(builder.frame_pov(29))) == 2
+    assert all(_finger_spheres(builder.frame_pov(f)) == [] for f in (30, 31, frames))
+    assert builder.fingers(30) == []

@@ -239,14 +239,14 @@ class FrameBuilder:
 
     def fingers(self, frame: int) -> list[tuple[str, Dent]]:
         """The fingers to draw at ``frame``, as (balloon id, dent): shown from their
-        squash track's first frame on (before it the finger has not arrived).  A finger
-        pressing a twisted membrane turns with the skin it presses."""
+        squash track's first frame on (before it the finger has not arrived) until the
+        balloon bursts.  A finger pressing a twisted membrane turns with the skin it presses."""
         out = []
         for balloon in self.storyboard.balloons:
             state = self.state(balloon, frame)
             sq = state.squeeze
-            if sq is None or not sq.indenter.show or frame < sq.track.first:
-                continue
+            if sq is None or not sq.indenter.show or frame < sq.track.first or self.is_burst(balloon, frame):
+                continue                    # (a burst balloon has no skin to press: the finger goes)
             dent_list = self.dents_at(balloon, frame)
             if self._presses_membrane(balloon, state) and state.twist != 0.0:
                 dent_list = self._turned_dents(balloon, frame, dent_list)

@@ -335,6 +335,35 @@ CHECKS = (track_after_burst, press_misses, volume_kept_anyway, constant_tracks, 
           bailout_hides_reflection, unread_keyframe_keys, join_flow_timing, after_join, decal_out_of_sight)
 
 
+INFO = "info: "
+
+
+def can_burst(storyboard: Storyboard) -> bool:
+    """Some balloon has a burst track or a ``burst_stretch`` (read from the storyboard alone:
+    ``check`` of one that cannot burst builds nothing)."""
+    return any(b.burst_stretch is not None or any(isinstance(t, BurstTrack) for t in storyboard.tracks_for(b.id))
+               for b in storyboard.balloons)
+
+
+def burst_notes(builder: FrameBuilder) -> list[Diagnostic]:
+    """Where each balloon that bursts does so: ``FILE:LINE:COL: key.path: info: balloon 'red'
+    bursts at frame 37, …``, at its burst track's ``frame`` or its ``burst_stretch``.  Not
+    warnings (nothing is wrong, ``--strict`` lets them be); ``check`` and ``render`` print
+    them on stderr.  Finding a stretch burst scans the frames (a membrane's are solved)."""
+    out = []
+    for balloon in builder.storyboard.balloons:
+        burst = builder.burst(balloon)
+        if burst is None:
+            continue
+        if burst.cause == "track":
+            track = next(t for t in builder.storyboard.tracks_for(balloon.id) if isinstance(t, BurstTrack))
+            loc, path = track.loc_of("frame"), f"{track.path}.frame"
+        else:
+            loc, path = balloon.loc_of("burst_stretch"), f"{balloon.path}.burst_stretch"
+        out.append(Diagnostic(loc, path, INFO + f"balloon '{balloon.id}' {burst.describe(balloon.burst_stretch)}"))
+    return out
+
+
 def lint(source: Storyboard | FrameBuilder,
          make: Callable[[], FrameBuilder] | None = None) -> tuple[list[Diagnostic], FrameBuilder | None]:
     """Every warning of a storyboard (or a frame builder's), sorted by position in the file,
