@@ -258,7 +258,7 @@ def cmd_import_svg(args) -> int:
     path = Path(args.svg)
     if not path.is_file():
         why = "not a file" if path.exists() else "file not found"
-        raise StoryboardError.at(Loc(args.svg, 1, 1), "", f"{why}: {args.svg!r} (expected an SVG file)")
+        raise StoryboardError.at(Loc(args.svg, 0, 0), "", f"{why}: {args.svg!r} (expected an SVG file)")
     if not args.scale > 0:
         raise UsageError(f"--scale: must be > 0 (got {args.scale:g})")
     if not args.moduli > 0:

@@ -36,14 +36,15 @@ from pathlib import Path
 
 @dataclass(frozen=True)
 class Loc:
-    """Where a value came from: a file and a 1-based line and column."""
+    """Where a value came from: a file and a 1-based line and column; line 0 for the file
+    itself, where it cannot be read at all (a missing file has no line 1 to point at)."""
 
     file: str
     line: int
     col: int
 
     def __str__(self) -> str:
-        return f"{self.file}:{self.line}:{self.col}"
+        return self.file if self.line <= 0 else f"{self.file}:{self.line}:{self.col}"
 
 
 @dataclass(frozen=True)

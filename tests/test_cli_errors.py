@@ -45,12 +45,12 @@ def spec(tmp_path) -> Path:
 
 def test_a_missing_spec_file(tmp_path, capsys):
     code, err = run(capsys, "check", str(tmp_path / "nope.yaml"))
-    assert code == 2 and err == f"{tmp_path / 'nope.yaml'}:1:1: cannot read the storyboard: No such file or directory\n"
+    assert code == 2 and err == f"{tmp_path / 'nope.yaml'}: cannot read the storyboard: No such file or directory\n"
 
 
 def test_a_folder_as_spec(tmp_path, capsys):
     code, err = run(capsys, "compile", str(tmp_path), "-o", str(tmp_path / "out"))
-    assert code == 2 and err == f"{tmp_path}:1:1: cannot read the storyboard: is a folder (expected a YAML file)\n"
+    assert code == 2 and err == f"{tmp_path}: cannot read the storyboard: is a folder (expected a YAML file)\n"
     assert not (tmp_path / "out").exists()
 
 
@@ -63,7 +63,7 @@ def test_a_device_or_pipe_as_spec_is_refused_without_reading_it(tmp_path, capsys
         path = Path(special)              # /dev/zero would never end
     code, err = run(capsys, "check", str(path))
     assert code == 2
-    assert err == f"{path}:1:1: cannot read the storyboard: not a regular file (expected a YAML file)\n"
+    assert err == f"{path}: cannot read the storyboard: not a regular file (expected a YAML file)\n"
 
 
 def test_an_unreadable_spec(spec, capsys, monkeypatch):
@@ -76,7 +76,7 @@ def test_an_unreadable_spec(spec, capsys, monkeypatch):
 
     monkeypatch.setattr(os, "open", refuse)       # root reads everything: pretend
     code, err = run(capsys, "check", str(spec))
-    assert code == 2 and err == f"{spec}:1:1: cannot read the storyboard: Permission denied\n"
+    assert code == 2 and err == f"{spec}: cannot read the storyboard: Permission denied\n"
 
 
 def test_a_bad_storyboard_writes_nothing(tmp_path, capsys):

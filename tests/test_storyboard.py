@@ -207,7 +207,7 @@ def test_alias_bomb_is_refused_quickly():
 
 
 def test_missing_storyboard_file(tmp_path):
-    with pytest.raises(StoryboardError, match=r"nowhere\.yaml:1:1: cannot read the storyboard"):
+    with pytest.raises(StoryboardError, match=r"nowhere\.yaml: cannot read the storyboard"):
         load(tmp_path / "nowhere.yaml")
 
 

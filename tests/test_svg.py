@@ -143,7 +143,7 @@ def test_import_svg_prints_a_keyframe_that_loads(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("content, message", [
-    (None, "{f}:1:1: file not found: '{f}' (expected an SVG file)"),
+    (None, "{f}: file not found: '{f}' (expected an SVG file)"),
     ("<svg><g>", "{f}:1:9: cannot read SVG 's.svg': bad XML: no element found: line 1, column 8 "
                  "(expected an SVG file)"),
     (SVG.format('<path d="M 0,0 L 1,1"/>'), "{f}:1:1: no closed path in 's.svg' (expected a closed "

@@ -88,20 +88,21 @@ def load(path: str | Path) -> Storyboard:
     """
     file = str(path)
     top = Loc(file, 1, 1)
+    unread = Loc(file, 0, 0)                     # the file as a whole: no line to point at
     try:
         # O_NONBLOCK: opening a FIFO must not wait for a writer; it is refused below
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     except OSError as err:
-        raise StoryboardError.at(top, "", f"cannot read the storyboard: {err.strerror or err}") from None
+        raise StoryboardError.at(unread, "", f"cannot read the storyboard: {err.strerror or err}") from None
     try:
         info = os.fstat(fd)
     except OSError as err:
         os.close(fd)
-        raise StoryboardError.at(top, "", f"cannot read the storyboard: {err.strerror or err}") from None
+        raise StoryboardError.at(unread, "", f"cannot read the storyboard: {err.strerror or err}") from None
     if not stat.S_ISREG(info.st_mode):
         os.close(fd)
         what = "is a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
-        raise StoryboardError.at(top, "", f"cannot read the storyboard: {what} "
+        raise StoryboardError.at(unread, "", f"cannot read the storyboard: {what} "
                                           "(expected a YAML file)")
     with os.fdopen(fd, "rb") as f:
         try:
