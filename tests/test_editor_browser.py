@@ -142,6 +142,32 @@ def test_click_the_curve_to_add_a_point_then_delete_it(session):
     assert session.page.locator("#problems li").count() == 0
 
 
+def test_press_on_the_curve_and_drag_adds_a_point_there_in_one_step_and_near_a_point_grabs_it(session):
+    select_keyframe(session, 3)                                # at 0.45: 4 points, radius 0.33
+    before = session.state()["values"]["balloons"][0]["keyframes"][3]
+    sec = session.state()["sections"][0][3]
+    x, y = sec["curve"][len(sec["curve"]) // 8]              # on span 0 -> 1
+    session.drag(session.screen_of(x, y), session.screen_of(x + 0.05, y + 0.04), steps=8)
+    session.settle()
+    after = session.state()["values"]["balloons"][0]["keyframes"][3]
+    assert len(after["points"]) == 5 and after["points"][2:] == before["points"][1:]
+    assert abs(after["points"][1][0] - (x + 0.05)) < 0.01 and abs(after["points"][1][1] - (y + 0.04)) < 0.01
+    assert session.page.get_attribute("#undo", "title") == "Undo: add point 1 (Ctrl-Z)"
+    session.page.mouse.click(5, 740)
+    session.page.keyboard.press("Control+z")                   # the insert and its drag: one step
+    session.settle()
+    assert session.state()["values"]["balloons"][0]["keyframes"][3] == before
+    # 6 px from point 0 along the curve: the point is dragged, nothing is added
+    px, py = session.screen_of(*before["points"][0])
+    session.drag((px, py - 6), (px + 20, py - 6), steps=5)
+    session.settle()
+    moved = session.state()["values"]["balloons"][0]["keyframes"][3]["points"]
+    assert len(moved) == 4 and moved[0][0] > before["points"][0][0] and moved[1:] == before["points"][1:]
+    session.page.keyboard.press("Control+z")
+    session.settle()
+    assert session.state()["values"]["balloons"][0]["keyframes"][3] == before
+
+
 def reloaded(session) -> None:
     """The page back on the file as it is on disk."""
     session.page.click("#reload")

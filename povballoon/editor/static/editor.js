@@ -385,21 +385,24 @@ function svgPoint(e) {
   return [q.x, q.y];
 }
 
-function startDrag(e, i) {
+// drag point i (from `from`, default where it is; `group`: the undo step it belongs to, a new
+// one by default; `label`: that step's name)
+function startDrag(e, i, from, group, label) {
   e.preventDefault(); e.stopPropagation();
   ui.point = i;
   ui.selected = "point";
   // the circles are redrawn whenever the server answers, so the drag is followed on
   // the window, and the dragged point drawn where the pointer is, not where the last answer was
   const path = [...kfPath(), "points", i];
-  ui.drag = { keyframe: ui.keyframe, index: i, value: points()[i].slice(), group: newGroup() };
+  const count = from ? points().length + 1 : points().length;     // a point being added: one more
+  ui.drag = { keyframe: ui.keyframe, index: i, value: (from || points()[i]).slice(), group: group || newGroup(), count };
   const move = (ev) => {
     const [x, y] = svgPoint(ev);
     ui.drag.value = [round4(x), round4(y)];
     ui.drag.t0 = performance.now();
     drawPoints();
     dragCurve();
-    edit([{ op: "set", path, value: ui.drag.value }], `move point ${i}`, { key: JSON.stringify(path), group: ui.drag.group });
+    edit([{ op: "set", path, value: ui.drag.value }], label || `move point ${i}`, { key: JSON.stringify(path), group: ui.drag.group });
   };
   const up = () => {
     window.removeEventListener("pointermove", move);
@@ -421,6 +424,7 @@ async function dragCurve() {
   if (curveBusy || !ui.drag) return;
   curveBusy = true;
   const drag = ui.drag, sent = drag.value, t0 = drag.t0;
+  if (!points() || points().length !== drag.count) { curveBusy = false; return; }   // its insert is on its way
   const pts = points().map((p, i) => (i === drag.index ? sent : p));
   const r = await call("POST", "/api/curve", { points: pts });
   curveBusy = false;
@@ -435,10 +439,15 @@ async function dragCurve() {
 }
 
 // click on the curve: a new point there, in the span that was clicked
+// (a press within GRAB_PX of a point grabs the point instead: the dots are small)
+const GRAB_PX = 10;
 $("curve-hit").addEventListener("pointerdown", (e) => {
   const sec = sectionOf(ui.keyframe), pts = points();
   if (!sec || !pts) return;
   const [x, y] = svgPoint(e);
+  const upp = unitsPerPixel();
+  const near = pts.map((p, i) => [Math.hypot(p[0] - x, p[1] - y) / upp, i]).sort((a, b) => a[0] - b[0])[0];
+  if (near && near[0] < GRAB_PX) { startDrag(e, near[1]); return; }
   let best = 0, bd = Infinity;
   sec.curve.forEach((p, j) => { const d = (p[0] - x) ** 2 + (p[1] - y) ** 2; if (d < bd) { bd = d; best = j; } });
   const span = sec.span[Math.min(best, sec.span.length - 1)];
@@ -451,8 +460,9 @@ $("curve-hit").addEventListener("pointerdown", (e) => {
     const m = round4((list[span] + list[(span + 1) % list.length]) / 2);
     ops.push({ op: "insert", path: [...kfPath(), key, at], value: m });
   }
-  ui.point = at;
-  edit(ops, `add point ${at}`);
+  const group = newGroup();
+  edit(ops, `add point ${at}`, { group });
+  startDrag(e, at, [round4(x), round4(y)], group, `add point ${at}`);   // pressed on: dragged on
 });
 
 function deletePoint() {
