@@ -522,30 +522,34 @@ def show_frame(session, frame: int) -> None:
 
 
 def test_the_3d_view_draws_the_fingers_and_the_floor_and_tells_the_gas(session, tmp_path):
-    from povballoon.output.report import report_rows
-    from povballoon.scene.build import FrameBuilder
+    """The page shows the server's gas (which is `report`'s: test_editor_server) and draws the
+    fingers the frame has."""
     spec = tmp_path / "pinch.yaml"
     shutil.copy(PINCH, spec)
-    board = load(spec)
-    rows = report_rows(board, "red", FrameBuilder(board))
     s = EditorSession(spec, beside=session)
+
+    def shown_and_served(frame):
+        text = s.page.text_content("#gas")
+        m = re.fullmatch(r"red: volume ([0-9.e+-]+) \(([0-9.]+) × rest\) · pressure ([0-9.e+-]+)", text)
+        assert m, text
+        served = s.page.evaluate(f"async () => (await call('GET', '/api/mesh?frame={frame}')).data")
+        gas = served["balloons"][0]["gas"]
+        assert float(m.group(1)) == pytest.approx(gas["volume"], rel=1e-3)
+        assert float(m.group(2)) == pytest.approx(gas["volume_ratio"], abs=5e-4)
+        assert float(m.group(3)) == pytest.approx(gas["pressure"], rel=1e-3)
+        return gas, served["fingers"]
     try:
         s.open()
         show_frame(s, 3)                                        # blown up, no finger yet
         before = s.page.evaluate(COUNT_PIXELS)
-        gas = s.page.text_content("#gas")
-        m = re.fullmatch(r"red: volume ([0-9.e+-]+) \(([0-9.]+) × rest\) · pressure ([0-9.e+-]+)", gas)
-        assert m, gas
-        assert float(m.group(2)) == pytest.approx(rows[2].volume_ratio, abs=5e-4)
-        assert float(m.group(3)) == pytest.approx(rows[2].pressure, rel=1e-3)
+        gas3, fingers3 = shown_and_served(3)
         show_frame(s, 6)                                        # pinched by two fingers
         after = s.page.evaluate(COUNT_PIXELS)
+        gas6, fingers6 = shown_and_served(6)
+        assert (len(fingers3), len(fingers6)) == (0, 2)
         assert before["finger"] < 20 < 1000 < after["finger"], (before, after)
         assert before["floor"] > 5000 and after["floor"] > 5000
-        m = re.search(r"pressure ([0-9.e+-]+)", s.page.text_content("#gas"))
-        assert float(m.group(1)) == pytest.approx(rows[5].pressure, rel=1e-3)
-        assert rows[5].pressure > rows[2].pressure
-        s.page.screenshot(path=str(tmp_path / "pinch.png"))
+        assert gas6["pressure"] > gas3["pressure"] > 0
         assert s.errors == []
     finally:
         s.close()
