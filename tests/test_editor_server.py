@@ -430,7 +430,8 @@ def test_the_action_catalogue_is_the_storyboards_declarations_and_its_starters_l
     assert [a["action"] for a in catalogue] == [k.model.action for k in TRACKS]
     for entry, keys in zip(catalogue, TRACKS):
         assert entry["schema"] == keys.json_object({})               # keys, bounds, defaults, docs
-        assert entry["colour"] == api.ACTION_COLOURS[entry["action"]]
+        assert re.fullmatch(r"#[0-9a-f]{6}", entry["colour"])
+    assert len({a["colour"] for a in catalogue}) == len(catalogue)  # one colour per action
     by_action = {a["action"]: a for a in catalogue}
     assert by_action["inflate"]["starters"] == {} and by_action["join"]["starters"] == {}   # no physics
     assert by_action["squash"]["schema"]["properties"]["indenter"] == {"$ref": "#/$defs/Indenter",
