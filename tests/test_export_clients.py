@@ -80,8 +80,12 @@ def _glb_counts(glb: Path) -> tuple[int, int]:
 
 
 def _yellow(rgb: np.ndarray) -> np.ndarray:
+    """The print's yellow ink: bright and far from blue.  By hue (red and green well above
+    blue), not by a dark blue channel: three.js samples the baked picture through its
+    mipmaps, so at 160 px thin strokes come out mixed with the blue skin around them
+    (median (206, 191, 120) where POV-Ray's point samples give (214, 193, 71))."""
     r, g, b = (rgb[..., k].astype(int) for k in range(3))
-    return (r > 150) & (g > 130) & (b < 110)
+    return (r > 150) & (g > 130) & (r - b > 60) & (g - b > 45)
 
 
 def test_threejs_loads_and_plays_the_animation(tmp_path):
