@@ -11,7 +11,7 @@ APT_PACKAGES := povray fonts-wqy-microhei
 # the export tests' independent readers: three.js in Chromium, the Khronos glTF validator (node)
 WEB := tests/web
 
-.PHONY: render test bench system-deps test-deps venv clean golden docs editor-screenshot
+.PHONY: render test bench system-deps physics-deps test-deps venv clean golden docs editor-screenshot
 
 render: venv system-deps
 	$(BIN)/povballoon render $(SPEC) -o $(OUT)
@@ -40,11 +40,18 @@ docs: venv
 
 venv: $(VENV)/.installed
 
-$(VENV)/.installed: pyproject.toml
+# The membrane solver's sparse Cholesky: CHOLMOD (SuiteSparse) through scikit-sparse, which
+# builds against Debian's libsuitesparse-dev; a serial OpenBLAS makes its supernodal kernels
+# ~2x faster than the reference BLAS.  Without them the solver falls back to SciPy's SuperLU.
+$(VENV)/.installed: pyproject.toml | physics-deps
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q -e '.[test,physics]'
 	touch $@
+
+physics-deps:
+	@$(call apt_install,$(if $(wildcard /usr/include/suitesparse/cholmod.h),,libsuitesparse-dev) \
+	  $(if $(wildcard /usr/lib/x86_64-linux-gnu/openblas-serial/libblas.so.3 /usr/lib/*/openblas-pthread/libblas.so.3),,libopenblas0-serial))
 
 # apt-get install the Debian packages named in $(1) (as root, or through sudo).
 define apt_install

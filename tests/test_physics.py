@@ -8,7 +8,9 @@ import pytest
 
 from povballoon.geometry.surface import grid_faces
 from povballoon.physics import Finger, Law, Membrane, VolumeSolver
-from povballoon.physics.laws import energy_td
+from povballoon.physics import linear
+from povballoon.physics.laws import energy_td, uniaxial
+from povballoon.physics.membrane import SLACK, TAUT, WRINKLED
 
 LAWS = [Law("neo-hookean", 1.3), Law("mooney-rivlin", 1.3, alpha=0.1), Law("gent", 1.3, jm=30.0)]
 
@@ -75,6 +77,92 @@ def test_element_gradient_and_hessian_match_finite_differences(law, perturbed):
     np.testing.assert_allclose(k, k.T, atol=1e-12 * np.max(np.abs(k)))
 
 
+@pytest.mark.parametrize("law", LAWS, ids=lambda l: l.model)
+def test_uniaxial_energy_is_the_law_at_the_natural_width(law):
+    """w(s) is psi at l1 = sqrt(s), l2 = l1^-1/2 (the width at which the tension across is
+    zero: psi is stationary in l2 there), and its derivatives match finite differences."""
+    s = np.linspace(1.05, 4.0, 9)
+    l1 = np.sqrt(s)
+
+    def psi(l2):
+        return energy_td(law, l1 ** 2 + l2 ** 2, (l1 * l2) ** 2)[0]
+    nu = l1 ** -0.5
+    w, w1, w2 = uniaxial(law, s)
+    np.testing.assert_allclose(w, psi(nu), rtol=1e-12)
+    h = 1e-6
+    np.testing.assert_allclose((psi(nu + h) - psi(nu - h)) / (2 * h), 0.0, atol=1e-8)    # stationary
+    assert np.all(psi(nu * 1.01) > w) and np.all(psi(nu * 0.99) > w)                   # ... a minimum
+    np.testing.assert_allclose(w1, (uniaxial(law, s + h)[0] - uniaxial(law, s - h)[0]) / (2 * h), rtol=1e-6)
+    np.testing.assert_allclose(w2, (uniaxial(law, s + h)[1] - uniaxial(law, s - h)[1]) / (2 * h), rtol=1e-5)
+    assert np.all(w1 > 0)                                   # a wrinkled skin is in tension along l1
+
+
+def _three_regimes(rest):
+    """A state with taut, wrinkled and slack elements: the unit sphere stretched along x,
+    squeezed along z, a little shaken, and its lower cap shrunk to 70%."""
+    rng = np.random.default_rng(3)
+    x = rest * np.array([1.5, 1.1, 0.8]) + rng.normal(scale=0.04, size=rest.shape)
+    low = rest[:, 2] < -0.45
+    x[low] = 0.7 * rest[low]
+    return x
+
+
+@pytest.mark.parametrize("law", LAWS, ids=lambda l: l.model)
+def test_relaxed_energy_gradient_and_hessian_match_finite_differences(law):
+    """The tension-field energy (``laws.py``) in all three regimes at once, against central
+    differences of itself; no element softens (each element's Hessian is positive
+    semi-definite), and a slack element has no energy at all."""
+    rest, faces = uv_sphere(4, 6)
+    m = Membrane(rest, faces, np.linspace(0.01, 0.02, len(faces)), law, relaxed=True)
+    x = _three_regimes(rest)
+    regime = m.regimes(x)
+    assert {TAUT, WRINKLED, SLACK} <= set(regime.tolist())
+    g = m.energy_gradient(x).ravel()
+    k = m.energy_hessian(x).toarray()
+    h = 1e-6
+    fd_g, fd_k = np.empty_like(g), np.empty_like(k)
+    for i in range(len(g)):
+        e = np.zeros(len(g))
+        e[i] = h
+        xp, xm = x + e.reshape(-1, 3), x - e.reshape(-1, 3)
+        fd_g[i] = (m.energy(xp) - m.energy(xm)) / (2 * h)
+        fd_k[:, i] = (m.energy_gradient(xp).ravel() - m.energy_gradient(xm).ravel()) / (2 * h)
+    np.testing.assert_allclose(g, fd_g, atol=1e-7 * np.max(np.abs(g)))
+    np.testing.assert_allclose(k, fd_k, atol=1e-6 * np.max(np.abs(k)))
+    blocks = m.element_hessians(x)
+    eig = np.linalg.eigvalsh(blocks)
+    assert np.all(eig >= -1e-12 * np.max(np.abs(eig)))
+    slack = regime == SLACK
+    assert np.all(np.abs(blocks[slack]) == 0.0)
+    # the relaxed energy never exceeds the law's, and equals it on taut elements
+    full = Membrane(rest, faces, np.linspace(0.01, 0.02, len(faces)), law)
+    t, d = full.invariants(x)
+    psi_law = energy_td(law, t, d)[0]
+    psi_rel, _, _ = m._response(m.gradients(x), hessian=False)
+    assert np.all(psi_rel <= psi_law * (1 + 1e-12))
+    np.testing.assert_allclose(psi_rel[regime == TAUT], psi_law[regime == TAUT], rtol=1e-12)
+
+
+@pytest.mark.parametrize("law", LAWS, ids=lambda l: l.model)
+def test_the_law_softens_only_where_the_skin_is_compressed(law):
+    """The Newton matrix projects only elements that are not taut: the law's own element
+    Hessians are positive semi-definite wherever both principal tensions are >= 0, over many
+    random states."""
+    rest, faces = uv_sphere(4, 6)
+    m = Membrane(rest, faces, 0.01, law)
+    rng = np.random.default_rng(5)
+    seen = 0
+    for _ in range(60):
+        x = rest * rng.uniform(0.6, 2.0, size=(1, 3)) + rng.normal(scale=0.15, size=rest.shape)
+        if not m.admissible(x):
+            continue
+        taut = m._regimes(*m.invariants(x), relaxed=True) == TAUT
+        eig = np.linalg.eigvalsh(m.element_hessians(x)[taut])
+        assert np.all(eig[:, 0] >= -1e-10 * np.abs(eig).max(axis=1))
+        seen += int(taut.sum())
+    assert seen > 500
+
+
 def test_volume_gradient_and_hessian_match_finite_differences(perturbed):
     rest, faces, x = perturbed
     m = Membrane(rest, faces, 0.01, LAWS[0])
@@ -98,16 +186,17 @@ def test_unit_sphere_volume_and_rest_is_stress_free():
     np.testing.assert_allclose(m.principal_stretches(1.7 * rest), 1.7, rtol=1e-7)  # sqrt of a ~0 discriminant
 
 
-def sphere_curve(law: Law, rings: int, around: int, stretches, thickness: float = 0.01, stretch_rtol=0.02):
+def sphere_curve(law: Law, rings: int, around: int, stretches, thickness: float = 0.01, stretch_rtol=0.02,
+                 relaxed: bool = False, linear_solver: str | None = None):
     """FEM (stretch, pressure) of a sphere inflated by volume, and its H/R.
 
     The stretch is the volume's, l = (V / V0)^(1/3), and R the radius of the
     sphere of the mesh's rest volume (the mesh's own sphere)."""
     rest, faces = uv_sphere(rings, around)
-    m = Membrane(rest, faces, thickness, law)
+    m = Membrane(rest, faces, thickness, law, relaxed=relaxed)
     fixed = np.zeros(len(rest), dtype=bool)
     fixed[0] = True
-    solver = VolumeSolver(m, fixed)
+    solver = VolumeSolver(m, fixed, linear=linear_solver)
     state = solver.rest_state()
     v0 = state.volume
     radius = (3.0 * v0 / (4.0 * np.pi)) ** (1.0 / 3.0)
@@ -123,10 +212,14 @@ def sphere_curve(law: Law, rings: int, around: int, stretches, thickness: float 
 STRETCHES = np.array([1.05, 1.1, 1.2, 1.3, 1.383, 1.5, 1.75, 2.0, 2.5, 3.0])
 
 
+@pytest.mark.parametrize("relaxed", [False, True], ids=["law", "relaxed"])
 @pytest.mark.parametrize("law", [Law("neo-hookean", 1.0), Law("mooney-rivlin", 1.0, alpha=0.12),
                                  Law("gent", 1.0, jm=40.0)], ids=lambda l: l.model)
-def test_sphere_pressure_curve_matches_closed_form(law):
-    pressure, h_over_r = sphere_curve(law, 16, 32, STRETCHES)
+def test_sphere_pressure_curve_matches_closed_form(law, relaxed):
+    """Blown by volume through its pressure peak, the sphere follows each law's closed-form
+    curve; the relaxed (tension-field) energy coincides with the law in biaxial tension, so
+    its curve is the same one."""
+    pressure, h_over_r = sphere_curve(law, 16, 32, STRETCHES, relaxed=relaxed)
     exact = law.sphere_pressure(STRETCHES, h_over_r)
     np.testing.assert_allclose(pressure, exact, rtol=0.02)
     if law.model == "neo-hookean":     # the contract's formula, written out
@@ -154,6 +247,39 @@ def test_sphere_mesh_refinement_converges():
     assert errors[1] / errors[2] > 2.5          # about second order in the mesh size
 
 
+@pytest.mark.skipif("cholmod" not in linear.available(), reason="scikit-sparse (CHOLMOD) is not installed")
+def test_cholmod_and_superlu_reach_the_same_equilibria():
+    """The sparse Cholesky (L L^T before the pressure peak, L D L^T past it, where K has one
+    negative eigenvalue the volume holds) and SuperLU give the same pressures."""
+    stretches = np.array([1.2, 1.5, 2.0])            # before and past the peak (7^(1/6) = 1.38)
+    law = Law("neo-hookean", 1.0)
+    cholmod, _ = sphere_curve(law, 8, 16, stretches, linear_solver="cholmod", stretch_rtol=0.05)
+    superlu, _ = sphere_curve(law, 8, 16, stretches, linear_solver="superlu", stretch_rtol=0.05)
+    np.testing.assert_allclose(cholmod, superlu, rtol=1e-7)
+
+
+def test_past_the_peak_the_newton_matrix_has_one_negative_eigenvalue_the_volume_holds():
+    """The inertia the solver reads (``solver._reduced_positive``): before the pressure peak K
+    is positive definite; past it one pivot is negative and g^T K^-1 g < 0, as for a state the
+    prescribed volume keeps stable."""
+    if "cholmod" not in linear.available():
+        pytest.skip("scikit-sparse (CHOLMOD) is not installed")
+    rest, faces = uv_sphere(8, 16)
+    fixed = np.zeros(len(rest), dtype=bool)
+    fixed[:1 + 16] = True                   # a ring held: no turn about the pole to blur the count
+    m = Membrane(rest, faces, 0.01, Law("neo-hookean", 1.0))
+    solver = VolumeSolver(m, fixed, linear="cholmod")
+    state = solver.rest_state()
+    v0 = state.volume
+    for l, negative in ((1.2, 0), (1.8, 1)):
+        state = solver.advance(state, v0 * l ** 3)
+        factor = linear.Factoriser("cholmod").factor(
+            m.newton_matrix(state.x, state.pressure, solver.free, 1e-9 * solver.diag, natural=True))
+        g = m.volume_gradient(state.x).ravel() * solver.free
+        assert factor.negative == negative
+        assert solver._reduced_positive(factor, float(g @ factor(g)))
+
+
 def test_reused_factorisations_reach_the_full_newton_equilibrium(monkeypatch):
     """Modified Newton (an older factorisation reused across iterations and targets, Anderson
     mixing, polynomial warm starts) meets the same exact-residual tolerance as refactorising at
@@ -165,7 +291,10 @@ def test_reused_factorisations_reach_the_full_newton_equilibrium(monkeypatch):
         rest, faces = uv_sphere(12, 24)
         fixed = np.zeros(len(rest), dtype=bool)
         fixed[0] = True
-        solver = VolumeSolver(Membrane(rest, faces, 0.01, Law("neo-hookean", 1.0)), fixed)
+        # (a tolerance below the default: a sphere held at one pole has soft modes -- its other
+        # pole moves along the axis against the tension alone -- where states within the
+        # default tolerance differ by a few 1e-6 radii)
+        solver = VolumeSolver(Membrane(rest, faces, 0.01, Law("neo-hookean", 1.0)), fixed, force_tol=1e-9)
         state = solver.rest_state()
         v0, states = state.volume, []
         for ratio in np.linspace(1.2, 3.0, 10):          # through the pressure peak (ratio 7^(1/2) ~ 2.65)

@@ -20,6 +20,27 @@ from P dV = dE for a uniformly stretched sphere of rest radius R, thickness H:
     neo-Hookean     P = 2 mu (H/R) (l^-1 - l^-7)                       (peak at l = 7^(1/6))
     Mooney-Rivlin   P = 2 mu/(1+alpha) (H/R) (l^-1 - l^-7) (1 + alpha l^2)
     Gent            P = 2 mu (H/R) (l^-1 - l^-7) / (1 - (2 l^2 + l^-4 - 3)/Jm)
+
+Wrinkling (the tension field of Pipkin 1986 and Steigmann 1990).  A membrane has no
+bending stiffness: a skin compressed in one direction wrinkles at no cost instead of
+resisting, so its energy is the *relaxed* one.  With l1 >= l2 the in-plane principal
+stretches, the skin pulled to l1 in one direction and free across it contracts to the
+natural width nu(l1), where the tension across vanishes (dpsi/dl2 = 0).  For the three
+laws here dpsi/dl2 carries the factor (l2 - l1^-2 l2^-3) (I1 and I2 alike), so
+
+    nu(l1) = l1^(-1/2)        (uniaxial tension of incompressible rubber)
+
+and the relaxed energy has three regimes:
+
+    taut      l2 >= nu(l1)            psi(I1, I2)                     both tensions >= 0
+    wrinkled  l1 > 1, l2 < nu(l1)     w(l1) = psi at (l1, nu(l1))     tension along l1 only
+    slack     l1 <= 1, l2 < nu(l1)    0                               no tension at all
+
+w and psi agree where the regimes meet, and so do their first derivatives (there
+dpsi/dl2 = 0): the relaxed energy is C1, and it never stiffens compression.  In
+s = l1^2 the uniaxial invariants are I1 = s + 2 s^(-1/2), I2 = 2 s^(1/2) + 1/s, and
+``uniaxial`` gives w(s) with its two derivatives.  In terms of (t, d) = (tr C, det C)
+the taut regime is d^2 >= s (l2 >= l1^(-1/2) is (l1 l2)^4 >= l1^2).
 """
 
 from __future__ import annotations
@@ -111,6 +132,24 @@ def energy_td(law: Law, t: np.ndarray, d: np.ndarray):
                 + p1 * h1[k] + p2 * h2[k])
 
     return psi, (wt, wd), (second(0, 0, 0), second(0, 1, 1), second(1, 1, 2))
+
+
+def uniaxial(law: Law, s: np.ndarray):
+    """The wrinkled skin's energy w(s) = psi(I1, I2) at s = l1^2 and the natural width
+    (module docstring), and its derivatives: w, w_s, w_ss, each shaped like s (s >= 1).
+
+    I1 = s + 2 s^-1/2    I1' = 1 - s^-3/2     I1'' = 3/2 s^-5/2
+    I2 = 2 s^1/2 + 1/s   I2' = s^-1/2 - s^-2  I2'' = -1/2 s^-3/2 + 2 s^-3
+    w' = psi_1 I1' + psi_2 I2',   w'' = sum_ab psi_ab Ia' Ib' + psi_1 I1'' + psi_2 I2''
+    """
+    s = np.asarray(s, dtype=np.float64)
+    r = 1.0 / np.sqrt(s)                       # s^-1/2
+    i1, i2 = s + 2.0 * r, 2.0 / r + r * r
+    d1, d2 = 1.0 - r ** 3, r - r ** 4
+    dd1, dd2 = 1.5 * r ** 5, -0.5 * r ** 3 + 2.0 * r ** 6
+    psi, (p1, p2), (p11, p12, p22) = law.energy(i1, i2)
+    return (psi, p1 * d1 + p2 * d2,
+            p11 * d1 * d1 + 2.0 * p12 * d1 * d2 + p22 * d2 * d2 + p1 * dd1 + p2 * dd2)
 
 
 def closed_tube_curve(law: Law, hoop: np.ndarray, thickness_over_radius: float):

@@ -27,12 +27,19 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .laws import Law, energy_td
+from .laws import Law, energy_td, uniaxial
 from .ordering import dof_order, nested_dissection
 
 
-#: elements whose smaller principal stretch is below this get their Hessian projected
-SLACK_STRETCH = 1.0 + 1e-3
+#: an element's regime under the relaxed (tension-field) energy, ``laws.py``
+TAUT, WRINKLED, SLACK = 0, 1, 2
+#: the share of the rubber's own (projected) stiffness a loose element's Newton model takes
+MODEL_SHARE = 0.1
+#: elements crushed below this area stretch keep the relaxed (zero) stiffness in the Newton model
+MODEL_MIN_AREA = 0.2
+#: slack of the test d^2 >= s1 that calls an element taut: the rest state sits on it, and there
+#: s1 = t/2 + sqrt(t^2/4 - d) carries the square root of d's rounding (1e-16 -> 1e-8)
+TAUT_TOLERANCE = 1e-6
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -50,10 +57,14 @@ class Membrane:
     faces:     (m, 3) int   — outward triangles
     thickness: (m,) float   — rest thickness of each element (> 0)
     law:       the rubber law
+    relaxed:   the tension-field energy (``laws.py``): compressed skin wrinkles at no cost
+               (True); False: the law itself, which resists compression with a negative stiffness
     """
 
-    def __init__(self, rest: np.ndarray, faces: np.ndarray, thickness: np.ndarray, law: Law):
+    def __init__(self, rest: np.ndarray, faces: np.ndarray, thickness: np.ndarray, law: Law, *,
+                 relaxed: bool = False):
         self.rest = np.asarray(rest, dtype=np.float64)
+        self.relaxed = relaxed
         self.faces = np.asarray(faces, dtype=np.int64)
         self.law = law
         a, b, c = (self.rest[self.faces[:, k]] for k in range(3))
@@ -113,47 +124,148 @@ class Membrane:
         return np.sqrt(np.stack([0.5 * t + disc, np.maximum(0.5 * t - disc, 0.0)], axis=1))
 
     def admissible(self, x: np.ndarray) -> bool:
-        """No element flattened to zero area, and the law defined everywhere."""
+        """The law defined everywhere (a Gent skin short of its limit) and, without the
+        relaxation, no element flattened to zero area.  (A relaxed skin may fold flat: slack
+        rubber has no energy, a wrinkled one only that of its larger stretch.)"""
         t, d = self.invariants(x)
-        return bool(np.all(d > 1e-12)) and self.law.admissible(t + 1.0 / d)
+        if not self.relaxed:
+            return bool(np.all(d > 1e-12)) and self.law.admissible(t + 1.0 / d)
+        return self.law.admissible(self.stretch_invariant(x, t, d))
+
+    def stretch_invariant(self, x: np.ndarray, t: np.ndarray | None = None, d: np.ndarray | None = None):
+        """(m,) float: the I1 each element's energy sees (the uniaxial one where it wrinkles, 3
+        where it is slack): what a Gent skin's limit bounds."""
+        if t is None:
+            t, d = self.invariants(x)
+        regime = self._regimes(t, d)
+        i1 = np.full(len(t), 3.0)
+        taut = regime == TAUT
+        i1[taut] = t[taut] + 1.0 / d[taut]
+        wrinkled = regime == WRINKLED
+        s1 = 0.5 * t[wrinkled] + np.sqrt(np.maximum(0.25 * t[wrinkled] ** 2 - d[wrinkled], 0.0))
+        i1[wrinkled] = s1 + 2.0 / np.sqrt(s1)
+        return i1
 
     # --- energy ---------------------------------------------------------------
 
-    def energy(self, x: np.ndarray) -> float:
+    def regimes(self, x: np.ndarray) -> np.ndarray:
+        """(m,) int per element: TAUT, WRINKLED or SLACK (``laws.py``; all TAUT when not relaxed)."""
         t, d = self.invariants(x)
-        psi, _, _ = energy_td(self.law, t, d)
+        return self._regimes(t, d)
+
+    def _regimes(self, t: np.ndarray, d: np.ndarray, relaxed: bool | None = None) -> np.ndarray:
+        regime = np.full(len(t), TAUT)
+        if self.relaxed if relaxed is None else relaxed:
+            s1 = 0.5 * t + np.sqrt(np.maximum(0.25 * t * t - d, 0.0))
+            # taut where l2 >= l1^-1/2, i.e. d^2 >= s1 (the rest state, d = s1 = 1, is taut: its
+            # stiffness is the elastic one, not that of a skin about to wrinkle)
+            loose = d * d < s1 - TAUT_TOLERANCE
+            regime[loose] = np.where(s1[loose] > 1.0, WRINKLED, SLACK)
+        return regime
+
+    def energy(self, x: np.ndarray) -> float:
+        psi, _, _ = self._response(self.gradients(x), hessian=False)
         return float(np.dot(self.weight, psi))
 
     def energy_gradient(self, x: np.ndarray) -> np.ndarray:
         """dE/dx: (n, 3) float."""
-        f = self.gradients(x)
-        t = np.einsum("mki,mki->m", f, f)
-        gt, gd, d, _ = self._td_derivatives(f, hessian=False)
-        _, (wt, wd), _ = energy_td(self.law, t, d)
-        dw_df = (wt[:, None, None] * gt + wd[:, None, None] * gd) * self.weight[:, None, None]
+        _, dw_df, _ = self._response(self.gradients(x), hessian=False)
+        dw_df *= self.weight[:, None, None]
         return self._St @ dw_df.reshape(-1, 3)                      # sum_e,k G[e, a, k] dw/df_k
 
     def energy_hessian(self, x: np.ndarray) -> sp.csr_matrix:
         """d2E/dx2: (3n, 3n) sparse, dof 3*vertex + coordinate."""
         return self._assemble(self.element_hessians(x))
 
-    def element_hessians(self, x: np.ndarray) -> np.ndarray:
-        """(m, 9, 9) float: each element's Hessian in its corners' dofs."""
-        f = self.gradients(x)
-        m = len(f)
-        t = np.einsum("mki,mki->m", f, f)
-        gt, gd, d, hd = self._td_derivatives(f)
-        _, (wt, wd), (wtt, wtd, wdd) = energy_td(self.law, t, d)
-        gt6, gd6 = gt.reshape(m, 6), gd.reshape(m, 6)
-        hf = (wtt[:, None, None] * gt6[:, :, None] * gt6[:, None, :]
-              + wtd[:, None, None] * (gt6[:, :, None] * gd6[:, None, :] + gd6[:, :, None] * gt6[:, None, :])
-              + wdd[:, None, None] * gd6[:, :, None] * gd6[:, None, :]
-              + wd[:, None, None] * hd.reshape(m, 6, 6))
-        hf += (2.0 * wt)[:, None, None] * np.eye(6)                     # d2t/df2 = 2 I
+    def element_hessians(self, x: np.ndarray, relaxed: bool | None = None) -> np.ndarray:
+        """(m, 9, 9) float: each element's Hessian in its corners' dofs (``relaxed``: of the
+        relaxed energy or of the law itself; default: the membrane's own)."""
+        _, _, hf = self._response(self.gradients(x), hessian=True, relaxed=relaxed)
+        m = len(hf)
         hf *= self.weight[:, None, None]
         # K[a i, b j] = sum_kl G[a, k] G[b, l] hf[k i, l j], as two batched products
         left = np.matmul(self.G, hf.reshape(m, 2, 18)).reshape(m, 9, 2, 3)       # (m, a i, l, j)
         return np.matmul(self.G[:, None], left).reshape(m, 9, 9)                  # (m, a i, b j)
+
+    def _element_hessians_of(self, x: np.ndarray, which: np.ndarray, relaxed: bool) -> np.ndarray:
+        """element_hessians for the elements ``which`` ((m,) bool) only."""
+        f = self.gradients(x)[which]
+        _, _, hf = self._response(f, hessian=True, relaxed=relaxed)
+        hf *= self.weight[which][:, None, None]
+        g = self.G[which]
+        left = np.matmul(g, hf.reshape(len(hf), 2, 18)).reshape(len(hf), 9, 2, 3)
+        return np.matmul(g[:, None], left).reshape(len(hf), 9, 9)
+
+    def _response(self, f: np.ndarray, hessian: bool, relaxed: bool | None = None):
+        """The energy density of every element and its derivatives in f = (f1, f2):
+        psi (m,), dpsi/df (m, 2, 3), d2psi/df2 (m, 6, 6) (None unless ``hessian``), by regime."""
+        m = len(f)
+        t = np.einsum("mki,mki->m", f, f)
+        f1, f2 = f[:, 0], f[:, 1]
+        s11, s22 = np.einsum("mi,mi->m", f1, f1), np.einsum("mi,mi->m", f2, f2)
+        s12 = np.einsum("mi,mi->m", f1, f2)
+        d = s11 * s22 - s12 * s12
+        regime = self._regimes(t, d, relaxed)
+        psi = np.zeros(m)
+        grad = np.zeros((m, 2, 3))
+        hf = np.zeros((m, 6, 6)) if hessian else None
+        taut = np.flatnonzero(regime == TAUT)
+        if len(taut):
+            ft = f[taut]
+            gt, gd, dt, hd = self._td_derivatives(ft, hessian)
+            p, (wt, wd), (wtt, wtd, wdd) = energy_td(self.law, t[taut], dt)
+            psi[taut] = p
+            grad[taut] = wt[:, None, None] * gt + wd[:, None, None] * gd
+            if hessian:
+                k = len(taut)
+                gt6, gd6 = gt.reshape(k, 6), gd.reshape(k, 6)
+                h = (wtt[:, None, None] * gt6[:, :, None] * gt6[:, None, :]
+                     + wtd[:, None, None] * (gt6[:, :, None] * gd6[:, None, :] + gd6[:, :, None] * gt6[:, None, :])
+                     + wdd[:, None, None] * gd6[:, :, None] * gd6[:, None, :]
+                     + wd[:, None, None] * hd.reshape(k, 6, 6))
+                h += (2.0 * wt)[:, None, None] * np.eye(6)                     # d2t/df2 = 2 I
+                hf[taut] = h
+        wrinkled = np.flatnonzero(regime == WRINKLED)
+        if len(wrinkled):
+            p, g, h = self._wrinkled(f[wrinkled], s11[wrinkled], s22[wrinkled], s12[wrinkled], hessian)
+            psi[wrinkled], grad[wrinkled] = p, g
+            if hessian:
+                hf[wrinkled] = h
+        return psi, grad, hf
+
+    def _wrinkled(self, f: np.ndarray, a: np.ndarray, c: np.ndarray, b: np.ndarray, hessian: bool):
+        """psi = w(s1) of wrinkled elements (``laws.uniaxial``), s1 the larger eigenvalue of
+        C = [[a, b], [b, c]], with n, m its unit eigenvectors (s1, s2), u = F n, v = F m:
+
+            ds1/df_k = 2 n_k u,
+            d2s1/df2 = 2 N^T N + 2 q q^T / (s1 - s2),   N = [n_1 I, n_2 I],  q = [n_1 v + m_1 u, n_2 v + m_2 u]
+
+        (the second term is the turn of the eigenvector, d2s1 = n^T d2C n + 2 (m^T dC n)^2 / (s1 - s2)).
+        Both terms are positive semi-definite and w', w'' >= 0: a wrinkled element never
+        softens.  In the wrinkled regime s2 < s1^-1/2 < 1 < s1, so the gap s1 - s2 stays
+        above 3/2 (s1 - 1) while w' vanishes like (s1 - 1): no division blows up."""
+        half = 0.5 * (a + c)
+        r = np.sqrt(0.25 * (a - c) ** 2 + b * b)
+        s1, s2 = half + r, half - r
+        # the eigenvector of s1, from whichever row of C - s1 I is better conditioned
+        first = a >= c
+        n = np.where(first[:, None], np.stack([s1 - c, b], -1), np.stack([b, s1 - a], -1))
+        norm = np.linalg.norm(n, axis=1)
+        n = np.where(norm[:, None] > 0, n / np.maximum(norm, 1e-300)[:, None], np.array([1.0, 0.0]))
+        mvec = np.stack([-n[:, 1], n[:, 0]], -1)
+        u = n[:, 0, None] * f[:, 0] + n[:, 1, None] * f[:, 1]
+        w, w1, w2 = uniaxial(self.law, s1)
+        grad = 2.0 * w1[:, None, None] * n[:, :, None] * u[:, None, :]
+        if not hessian:
+            return w, grad, None
+        v = mvec[:, 0, None] * f[:, 0] + mvec[:, 1, None] * f[:, 1]
+        g = (2.0 * n[:, :, None] * u[:, None, :]).reshape(-1, 6)
+        q = (n[:, :, None] * v[:, None, :] + mvec[:, :, None] * u[:, None, :]).reshape(-1, 6)
+        nn = np.einsum("mk,ml->mkl", n, n)                                           # N^T N = n n^T (x) I
+        h_s1 = 2.0 * (nn[:, :, None, :, None] * np.eye(3)[None, None, :, None, :]).reshape(-1, 6, 6)
+        h_s1 += (2.0 / (s1 - s2))[:, None, None] * q[:, :, None] * q[:, None, :]
+        h = w2[:, None, None] * g[:, :, None] * g[:, None, :] + w1[:, None, None] * h_s1
+        return w, grad, h
 
     @staticmethod
     def _td_derivatives(f: np.ndarray, hessian: bool = True):
@@ -216,24 +328,56 @@ class Membrane:
         return self._assemble(self.element_hessians(x) - pressure * self.element_volume_hessians(x))
 
     def newton_matrix(self, x: np.ndarray, pressure: float, free: np.ndarray, shift: np.ndarray,
-                      project: bool = False) -> sp.csc_matrix:
+                      project: bool = False, natural: bool = False) -> sp.csc_matrix:
         """d2(E - p V) + diag(shift), pinned dofs (free == 0) replaced by identity rows and
-        columns, in :attr:`solve_order` (row/column k is dof solve_order[k])."""
-        pattern = self.ordered_pattern
-        blocks = self.element_hessians(x)
-        if project:
-            # Projected Newton (Teran et al. 2005): each element's Hessian with its negative
-            # eigenvalues clamped to zero.  Slack or compressed skin (a membrane has no bending
-            # stiffness) then cannot turn the step uphill; the equilibrium is the same.
-            # Only elements not stretched both ways can have negative eigenvalues (in
-            # biaxial tension the membrane tangent and the geometric stiffness are positive).
-            slack = np.flatnonzero(self.principal_stretches(x)[:, 1] < SLACK_STRETCH)
-            if len(slack):
-                w, v = np.linalg.eigh(blocks[slack])
-                blocks = blocks.copy()
-                blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+        columns, in :attr:`solve_order` (row/column k is dof solve_order[k]), or with ``natural``
+        in the natural dof order."""
+        pattern = self._natural if natural else self.ordered_pattern
+        if not project:
+            blocks = self.element_hessians(x)
+        else:
+            # Projected Newton (Teran et al. 2005): the law's own element Hessians with their
+            # negative eigenvalues clamped to zero.  Only elements with a compressive stress can
+            # have negative eigenvalues: taut ones (both tensions >= 0, l2 >= l1^-1/2: ``laws.py``)
+            # have a positive tangent and a positive geometric stiffness (tests/test_physics.py
+            # checks it), and those are the relaxed energy's too.  Where the skin is not taut
+            # the relaxed energy has no stiffness across its wrinkles (or none at all, slack):
+            # a Newton step modelled on it would fly off along them, so the model keeps the
+            # rubber's own stiffness there, made positive; the gradient, and so the equilibrium,
+            # stay the relaxed energy's.  (Elements crushed flat, l1 l2 < MODEL_MIN_AREA, keep the
+            # relaxed zero: the law's own stiffness grows without bound there.)
+            t, d = self.invariants(x)
+            loose = self._regimes(t, d, relaxed=True) != TAUT
+            modelled = loose & (np.sqrt(np.maximum(d, 0.0)) > MODEL_MIN_AREA)
+            if self.relaxed:
+                blocks = self.element_hessians(x)
+                slack = np.flatnonzero(modelled)
+                if len(slack):
+                    own = self._element_hessians_of(x, modelled, relaxed=False)
+                    w, v = np.linalg.eigh(own)
+                    own = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+                    blocks[slack] += MODEL_SHARE * (own - blocks[slack])
+            else:
+                blocks = self.element_hessians(x, relaxed=False)
+                slack = np.flatnonzero(loose)
+                if len(slack):
+                    w, v = np.linalg.eigh(blocks[slack])
+                    blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
         blocks = blocks - pressure * self.element_volume_hessians(x)
         return pattern.matrix(blocks, free, shift).tocsc()
+
+    def volume_along(self, x: np.ndarray, direction: np.ndarray) -> tuple[float, float, float, float]:
+        """The cubic V(x + s direction) = c0 + c1 s + c2 s^2 + c3 s^3: (c0, c1, c2, c3).
+
+        Each face's a . (b x c) / 6 is trilinear in its corners, so with a = a0 + s a1 (and
+        b, c alike) it expands exactly into the four coefficients."""
+        a0, b0, c0 = (x[self.faces[:, k]] for k in range(3))
+        a1, b1, c1 = (direction[self.faces[:, k]] for k in range(3))
+        dot = lambda p, q, r: float(np.einsum("mi,mi->", p, np.cross(q, r)))  # noqa: E731
+        return (dot(a0, b0, c0) / 6.0,
+                (dot(a1, b0, c0) + dot(a0, b1, c0) + dot(a0, b0, c1)) / 6.0,
+                (dot(a0, b1, c1) + dot(a1, b0, c1) + dot(a1, b1, c0)) / 6.0,
+                dot(a1, b1, c1) / 6.0)
 
 
 class _Pattern:

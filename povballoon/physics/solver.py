@@ -48,10 +48,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.sparse.linalg import splu
 from threadpoolctl import threadpool_limits
 
 from ..errors import SolveError
+from .linear import Factorisation, Factoriser, NotDefinite
 from .membrane import Membrane
 
 #: converged when |r_x|_inf <= FORCE_TOL * force scale and |r_p| <= VOLUME_TOL * V*; the force
@@ -62,6 +62,10 @@ VOLUME_TOL = 1e-9
 MAX_ITERATIONS = 60
 #: largest relative volume change of one continuation step (targets further apart are substepped)
 MAX_VOLUME_STEP = 0.12
+#: the smallest step the adaptive continuation halves down to before it gives up (relative volume)
+MIN_VOLUME_STEP = 1e-3
+#: warm starts tried for one continuation step before it is halved
+MAX_STARTS = 2
 #: a step from a reused (older) factorisation is kept only if the residual norm shrinks to this share
 CHORD_RATE = 0.5
 #: earlier steps mixed into a reused factorisation's step (Anderson acceleration)
@@ -75,6 +79,23 @@ CONTACT_STEP = 0.5
 #: times the mesh spacing; deeper, the step is halved
 CATCH_DEPTH = 0.05
 PREDICTOR_ORDER = 3
+#: the Levenberg shift a factorisation starts from (times the vertex stiffness D)
+EPS_START = 1e-6
+#: halvings of a Newton step before the shift is raised, and Armijo's share of the slope
+MAX_BACKTRACKS = 12
+ARMIJO = 1e-4
+#: a Newton step the line search cuts below this share raises the Levenberg shift
+SHORT_STEP = 0.2
+#: a warm start this close to its volume (relative) is put on it before the first step
+RESTORE_SHARE = 1e-3
+
+
+def _stalled(message: str, x: np.ndarray, p: float, residual: np.ndarray) -> SolveError:
+    """A SolveError that keeps where it stopped: ``state`` (x, p) and ``residual`` ((n, 3), the
+    force left on each vertex), for the diagnosis (``diagnose.py``)."""
+    err = SolveError(message)
+    err.state, err.residual = (x, p), residual
+    return err
 
 
 @dataclass(frozen=True)
@@ -134,8 +155,9 @@ class VolumeSolver:
     """Newton solver for one membrane with pinned vertices ``fixed`` ((n,) bool)."""
 
     def __init__(self, membrane: Membrane, fixed: np.ndarray | None = None, *,
-                 force_tol: float = FORCE_TOL, max_iterations: int = MAX_ITERATIONS):
+                 force_tol: float = FORCE_TOL, max_iterations: int = MAX_ITERATIONS, linear: str | None = None):
         self.membrane = membrane
+        self.factoriser = Factoriser(linear)
         self.force_tol, self.max_iterations = force_tol, max_iterations
         n = len(membrane.rest)
         fixed = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
@@ -148,6 +170,8 @@ class VolumeSolver:
         # Levenberg scale: a vertex's share of the elastic stiffness mu H A / L^2
         vertex_weight = np.bincount(membrane.faces.ravel(), np.repeat(membrane.weight, 3), minlength=n) / 3.0
         self.diag = np.repeat(membrane.law.mu * vertex_weight / self.length ** 2, 3)
+        # energy differences below this are rounding (the energy of the whole skin at unit strain)
+        self.energy_noise = 1e-13 * membrane.law.mu * float(np.sum(membrane.weight))
         self._lu = None              # the last factorisation (modified Newton reuses it) ...
         self._border = None          # ... and its volume gradient g, K^-1 g and g . K^-1 g
         self._warm: Warm | None = None   # ... and where it was made
@@ -164,7 +188,7 @@ class VolumeSolver:
             self._lu = None
             return
         with threadpool_limits(limits=1, user_api="blas"):
-            self._lu = self._factor(warm.x, warm.pressure, warm.eps, project=True)
+            self._lu = self._factor(warm.x, warm.pressure, warm.eps)
             rx, _, gv = self._residual(warm.x, warm.pressure, warm.target)
             a, b = self._lu(np.column_stack([rx, gv])).T
         self._border = (gv, b, float(np.dot(gv, b)))
@@ -182,47 +206,96 @@ class VolumeSolver:
     def _converged(self, rx: np.ndarray, rp: float, target: float) -> bool:
         return np.max(np.abs(rx)) <= self.force_tol * self.force_scale and abs(rp) <= VOLUME_TOL * target
 
-    def _factor(self, x: np.ndarray, p: float, eps: float, project: bool = False):
-        """A solver for K (pinned dofs as identity, Levenberg shift eps*D): rhs (3n[, k]) -> (3n[, k]).
+    def _factor(self, x: np.ndarray, p: float, eps: float) -> Factorisation:
+        """K factorised (pinned dofs as identity, Levenberg shift eps*D): its ``solve`` takes rhs
+        (3n[, k]) in the natural dof order (``linear.py``; SuperLU gets the nested-dissection
+        order, CHOLMOD orders it itself)."""
+        m = self.membrane
+        matrix = m.newton_matrix(x, p, self.free, eps * self.diag, project=True,
+                                 natural=self.factoriser.natural_order)
+        self.factorisations += 1
+        try:
+            return self.factoriser.factor(matrix, m.solve_order)
+        except RuntimeError as err:              # SuperLU: "Factor is exactly singular"
+            raise NotDefinite(str(err)) from None
 
-        The matrix comes in nested-dissection order; SuperLU keeps it (NATURAL,
-        symmetric mode, diagonal pivots preferred) — its own orderings fill badly.
-        """
-        order = self.membrane.solve_order
-        lu = splu(self.membrane.newton_matrix(x, p, self.free, eps * self.diag, project), permc_spec="NATURAL",
-                  diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    @staticmethod
+    def _reduced_positive(factor: Factorisation, gb: float) -> bool | None:
+        """Is K positive definite on the volume constraint's tangent space (the state a
+        minimum of E at its volume, the Newton step downhill)?  Haynsworth's inertia of the
+        bordered matrix [[K, g], [g^T, 0]] = inertia(K) + inertia(-g^T K^-1 g) must be
+        (n, 1, 0): K positive definite, or one negative eigenvalue (past the pressure peak)
+        that the constraint holds, g^T K^-1 g < 0.  None when the back end cannot tell."""
+        if factor.negative is None:
+            return None
+        return (factor.negative == 0 and gb > 0.0) or (factor.negative == 1 and gb < 0.0)
 
-        def solve(rhs: np.ndarray) -> np.ndarray:
-            """rhs: (3n,) or (3n, k)."""
-            out = np.empty_like(rhs)
-            out[order] = lu.solve(np.ascontiguousarray(rhs[order]))
-            return out
-        return solve
+    def _restore(self, x: np.ndarray, direction: np.ndarray, target: float) -> np.ndarray | None:
+        """x moved along ``direction`` to the volume ``target`` (the root nearest 0 of the
+        exact cubic V(x + s direction) = target, by Newton from s = 0), None if none is near."""
+        c0, c1, c2, c3 = self.membrane.volume_along(x, direction)
+        if c1 == 0.0:
+            return None
+        s = 0.0
+        for _ in range(30):
+            f = c0 + s * (c1 + s * (c2 + s * c3)) - target
+            df = c1 + s * (2.0 * c2 + 3.0 * s * c3)
+            if df == 0.0:
+                return None
+            step = f / df
+            s -= step
+            if abs(step) <= 1e-15 * max(1.0, abs(s)):
+                break
+        if not np.isfinite(s) or abs(s * c1) > 0.5 * target:     # no root near: not a correction
+            return None
+        return x + s * direction
 
     def solve(self, x: np.ndarray, p: float, target: float) -> Equilibrium:
-        """Equilibrium at volume ``target`` starting from (x, p).
+        """Equilibrium at volume ``target`` starting from (x, p): the minimum of E on the
+        surface V(x) = target, by Newton's method on (x, p) (module docstring).
 
-        Modified Newton: the factorisation of the last Newton matrix is kept (across calls)
-        and reused while each step it gives still shrinks the residual by CHORD_RATE; when it
-        does not, or its step is refused, K is assembled and factorised afresh at the current
+        Globalised on the energy itself: every trial state is put back on the volume
+        surface (along K^-1 g, the exact cubic in the step), and kept if it lowers E enough
+        (Armijo); a Newton step that does not go downhill there, or a K that is not positive
+        on the surface's tangent space (its inertia, ``_reduced_positive``), raises the
+        Levenberg shift.  Modified Newton: the factorisation of the last Newton matrix is
+        kept (across calls) and reused while each step it gives still shrinks the residual by
+        CHORD_RATE; when it does not, K is assembled and factorised afresh at the current
         state.  The test for convergence is always on the exact residual, so the result meets
         the same tolerances as full Newton."""
         m = self.membrane
         x = np.array(x, dtype=np.float64)
         rx, rp, gv = self._residual(x, p, target)
+        if VOLUME_TOL * target < abs(rp) <= RESTORE_SHARE * target:     # onto the volume surface first
+            back = self._restore(x, gv.reshape(-1, 3), target)
+            if back is not None and m.admissible(back):
+                x = back
+                rx, rp, gv = self._residual(x, p, target)
         merit = self._merit(rx, rp, target)
-        eps = 1e-9
+        energy = m.energy(x)
+        eps = EPS_START
         tangent = None
         history: list = []           # (state, step) pairs since the factorisation, for Anderson
+        self.last_iterations = 0
         for iteration in range(1, self.max_iterations + 1):
+            self.last_iterations = iteration
+            if self._converged(rx, rp, target):
+                return Equilibrium(x, p, m.volume(x), iteration - 1, tangent)
             fresh = self._lu is None
             if fresh:
                 # K and the volume gradient at this state: the Jacobian of (r_x, r_p)
-                self._lu = self._factor(x, p, eps, project=True)
+                try:
+                    factor = self._factor(x, p, eps)
+                except NotDefinite:
+                    eps = self._raise(eps, target, iteration)
+                    continue
+                a, b = factor(np.column_stack([rx, gv])).T
+                gb = float(np.dot(gv, b))
+                if self._reduced_positive(factor, gb) is False or gb == 0.0:
+                    eps = self._raise(eps, target, iteration)
+                    continue
+                self._lu, self._border = factor, (gv, b, gb)
                 self._warm = Warm(x, p, eps, target)
-                self.factorisations += 1
-                a, b = self._lu(np.column_stack([rx, gv])).T
-                self._border = (gv, b, float(np.dot(gv, b)))
             else:
                 a = self._lu(rx)
             # a reused factorisation keeps its own border too (a consistent older Jacobian)
@@ -232,17 +305,34 @@ class VolumeSolver:
             if not fresh:
                 dx = dx * self.free.reshape(-1, 3)          # a press may have pinned more since
             tangent = (b / gb).reshape(-1, 3)
-            step, accepted = 1.0, False
+            accepted = False
             if fresh:
-                for _ in range(30):
-                    xt, pt = x + step * dx, p + step * dp
-                    if m.admissible(xt):
-                        rxt, rpt, gvt = self._residual(xt, pt, target)
-                        merit_t = self._merit(rxt, rpt, target)
-                        if merit_t < (1.0 - 1e-4 * step) * merit or self._converged(rxt, rpt, target):
-                            accepted = True
-                            break
-                    step *= 0.5
+                # the merit is the Lagrangian at the current pressure, phi = E - p (V - V*): on the
+                # volume surface it is E; its slope along the step is r_x . dx
+                slope = float(np.dot(rx, dx.ravel()))
+                phi = energy - p * rp
+                feasible = abs(rp) <= 10.0 * VOLUME_TOL * target
+                step = 1.0
+                if slope < 0.0 or not feasible or abs(slope) <= self.energy_noise:
+                    along = b.reshape(-1, 3)
+                    for _ in range(MAX_BACKTRACKS):
+                        xt, pt = x + step * dx, p + step * dp
+                        back = self._restore(xt, along, target) if feasible else None
+                        xt = back if back is not None else xt
+                        if m.admissible(xt):
+                            rxt, rpt, gvt = self._residual(xt, pt, target)
+                            merit_t = self._merit(rxt, rpt, target)
+                            phi_t = m.energy(xt) - p * rpt
+                            if feasible:
+                                accepted = (phi_t <= phi + ARMIJO * step * slope
+                                            or (phi_t <= phi + self.energy_noise and merit_t < merit))
+                            else:
+                                accepted = merit_t < (1.0 - 1e-4 * step) * merit
+                            if accepted or self._converged(rxt, rpt, target):
+                                accepted = True
+                                break
+                        step *= 0.5
+                history = [(np.append(x.ravel(), p), np.append(dx.ravel(), dp))]
             else:
                 # a reused factorisation's step is taken whole, and only if it contracts well;
                 # Anderson mixing of the last steps corrects the older model (multisecant)
@@ -258,22 +348,42 @@ class VolumeSolver:
                 if m.admissible(xt):
                     rxt, rpt, gvt = self._residual(xt, pt, target)
                     merit_t = self._merit(rxt, rpt, target)
-                    accepted = merit_t <= CHORD_RATE ** 2 * merit or self._converged(rxt, rpt, target)
-            if fresh:
-                history = [(np.append(x.ravel(), p), np.append(dx.ravel(), dp))]
+                    downhill = m.energy(xt) - p * rpt <= energy - p * rp + self.energy_noise
+                    accepted = (merit_t <= CHORD_RATE ** 2 * merit and downhill) or self._converged(rxt, rpt, target)
             if not accepted:
                 self._lu = None
                 if fresh:
-                    eps *= 100.0
-                    if eps > 1e3:
-                        raise SolveError(f"no descent at volume {target:.6g} after {iteration} iterations")
+                    eps = self._raise(eps, target, iteration)
                 continue
             x, p, rx, rp, gv, merit = xt, pt, rxt, rpt, gvt, merit_t
-            if self._converged(rx, rp, target):
-                return Equilibrium(x, p, m.volume(x), iteration, tangent)
-            if fresh and step == 1.0:
-                eps = max(eps * 0.1, 1e-12)
-        raise SolveError(f"Newton did not converge at volume {target:.6g} in {self.max_iterations} iterations")
+            if fresh and not feasible:
+                # a step from off the volume surface (the rest state, a far warm start) lands
+                # near it: put it on it, along the step's own K^-1 g
+                back = self._restore(x, b.reshape(-1, 3), target)
+                if back is not None and m.admissible(back):
+                    x = back
+                    rx, rp, gv = self._residual(x, p, target)
+                    merit = self._merit(rx, rp, target)
+            energy = m.energy(x)
+            if fresh:
+                # Levenberg's shift as a trust region: a whole step lowers it, a step the line
+                # search had to cut far raises it for the next factorisation
+                if step == 1.0:
+                    eps = max(eps * 0.1, EPS_START)
+                elif step < SHORT_STEP:
+                    eps *= 10.0
+        if self._converged(rx, rp, target):
+            return Equilibrium(x, p, m.volume(x), self.max_iterations, tangent)
+        raise _stalled(f"Newton did not converge at volume {target:.6g} in {self.max_iterations} iterations",
+                       x, p, rx.reshape(-1, 3))
+
+    def _raise(self, eps: float, target: float, iteration: int) -> float:
+        """The Levenberg shift after a refused step: a hundred times more (a failure past 1e3)."""
+        self._lu = None
+        eps *= 100.0
+        if eps > 1e3:
+            raise SolveError(f"no descent at volume {target:.6g} after {iteration} iterations")
+        return eps
 
     def press(self, state: Equilibrium, before: tuple[Finger, ...], fingers: tuple[Finger, ...],
               volume: float) -> Equilibrium:
@@ -390,13 +500,32 @@ class VolumeSolver:
             return self._advance(state, target)
 
     def _advance(self, state: Equilibrium, target: float) -> Equilibrium:
-        steps = int(np.ceil(abs(np.log(target / state.volume)) / np.log1p(MAX_VOLUME_STEP)))
-        volumes = state.volume * (target / state.volume) ** (np.arange(1, steps + 1) / steps)
-        iterations = 0
-        for v in volumes:
+        """Continuation in volume with adaptive steps: at most MAX_VOLUME_STEP (relative) each;
+        a step whose solve fails is halved (down to MIN_VOLUME_STEP of the whole way), and
+        after a success the next one may double again."""
+        start = state.volume
+        total = np.log(target / start)
+        if total == 0.0:
+            return state
+        h = min(1.0, np.log1p(MAX_VOLUME_STEP) / abs(total))   # share of the way (in log volume)
+        h_max = h
+        done, iterations = 0.0, 0
+        while done < 1.0:
+            h = min(h, 1.0 - done)
+            v = target if done + h >= 1.0 else float(start * np.exp(total * (done + h)))
             past = ((state.volume, state.x, state.pressure),) + state.past[:PREDICTOR_ORDER - 1]
-            state = replace(self._substep(state, float(v)), past=past)
-            iterations += state.iterations
+            try:
+                solved = self._substep(state, v)
+            except SolveError:
+                self._lu = None
+                if h * abs(total) <= np.log1p(MIN_VOLUME_STEP):
+                    raise
+                h *= 0.5
+                continue
+            iterations += solved.iterations
+            state = replace(solved, past=past)
+            done += h
+            h = min(2.0 * h, h_max)
         return replace(state, iterations=iterations)
 
     def _substep(self, state: Equilibrium, target: float) -> Equilibrium:
@@ -409,11 +538,11 @@ class VolumeSolver:
                 starts.append((self._merit(rx, rp, target), len(starts), guess, p))
         starts.append((np.inf, len(starts), state.x, state.pressure))
         starts.sort(key=lambda start: start[:2])
-        for k, (_, _, guess, p) in enumerate(starts):
+        for k, (_, _, guess, p) in enumerate(starts[:MAX_STARTS]):
             try:
                 return self.solve(guess, p, target)
             except SolveError:
-                if k == len(starts) - 1:
+                if k == min(len(starts), MAX_STARTS) - 1:
                     raise
                 self._lu = None                  # and try the next warm start afresh
 
