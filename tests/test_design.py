@@ -63,6 +63,10 @@ def inflated():
     balloon = loads(SMALL_BALLOON).balloons[0]
     physics = BalloonPhysics(balloon, sweep(balloon))
     state = physics.solver.advance(physics.solver.rest_state(), 2.0 * physics.rest_volume)
+    # the adjoint is the derivative at an exact equilibrium: polished to the finite-difference
+    # solves' tolerance (the default one leaves a residual the 1e-5 comparison would see)
+    tight = VolumeSolver(physics.membrane, physics.fixed, force_tol=1e-12)
+    state = tight.solve(state.x, state.pressure, state.volume)
     return physics, state
 
 

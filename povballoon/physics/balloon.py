@@ -5,8 +5,7 @@ swept like the moduli (the balloon's ``physics.thickness``, or a keyframe's
 own ``thickness`` per section or per control point), and each triangle takes
 the mean of its corners.  The neck is held by the hand: the base pole is
 pinned, and where the base is an open end closed by the sweep's rolled lip,
-the whole lip is (a thick bead of rubber that does not stretch); at a pole base the
-first ring around the pole is held with it (a fingertip's hold, no free turn).
+the whole lip is (a thick bead of rubber that does not stretch).
 
 Frames are solved in order: frame f's equilibrium is reached by volume
 continuation from frame f-1's (frame 0 is the rest shape), so the result at f
@@ -117,11 +116,9 @@ class BalloonPhysics:
         thickness = rest_thickness(balloon)
         self.membrane = Membrane(rest.vertices, faces, thickness[faces].mean(axis=1), law_of(balloon.physics))
         fixed = np.zeros(len(rest.vertices), dtype=bool)
-        fixed[0] = True                                   # the base pole: the neck, held ...
-        # ... with its rolled lip, or at a pole base the first ring around it: held at a point
-        # alone the balloon could turn about it at no cost (the energy and the gas do not
-        # see a turn), and which way it turned would be the solver's rounding
-        fixed[1:1 + (rest.n_around if balloon.keyframes[0].pole else NECK_CAP_RINGS * rest.n_around)] = True
+        fixed[0] = True                                   # the base pole: the neck, held
+        if not balloon.keyframes[0].pole:                 # ... and its rolled lip
+            fixed[1:1 + NECK_CAP_RINGS * rest.n_around] = True
         self.fixed = fixed                                # (n,) bool: the held vertices
         self.press_solver = VolumeSolver(self.membrane, fixed | gripped_neck(rest, balloon.keyframes[0].pole),
                                          force_tol=PRESS_FORCE_TOL, max_iterations=PRESS_MAX_ITERATIONS)

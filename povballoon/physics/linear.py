@@ -63,10 +63,6 @@ class Factorisation:
         return self.solve(rhs)
 
 
-class NotDefinite(Exception):
-    """K has a zero pivot (singular to working precision): shift it and try again."""
-
-
 class Factoriser:
     """Factorises the Newton matrices of one membrane (one sparsity pattern) by one back end."""
 
@@ -84,43 +80,46 @@ class Factoriser:
         False: in the membrane's nested-dissection solve order (SuperLU keeps it)."""
         return self.backend == "cholmod"
 
-    def factor(self, matrix: sp.csc_matrix, order: np.ndarray | None = None) -> Factorisation:
+    def factor(self, matrix: sp.csc_matrix, order: np.ndarray | None = None) -> Factorisation | None:
         """``matrix``: K in the natural dof order (cholmod) or in ``order`` (superlu: row k is
-        dof order[k]); the result solves in the natural dof order either way."""
+        dof order[k]); the result solves in the natural dof order either way.  None: K has a
+        zero pivot (singular to working precision; the solver shifts it and tries again)."""
         if self.backend == "superlu":
             return self._superlu(matrix, order)
         if not self._indefinite:
-            try:
-                return self._cholmod(matrix, "supernodal")
-            except NotDefinite:
-                pass
+            factor = self._cholmod(matrix, "supernodal")
+            if factor is not None:
+                return factor
         factor = self._cholmod(matrix, "simplicial")
-        self._indefinite = factor.negative > 0
+        self._indefinite = factor is not None and factor.negative > 0
         return factor
 
-    def _cholmod(self, matrix: sp.csc_matrix, mode: str) -> Factorisation:
+    def _cholmod(self, matrix: sp.csc_matrix, mode: str) -> Factorisation | None:
         if mode not in self._symbolic:
             self._symbolic[mode] = analyze(matrix, mode=mode, ordering_method="metis")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("error", CholmodWarning)
                 factor = self._symbolic[mode].cholesky(matrix)
-        except (CholmodNotPositiveDefiniteError, CholmodWarning) as err:
-            raise NotDefinite(str(err)) from None
+        except (CholmodNotPositiveDefiniteError, CholmodWarning):
+            return None
         if mode == "supernodal":
             negative = 0
         else:
             d = factor.D()
             if not np.all(np.isfinite(d)) or np.min(np.abs(d)) == 0.0:
-                raise NotDefinite("zero pivot")
+                return None
             # pivots within rounding of zero are null directions (a turn about a pinned point
             # costs nothing), not a negative curvature
             negative = int(np.sum(d < -NULL_PIVOT * np.max(np.abs(d))))
         return Factorisation(factor.solve_A, negative, f"cholmod-{mode}")
 
     @staticmethod
-    def _superlu(matrix: sp.csc_matrix, order: np.ndarray) -> Factorisation:
-        lu = splu(matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    def _superlu(matrix: sp.csc_matrix, order: np.ndarray) -> Factorisation | None:
+        try:
+            lu = splu(matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        except RuntimeError:                    # "Factor is exactly singular"
+            return None
 
         def solve(rhs: np.ndarray) -> np.ndarray:
             out = np.empty_like(rhs)

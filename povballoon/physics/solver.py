@@ -51,7 +51,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ..errors import SolveError
-from .linear import Factorisation, Factoriser, NotDefinite
+from .linear import Factorisation, Factoriser
 from .membrane import Membrane
 
 #: converged when |r_x|_inf <= FORCE_TOL * force scale and |r_p| <= VOLUME_TOL * V*; the force
@@ -79,8 +79,10 @@ CONTACT_STEP = 0.5
 #: times the mesh spacing; deeper, the step is halved
 CATCH_DEPTH = 0.05
 PREDICTOR_ORDER = 3
-#: the Levenberg shift a factorisation starts from (times the vertex stiffness D)
-EPS_START = 1e-6
+#: the Levenberg shift a factorisation starts from (times the vertex stiffness D), and the least a
+#: run of whole steps lowers it to (Newton's quadratic convergence in the last steps)
+EPS_START = 1e-9
+EPS_FLOOR = 1e-12
 #: halvings of a Newton step before the shift is raised, and Armijo's share of the slope
 MAX_BACKTRACKS = 12
 ARMIJO = 1e-4
@@ -176,6 +178,7 @@ class VolumeSolver:
         self._border = None          # ... and its volume gradient g, K^-1 g and g . K^-1 g
         self._warm: Warm | None = None   # ... and where it was made
         self.factorisations = 0
+        self.last_inertia: bool | None = None    # the last K positive on the volume surface's tangents?
 
     def warm(self) -> Warm | None:
         """Where the kept factorisation was made (None: none kept; the next solve makes one)."""
@@ -190,9 +193,10 @@ class VolumeSolver:
         with threadpool_limits(limits=1, user_api="blas"):
             self._lu = self._factor(warm.x, warm.pressure, warm.eps)
             rx, _, gv = self._residual(warm.x, warm.pressure, warm.target)
-            a, b = self._lu(np.column_stack([rx, gv])).T
+            a, b = self._rigid_free(self._lu(np.column_stack([rx, gv])), warm.x).T
         self._border = (gv, b, float(np.dot(gv, b)))
         self._warm = warm
+        self.last_inertia = self._reduced_positive(self._lu, self._border[2])
 
     def _residual(self, x: np.ndarray, p: float, target: float):
         m = self.membrane
@@ -206,18 +210,66 @@ class VolumeSolver:
     def _converged(self, rx: np.ndarray, rp: float, target: float) -> bool:
         return np.max(np.abs(rx)) <= self.force_tol * self.force_scale and abs(rp) <= VOLUME_TOL * target
 
-    def _factor(self, x: np.ndarray, p: float, eps: float) -> Factorisation:
+    def _free_turns(self, x: np.ndarray):
+        """(centre, axes) of the rigid turns the pinned vertices leave free, or None.
+
+        Held at one point a balloon turns about it (three axes), held along a line about it
+        (one), at no cost: E and V do not see a rigid turn, so K's Levenberg shift alone bounds
+        a step along one, and which way rounding turned the skin would show in the picture."""
+        pinned = self.free[0::3] == 0.0
+        points = x[pinned]
+        if len(points) == 0 or len(points) == len(x):
+            return None
+        centre = points.mean(axis=0)
+        spread = np.linalg.svd(points - centre, compute_uv=False) if len(points) > 1 else np.zeros(1)
+        if spread[0] <= 1e-9 * self.length:                  # a point: three turns
+            return centre, np.eye(3)
+        if len(spread) < 2 or spread[1] <= 1e-9 * self.length:  # a line: the turn about it
+            return centre, np.linalg.svd(points - centre)[2][:1]
+        return None
+
+    def _rigid_free(self, v: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """v ((3n,) or (3n, k)) without its part along the free rigid turns (``_free_turns``):
+        the Newton steps leave them alone (a turn is no part of the equilibrium)."""
+        turns = self._free_turns(x)
+        if turns is None:
+            return v
+        centre, axes = turns
+        arm = x - centre
+        modes = np.stack([np.cross(a, arm) for a in axes]).reshape(len(axes), -1) * self.free
+        q, _ = np.linalg.qr(modes.T)                          # (3n, k) orthonormal
+        return v - q @ (q.T @ v)
+
+    def _unturned(self, x: np.ndarray) -> np.ndarray:
+        """x turned rigidly about the pinned point (or line) to sit as close as it can to the
+        rest shape (least squares, Kabsch): an equilibrium turned so is one too, and the one
+        the storyboard means -- the hand that holds the neck does not turn the balloon (the
+        warm starts and the steps' rounding otherwise leave it turned by whatever they did)."""
+        turns = self._free_turns(x)
+        if turns is None:
+            return x
+        centre, axes = turns
+        a, r = x - centre, self.membrane.rest - centre
+        if len(axes) == 3:
+            u, _, vt = np.linalg.svd(a.T @ r)
+            turn = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt   # a (no mirror)
+            return centre + a @ turn
+        axis = axes[0]
+        angle = np.arctan2(np.sum(axis * np.cross(a, r)), np.sum(a * r) - np.sum((a @ axis) * (r @ axis)))
+        c, s_ = np.cos(angle), np.sin(angle)
+        along = np.outer(a @ axis, axis)
+        across = a - along
+        return centre + along + c * across + s_ * np.cross(axis, across)
+
+    def _factor(self, x: np.ndarray, p: float, eps: float) -> Factorisation | None:
         """K factorised (pinned dofs as identity, Levenberg shift eps*D): its ``solve`` takes rhs
         (3n[, k]) in the natural dof order (``linear.py``; SuperLU gets the nested-dissection
-        order, CHOLMOD orders it itself)."""
+        order, CHOLMOD orders it itself); None if K is singular."""
         m = self.membrane
         matrix = m.newton_matrix(x, p, self.free, eps * self.diag, project=True,
                                  natural=self.factoriser.natural_order)
         self.factorisations += 1
-        try:
-            return self.factoriser.factor(matrix, m.solve_order)
-        except RuntimeError as err:              # SuperLU: "Factor is exactly singular"
-            raise NotDefinite(str(err)) from None
+        return self.factoriser.factor(matrix, m.solve_order)
 
     @staticmethod
     def _reduced_positive(factor: Factorisation, gb: float) -> bool | None:
@@ -280,24 +332,25 @@ class VolumeSolver:
         for iteration in range(1, self.max_iterations + 1):
             self.last_iterations = iteration
             if self._converged(rx, rp, target):
-                return Equilibrium(x, p, m.volume(x), iteration - 1, tangent)
+                x, p = self._polish(x, p, rx, rp, merit, target)
+                return Equilibrium(self._unturned(x), p, m.volume(x), iteration - 1, tangent)
             fresh = self._lu is None
             if fresh:
                 # K and the volume gradient at this state: the Jacobian of (r_x, r_p)
-                try:
-                    factor = self._factor(x, p, eps)
-                except NotDefinite:
+                factor = self._factor(x, p, eps)
+                if factor is None:
                     eps = self._raise(eps, target, iteration)
                     continue
-                a, b = factor(np.column_stack([rx, gv])).T
+                a, b = self._rigid_free(factor(np.column_stack([rx, gv])), x).T
                 gb = float(np.dot(gv, b))
-                if self._reduced_positive(factor, gb) is False or gb == 0.0:
+                if gb == 0.0 or not np.isfinite(gb):
                     eps = self._raise(eps, target, iteration)
                     continue
                 self._lu, self._border = factor, (gv, b, gb)
                 self._warm = Warm(x, p, eps, target)
+                self.last_inertia = self._reduced_positive(factor, gb)
             else:
-                a = self._lu(rx)
+                a = self._rigid_free(self._lu(rx), x)
             # a reused factorisation keeps its own border too (a consistent older Jacobian)
             gv0, b, gb = self._border
             dp = (float(np.dot(gv0, a)) - rp) / gb
@@ -307,31 +360,21 @@ class VolumeSolver:
             tangent = (b / gb).reshape(-1, 3)
             accepted = False
             if fresh:
-                # the merit is the Lagrangian at the current pressure, phi = E - p (V - V*): on the
-                # volume surface it is E; its slope along the step is r_x . dx
+                # Downhill on the energy where the step goes downhill on the volume surface (the
+                # merit is the Lagrangian at the current pressure, phi = E - p (V - V*), E on the
+                # surface; its slope along the step is r_x . dx); else -- off the surface, or a K
+                # not positive on its tangent space (``_reduced_positive``) giving a step uphill --
+                # a root-finding step, kept if it shrinks the residual (Newton's own merit)
                 slope = float(np.dot(rx, dx.ravel()))
-                phi = energy - p * rp
                 feasible = abs(rp) <= 10.0 * VOLUME_TOL * target
-                step = 1.0
-                if slope < 0.0 or not feasible or abs(slope) <= self.energy_noise:
-                    along = b.reshape(-1, 3)
-                    for _ in range(MAX_BACKTRACKS):
-                        xt, pt = x + step * dx, p + step * dp
-                        back = self._restore(xt, along, target) if feasible else None
-                        xt = back if back is not None else xt
-                        if m.admissible(xt):
-                            rxt, rpt, gvt = self._residual(xt, pt, target)
-                            merit_t = self._merit(rxt, rpt, target)
-                            phi_t = m.energy(xt) - p * rpt
-                            if feasible:
-                                accepted = (phi_t <= phi + ARMIJO * step * slope
-                                            or (phi_t <= phi + self.energy_noise and merit_t < merit))
-                            else:
-                                accepted = merit_t < (1.0 - 1e-4 * step) * merit
-                            if accepted or self._converged(rxt, rpt, target):
-                                accepted = True
-                                break
-                        step *= 0.5
+                accepted, step = False, 1.0
+                if feasible and slope < -self.energy_noise:
+                    accepted, step, trial = self._line_search(x, p, dx, dp, b.reshape(-1, 3), target,
+                                                              merit, energy - p * rp, slope)
+                if not accepted:
+                    accepted, step, trial = self._line_search(x, p, dx, dp, None, target, merit)
+                if accepted:
+                    xt, pt, rxt, rpt, gvt, merit_t = trial
                 history = [(np.append(x.ravel(), p), np.append(dx.ravel(), dp))]
             else:
                 # a reused factorisation's step is taken whole, and only if it contracts well;
@@ -369,13 +412,55 @@ class VolumeSolver:
                 # Levenberg's shift as a trust region: a whole step lowers it, a step the line
                 # search had to cut far raises it for the next factorisation
                 if step == 1.0:
-                    eps = max(eps * 0.1, EPS_START)
+                    eps = max(eps * 0.1, EPS_FLOOR)
                 elif step < SHORT_STEP:
                     eps *= 10.0
         if self._converged(rx, rp, target):
-            return Equilibrium(x, p, m.volume(x), self.max_iterations, tangent)
+            return Equilibrium(self._unturned(x), p, m.volume(x), self.max_iterations, tangent)
         raise _stalled(f"Newton did not converge at volume {target:.6g} in {self.max_iterations} iterations",
                        x, p, rx.reshape(-1, 3))
+
+    def _polish(self, x, p, rx, rp, merit, target):
+        """One more step from the factorisation at hand, kept if it shrinks the residual: a
+        converged state's residual is then about the square of the tolerance, as Newton's
+        last step leaves it (two solves of one problem agree far below the tolerance)."""
+        if self._lu is None:
+            return x, p
+        gv0, b, gb = self._border
+        a = self._rigid_free(self._lu(rx), x)
+        dp = (float(np.dot(gv0, a)) - rp) / gb
+        xt = x + ((dp * b - a) * self.free).reshape(-1, 3)
+        if not self.membrane.admissible(xt):
+            return x, p
+        rxt, rpt, _ = self._residual(xt, p + dp, target)
+        if self._merit(rxt, rpt, target) < merit and self._converged(rxt, rpt, target):
+            return xt, p + dp
+        return x, p
+
+    def _line_search(self, x, p, dx, dp, along, target, merit, phi=None, slope=None):
+        """Backtracking along (dx, dp): with ``along`` (K^-1 g) each trial is put back on the
+        volume surface and kept by Armijo on phi (or, within rounding of phi, by a smaller
+        residual); without, kept if the residual merit shrinks.  (accepted, step, trial state)."""
+        m = self.membrane
+        step = 1.0
+        for _ in range(MAX_BACKTRACKS):
+            xt, pt = x + step * dx, p + step * dp
+            if along is not None:
+                back = self._restore(xt, along, target)
+                xt = back if back is not None else xt
+            if m.admissible(xt):
+                rxt, rpt, gvt = self._residual(xt, pt, target)
+                merit_t = self._merit(rxt, rpt, target)
+                if along is not None:
+                    phi_t = m.energy(xt) - p * rpt
+                    ok = (phi_t <= phi + ARMIJO * step * slope
+                          or (phi_t <= phi + self.energy_noise and merit_t < merit))
+                else:
+                    ok = merit_t < (1.0 - 1e-4 * step) * merit
+                if ok or self._converged(rxt, rpt, target):
+                    return True, step, (xt, pt, rxt, rpt, gvt, merit_t)
+            step *= 0.5
+        return False, step, None
 
     def _raise(self, eps: float, target: float, iteration: int) -> float:
         """The Levenberg shift after a refused step: a hundred times more (a failure past 1e3)."""
@@ -507,7 +592,7 @@ class VolumeSolver:
         total = np.log(target / start)
         if total == 0.0:
             return state
-        h = min(1.0, np.log1p(MAX_VOLUME_STEP) / abs(total))   # share of the way (in log volume)
+        h = 1.0 / np.ceil(abs(total) / np.log1p(MAX_VOLUME_STEP))   # share of the way (in log volume)
         h_max = h
         done, iterations = 0.0, 0
         while done < 1.0:
@@ -552,7 +637,10 @@ class VolumeSolver:
         predictor, and from the rest state a uniform push along the vertex normals."""
         dv = target - state.volume
         if state.past:
-            points = ((state.volume, state.x, state.pressure),) + state.past
+            points = ((state.volume, state.x, state.pressure),)
+            for past in state.past:              # (a flow may come back to a volume it passed)
+                if all(abs(past[0] - v) > 1e-12 * abs(v) for v, _, _ in points):
+                    points += (past,)
             volumes = [v for v, _, _ in points]
             weights = [np.prod([(target - vj) / (vi - vj) for j, vj in enumerate(volumes) if j != i])
                        for i, vi in enumerate(volumes)]
