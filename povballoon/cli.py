@@ -33,6 +33,8 @@ __all__ = ["UsageError", "build_parser", "main", "parse_frames"]
 
 
 _FRAME_NUMBER = re.compile(r"[0-9]{1,9}\Z")
+#: CPU seconds ``check`` spends solving membranes (physics balloons) before it says how far it got
+CHECK_BUDGET = 8.0
 
 
 def parse_frames(text: str | None, total: int, option: str = "--frames") -> list[int]:
@@ -123,10 +125,14 @@ def _say_bursts(ws) -> None:
 
 def cmd_check(args) -> int:
     ws = _open(args)
-    _say_bursts(ws)
     sb = ws.storyboard
+    # what render would fail on: the membranes solved (for CHECK_BUDGET CPU-s, or all with --full)
+    done = ws.rehearse(list(range(1, sb.output.frames + 1)), None if args.full else CHECK_BUDGET)
+    _say_bursts(ws)
     n = len(sb.balloons)
-    print(f"{args.spec}: ok ({n} balloon{'s' if n != 1 else ''}, {sb.output.frames} frames)")
+    note = done.note() if done is not None else None
+    print(f"{args.spec}: ok ({n} balloon{'s' if n != 1 else ''}, {sb.output.frames} frames)"
+          + (f"; {note}" if note else ""))
     return 0
 
 
@@ -280,6 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a storyboard")
     p.add_argument("spec", metavar="SPEC.yaml")
     p.add_argument("--strict", **strict)
+    p.add_argument("--full", action="store_true",
+                   help=f"solve every frame's membrane, however long it takes (default: for {CHECK_BUDGET:g} "
+                        "CPU seconds, saying how far it got)")
     p.set_defaults(func=cmd_check)
 
     for name, func, help_ in (("compile", cmd_compile, "write frame_NNNN.pov files, no rendering"),

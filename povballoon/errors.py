@@ -178,7 +178,11 @@ class FolderBusy(RenderError):
 
 
 class SolveError(PovballoonError):
-    """The membrane's Newton iteration did not converge (reported without a traceback)."""
+    """The membrane cannot do what the storyboard asks (a Gent skin past its lock, a finger
+    through the skin, no equilibrium found): placed at the track that asked, with the cause
+    the solver diagnosed (``physics/diagnose.py``); a storyboard error, so exit 2."""
+
+    exit_code = 2
 
 
 class EditError(PovballoonError):

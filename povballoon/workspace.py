@@ -165,15 +165,37 @@ class Workspace:
         return out
 
     # --- what the commands do ---------------------------------------------------------------
+    def rehearse(self, frames: list[int], budget: float | None = None):
+        """Solve the membranes of the physics balloons through the last of ``frames``, in order,
+        before anything is written (``physics.diagnose.rehearse``): a frame one cannot reach
+        raises its located SolveError here (exit 2).  ``budget``: CPU seconds to stop after
+        (the answer says how far it got).  The states solved are the stage cache's, so the
+        frames that follow reuse them.  None when no balloon has physics (nothing is built)."""
+        balloons = [b for b in self.storyboard.balloons if b.physics is not None]
+        if not balloons:
+            return None
+        from .physics.diagnose import rehearse
+
+        builder = self.builder
+
+        def state_at(balloon_id: str, frame: int):
+            balloon = self.storyboard.balloon(balloon_id)
+            if frame > 1 and builder.is_burst(balloon, frame - 1):     # shreds: no membrane to solve
+                return None
+            return builder.membrane_state(balloon, frame)
+        return rehearse([b.id for b in balloons], state_at, frames, budget)
+
     def compile(self, frames: list[int], out_dir: Path | None = None) -> list[Path]:
         from .pipeline import compile_frames
 
+        self.rehearse(frames)                    # a membrane that cannot: before any frame is written
         return compile_frames(self.storyboard, out_dir or self.out_dir, frames, self.builder)
 
     def render(self, frames: list[int] | None = None, out_dir: Path | None = None, **options) -> RenderReport:
         """``pipeline.render_frames`` with this workspace's builder (options: its keywords)."""
         from .pipeline import render_frames
 
+        self.rehearse(list(range(1, self.storyboard.output.frames + 1)) if frames is None else frames)
         return render_frames(self.storyboard, out_dir or self.out_dir, frames, builder=self.builder, **options)
 
     def report_rows(self, balloon_id: str):

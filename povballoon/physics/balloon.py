@@ -30,12 +30,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import SolveError
 from ..geometry.surface import Surface, grid_faces
 from ..geometry.sweep import NECK_CAP_RINGS, sweep
 from ..storyboard.model import Balloon, Physics
+from . import diagnose
 from .laws import Law
 from .membrane import Membrane
-from ..errors import SolveError
 from .solver import Equilibrium, Finger, VolumeSolver, Warm
 
 
@@ -123,6 +124,7 @@ class BalloonPhysics:
         self.press_solver = VolumeSolver(self.membrane, fixed | gripped_neck(rest, balloon.keyframes[0].pole),
                                          force_tol=PRESS_FORCE_TOL, max_iterations=PRESS_MAX_ITERATIONS)
         self._rest_state = VolumeSolver(self.membrane, fixed).rest_state()
+        self._gent_bound = diagnose.gent_volume_bound(self.membrane)   # the most a Gent skin holds
 
     @property
     def rest_volume(self) -> float:
@@ -143,28 +145,70 @@ class BalloonPhysics:
         """The equilibrium at ``frame`` with the gas at ``ratio`` times the rest volume, by
         volume continuation from ``state`` (frame - 1's).  ``solver``: the one that solved
         ``state``, if at hand (it keeps its factorisation); else one resumed from the state's
-        warm data — the same bits either way.  Returns (the new state, the solver)."""
+        warm data — the same bits either way.  Returns (the new state, the solver).
+
+        A frame the membrane cannot reach raises a SolveError that says why (``diagnose.py``)
+        and carries ``frame`` and ``key`` ('volume'), for the caller to place at its track."""
+        target = ratio * self.rest_volume
+        if self._gent_bound is not None and target > self._gent_bound:     # past the lock of any shape
+            raise self._failure(frame, diagnose.gent_cause(self.membrane.law, ratio, None,
+                                                           self._gent_bound / self.rest_volume))
         if solver is None:
             solver = self.solver
             solver.resume(state.warm)
-        target = ratio * self.rest_volume
         try:
             eq = solver.advance(state.eq, target)
         except SolveError as err:
-            raise SolveError(f"balloon '{self.balloon_id}', frame {frame}: the membrane solve failed "
-                             f"({err}); try smaller volume steps or a softer law") from None
+            raise self._failure(frame, self._cause(err, state.eq, target)) from None
         return MembraneState(eq, solver.warm()), solver
+
+    def _failure(self, frame: int, cause: str, key: str = "volume") -> SolveError:
+        err = SolveError(f"balloon '{self.balloon_id}', frame {frame}: {cause}")
+        err.frame, err.key, err.balloon = frame, key, self.balloon_id
+        return err
+
+    def _cause(self, err: SolveError, last: Equilibrium, target: float) -> str:
+        """What a failed volume solve from ``last`` (the frame before's) says of the balloon
+        (``diagnose.py``): a Gent lock and the most the skin holds, or where the solve left
+        its force (and whether the mesh is coarse there)."""
+        reached = getattr(err, "reached", None) or last
+        ratio = target / self.rest_volume
+        if diagnose.lock_share(self.membrane, reached.x) > diagnose.LOCK_SHARE:
+            points = [(v, p) for v, _, p in reached.past + last.past] + [(reached.volume, reached.pressure),
+                                                                         (last.volume, last.pressure)]
+            # the most it holds lies between the last volume reached and the one asked
+            reachable = diagnose.gent_reachable(points)
+            reachable = float(np.clip(reachable if reachable is not None else reached.volume,
+                                      reached.volume, target))
+            return diagnose.gent_cause(self.membrane.law, ratio, reachable / self.rest_volume, None)
+        where = ""
+        residual = getattr(err, "residual", None)
+        if residual is not None:
+            worst = int(np.argmax(np.linalg.norm(residual, axis=1)))
+            u, v = diagnose.where_on_skin(self.rest.n_rings, self.rest.n_around, worst)
+            coarse = diagnose.coarse_there(self.membrane, worst)
+            where = f" near u = {u:.2f}, v = {v:.2f}" + (f" ({coarse}: a finer resolution there)" if coarse else "")
+        return (f"the membrane found no equilibrium at {ratio:.4g} times its rest volume{where} "
+                f"after {reached.volume / self.rest_volume:.4g} ({err})")
 
     def press(self, state: PressState, fingers: tuple[Finger, ...], volume: float, frame: int) -> PressState:
         """The pressed equilibrium at ``frame``: the fingers moved from ``state.fingers`` to
         ``fingers``, the gas at ``volume`` (the unpressed equilibrium's: it keeps its amount).
-        A pure function of its arguments (each press starts its solver afresh)."""
+        A pure function of its arguments (each press starts its solver afresh).  A press the
+        skin finds no equilibrium for raises a SolveError with ``frame`` and ``key`` ('depth')."""
         try:
             eq = self.press_solver.press(state.eq, state.fingers, fingers, volume)
         except SolveError as err:
-            raise SolveError(f"balloon '{self.balloon_id}', frame {frame}: the finger's press on the "
-                             f"membrane failed ({err}); try a shallower or slower squash") from None
+            raise self._failure(frame, f"the finger's press on the membrane found no equilibrium ({err})",
+                                "depth") from None
         return PressState(eq, fingers)
+
+    def through(self, unpressed: Equilibrium, fingers: tuple[Finger, ...], touching: tuple[Finger, ...],
+                frame: int) -> SolveError | None:
+        """The error of fingers at ``fingers`` that would have to pass through the skin of
+        ``unpressed`` (``touching``: where they just touch it), else None (``diagnose.finger_through``)."""
+        cause = diagnose.finger_through(unpressed.x, fingers, touching)
+        return None if cause is None else self._failure(frame, cause, "depth")
 
     def skin(self, equilibrium: Equilibrium) -> Surface:
         return self.rest.with_vertices(equilibrium.x)

@@ -51,6 +51,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ..errors import SolveError
+from .diagnose import LOCK_SHARE, lock_share
 from .linear import Factorisation, Factoriser
 from .membrane import Membrane
 
@@ -601,9 +602,12 @@ class VolumeSolver:
             past = ((state.volume, state.x, state.pressure),) + state.past[:PREDICTOR_ORDER - 1]
             try:
                 solved = self._substep(state, v)
-            except SolveError:
+            except SolveError as err:
                 self._lu = None
-                if h * abs(total) <= np.log1p(MIN_VOLUME_STEP):
+                # a Gent skin at its lock gains nothing from smaller steps: say so at once
+                locked = lock_share(self.membrane, state.x) > LOCK_SHARE
+                if locked or h * abs(total) <= np.log1p(MIN_VOLUME_STEP):
+                    err.reached = replace(state, past=past)        # the last state solved
                     raise
                 h *= 0.5
                 continue

@@ -32,7 +32,7 @@ from ..memo import At, Chain, ChainRun, Ref, Stage, StageCache, key_of
 from ..physics.balloon import BalloonPhysics, PressState
 from ..physics.join import Flow, gas_tracks, gas_volume
 from ..physics.solver import Equilibrium, Finger
-from ..storyboard.model import Balloon, JoinTrack, Storyboard
+from ..storyboard.model import Balloon, InflateTrack, JoinTrack, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state, camera_at
 from . import graph
 from .emit import BalloonView, balloon_view, finger_view, frame_text, scene_include
@@ -101,7 +101,32 @@ class FrameBuilder:
     def equilibrium(self, balloon: Balloon, frame: int) -> Equilibrium:
         """The membrane's unpressed equilibrium at ``frame`` (frames 1..frame solved in order,
         each once, whoever asks: the stage cache keeps them under the volumes they were solved for)."""
-        return self._equilibria(balloon).state(frame).eq
+        try:
+            return self._equilibria(balloon).state(frame).eq
+        except SolveError as err:
+            raise self._located(balloon, err) from None
+
+    def _located(self, balloon: Balloon, err: SolveError) -> SolveError:
+        """A membrane's SolveError placed at the track that asked for what it could not do at
+        its frame (``err.frame``, ``err.key``: physics/balloon.py): a squash's ``depth``, else
+        the gas track speaking then (an inflate's ``volume``, a join's ``balloons``).  An
+        error that has a place keeps it."""
+        frame = getattr(err, "frame", None)
+        if frame is None:
+            return err
+        if getattr(err, "key", None) == "depth":
+            squeeze = self.state(balloon, frame).squeeze
+            if squeeze is not None:
+                track = squeeze.track
+                return err.located(track.loc_of("depth"), f"{track.path}.depth" if track.path else "depth")
+            return err
+        tracks = gas_tracks(self.storyboard, balloon.id)
+        if not tracks:
+            return err
+        started = [t for t in tracks if t.first <= frame] or list(tracks[:1])
+        track = max(started, key=lambda t: t.first)
+        key = "volume" if isinstance(track, InflateTrack) else "balloons"
+        return err.located(track.loc_of(key), f"{track.path}.{key}" if track.path else key)
 
     def flow(self, track: JoinTrack) -> Flow:
         """The join's flow: from both balloons' states the frame before the valve opens."""
@@ -173,7 +198,20 @@ class FrameBuilder:
         while they press it, else :meth:`equilibrium`."""
         if not self._presses_membrane(balloon, self.state(balloon, frame)):
             return self.equilibrium(balloon, frame)
-        return self._pressed_at(balloon, frame).value.eq
+        try:
+            for f in range(self._run_start(balloon, frame), frame + 1):
+                through = self._through(balloon, f)
+                if through is not None:          # a finger through the skin: no solve can help
+                    raise through
+            return self._pressed_at(balloon, frame).value.eq
+        except SolveError as err:
+            raise self._located(balloon, err) from None
+
+    def _through(self, balloon: Balloon, frame: int) -> SolveError | None:
+        """The error of a finger that would pass through the unpressed skin at ``frame``
+        (physics/diagnose.py), or None; each frame looked at once."""
+        return self._handle("through", balloon, lambda: self.physics(balloon).through(
+            self.equilibrium(balloon, frame), *self._membrane_fingers(balloon, frame), frame), frame)
 
     # --- the skin, stage by stage ------------------------------------------------------------
 
