@@ -40,18 +40,25 @@ docs: venv
 
 venv: $(VENV)/.installed
 
-# The membrane solver's sparse Cholesky: CHOLMOD (SuiteSparse) through scikit-sparse, which
-# builds against Debian's libsuitesparse-dev; a serial OpenBLAS makes its supernodal kernels
-# ~2x faster than the reference BLAS.  Without them the solver falls back to SciPy's SuperLU.
+# The membrane solver's sparse Cholesky: CHOLMOD (SuiteSparse) through scikit-sparse (the
+# 'physics' extra), which builds against Debian's libsuitesparse-dev; a serial OpenBLAS makes
+# its supernodal kernels ~2x faster than the reference BLAS.  physics-deps apt-gets them as
+# system-deps does povray; where it cannot (no root, no sudo) the extra is left out and the
+# solver uses SciPy's SuperLU (povballoon/physics/linear.py), with a note, not a failure.
+CHOLMOD_H := /usr/include/suitesparse/cholmod.h
 $(VENV)/.installed: pyproject.toml | physics-deps
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test,physics]'
+	$(BIN)/python -m pip install -q -e '.[test]'
+	@if [ -f $(CHOLMOD_H) ]; then $(BIN)/python -m pip install -q -e '.[physics]' || \
+	  echo "note: scikit-sparse did not build; the membrane solver uses SuperLU"; \
+	else echo "note: no $(CHOLMOD_H) (libsuitesparse-dev); the membrane solver uses SuperLU"; fi
 	touch $@
 
 physics-deps:
-	@$(call apt_install,$(if $(wildcard /usr/include/suitesparse/cholmod.h),,libsuitesparse-dev) \
-	  $(if $(wildcard /usr/lib/x86_64-linux-gnu/openblas-serial/libblas.so.3 /usr/lib/*/openblas-pthread/libblas.so.3),,libopenblas0-serial))
+	@($(call apt_install,$(if $(wildcard $(CHOLMOD_H)),,libsuitesparse-dev) \
+	  $(if $(wildcard /usr/lib/x86_64-linux-gnu/openblas-serial/libblas.so.3 /usr/lib/*/openblas-pthread/libblas.so.3),,libopenblas0-serial))) || \
+	  echo "note: without libsuitesparse-dev the membrane solver falls back to SciPy's SuperLU"
 
 # apt-get install the Debian packages named in $(1) (as root, or through sudo).
 define apt_install

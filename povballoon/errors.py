@@ -12,7 +12,7 @@ once, prints its message (never a traceback) and exits with its
     ├── RenderError            exit 1   POV-Ray missing, or failing on a frame
     │   ├── FarmError          exit 2   the Dask cluster cannot be used
     │   └── FolderBusy         exit 1   another run is writing to the output folder
-    ├── SolveError             exit 1   the membrane's Newton iteration did not converge
+    ├── SolveError             exit 2   the membrane cannot do what the storyboard asks (the cause diagnosed)
     ├── EditError              exit 2   an edit the editor cannot apply to the text
     ├── SaveConflict           exit 1   the file changed on disk since the editor read it
     ├── FontNotFound           exit 1   no usable CJK font on this machine

@@ -28,11 +28,12 @@ the stages:
 
 from __future__ import annotations
 
+import shutil
 import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
-from .errors import Diagnostic, StoryboardError
+from .errors import Diagnostic, SolveError, StoryboardError
 from .memo import USER_CACHE_BUDGET, Event, StageCache, Store, user_cache_dir
 from .storyboard.model import Storyboard
 
@@ -185,17 +186,30 @@ class Workspace:
             return builder.membrane_state(balloon, frame)
         return rehearse([b.id for b in balloons], state_at, frames, budget)
 
+    def _solve_first(self, frames: list[int]) -> None:
+        """:meth:`rehearse` before a command writes frames: a membrane that cannot do what the
+        storyboard asks stops it with nothing written (the states it stored beside the frames
+        on the way are taken away again, where their folder is new)."""
+        states = None if self.out_dir is None else self.out_dir / STATES_DIR
+        fresh = states is not None and not states.exists()
+        try:
+            self.rehearse(frames)
+        except SolveError:
+            if fresh:
+                shutil.rmtree(states, ignore_errors=True)
+            raise
+
     def compile(self, frames: list[int], out_dir: Path | None = None) -> list[Path]:
         from .pipeline import compile_frames
 
-        self.rehearse(frames)                    # a membrane that cannot: before any frame is written
+        self._solve_first(frames)
         return compile_frames(self.storyboard, out_dir or self.out_dir, frames, self.builder)
 
     def render(self, frames: list[int] | None = None, out_dir: Path | None = None, **options) -> RenderReport:
         """``pipeline.render_frames`` with this workspace's builder (options: its keywords)."""
         from .pipeline import render_frames
 
-        self.rehearse(list(range(1, self.storyboard.output.frames + 1)) if frames is None else frames)
+        self._solve_first(list(range(1, self.storyboard.output.frames + 1)) if frames is None else frames)
         return render_frames(self.storyboard, out_dir or self.out_dir, frames, builder=self.builder, **options)
 
     def report_rows(self, balloon_id: str):

@@ -64,7 +64,7 @@ def test_the_cli_prints_a_located_error_as_a_diagnostic(monkeypatch, capsys):
             return argparse.Namespace(func=fail)
 
     monkeypatch.setattr(cli, "build_parser", Parser)
-    assert cli.main(["report"]) == 1
+    assert cli.main(["report"]) == 2             # what the storyboard asks of the membrane: its error
     assert capsys.readouterr().err == "m.yaml:4:9: balloons[0].physics: the membrane solve failed\n"
 
 

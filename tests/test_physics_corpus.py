@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from povballoon.physics.diagnose import gent_lock_stretch, gent_reachable, rehearse
+from povballoon.physics.solver import FORCE_TOL
 from povballoon.scene.build import FrameBuilder
 from povballoon.storyboard import load
 
@@ -32,18 +33,22 @@ def solve_all(name: str):
 def test_the_corpus_solves(name):
     board, builder, red = solve_all(name)
     physics = builder.physics(red)
+    # a pressure within the solve's tolerance of 0: a pressure error dp leaves a force of about
+    # dp L^2 on a vertex (L the mesh spacing), which the solve lets be up to FORCE_TOL * force scale
+    solver = physics.solver
+    noise = 10.0 * FORCE_TOL * solver.force_scale / solver.length ** 2
     for frame in range(1, board.output.frames + 1):
         state = builder.membrane_state(red, frame)
         # the gas is what the timeline says (a press keeps the amount it is given)
         assert state.volume == pytest.approx(builder.equilibrium(red, frame).volume, rel=1e-6)
-        assert np.all(np.isfinite(state.x)) and state.pressure >= -1e-12
+        assert np.all(np.isfinite(state.x)) and state.pressure >= -noise
         for _, dent in builder.fingers(frame):
             distance = np.linalg.norm(state.x - dent.centre, axis=1)
             assert distance.min() >= dent.radius * (1.0 - 1e-9)             # never inside a finger
     if name == "deflate":
         # let down to its rest volume the skin is back at rest: no pressure, the rest shape
         last = builder.equilibrium(red, board.output.frames)
-        assert last.pressure == pytest.approx(0.0, abs=1e-6 * physics.solver.force_scale)
+        assert last.pressure == pytest.approx(0.0, abs=noise)
         np.testing.assert_allclose(last.x, physics.membrane.rest, atol=1e-4)
     if name == "one_finger":
         # the one finger pressed the skin in: the pressure rose at a fixed gas amount

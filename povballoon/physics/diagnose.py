@@ -48,7 +48,8 @@ def gent_lock_stretch(jm: float) -> float:
     """The equibiaxial stretch l* at which a Gent skin locks: 2 l^2 + l^-4 - 3 = jm."""
     from scipy.optimize import brentq
 
-    return float(brentq(lambda l: 2.0 * l * l + l ** -4 - 3.0 - jm, 1.0, 1.0 + 10.0 * (1.0 + jm)))
+    return float(brentq(lambda l: 2.0 * l * l + l ** -4 - 3.0 - jm, 1.0, 1.0 + 10.0 * (1.0 + jm),
+                        xtol=1e-15, rtol=4.0 * np.finfo(float).eps))
 
 
 def gent_volume_bound(membrane: Membrane) -> float | None:
