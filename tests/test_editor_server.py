@@ -425,19 +425,24 @@ def test_the_editor_opens_every_shipped_spec(name, tmp_path):
 
 
 def test_the_action_catalogue_is_the_storyboards_declarations_and_its_starters_load(client):
+    from povballoon.storyboard.actions import ACTIONS
     from povballoon.storyboard.keys import TRACKS
     catalogue = client.get("/api/actions").json()["actions"]
-    assert [a["action"] for a in catalogue] == [k.model.action for k in TRACKS]
-    for entry, keys in zip(catalogue, TRACKS):
-        assert entry["schema"] == keys.json_object({})               # keys, bounds, defaults, docs
+    assert [a["action"] for a in catalogue] == [k.model.action for k in TRACKS] == [a.name for a in ACTIONS]
+    for entry, action in zip(catalogue, ACTIONS):
+        assert entry["schema"] == action.keys.json_object({})        # keys, bounds, defaults, docs
         assert re.fullmatch(r"#[0-9a-f]{6}", entry["colour"])
+        assert entry["colour"] == action.colour                      # its own declaration's
     assert len({a["colour"] for a in catalogue}) == len(catalogue)  # one colour per action
     by_action = {a["action"]: a for a in catalogue}
     assert by_action["inflate"]["starters"] == {} and by_action["join"]["starters"] == {}   # no physics
     assert by_action["squash"]["schema"]["properties"]["indenter"] == {"$ref": "#/$defs/Indenter",
                                                                         "description": "The finger."}
     finger = by_action["squash"]["starters"]["red"]["indenter"]
-    for action in ("squash", "twist", "burst"):                     # a new track of each loads
+    offered = [a for a in by_action if "red" in by_action[a]["starters"]]
+    assert offered == ["fill", "puff", "squash", "twist", "burst"]   # what a balloon without physics takes
+    for action in [a for a in offered if a != "puff"]:               # a new track of each loads (red's
+        # own puff track covers every frame: a second one would overlap it)
         track = {"balloon": "red", "action": action, **by_action[action]["starters"]["red"]}
         track.update({"frame": 30} if action == "burst" else {"frames": [30, 40]})
         state = client.post("/api/edit", json={"ops": [{"op": "insert", "path": ["timeline", 1],
@@ -449,11 +454,14 @@ def test_the_action_catalogue_is_the_storyboards_declarations_and_its_starters_l
 
 
 def test_a_join_starter_joins_two_membrane_balloons(tmp_path):
+    from povballoon.storyboard.actions import join
     spec = tmp_path / "two_balloons.yaml"
     shutil.copy(SPECS / "two_balloons.yaml", spec)
     editor = Editor(spec, "two_balloons.yaml", tmp_path)
     entry = next(a for a in api.actions(editor.draft.storyboard) if a["action"] == "join")
-    assert entry["starters"]["small"] == {"balloons": ["small", "big"], "conductance": api.JOIN_CONDUCTANCE}
+    assert entry["starters"]["small"] == {"balloons": ["small", "big"], "conductance": join.CONDUCTANCE}
+    by_action = {a["action"]: set(a["starters"]) for a in api.actions(editor.draft.storyboard)}
+    assert by_action["inflate"] == {"small", "big"} and by_action["puff"] == set()   # membrane balloons
     assert next(a for a in api.actions(None) if a["action"] == "join")["starters"] == {}
 
 

@@ -19,9 +19,9 @@ import numpy as np
 from ..scene.build import FrameBuilder
 from ..scene.emit import FINGER_COLOR
 from ..geometry.splines import closed_section
-from ..storyboard.model import JoinTrack, Storyboard
+from ..storyboard.model import Storyboard
 
-__all__ = ["SAMPLES_PER_SPAN", "ACTION_COLOURS", "actions", "section_curve", "sections", "timeline",
+__all__ = ["SAMPLES_PER_SPAN", "actions", "section_curve", "sections", "timeline",
            "mesh", "render_preview"]
 
 #: points of the drawn curve per span between two control points
@@ -76,13 +76,10 @@ def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
     """Frames, tracks ({balloon, action, first, last}), each balloon's burst frame (None: none
     found in frames 1..scanned[id]) and how far that was looked for."""
     tracks = []
-    for track in storyboard.timeline:
-        first = getattr(track, "first", None)
-        last = getattr(track, "last", first)
-        if first is None:                       # a burst track: one frame
-            first = last = getattr(track, "frame", None)
-        balloon = " + ".join(track.balloons) if isinstance(track, JoinTrack) else track.balloon
-        tracks.append({"balloon": balloon, "action": track.action, "first": first, "last": last})
+    for track in storyboard.timeline:               # (a one-frame track has first == last)
+        balloons = getattr(track, "balloons", None) or (track.balloon,)      # a join acts on two
+        tracks.append({"balloon": " + ".join(balloons), "action": track.action,
+                       "first": track.first, "last": track.last})
     bursts, scanned = {}, {}
     for balloon in storyboard.balloons:
         # a membrane's burst is told as far as its frames are at hand (solved by the mesh and
@@ -95,80 +92,29 @@ def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
             "tracks": tracks, "bursts": bursts, "scanned": scanned}
 
 
-#: each action's bar on the timeline (here until an action carries its own colour)
-ACTION_COLOURS = {"fill": "#aed581", "puff": "#ef9a9a", "inflate": "#80cbc4", "squash": "#90caf9",
-                  "twist": "#ce93d8", "burst": "#e53935", "join": "#ffcc80"}
-#: a new join's conductance until the user sets one (`povballoon check` says when the flow
-#: settles too soon or not at all)
-JOIN_CONDUCTANCE = 50.0
-
-
 def actions(storyboard: Storyboard | None = None) -> list[dict]:
-    """The timeline's actions as the storyboard's own declarations say them: what the
-    editor's track list, its track form and "+ track" are made from.
+    """The timeline's actions as their own declarations say them (``storyboard.actions.ACTIONS``,
+    one object each): what the editor's track list, its track form and "+ track" are made from.
 
-    One entry per track variant the loader accepts (``storyboard.keys.TRACKS``):
-    {"action", "doc", "colour", "schema" (the track's JSON Schema object: every key with
-    its description, type, bounds, choices and default), "defs" (the schemas it refers
-    to: the squash's indenter), "starters"}.  ``starters``: {balloon id: the values of the
-    keys a new track of this action on that balloon must have and that have no default
-    (a finger's radius, side and place from the balloon's own size; a join's partner)};
-    empty without a valid ``storyboard``.
+    One entry per action, in their order: {"action", "doc", "colour", "schema" (the track's
+    JSON Schema object: every key with its description, type, bounds, choices and default),
+    "defs" (the schemas it refers to: the squash's indenter), "starters"}.  ``starters``:
+    {balloon id: the values of the keys a new track of this action on that balloon must have
+    and that have no default (``Action.start``: a finger's radius, side and place from the
+    balloon's own size; a join's partner)}; a balloon the action cannot act on (an inflate
+    without membrane physics) has none; empty without a valid ``storyboard``.
     """
-    from ..storyboard.keys import TRACKS
+    from ..storyboard.actions import ACTIONS
 
     out = []
-    for keys in TRACKS:
+    for action in ACTIONS:
         defs: dict = {}
-        schema = keys.json_object(defs)
-        action = keys.model.action
+        schema = action.keys.json_object(defs)
         starters = {} if storyboard is None else {
-            b.id: start for b in storyboard.balloons
-            if (start := _starter(action, storyboard, b)) is not None}
-        out.append({"action": action, "doc": keys.description(), "colour": ACTION_COLOURS.get(action, "#bbbbbb"),
+            b.id: start for b in storyboard.balloons if (start := action.start(storyboard, b)) is not None}
+        out.append({"action": action.name, "doc": action.doc, "colour": action.colour,
                     "schema": schema, "defs": defs, "starters": starters})
     return out
-
-
-def _starter(action: str, storyboard: Storyboard, balloon) -> dict | None:
-    """The required values of a new ``action`` track on ``balloon`` beyond its frames (None:
-    this action cannot act on this balloon: an inflate or a join needs membrane physics)."""
-    physics = balloon.physics is not None
-    if action in ("inflate", "join") and not physics:
-        return None
-    if action == "join":
-        partner = next((b.id for b in storyboard.balloons if b.physics is not None and b.id != balloon.id), None)
-        return None if partner is None else {"balloons": [balloon.id, partner], "conductance": JOIN_CONDUCTANCE}
-    if action != "squash":
-        return {}
-    return {"indenter": _finger_starter(storyboard, balloon)}
-
-
-def _finger_starter(storyboard: Storyboard, balloon) -> dict:
-    """A finger for a new squash: at the middle of the balloon's keyframes, a third of its
-    widest section's radius, coming from the camera's side across the axis there."""
-    from ..geometry.sweep import axis_frame, spine_of
-
-    ats = [k.at for k in balloon.keyframes]
-    at = ats[0] + 0.5 * (ats[-1] - ats[0])
-    reach = max((float(np.max(np.hypot(k.points[:, 0], k.points[:, 1])))
-                 for k in balloon.keyframes if k.points is not None), default=0.3)
-    spine = spine_of(balloon.axis)
-    if spine is None:
-        frame = axis_frame(balloon.axis)
-        tangent, centre = frame[:3, 2], frame[:3, 3] + at * frame[:3, 2]
-    else:
-        centre, tangent = (v.reshape(3) for v in spine.frames(at)[:2])
-    towards = np.asarray(storyboard.camera.location, dtype=np.float64) - centre
-    across = towards - np.dot(towards, tangent) * tangent
-    if np.linalg.norm(across) < 1e-6 * max(1.0, np.linalg.norm(towards)):   # the camera on the axis
-        across = np.cross(tangent, [0.0, 0.0, 1.0] if abs(tangent[2]) < 0.9 else [1.0, 0.0, 0.0])
-    across /= np.linalg.norm(across)
-    return {"radius": _round(reach / 3), "direction": [_round(c) for c in across], "at": _round(at)}
-
-
-def _round(x: float) -> float:
-    return float(f"{float(x):.3g}")
 
 
 #: decimals of the mesh coordinates sent to the page (1e-5 scene units: far below a pixel)

@@ -60,7 +60,7 @@ from typing import Callable
 import numpy as np
 
 from ..storyboard.model import InflateTrack, JoinTrack, Storyboard
-from ..storyboard.timeline import lerp, progress
+from ..storyboard.actions import lerp, progress
 from .balloon import BalloonPhysics
 from .solver import Equilibrium, VolumeSolver
 

@@ -213,59 +213,85 @@ class FrameBuilder:
         return self._handle("through", balloon, lambda: self.physics(balloon).through(
             self.equilibrium(balloon, frame), *self._membrane_fingers(balloon, frame), frame), frame)
 
-    # --- the skin, stage by stage ------------------------------------------------------------
+    # --- the skin: the deformers, in their order (graph.DEFORMERS) --------------------------
 
-    def _blown(self, balloon: Balloon, frame: int, state: BalloonState) -> Ref:
-        """The skin before puff and twist: the rest skin, the fill's limp one (fill < 1), or a
-        physics balloon's unpressed membrane."""
-        if state.fill < 1.0:                      # only a fill track makes it so
-            track = state.fill_track
-            return self.cache.ref(self._stages["limp"], self._rest(balloon), state.fill, balloon.axis,
-                                  seed_for(balloon.id) if track.seed is None else track.seed, track.creases)
-        if balloon.physics is not None:
-            return self.cache.ref(self._stages["membrane skin"], self._membrane(balloon), At(self._equilibria(balloon), frame))
-        return self._rest(balloon)
+    def _fill(self, balloon: Balloon, frame: int, state: BalloonState, skin: Ref, pressed: bool) -> Ref:
+        """The fill's limp skin while a fill track has it so (fill < 1)."""
+        if state.fill >= 1.0:
+            return skin
+        track = state.fill_track
+        return self.cache.ref(self._stages["limp"], skin, state.fill, balloon.axis,
+                              seed_for(balloon.id) if track.seed is None else track.seed, track.creases)
 
-    def _turned(self, balloon: Balloon, state: BalloonState, skin: Ref) -> Ref:
-        return self.cache.ref(self._stages["turned"], skin, state.pressure, state.twist, balloon.axis)
+    def _blow(self, balloon: Balloon, frame: int, state: BalloonState, skin: Ref, pressed: bool) -> Ref:
+        """The thesis' atan puff — or, for a filled balloon with membrane physics, the membrane's
+        equilibrium with the frame's gas, pressed in its solve by the squash's fingers while
+        they press it (``pressed``)."""
+        if balloon.physics is not None and state.fill >= 1.0:
+            solved = self._pressed_at(balloon, frame) if pressed else At(self._equilibria(balloon), frame)
+            return self.cache.ref(self._stages["membrane skin"], self._membrane(balloon), solved)
+        if state.pressure == 0.0:                 # P = 0 leaves the skin as it is
+            return skin
+        return self.cache.ref(self._stages["puffed"], skin, state.pressure)
 
-    def _unpressed(self, balloon: Balloon, frame: int, state: BalloonState) -> Ref:
-        return self._turned(balloon, state, self._blown(balloon, frame, state))
+    def _twist(self, balloon: Balloon, frame: int, state: BalloonState, skin: Ref, pressed: bool) -> Ref:
+        return self.cache.ref(self._stages["twisted"], skin, state.twist, balloon.axis)
+
+    def _squash(self, balloon: Balloon, frame: int, state: BalloonState, skin: Ref, pressed: bool) -> Ref:
+        """The thesis' kinematic dent, pressed into the skin as it stands (after the twist);
+        a membrane's fingers pressed it in its solve already (``pressed``)."""
+        if state.squeeze is None or pressed:
+            return skin
+        return self.cache.ref(self._stages["squashed"], skin, self._dents_on(balloon, state, skin),
+                              state.squeeze.track.conserve_volume)
+
+    def _burst(self, balloon: Balloon, frame: int, state: BalloonState, skin: Ref, pressed: bool) -> Ref:
+        """The intact skin ends here: from the burst frame on it is shreds (:meth:`shreds`)."""
+        return skin
+
+    def _deformed(self, balloon: Balloon, frame: int, through: str = graph.DEFORMERS[-1],
+                  press: bool = True) -> Ref:
+        """The skin at ``frame`` after the deformers of ``graph.DEFORMERS`` up to ``through``
+        (``press=False``: as if no finger pressed the membrane)."""
+        state = self.state(balloon, frame)
+        pressed = press and self._presses_membrane(balloon, state)
+        skin = self._rest(balloon)
+        for name in graph.DEFORMERS:
+            skin = getattr(self, "_" + name)(balloon, frame, state, skin, pressed)
+            if name == through:
+                break
+        return skin
+
+    def _dents_on(self, balloon: Balloon, state: BalloonState, skin: Ref) -> Ref:
+        sq = state.squeeze
+        return self.cache.ref(self._stages["dents"], skin, sq.indenter, sq.depth, sq.mirror, balloon.axis)
 
     def _dents(self, balloon: Balloon, frame: int, state: BalloonState) -> Ref:
         """Where the fingers press: on the skin before the squeeze — under membrane physics the
         unpressed membrane, before the twist."""
-        sq = state.squeeze
-        before = (self._blown(balloon, frame, state) if self._presses_membrane(balloon, state)
-                  else self._unpressed(balloon, frame, state))
-        return self.cache.ref(self._stages["dents"], before, sq.indenter, sq.depth, sq.mirror, balloon.axis)
+        if self._presses_membrane(balloon, state):
+            return self._dents_on(balloon, state, self._deformed(balloon, frame, "blow", press=False))
+        return self._dents_on(balloon, state, self._deformed(balloon, frame, "twist"))
 
     def _intact(self, balloon: Balloon, frame: int) -> Ref:
-        state = self.state(balloon, frame)
-        if self._presses_membrane(balloon, state):
-            pressed = self.cache.ref(self._stages["membrane skin"], self._membrane(balloon), self._pressed_at(balloon, frame))
-            return self._turned(balloon, state, pressed)
-        unpressed = self._unpressed(balloon, frame, state)
-        if state.squeeze is None:
-            return unpressed
-        return self.cache.ref(self._stages["squashed"], unpressed, self._dents(balloon, frame, state),
-                              state.squeeze.track.conserve_volume)
+        return self._deformed(balloon, frame)
 
-    def blown_skin(self, balloon: Balloon, frame: int) -> Surface:
-        """The skin at ``frame`` before puff and twist: the rest skin, the fill's limp one
-        (fill < 1), or a physics balloon's unpressed membrane."""
-        return self._blown(balloon, frame, self.state(balloon, frame)).value
+    def skin_after(self, balloon: Balloon, frame: int, deformer: str) -> Surface:
+        """The skin at ``frame`` after the deformers up to ``deformer`` (one of ``graph.DEFORMERS``)."""
+        if deformer not in graph.DEFORMERS:
+            raise ValueError(f"no deformer {deformer!r} (expected one of {', '.join(graph.DEFORMERS)})")
+        return self._deformed(balloon, frame, deformer).value
 
     def unpressed_skin(self, balloon: Balloon, frame: int) -> Surface:
-        """The skin at ``frame`` before any finger presses it: fill → puff → twist (a membrane's
+        """The skin at ``frame`` before any finger presses it: fill → blow → twist (a membrane's
         blown skin comes from its solve instead of the atan puff)."""
-        return self._unpressed(balloon, frame, self.state(balloon, frame)).value
+        return self._deformed(balloon, frame, "twist", press=False).value
 
     def intact_skin(self, balloon: Balloon, frame: int) -> Surface:
-        """The skin at ``frame`` as if it never burst: fill → puff → twist → squash, the
-        contract's order (docs/contract.md#the-order-of-deformations): the finger presses the
-        balloon as it stands in the world, after the twist; under membrane physics the
-        fingers press the membrane in the solve, and the twist turns the pressed skin."""
+        """The skin at ``frame`` as if it never burst: every deformer in the contract's order
+        (docs/contract.md#the-order-of-deformations): fill → blow → twist → squash; the finger
+        presses the balloon as it stands in the world, after the twist; under membrane physics
+        the fingers press the membrane in the solve, and the twist turns the pressed skin."""
         return self._intact(balloon, frame).value
 
     def dents_at(self, balloon: Balloon, frame: int) -> list[Dent]:

@@ -24,9 +24,10 @@ pressed (chain)        membrane; start: equilibria at the run's first frame and 
                        the touching fingers; step f: the fingers and the volume
 limp                   rest, fill amount, seed, creases, axis                      deform.fill.fill
 membrane skin          membrane, a chain state                                     BalloonPhysics.skin
-turned                 skin, pressure, twist angle, axis                           deform.puff + deform.twist
+puffed                 skin, pressure                                              deform.puff.puff
+twisted                skin, twist angle, axis                                     deform.twist.twist
 dents                  the skin before the squeeze, the squeeze, axis              deform.squash.dents
-squashed               turned, dents, conserve_volume                              deform.squash.squash
+squashed               twisted skin, dents, conserve_volume                        deform.squash.squash
 peak                   intact skin, rest (the atan law's grid-line stretch)        deform.scan.peak_stretch
 membrane peak          intact skin, membrane (its elements' principal stretch)     Membrane.principal_stretches
 burst scan (chain)     stretch limit, burst track's frame; step f: peak at f       deform.scan.Burst
@@ -203,9 +204,8 @@ def _membrane_skin(physics: BalloonPhysics, state):
     return physics.skin(state.eq)
 
 
-def _turned(skin, pressure: float, angle: float, axis):
-    """Puff, then twist (P = 0 and a zero angle leave the skin as it is)."""
-    return twist(puff(skin, pressure), angle, axis.base, axis.direction, spine=spine_of(axis))
+def _twisted(skin, angle: float, axis):
+    return twist(skin, angle, axis.base, axis.direction, spine=spine_of(axis))
 
 
 def _dents(skin, indenter, depth: float, mirror: bool, axis):
@@ -293,7 +293,8 @@ FLOW = Stage("flow", _flow, codec=FLOW_CODEC, doc="the gas flow of a join")
 PRESSED = Chain("pressed", _pressed_step, PRESS_CODEC, doc="the membrane pressed by fingers, over one run of frames")
 LIMP = Stage("limp", _limp, per_frame=True, doc="the fill's limp skin")
 MEMBRANE_SKIN = Stage("membrane skin", _membrane_skin, per_frame=True, doc="a membrane state as a skin")
-TURNED = Stage("turned", _turned, per_frame=True, doc="puff, then twist")
+PUFFED = Stage("puffed", puff, per_frame=True, doc="the thesis' atan puff")
+TWISTED = Stage("twisted", _twisted, per_frame=True, doc="the twist about the axis")
 DENTS = Stage("dents", _dents, per_frame=True, doc="where a squash's fingers press")
 SQUASHED = Stage("squashed", _squashed, per_frame=True, doc="the kinematic dent")
 VERTEX_PEAK = Stage("peak", _vertex_peak, doc="largest vertex stretch over the rest skin")
@@ -303,6 +304,15 @@ PIECES = Stage("pieces", _pieces, doc="the pieces a burst skin tears into")
 PLACEMENT = Stage("print placement", _placement, doc="where a facing decal lies on the rest skin")
 TEXTURES = Stage("textures", _textures, doc="decal and background images")
 
+#: the deformers of a balloon's skin, in the order they compose
+#: (docs/contract.md#the-order-of-deformations); an action names its own (storyboard/actions:
+#: ``Action.deformer``) and ``FrameBuilder`` applies each (its method of the same name):
+#: fill — the limp skin (limp); blow — the atan puff (puffed) or, under membrane physics, the
+#: membrane's equilibrium (membrane skin: equilibria, pressed by the fingers while they
+#: press); twist (twisted); squash — the kinematic dent (dents, squashed), a membrane's
+#: being pressed in its solve; burst — the intact skin ends: shreds from the burst frame on
+DEFORMERS = ("fill", "blow", "twist", "squash", "burst")
+
 #: every stage, in the order a frame needs them
-STAGES = (REST, REST_AREAS, REST_THICKNESS, MEMBRANE, EQUILIBRIA, FLOW, PRESSED, LIMP, MEMBRANE_SKIN, TURNED,
-          DENTS, SQUASHED, VERTEX_PEAK, MEMBRANE_PEAK, BURST_SCAN, PIECES, PLACEMENT, TEXTURES)
+STAGES = (REST, REST_AREAS, REST_THICKNESS, MEMBRANE, EQUILIBRIA, FLOW, PRESSED, LIMP, MEMBRANE_SKIN, PUFFED,
+          TWISTED, DENTS, SQUASHED, VERTEX_PEAK, MEMBRANE_PEAK, BURST_SCAN, PIECES, PLACEMENT, TEXTURES)

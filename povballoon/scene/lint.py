@@ -8,9 +8,12 @@ output: they only read the storyboard and the frames the builder would make.
 
 - a track that starts at or after its balloon has burst (it can change nothing:
   from the burst frame on there is no intact balloon);
-- a squash whose press line (from ``indenter.direction`` through the axis point
-  at ``indenter.at``; the mirrored finger shares it) misses the skin at the
-  track's first frame: no finger touches the balloon, nothing is pressed;
+- each action's own (storyboard/actions/: ``Action.lint``): a squash whose press
+  line misses the skin at the track's first frame, or says ``conserve_volume:
+  false`` under physics; a join whose valve closes long before its flow settles,
+  or whose flow is over within a couple of frames, or that moves no gas; an
+  inflate track after a join that jumps; a joined balloon that bursts by its
+  stretch while the valve is open;
 - a track whose start and end values are equal (it changes nothing over its frames);
 - a camera key after the storyboard's last frame (the camera never gets there);
 - an ``output.adc_bailout`` above a material's ``reflection`` (that reflection is
@@ -19,11 +22,6 @@ output: they only read the storyboard and the frames the builder would make.
   track (the membrane reads its stiffness from ``physics``; a keyframe varies
   its ``thickness``), or a
   keyframe's ``thickness`` on a balloon without (only the membrane reads it);
-- a join whose valve closes long before its flow settles, or whose flow is over within
-  a couple of frames (the conductance is off by a factor the warning names), or whose
-  balloons have the same pressure when the valve opens (nothing flows); an inflate
-  track after a join that starts from another volume than the join left; a joined
-  balloon that bursts by its stretch while the valve is open;
 - a decal's ``u``/``v`` box on the side of the balloon away from the camera at frame 1
   (seen mirrored through the skin; ``facing: camera`` is what was meant), or a
   ``facing`` print too large for the skin around it (left bare where it would fold).
@@ -32,27 +30,21 @@ output: they only read the storyboard and the frames the builder would make.
 from __future__ import annotations
 
 import functools
-import math
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from ..errors import Diagnostic
 from ..storyboard.fields import fmt
-from ..storyboard.model import BurstTrack, InflateTrack, JoinTrack, SquashTrack, Storyboard, Track
+from ..storyboard.actions import ACTIONS, BY_NAME
+from ..storyboard.actions.base import WARNING, tracks_of, warn as _warn
+from ..storyboard.model import BurstTrack, JoinTrack, Storyboard, Track
 
 if TYPE_CHECKING:
     from .build import FrameBuilder
 
-#: the value pair of each kind of track that moves something, and what it is called
-VALUE_KEYS = {"puff": ("pressure", "pressure"), "inflate": ("volume", "volume"), "squash": ("depth", "depth"),
-              "twist": ("angle", "angle")}
-
-WARNING = "warning: "
-
-
-def _warn(track: Track, key: str, message: str) -> Diagnostic:
-    return Diagnostic(track.loc_of(key), f"{track.path}.{key}" if track.path else key, WARNING + message)
+#: the value pair of each kind of track that moves something (its action's ``moves``)
+VALUE_KEYS = {a.name: a.moves for a in ACTIONS if a.moves is not None}
 
 
 class Lint:
@@ -79,10 +71,7 @@ class Lint:
 
 def _tracks(lint: Lint, kind: type | tuple = (Track, JoinTrack)):
     """(track, its balloon) for every track of ``kind`` in the timeline (a join: once per balloon)."""
-    balloons = {b.id: b for b in lint.storyboard.balloons}
-    for track in lint.storyboard.timeline:
-        if isinstance(track, kind):
-            yield from ((track, b) for b in balloons.values() if track.acts_on(b.id))
+    return tracks_of(lint, kind)
 
 
 def track_after_burst(lint: Lint) -> list[Diagnostic]:
@@ -95,132 +84,26 @@ def track_after_burst(lint: Lint) -> list[Diagnostic]:
             continue
         burst = lint.builder.burst_by(balloon, track.first)
         if burst is not None:
-            out.append(_warn(track, "frames", (
+            out.append(_warn(track, "frame" if BY_NAME[track.action].one_frame else "frames", (
                 f"the {track.action} track starts at frame {track.first}, but balloon '{balloon.id}' "
                 f"{burst.describe(balloon.burst_stretch)}: the track changes nothing "
                 f"(expected it to start before frame {burst.frame})")))
     return out
 
 
-def press_misses(lint: Lint) -> list[Diagnostic]:
-    """Squash tracks whose finger finds no skin on its press line at the track's first frame
-    (the builder's own dents of that frame: no dent, no press)."""
-    out = []
-    for track, balloon in _tracks(lint, SquashTrack):
-        builder = lint.builder
-        if builder.burst_by(balloon, track.first) is not None:
-            continue                                # the burst warning says it already
-        if builder.dents_at(balloon, track.first):
-            continue
-        ind = track.indenter
-        out.append(_warn(track, "indenter", (
-            f"the finger's press line misses the skin of balloon '{balloon.id}' at frame {track.first} "
-            f"(the line from [{', '.join(fmt(x) for x in ind.direction)}] through the axis point at "
-            f"{fmt(ind.at)}), so nothing is pressed (expected a line that crosses the balloon)")))
-    return out
-
-
-def volume_kept_anyway(lint: Lint) -> list[Diagnostic]:
-    """``conserve_volume: false`` on a squash of a balloon under membrane physics, whose gas
-    keeps its amount whatever the track says."""
-    return [_warn(track, "conserve_volume", (
-        f"balloon '{balloon.id}' has membrane physics: its gas keeps its amount under the finger "
-        "whatever this says, so `conserve_volume: false` changes nothing (expected it left out)"))
-        for track, balloon in _tracks(lint, SquashTrack)
-        if balloon.physics is not None and not track.conserve_volume]
-
-
 def constant_tracks(lint: Lint) -> list[Diagnostic]:
     """Tracks whose start and end values are equal."""
     out = []
     for track in lint.storyboard.timeline:
-        keys = VALUE_KEYS.get(track.action)
-        if keys is None:
+        key = VALUE_KEYS.get(track.action)
+        if key is None:
             continue
-        key, noun = keys
         start, end = getattr(track, key)
         if start == end:
             out.append(_warn(track, key, (
-                f"the {track.action} track's {noun} starts and ends at {fmt(start)}: it changes nothing "
+                f"the {track.action} track's {key} starts and ends at {fmt(start)}: it changes nothing "
                 f"over frames {track.first}-{track.last} (expected two different values; "
                 "a value holds after its track ends without a track of its own)")))
-    return out
-
-
-#: a join's flow has settled when it has moved this share of the gas it moves by equal pressures;
-#: it warns when the valve closes before SETTLED_WARN of it, or when it settles within FAST_FRAMES
-SETTLED, SETTLED_WARN, FAST_FRAMES = 0.99, 0.9, 2
-
-
-def join_flow_timing(lint: Lint) -> list[Diagnostic]:
-    """Joins whose conductance makes the flow too slow to settle before the valve closes, or so
-    fast that it is over within a couple of frames (a jump, not a flow)."""
-    out = []
-    fps = lint.storyboard.output.fps
-    for track in lint.storyboard.timeline:
-        if not isinstance(track, JoinTrack):
-            continue
-        flow = lint.builder.flow(track)
-        if flow.sign == 0:
-            a, b = track.balloons
-            out.append(_warn(track, "frames", (
-                f"balloons '{a}' and '{b}' have the same pressure when the valve opens at frame "
-                f"{track.first}: no gas flows, the join changes nothing (expected balloons blown to "
-                "different pressures; two equal balloons past their peak balance, unstably, as they are)")))
-            continue
-        settle = flow.time_to(SETTLED)
-        if not math.isfinite(settle):
-            continue
-        moved = flow.moved(flow.duration) / flow.q[-1]
-        c = track.conductance
-        if moved < SETTLED_WARN:
-            out.append(_warn(track, "conductance", (
-                f"the valve closes at frame {track.last} when the flow has moved {moved:.0%} of the gas "
-                f"it moves until the pressures are equal (expected a conductance of about "
-                f"{c * settle / flow.duration:.3g}, which settles it by then, or a later last frame)")))
-        elif settle * fps < FAST_FRAMES:
-            out.append(_warn(track, "conductance", (
-                f"the flow is over within {FAST_FRAMES} frames of the valve opening at frame {track.first}: "
-                f"the balloons jump to their shared state (expected a conductance of about "
-                f"{c * settle / (0.8 * flow.duration):.3g}, which settles it near frame "
-                f"{track.first + round(0.8 * (track.last - track.first))})")))
-    return out
-
-
-#: an inflate track after a join that starts this far (relative) from the join's end volume jumps
-JUMP_TOL = 0.01
-
-
-def after_join(lint: Lint) -> list[Diagnostic]:
-    """Inflate tracks that start, after a join, from another volume than the one the join
-    left (the balloon jumps), and joined balloons that burst by their stretch while the valve
-    is open (the flow out of a burst balloon is not modelled: the other goes on as if joined)."""
-    board = lint.storyboard
-    out = []
-    for track in board.timeline:
-        if not isinstance(track, JoinTrack):
-            continue
-        for balloon_id in track.balloons:
-            balloon = board.balloon(balloon_id)
-            if balloon.burst_stretch is not None:
-                burst = lint.builder.burst(balloon)
-                if burst is not None and track.first <= burst.frame <= track.last:
-                    out.append(_warn(track, "frames", (
-                        f"balloon '{balloon_id}' {burst.describe(balloon.burst_stretch)}, while the valve "
-                        f"is open: the flow out of a burst balloon is not modelled, balloon "
-                        f"'{track.balloons[1 - track.balloons.index(balloon_id)]}' goes on as if joined "
-                        f"(expected the join to end before frame {burst.frame})")))
-            later = [t for t in board.tracks_for(balloon_id) if t.first > track.last]
-            following = min(later, key=lambda t: t.first, default=None)
-            if not isinstance(following, InflateTrack):
-                continue
-            left = lint.builder.gas_volume(balloon, track.last)
-            start = following.volume[0]
-            if abs(start - left) > JUMP_TOL * left:
-                out.append(_warn(following, "volume", (
-                    f"the inflate track starts from volume {fmt(start)}, but the join (frames "
-                    f"{track.first}-{track.last}) leaves balloon '{balloon_id}' at {left:.4g} times its "
-                    f"rest volume: it jumps at frame {following.first} (expected volume: [{left:.4g}, …])")))
     return out
 
 
@@ -331,8 +214,9 @@ def decal_out_of_sight(lint: Lint) -> list[Diagnostic]:
     return out
 
 
-CHECKS = (track_after_burst, press_misses, volume_kept_anyway, constant_tracks, camera_keys_past_the_end,
-          bailout_hides_reflection, unread_keyframe_keys, join_flow_timing, after_join, decal_out_of_sight)
+#: the warnings: the storyboard's own, then each action's (storyboard/actions/: ``Action.lint``)
+CHECKS = (track_after_burst, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection,
+          unread_keyframe_keys, decal_out_of_sight, *(check for action in ACTIONS for check in action.lint))
 
 
 INFO = "info: "

@@ -6,6 +6,12 @@
 
 The keys are declared once, in ``keys.py`` (descriptor types in ``fields.py``);
 the model classes below are what every later stage reads.
+
+**The timeline's actions** (fill, puff, inflate, squash, twist, burst, join) are each
+one object, declared in one module of ``actions/``: its track, its keys, its editor
+colour, what it says at frame f, its warnings and its place in the deformer list.
+Adding an action is a module there (and its name in ``actions.ACTIONS``), and — if it
+changes the skin — its stage in ``scene/graph.py``: see ``actions/__init__.py``.
 """
 
 from .keys import reference_markdown, schema

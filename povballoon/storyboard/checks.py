@@ -19,7 +19,8 @@ import numpy as np
 
 from ..geometry.splines import chord_parameters, closed_section
 from .fields import Entries, Identifier, fmt, index_path, key_path, suggest
-from .model import BurstTrack, SquashTrack
+from .actions import BY_NAME
+from .model import SquashTrack
 from .yamlloc import YMap, YScalar, YSeq
 
 #: two control points closer than this, relative to the section's size, coincide
@@ -167,27 +168,28 @@ def check_storyboard(e: Entries) -> None:
         t = ctx.entries.get(path)
         if t is None:                               # not a mapping, or no valid action
             continue
-        action = t.keys.model.action
+        declared = BY_NAME[t.keys.model.action]
+        action = declared.name
         balloon = ctx.value(path, "balloon")
         if balloon is not None and ids and balloon not in ids:
             e.error(None, _unknown_balloon(balloon, ids), loc=t.loc("balloon"), path=key_path(path, "balloon"))
-        if balloon in ids and action in ("inflate", "puff"):
-            _check_blowing(e, t, path, action, balloon, index_path("balloons", ids[balloon]))
-        burst = issubclass(t.keys.model, BurstTrack)
-        key = "frame" if burst else "frames"
+        if balloon in ids and declared.physics is not None:
+            _check_physics(e, t, path, declared, balloon, index_path("balloons", ids[balloon]))
+        one_frame = declared.one_frame
+        key = "frame" if one_frame else "frames"
         span = ctx.value(path, key)
         if span is None:
             continue
-        first, last = (span, span) if burst else span
+        first, last = (span, span) if one_frame else span
         if frames is not None and last > frames:
-            got = fmt(first) if burst else f"[{first}, {last}]"
+            got = fmt(first) if one_frame else f"[{first}, {last}]"
             e.error(None, f"must be within the output's frames [1, {frames}] (got {got})",
                     loc=t.loc(key), path=key_path(path, key))
         if balloon is None:
             continue
         same = earlier.setdefault((balloon, action), [])
-        if burst and same:
-            e.error(None, f"second burst track for balloon '{balloon}' "
+        if declared.once and same:
+            e.error(None, f"second {action} track for balloon '{balloon}' "
                           f"(expected one; the first is timeline[{same[0][0]}])",
                     loc=t.node.loc, path=path)
         elif same:
@@ -220,15 +222,16 @@ def _unknown_balloon(balloon: str, ids: dict[str, int]) -> str:
     return f"unknown balloon {balloon!r}" + hint
 
 
-def _check_blowing(e: Entries, t, path: str, action: str, balloon: str, balloon_path: str) -> None:
-    """`inflate` needs membrane physics; `puff` (the atan law) is not for a physics balloon."""
+def _check_physics(e: Entries, t, path: str, action, balloon: str, balloon_path: str) -> None:
+    """An action only for a balloon with membrane physics (``Action.physics`` True: `inflate`)
+    or only for one without (False: `puff`, the atan law), on the other kind of balloon."""
     physics = _has_physics(e, balloon_path)
-    if action == "inflate" and not physics:
+    if action.physics and not physics:
         e.error(None, f"balloon '{balloon}' has no physics (expected `physics:` on the balloon, "
-                      "or a puff track)", loc=t.loc("action"), path=key_path(path, "action"))
-    elif action == "puff" and physics:
-        e.error(None, f"balloon '{balloon}' has membrane physics (expected an inflate track, "
-                      "which sets its gas volume)", loc=t.loc("action"), path=key_path(path, "action"))
+                      f"or {action.instead})", loc=t.loc("action"), path=key_path(path, "action"))
+    elif not action.physics and physics:
+        e.error(None, f"balloon '{balloon}' has membrane physics (expected {action.instead})",
+                loc=t.loc("action"), path=key_path(path, "action"))
 
 
 def _has_physics(e: Entries, balloon_path: str) -> bool:

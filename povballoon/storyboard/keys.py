@@ -20,10 +20,9 @@ from .fields import (Boolean, Choice, Color, Discriminator, Either, Entries, Exc
                      ImageFile, Integer, Keys, ListOf, Nullable, Number, OneOrMany, Pair, Requires, Section,
                      String, Tagged, Text, Vector, fmt, index_path, json_schema, key_path,
                      reference_markdown as _reference)
-from .model import (Axis, Background, Balloon, BurstTrack, Camera, CameraKey, Decal, FillTrack, Indenter, Keyframe,
-                    InflateTrack, JoinTrack, Law, Light, Material, Output, Physics, PuffTrack, Resolution,
-                    SquashTrack, Storyboard,
-                    TextBackground, TwistTrack)
+from .actions import TRACKS
+from .model import (Axis, Background, Balloon, Camera, CameraKey, Decal, Keyframe, Law, Light, Material, Output,
+                    Physics, Resolution, Storyboard, TextBackground)
 from .model import (Box, Cylinder, Floor, Plane, Prop, Region, Scene, Sphere, SurfaceMaterial,
                     Thinning)
 from .yamlloc import YSeq
@@ -537,107 +536,8 @@ class BalloonKeys(Keys, model=Balloon):
 # --- timeline -------------------------------------------------------------------
 
 
-class TrackKeys(Keys):
-    balloon = String("`id` of the balloon the track acts on.")
-    action = Discriminator("What the track does.")
+# Each action's keys are declared with the action (storyboard/actions/, one module each).
 
-
-class RangedTrackKeys(TrackKeys):
-    frames = Pair("First and last frame of the track, inclusive. Before it the start value "
-                  "holds, after it the end value.",
-                  item=Integer(ge=1), names=("first", "last"), order="<=", attrs=("first", "last"))
-    law = Choice("How progress through the frames becomes the value: `linear`, "
-                 "`acceleration` (1 - cos(pi f / 2), slow start), `deceleration` (sin(pi f / 2), "
-                 "slow end).", choices=LAWS)
-
-
-class FillKeys(RangedTrackKeys, model=FillTrack):
-    """Blowing, phase 1: from deflated (limp, wrinkled) to the smooth inflated shape."""
-
-    seed = Nullable(Integer(ge=0, le=2**32 - 1),
-                    "Seed of the limp balloon's folds (the same seed, the same creases); "
-                    "null derives one from the balloon's id.")
-    creases = Integer("About how many folds run around the limp balloon.", ge=2, le=32)
-
-
-class PuffKeys(RangedTrackKeys, model=PuffTrack):
-    """Blowing, phase 2: the pressure rises, the skin stretches, thins, lightens and clears."""
-
-    pressure = Pair("Pressure at the first and at the last frame: 0 just inflated, 1 maximum.",
-                    item=Number(ge=0, le=1), names=("p0", "p1"))
-
-
-class InflateKeys(RangedTrackKeys, model=InflateTrack):
-    """Membrane physics: gas in or out; the volume is prescribed, the pressure follows."""
-
-    volume = Pair("Enclosed gas volume at the first and last frame, as a multiple of the rest "
-                  "shape's volume (1 = the swept shape, unstretched; below 1 the skin would be "
-                  "slack: use a fill track).",
-                  item=Number(ge=1, le=1e4), names=("v0", "v1"))
-
-
-class IndenterKeys(Keys, model=Indenter):
-    """The finger: a sphere pressing the skin."""
-
-    radius = Number("Radius of the sphere: the extent of the dent.", gt=0)
-    direction = Vector("Side the finger comes from, across the axis.", nonzero=True)
-    at = Number("Distance along the balloon's axis where the finger presses.")
-    show = Boolean("Draw the finger (a matte, skin-coloured sphere; two with `mirror`) from the "
-                   "track's first frame on; false presses with an invisible one.")
-
-
-class SquashKeys(RangedTrackKeys, model=SquashTrack):
-    """A finger presses the balloon; the dent spreads and, with `mirror`, is matched opposite.
-    On a balloon with `physics` the finger presses the membrane itself (it grips the rubber;
-    the gas keeps its amount and the pressure rises)."""
-
-    indenter = Section(IndenterKeys, "The finger.", required=True)
-    depth = Pair("How far the finger has pushed past the undeformed skin, at the first and "
-                 "last frame (0 is just touching).", item=Number(ge=0), names=("d0", "d1"))
-    mirror = Boolean("Press an equal dent on the opposite side (force balance).")
-    conserve_volume = Boolean("The rest of the balloon bulges so the air inside keeps its volume "
-                              "(within 2%); false leaves the dents' volume lost, as in the thesis. "
-                              "Under `physics` the gas always keeps its amount.")
-
-
-class TwistKeys(RangedTrackKeys, model=TwistTrack):
-    """The balloon twists about its axis; a ring at fraction s of the length turns by s × angle."""
-
-    angle = Pair("Rotation of the top relative to the base in degrees, at the first and last frame.",
-                 names=("a0", "a1"))
-
-
-class BurstKeys(TrackKeys, model=BurstTrack):
-    """The balloon bursts; from then on no intact balloon is drawn."""
-
-    model_only = ("law",)                     # a burst is instantaneous: no evolution law
-
-    frame = Integer("The frame at which the balloon bursts.", ge=1, attrs=("first", "last"))
-
-
-class JoinKeys(Keys, model=JoinTrack):
-    """Membrane physics: two balloons joined by a tube with a valve, open over `frames`. The gas
-    flows from the higher pressure to the lower (a smaller balloon past its pressure peak empties
-    into a larger one) until the pressures are equal; the gas, as good as incompressible, keeps
-    its total volume. Before the valve opens each balloon holds the volume its own tracks gave
-    it; when it closes each keeps what it has (until an inflate track of its own speaks)."""
-
-    balloons = ListOf("The `id`s of the two balloons joined; both need `physics`, and no inflate "
-                      "or fill track of either may overlap the join's frames.",
-                      item=String(), noun="balloons", min_items=2, max_items=2)
-    action = Discriminator("What the track does.")
-    frames = Pair("First and last frame the valve is open, inclusive: the flow starts at the first "
-                  "and stops at the last.",
-                  item=Integer(ge=1), names=("first", "last"), order="<", attrs=("first", "last"))
-    conductance = Number("How freely the tube lets the gas through: the volume (storyboard length "
-                         "units cubed) flowing per second per unit of pressure difference (the units "
-                         "of `shear_modulus`, as `povballoon report` prints them); time is frames / "
-                         "`output.fps`. Larger settles sooner; `povballoon check` warns when the "
-                         "flow has not settled by the last frame, or settles in the first few.",
-                         gt=0)
-
-
-TRACKS = (FillKeys, PuffKeys, InflateKeys, SquashKeys, TwistKeys, BurstKeys, JoinKeys)
 
 
 # --- scene: floor and props ------------------------------------------------------

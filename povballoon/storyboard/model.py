@@ -307,72 +307,6 @@ class Track(Node):
 
 
 @dataclass(frozen=True)
-class FillTrack(Track):
-    seed: int | None = None              # creases' random phases; None = derived from the balloon id
-    creases: int = 6                     # about how many folds around the limp balloon
-    action = "fill"
-
-
-@dataclass(frozen=True)
-class PuffTrack(Track):
-    pressure: Vec2 = (0.0, 1.0)
-    action = "puff"
-
-
-@dataclass(frozen=True)
-class Indenter(Node):
-    radius: float
-    direction: Vec3                      # perpendicular to the axis (checked)
-    at: float                            # distance along the axis
-    show: bool = True                    # draw the finger from the track's first frame on
-
-
-@dataclass(frozen=True)
-class SquashTrack(Track):
-    indenter: Indenter | None = None
-    depth: Vec2 = (0.0, 0.3)
-    mirror: bool = True
-    conserve_volume: bool = True         # the rest of the balloon bulges to keep the air's volume
-    action = "squash"
-
-
-@dataclass(frozen=True)
-class InflateTrack(Track):
-    """Membrane physics: the enclosed gas volume, times the rest shape's volume."""
-
-    volume: Vec2 = (1.0, 8.0)
-    action = "inflate"
-
-
-@dataclass(frozen=True)
-class TwistTrack(Track):
-    angle: Vec2 = (0.0, 90.0)            # degrees, top relative to base
-    action = "twist"
-
-
-@dataclass(frozen=True)
-class BurstTrack(Track):
-    """Burst at ``first`` (== ``last`` == the storyboard's ``frame``)."""
-
-    action = "burst"
-
-
-@dataclass(frozen=True)
-class JoinTrack(Node):
-    """Membrane physics: two balloons joined by a tube whose valve is open over frames
-    [first, last]; the gas flows from the higher pressure to the lower (physics/join.py)."""
-
-    balloons: tuple[str, str]
-    first: int
-    last: int
-    conductance: float                   # volume per second per unit of pressure difference
-    action = "join"
-
-    def acts_on(self, balloon_id: str) -> bool:
-        return balloon_id in self.balloons
-
-
-@dataclass(frozen=True)
 class Storyboard(Node):
     source: Path                          # the storyboard file (absolute)
     balloons: tuple[Balloon, ...]
@@ -382,7 +316,7 @@ class Storyboard(Node):
     camera: Camera = field(default_factory=Camera)
     lights: tuple[Light, ...] = ()
     background: Background = field(default_factory=lambda: Background(color=(0.95, 0.93, 0.88)))
-    timeline: tuple[Track | JoinTrack, ...] = ()
+    timeline: tuple[Track | JoinTrack, ...] = ()             # every action's track: storyboard/actions/
     scene: Scene = field(default_factory=Scene)
 
     def balloon(self, balloon_id: str) -> Balloon:
@@ -394,3 +328,17 @@ class Storyboard(Node):
     def tracks_for(self, balloon_id: str) -> tuple[Track | JoinTrack, ...]:
         """The tracks acting on the balloon (a join acts on both its balloons)."""
         return tuple(t for t in self.timeline if t.acts_on(balloon_id))
+
+
+#: the tracks of the timeline, declared with their actions (storyboard/actions/, one module
+#: each) and read from here by every stage that reads a storyboard (``from .model import
+#: JoinTrack``): looked up when first asked (the actions' modules build on ``Track`` above)
+TRACK_NAMES = ("BurstTrack", "FillTrack", "Indenter", "InflateTrack", "JoinTrack", "PuffTrack", "SquashTrack",
+               "TwistTrack")
+
+
+def __getattr__(name: str):
+    if name in TRACK_NAMES:
+        from . import actions
+        return getattr(actions, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

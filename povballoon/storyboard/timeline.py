@@ -1,120 +1,52 @@
 """What every track says at frame f — a pure function of (storyboard, frame).
 
-Evolution laws (thesis 3.2.2) map a track's progress ``fract`` in [0, 1] to the
-fraction of its change that has happened:
-
-    linear        P-fract = fract
-    acceleration  P-fract = 1 - cos(pi * fract / 2)
-    deceleration  P-fract = sin(pi * fract / 2)
-
-A track over frames [first, last] has fract = (f - first) / (last - first),
-held at 0 before ``first`` and at 1 after ``last`` (a one-frame track jumps at
-``first``).  Tracks of one action on one balloon form a single channel: at
-frame f the most recently started track speaks; before the first one starts,
-its start value holds.  A balloon with no fill track is smooth (fill 1) from
+Each action says its part (storyboard/actions/: ``Action.state``); the evolution laws
+and the rule of a channel — tracks of one action on one balloon, the most recently
+started one speaking, before the first one its start value — are in
+``storyboard/actions/base.py``.  A balloon with no fill track is smooth (fill 1) from
 frame 1; with no puff track its pressure is 0; with no twist track 0 degrees.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 
-from .model import (
-    BurstTrack, FillTrack, Indenter, InflateTrack, PuffTrack, SquashTrack, Storyboard, Track, TwistTrack,
-)
+from .actions import ACTIONS, LAWS, lerp, progress, speaking
+from .actions.squash import Squeeze
+from .model import Storyboard
 
-LAWS = {
-    "linear": lambda fract: fract,
-    "acceleration": lambda fract: 1.0 - math.cos(math.pi * fract / 2.0),
-    "deceleration": lambda fract: math.sin(math.pi * fract / 2.0),
-}
+__all__ = ["LAWS", "progress", "lerp", "speaking", "Squeeze", "BalloonState", "balloon_state", "CameraState",
+           "camera_at", "camera_spline"]
 
 
-def progress(track: Track, frame: int) -> float:
-    """The law-mapped progress of ``track`` at ``frame``, in [0, 1]."""
-    if frame <= track.first:
-        fract = 1.0 if (frame == track.first and track.last == track.first) else 0.0
-    elif frame >= track.last:
-        fract = 1.0
-    else:
-        fract = (frame - track.first) / (track.last - track.first)
-    return LAWS[track.law](fract)
+def _state_class() -> type:
+    """``BalloonState``: the frame, then each field each action says (``Action.says``), in the
+    order of ``ACTIONS``."""
+    said = [f for action in ACTIONS for f in action.says]
+    names = [f.name for f in said]
+    clash = {n for n in names if names.count(n) > 1} | ({"frame"} & set(names))
+    if clash:
+        raise TypeError(f"BalloonState fields said twice: {', '.join(sorted(clash))}")
+    doc = "\n".join(["Everything the timeline says about one balloon at one frame.", "",
+                     "frame:      the frame", *(f"{f.name + ':':11} {f.doc}" for f in said)])
+    return make_dataclass("BalloonState", [("frame", int), *((f.name, f.type) for f in said)], frozen=True,
+                          namespace={"__doc__": doc, "__module__": __name__})
 
 
-def lerp(pair: tuple[float, float], t: float) -> float:
-    """A track's value pair read at progress t in [0, 1]."""
-    return pair[0] + (pair[1] - pair[0]) * t
-
-
-def _speaking(tracks: list[Track], frame: int) -> Track | None:
-    """The track of a channel that speaks at ``frame`` (see module docstring)."""
-    if not tracks:
-        return None
-    started = [t for t in tracks if t.first <= frame]
-    return max(started, key=lambda t: t.first) if started else min(tracks, key=lambda t: t.first)
-
-
-@dataclass(frozen=True)
-class Squeeze:
-    """A finger pressing at one frame: the indenter and how deep it is."""
-
-    indenter: Indenter
-    depth: float
-    mirror: bool
-    track: SquashTrack
-
-
-@dataclass(frozen=True)
-class BalloonState:
-    """Everything the timeline says about one balloon at one frame.
-
-    fill:      0 = limp and deflated, 1 = smooth inflated shape
-    pressure:  P in [0, 1] (thesis' normalised pressure)
-    twist:     degrees, rotation of the top relative to the base
-    squeeze:   the finger pressing now, or None
-    burst_at:  the frame of an explicit burst track, or None
-    fill_track: the fill track speaking now (its seed and creases), or None
-    volume:    enclosed gas volume / rest volume (membrane physics; 1 with no inflate track)
-    """
-
-    frame: int
-    fill: float
-    pressure: float
-    twist: float
-    squeeze: Squeeze | None
-    burst_at: int | None
-    fill_track: FillTrack | None = None
-    volume: float = 1.0
+#: everything the timeline says about one balloon at one frame: ``frame`` and a field for
+#: each value an action says (``Action.says``: fill, fill_track, pressure, volume, squeeze,
+#: twist, burst_at); a frozen dataclass
+BalloonState = _state_class()
 
 
 def balloon_state(storyboard: Storyboard, balloon_id: str, frame: int) -> BalloonState:
-    """Evaluate every track of ``balloon_id`` at ``frame`` (pure)."""
+    """Evaluate every track of ``balloon_id`` at ``frame`` (pure): each action's part."""
     tracks = storyboard.tracks_for(balloon_id)
-    by_kind = {kind: [t for t in tracks if isinstance(t, kind)]
-               for kind in (FillTrack, PuffTrack, InflateTrack, TwistTrack, SquashTrack, BurstTrack)}
-
-    fill_track = _speaking(by_kind[FillTrack], frame)
-    fill = 1.0 if fill_track is None else progress(fill_track, frame)
-
-    puff_track = _speaking(by_kind[PuffTrack], frame)
-    pressure = 0.0 if puff_track is None else lerp(puff_track.pressure, progress(puff_track, frame))
-
-    inflate_track = _speaking(by_kind[InflateTrack], frame)
-    volume = 1.0 if inflate_track is None else lerp(inflate_track.volume, progress(inflate_track, frame))
-
-    twist_track = _speaking(by_kind[TwistTrack], frame)
-    twist = 0.0 if twist_track is None else lerp(twist_track.angle, progress(twist_track, frame))
-
-    squash_track = _speaking(by_kind[SquashTrack], frame)
-    squeeze = None
-    if squash_track is not None and squash_track.indenter is not None:
-        squeeze = Squeeze(squash_track.indenter, lerp(squash_track.depth, progress(squash_track, frame)),
-                          squash_track.mirror, squash_track)
-
-    bursts = by_kind[BurstTrack]
-    burst_at = min(t.first for t in bursts) if bursts else None
-    return BalloonState(frame, fill, pressure, twist, squeeze, burst_at, fill_track, volume)
+    said: dict = {}
+    for action in ACTIONS:
+        if action.state is not None:
+            said.update(action.state([t for t in tracks if isinstance(t, action.track)], frame))
+    return BalloonState(frame, **said)
 
 
 # --- the camera ---------------------------------------------------------------------
