@@ -1,0 +1,104 @@
+"""What every term of the incremental potential is, and the step's velocity map."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+
+class Energy:
+    """One term of the incremental potential, over positions x: (N, 3) float (metres)."""
+
+    def value(self, x: np.ndarray) -> float:
+        raise NotImplementedError
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """(N, 3) float."""
+        raise NotImplementedError
+
+    def hessian(self, x: np.ndarray) -> sp.spmatrix:
+        """(3N, 3N) sparse; positive semi-definite where the term's docstring says so."""
+        raise NotImplementedError
+
+    def rank_one(self, x: np.ndarray) -> list[tuple[float, np.ndarray]]:
+        """Parts c g g^T of the Hessian kept out of :meth:`hessian`: [(c, g (N, 3))]."""
+        return []
+
+
+@dataclass(frozen=True)
+class Velocity:
+    """The step's end velocity as a function of its end positions: v(x) = rate (x - x0) - v0.
+
+    The trapezoidal rule (``physics/step.py``) has x1 = x0 + h/2 (v0 + v1), so
+    v1 = (2/h)(x1 - x0) - v0: rate = 2/h; backward Euler has rate 1/h and no v0.
+    ``rate`` is one number, or (N, 1) float: one per vertex (bodies integrated each
+    by its own rule)."""
+
+    rate: float | np.ndarray
+    x0: np.ndarray
+    v0: np.ndarray
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return self.rate * (x - self.x0) - self.v0
+
+    def chain(self, hessian: sp.spmatrix) -> sp.spmatrix:
+        """R H R, R = diag(rate): a Hessian in v as one in x."""
+        if np.ndim(self.rate) == 0:
+            return (self.rate ** 2) * hessian
+        r = sp.diags(np.repeat(np.ravel(self.rate), 3))
+        return r @ hessian @ r
+
+
+class Dissipation(Energy):
+    """A dissipative force f = -dP/dv taken at the step's end velocity, as a term of x:
+
+        weight * P(v(x)),   gradient = weight * rate * dP/dv,   Hessian = weight * rate^2 * d2P/dv2
+
+    (the step chooses the weight so that the term's force enters its balance whole)."""
+
+    def __init__(self, velocity: Velocity, weight: float):
+        self.velocity, self.weight = velocity, weight
+
+    def power(self, v: np.ndarray) -> float:
+        raise NotImplementedError
+
+    def power_gradient(self, v: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def power_hessian(self, v: np.ndarray) -> sp.spmatrix:
+        raise NotImplementedError
+
+    def force(self, v: np.ndarray) -> np.ndarray:
+        """The force (N, 3) at velocity v."""
+        return -self.power_gradient(v)
+
+    def value(self, x):
+        return self.weight * self.power(self.velocity(x))
+
+    def gradient(self, x):
+        return self.weight * self.velocity.rate * self.power_gradient(self.velocity(x))
+
+    def hessian(self, x):
+        return self.weight * self.velocity.chain(self.power_hessian(self.velocity(x)))
+
+
+def embed(local: sp.spmatrix, start: int, n_total: int) -> sp.csr_matrix:
+    """A body's (3n, 3n) block placed at vertex ``start`` of an (3N, 3N) system matrix."""
+    local = sp.coo_matrix(local)
+    offset = 3 * start
+    return sp.csr_matrix((local.data, (local.row + offset, local.col + offset)), shape=(3 * n_total, 3 * n_total))
+
+
+def block_matrix(blocks: np.ndarray, dofs: np.ndarray, n_dofs: int) -> sp.csr_matrix:
+    """Sum element blocks (m, k, k) over their dofs (m, k) into an (n_dofs, n_dofs) matrix."""
+    k = dofs.shape[1]
+    rows = np.repeat(dofs, k, axis=1).ravel()
+    cols = np.tile(dofs, (1, k)).ravel()
+    return sp.csr_matrix((blocks.ravel(), (rows, cols)), shape=(n_dofs, n_dofs))
+
+
+def corner_dofs(faces: np.ndarray) -> np.ndarray:
+    """(m, 9) int: the dofs of each triangle's corners, 3*vertex + coordinate."""
+    return (3 * faces[:, :, None] + np.arange(3)).reshape(-1, 9)

@@ -1,0 +1,195 @@
+"""Contact that never interpenetrates: the IPC barrier, CCD and lagged friction, by ipctk.
+
+Incremental Potential Contact (Li et al. 2020), through the IPC Toolkit's
+Python bindings (``ipctk``): every pair of surface primitives closer than
+d_hat (vertex-face, edge-edge, and vertex-plane for the floor and planar props)
+adds kappa b(d), a log barrier that grows without bound as the distance d goes
+to 0; the step's line search takes only the part of each Newton step that
+continuous collision detection (``ipctk.compute_collision_free_stepsize``)
+proves free of collisions on the straight path.  So from an intersection-free
+start no two skins, and no skin and itself or an obstacle, ever intersect:
+by construction, not by a tolerance.
+
+The collision mesh holds the N moving skin vertices first, then the K vertices
+of the obstacles (props, fingers: triangle meshes whose positions the scene
+prescribes; they are not unknowns).  Obstacles do not collide with each
+other (``ipctk.make_static_obstacle_filter``).  Planes (the floor) are ipctk's
+own plane-vertex contacts.
+
+Friction is IPC's lagged smooth Coulomb friction: the normal forces and the
+tangent bases are taken at the step's start (``ipctk.TangentialCollisions``),
+and the friction is a dissipation in the velocities (``ipctk.FrictionPotential``,
+eps_v the slip speed below which it is static, smoothly).
+
+Area weighting (ipctk's convergent formulation) makes the barrier a sum over
+the skin's area, so kappa is a stiffness per area and does not change with the
+mesh's resolution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import ipctk
+import numpy as np
+import scipy.sparse as sp
+
+from .base import Dissipation, Energy, Velocity
+
+#: the contact solve is one deterministic thread: the same scene gives the same bits on every worker
+ipctk.set_num_threads(1)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A triangle mesh the scene moves (or keeps still): faces (k, 3) int, local indices."""
+
+    faces: np.ndarray
+    n_vertices: int
+
+
+def _mesh(rest: np.ndarray, faces: np.ndarray, n_dynamic: int, planes) -> ipctk.CollisionMesh:
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    edges = ipctk.edges(faces)
+    mesh = ipctk.CollisionMesh(np.asfortranarray(rest), np.asfortranarray(edges), np.asfortranarray(faces))
+    if len(rest) > n_dynamic:
+        mesh.can_collide = ipctk.make_static_obstacle_filter(n_dynamic)
+    mesh.planes = [ipctk.Hyperplane(np.asarray(n, dtype=np.float64), np.asarray(p, dtype=np.float64))
+                   for n, p in planes]
+    return mesh
+
+
+class Contact(Energy):
+    """The barrier over the skins ``faces`` ((m, 3) int, system vertex indices, N moving
+    vertices), the ``obstacles`` after them, and ``planes`` ((normal, point) pairs, the
+    normal pointing to the free side).  ``rest``: (N + K, 3) positions at rest (m)."""
+
+    def __init__(self, rest: np.ndarray, faces: np.ndarray, n_dynamic: int, obstacles: tuple[Obstacle, ...] = (),
+                 planes: tuple = (), d_hat: float = 1e-3):
+        self.n_dynamic = n_dynamic
+        offsets = np.cumsum([n_dynamic] + [o.n_vertices for o in obstacles])
+        all_faces = [np.asarray(faces)] + [o.faces + offsets[i] for i, o in enumerate(obstacles)]
+        self.faces = np.concatenate(all_faces).astype(np.int64) if all_faces else np.zeros((0, 3), np.int64)
+        self.mesh = _mesh(np.asarray(rest, dtype=np.float64), self.faces, n_dynamic, planes)
+        self.d_hat = d_hat
+        self.kappa = 1.0
+        #: the barrier's Hessian clamped to its positive part (tests read the exact one: NONE)
+        self.projection = ipctk.PSDProjectionMethod.CLAMP
+        self.obstacles = np.asarray(rest, dtype=np.float64)[n_dynamic:].copy()   # where they stand now
+        self._cache: tuple[bytes, ipctk.NormalCollisions] | None = None
+
+    # --- positions ------------------------------------------------------------------
+
+    def place_obstacles(self, positions: np.ndarray) -> None:
+        """Move the obstacles' vertices ((K, 3), m) for the coming evaluations."""
+        self.obstacles = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        self._cache = None
+
+    def full(self, x: np.ndarray, obstacles: np.ndarray | None = None) -> np.ndarray:
+        """The collision mesh's vertices: the skins' x, then the obstacles'."""
+        return np.asfortranarray(np.vstack([x, self.obstacles if obstacles is None else obstacles]))
+
+    def potential(self) -> ipctk.BarrierPotential:
+        return ipctk.BarrierPotential(self.d_hat, self.kappa)
+
+    def collisions(self, x: np.ndarray) -> ipctk.NormalCollisions:
+        key = x.tobytes()
+        if self._cache is None or self._cache[0] != key:
+            c = ipctk.NormalCollisions()
+            c.use_area_weighting = True
+            c.build(self.mesh, self.full(x), self.d_hat)
+            self._cache = (key, c)
+        return self._cache[1]
+
+    # --- the barrier as a term -------------------------------------------------------
+
+    def value(self, x):
+        return float(self.potential()(self.collisions(x), self.mesh, self.full(x)))
+
+    def gradient(self, x):
+        g = self.potential().gradient(self.collisions(x), self.mesh, self.full(x))
+        return g[:3 * self.n_dynamic].reshape(-1, 3)
+
+    def hessian(self, x):
+        h = self.potential().hessian(self.collisions(x), self.mesh, self.full(x), self.projection)
+        n = 3 * self.n_dynamic
+        return sp.csr_matrix(h)[:n, :n] if h.shape[0] > n else sp.csr_matrix(h)
+
+    def active(self, x: np.ndarray) -> int:
+        return len(self.collisions(x))
+
+    def min_distance(self, x: np.ndarray) -> float:
+        """The smallest distance between any two primitives within d_hat (inf: none)."""
+        c = self.collisions(x)
+        return float(np.sqrt(c.compute_minimum_distance(self.mesh, self.full(x)))) if len(c) else np.inf
+
+    # --- what the step needs besides ---------------------------------------------------
+
+    def max_step(self, x: np.ndarray, dx: np.ndarray) -> float:
+        """The largest fraction of the step x -> x + dx that no collision interrupts (CCD)."""
+        return float(ipctk.compute_collision_free_stepsize(self.mesh, self.full(x), self.full(x + dx)))
+
+    def obstacle_move_is_free(self, x0: np.ndarray, x1: np.ndarray, before: np.ndarray, after: np.ndarray) -> bool:
+        """Is the straight move of skins x0 -> x1 and obstacles before -> after free of collisions?"""
+        return ipctk.compute_collision_free_stepsize(self.mesh, self.full(x0, before), self.full(x1, after)) >= 1.0
+
+    def intersects(self, x: np.ndarray) -> bool:
+        """An exact test (robust predicates): does any edge pierce any triangle?"""
+        return bool(ipctk.has_intersections(self.mesh, self.full(x)))
+
+    def initial_stiffness(self, x: np.ndarray, energy_gradient: np.ndarray, mass: float) -> tuple[float, float]:
+        """IPC's starting kappa (and its cap) for the state x: one that balances the other
+        forces' gradient against the barrier's (``ipctk.initial_barrier_stiffness``)."""
+        full = self.full(x)
+        diagonal = float(np.linalg.norm(full.max(axis=0) - full.min(axis=0)))
+        c = self.collisions(x)
+        barrier_gradient = ipctk.BarrierPotential(self.d_hat, 1.0).gradient(c, self.mesh, full)
+        grad = np.concatenate([energy_gradient.ravel(), np.zeros(3 * (len(full) - self.n_dynamic))])
+        weight = float(np.mean(self.mesh.vertex_areas))
+        return ipctk.initial_barrier_stiffness(diagonal, self.potential().barrier, self.d_hat, mass / weight,
+                                               grad, barrier_gradient)
+
+    def friction(self, x0: np.ndarray, mu: float, eps_v: float, velocity: Velocity, weight: float,
+                 obstacle_velocity: np.ndarray) -> "Friction":
+        """Lagged friction of the contacts at x0 (their normal forces and tangents)."""
+        return Friction(self, x0, mu, eps_v, velocity, weight, obstacle_velocity)
+
+
+class Friction(Dissipation):
+    """IPC's lagged friction (module docstring) as a dissipation of the step's end velocities;
+    the obstacles slide at ``obstacle_velocity`` ((K, 3), m/s)."""
+
+    def __init__(self, contact: Contact, x0: np.ndarray, mu: float, eps_v: float, velocity: Velocity,
+                 weight: float, obstacle_velocity: np.ndarray):
+        super().__init__(velocity, weight)
+        self.contact = contact
+        self.potential = ipctk.FrictionPotential(eps_v)
+        self.tangential = ipctk.TangentialCollisions()
+        normal = contact.collisions(x0)
+        if len(normal):
+            self.tangential.build(contact.mesh, contact.full(x0), normal, contact.potential(), mu)
+        self.obstacle_velocity = obstacle_velocity
+
+    def __len__(self) -> int:
+        return len(self.tangential)
+
+    def _full(self, v):
+        return self.contact.full(v, self.obstacle_velocity)
+
+    def power(self, v):
+        if not len(self):
+            return 0.0
+        return float(self.potential(self.tangential, self.contact.mesh, self._full(v)))
+
+    def power_gradient(self, v):
+        if not len(self):
+            return np.zeros_like(v)
+        g = self.potential.gradient(self.tangential, self.contact.mesh, self._full(v))
+        return g[:3 * self.contact.n_dynamic].reshape(-1, 3)
+
+    def power_hessian(self, v):
+        n = 3 * self.contact.n_dynamic
+        if not len(self):
+            return sp.csr_matrix((n, n))
+        h = self.potential.hessian(self.tangential, self.contact.mesh, self._full(v), self.contact.projection)
+        return sp.csr_matrix(h)[:n, :n]

@@ -1,0 +1,47 @@
+"""The membrane's strain energy as a term of the step (``physics/membrane.py``).
+
+Elements not in biaxial tension get their Hessian clamped to its positive part
+(projected Newton, as the quasi-static solver does): a membrane has no bending
+stiffness, so slack skin would otherwise turn Newton's step uphill.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..membrane import SLACK_STRETCH, Membrane
+from .base import Energy, block_matrix, corner_dofs
+
+
+class Elastic(Energy):
+    """The strain energy of ``membrane`` (SI: Pa, metres) on vertices [start, start + n) of N."""
+
+    def __init__(self, membrane: Membrane, start: int, n_total: int, project: bool = True):
+        self.membrane, self.start, self.n_total, self.project = membrane, start, n_total, project
+        self.stop = start + len(membrane.rest)
+        self._dofs = corner_dofs(membrane.faces + start)
+
+    def value(self, x):
+        return self.membrane.energy(x[self.start:self.stop])
+
+    def gradient(self, x):
+        g = np.zeros((self.n_total, 3))
+        g[self.start:self.stop] = self.membrane.energy_gradient(x[self.start:self.stop])
+        return g
+
+    def hessian(self, x):
+        return block_matrix(self.element_hessians(x, self.project), self._dofs, 3 * self.n_total)
+
+    def element_hessians(self, x: np.ndarray, project: bool = True) -> np.ndarray:
+        """(m, 9, 9) float; with ``project``, slack elements' clamped to their positive part."""
+        local = x[self.start:self.stop]
+        blocks = self.membrane.element_hessians(local)
+        if project:
+            slack = np.flatnonzero(self.membrane.principal_stretches(local)[:, 1] < SLACK_STRETCH)
+            if len(slack):
+                w, v = np.linalg.eigh(blocks[slack])
+                blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+        return blocks
+
+    def stretches(self, x: np.ndarray) -> np.ndarray:
+        return self.membrane.principal_stretches(x[self.start:self.stop])

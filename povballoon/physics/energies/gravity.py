@@ -1,0 +1,86 @@
+"""Gravity and buoyancy.
+
+Gravity on the lumped masses (rubber and gas, kg):  G(x) = -sum_i m_i g . x_i.
+
+Buoyancy is the atmosphere's hydrostatic pressure on the closed skin; its
+potential is that of the displaced air, with the sign turned:
+
+    B(x) = rho_air g . Q(x),     Q(x) = integral over the enclosed volume of x dV
+
+and on an outward triangle mesh Q is exact, a sum over the tetrahedra (0, a, b, c):
+
+    Q = sum_faces vol_f (a + b + c) / 4,     vol_f = a . (b x c) / 6.
+
+A uniform translation d of the skin changes B by rho_air V g . d: the force is
+-rho_air V g, the weight of the displaced air, upward.  ``VolumeMoment`` is
+k g . Q for any density k (buoyancy: k = rho_air).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..membrane import _skew
+from .base import Energy, block_matrix, corner_dofs
+
+
+class Gravity(Energy):
+    """mass: (N,) float (kg); g: (3,) float (m/s^2)."""
+
+    def __init__(self, mass: np.ndarray, g: np.ndarray):
+        self.mass, self.g = np.asarray(mass, dtype=np.float64), np.asarray(g, dtype=np.float64)
+
+    def value(self, x):
+        return -float(np.dot(self.mass, x @ self.g))
+
+    def gradient(self, x):
+        return -self.mass[:, None] * self.g[None, :]
+
+    def hessian(self, x):
+        return sp.csr_matrix((3 * len(x), 3 * len(x)))
+
+
+class VolumeMoment(Energy):
+    """k g . Q(x) over the skin ``faces`` (outward, global vertex indices), k in kg/m^3.
+
+    With s = g . (a + b + c) and u = a . (b x c), a face adds k s u / 24; its
+    derivatives, n_a = du/da = b x c (cyclic):
+
+        d/da = (g u + s n_a) / 24,      d2/da2 = (g n_a^T + n_a g^T) / 24,
+        d2/da db = (g n_b^T + n_a g^T + s dn_a/db) / 24,   dn_a/db = -[c]x.
+    """
+
+    def __init__(self, faces: np.ndarray, n_total: int, k: float, g: np.ndarray):
+        self.faces, self.n_total, self.k = np.asarray(faces, dtype=np.int64), n_total, k
+        self.g = np.asarray(g, dtype=np.float64)
+        self._dofs = corner_dofs(self.faces)
+
+    def _parts(self, x):
+        a, b, c = (x[self.faces[:, j]] for j in range(3))
+        normals = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1)     # (m, 3, 3)
+        return (a, b, c), normals, np.einsum("mi,mi->m", a, normals[:, 0]), (a + b + c) @ self.g
+
+    def value(self, x):
+        _, _, u, s = self._parts(x)
+        return self.k * float(np.dot(s, u)) / 24.0
+
+    def gradient(self, x):
+        _, normals, u, s = self._parts(x)
+        per_corner = (self.g[None, None, :] * u[:, None, None] + s[:, None, None] * normals) * (self.k / 24.0)
+        out = np.zeros((self.n_total, 3))
+        np.add.at(out, self.faces.ravel(), per_corner.reshape(-1, 3))
+        return out
+
+    def hessian(self, x):
+        (a, b, c), normals, u, s = self._parts(x)
+        g = self.g
+        h = np.zeros((len(a), 3, 3, 3, 3))
+        for i in range(3):
+            for j in range(3):
+                h[:, i, :, j, :] = g[None, :, None] * normals[:, j, None, :] + normals[:, i, :, None] * g[None, None, :]
+        for (i, j, opposite) in ((0, 1, c), (1, 2, a), (2, 0, b)):
+            block = -_skew(opposite) * s[:, None, None]
+            h[:, i, :, j, :] += block
+            h[:, j, :, i, :] += np.transpose(block, (0, 2, 1))
+        return block_matrix(h.reshape(-1, 9, 9) * (self.k / 24.0), self._dofs, 3 * self.n_total)

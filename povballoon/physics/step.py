@@ -1,0 +1,609 @@
+"""Time: one implicit step of every moving skin of a scene as the minimum of incremental
+potentials, and the substeps that carry the scene from one frame to the next.
+
+The integrator: TR-BDF2 (Bank et al. 1985; Hosea & Shampine 1996), a one-step,
+second-order, L-stable composite.  A step of length h is two implicit stages,
+each the minimum of an incremental potential over the end positions x:
+
+  1. the trapezoidal rule over gamma h (gamma = 2 - sqrt 2), every conservative
+     force f = -dE/dx (membrane, gas, gravity, buoyancy, contact barrier, string,
+     a prescribed volume's pressure) at both ends, the dissipative ones
+     f = -dP/dv (drag, the rubber's viscosity, friction) at the end:
+
+         x1 = x0 + h/2 (v0 + v1),  M v1 = M v0 + h/2 (f(x0) + f(x1)) + h f_d(v1)
+         Phi(x) = (1/h^2)|x - x_hat|_M^2 + E(x)/2 + (h/2) P(v(x)),
+         x_hat = x0 + h v0 + h^2/4 M^-1 f(x0),   v(x) = (2/h)(x - x0) - v0;
+
+  2. BDF2 through t, t + gamma h and t + h, which is backward Euler of length
+     k = h (1 - gamma)/(2 - gamma) from the virtual state X = c1 x_g - c0 x0,
+     W = c1 v_g - c0 v0 (c1 = 1/(gamma (2 - gamma)), c0 = (1 - gamma)^2 c1):
+
+         Phi(x) = (1/(2k^2))|x - (X + k W)|_M^2 + E(x) + k P(v(x)),   v(x) = (x - X)/k.
+
+(E the potentials, P the dissipation potentials: ``energies``.)  Why this rule.
+A balloon is a stiff system: its sealed gas is nearly incompressible (the
+breathing mode of a 30 cm balloon rings at ~10^4 rad/s), its contacts are
+barriers, its friction static; at 24 fps these modes have omega h in the
+hundreds.  The trapezoidal rule alone keeps every such mode ringing at full
+amplitude for ever (the volume and pressure flicker from step to step), and
+backward Euler, which kills them, also bleeds a swing's energy at a rate ~
+omega^2 h (half of a pendulum's in 2 s at 24 fps).  TR-BDF2 is L-stable — the
+stiff modes are gone within a step — yet second order with a small error
+constant: a string pendulum (omega = 3/s) keeps its energy to 1e-4 over 2 s at
+24 fps, a 10 Hz wobble loses a fifth of it at 96 steps per second (the
+balloon's own wobbles are much faster and are damped as rubber damps them).
+BDF2 alone loses 60 times more of the swing's energy.  Both stages put the
+positions where the contact barrier and the CCD see them (no midpoint
+extrapolation past an obstacle), so "never intersecting" holds at every state.
+
+Each stage is Newton's method on Phi (the membrane's projected Hessian, the
+sealed gases' rank-one parts by Sherman-Morrison-Woodbury; a prescribed volume
+by an augmented Lagrangian whose multiplier is the gauge pressure), each Newton
+step cut to the part that continuous collision detection (and the string's own
+limit) proves free of collisions, then backtracked on Phi.  The barrier's
+stiffness starts and adapts as IPC's does.  Converged when the Newton step moves
+no vertex faster than VELOCITY_TOL and every prescribed volume is met.
+
+Substeps.  A frame of length T is walked in substeps T/2^k: k grows when a
+step fails (Newton does not converge, an obstacle's move cannot be made without
+a collision) or its error estimate is over ACCURACY, and shrinks after steps
+well inside it.  The estimate is the jerk of each body's motion as a whole:
+h^2/6 |a - a_prev|, a a body's mean acceleration over a step (its momentum's
+change over its mass), against ACCURACY times the system's size — a contact,
+a string snapping taut, the hand letting go refine the steps around them.
+Everything is deterministic (ipctk runs on one thread): the same start gives
+the same bits.
+
+Units: SI throughout (metres, seconds, kilograms, pascals); the scene converts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import ipctk
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+from threadpoolctl import threadpool_limits
+
+from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
+                       PrescribedVolume, VolumeMoment)
+from .energies.drag import facing_weights
+from .energies.tether import stiffness_for
+from .membrane import Membrane
+from .solver import SolveError
+
+#: Newton has converged when its step moves no vertex faster than this (m/s)
+VELOCITY_TOL = 1e-4
+#: a prescribed volume is met to this share of it
+VOLUME_TOL = 1e-6
+MAX_NEWTON = 40
+#: the augmented Lagrangian's penalty on a prescribed volume: rho = PENALTY p_atm / V*
+PENALTY = 10
+#: the substeps' local error (of the bodies' motion as a whole) stays below this share of the system's size
+ACCURACY = 1e-3
+#: substeps are T / 2^k for k up to this
+MAX_LEVEL = 12
+#: IPC's activation distance d_hat of the contact barrier (m), at most; smaller where the rest
+#: skins have primitives closer than twice it (a rolled neck lip)
+CONTACT_DISTANCE = 1e-3
+#: the string's barrier acts on the last this many metres of its slack
+TETHER_SLACK = 1e-3
+#: Coulomb friction of rubber on the floor, props, fingers and rubber; the slip speed (m/s) below
+#: which it holds smoothly (IPC's eps_v)
+FRICTION = 0.5
+STATIC_SPEED = 1e-3
+#: TR-BDF2's intermediate time (Bank et al. 1985): the trapezoidal stage covers gamma h
+GAMMA = 2.0 - math.sqrt(2.0)
+#: gas densities at 101325 Pa, 20 C (kg/m^3), and the reference pressure
+GAS_DENSITY = {"air": 1.204, "helium": 0.1664}
+REFERENCE_PRESSURE = 101325.0
+
+
+class StepFailed(Exception):
+    """A substep could not be taken at this size (the driver halves it)."""
+
+
+@dataclass(frozen=True)
+class Body:
+    """One balloon of the system, SI.
+
+    membrane:    its skin (rest in m, thickness in m, the law's mu in Pa)
+    density:     rubber density (kg/m^3)
+    gas_density: the gas's density at REFERENCE_PRESSURE (kg/m^3)
+    gamma:       the sealed gas's exponent (1.4 air, 1.66 helium, 1 isothermal)
+    drag:        drag coefficient C_d
+    damping:     the rubber's retardation time tau (s, ``energies/damping.py``)
+    held:        (n,) bool — the vertices the hand holds while it holds the balloon
+    neck:        the vertex a string is tied to
+    """
+
+    membrane: Membrane
+    density: float
+    gas_density: float
+    gamma: float
+    drag: float = 0.0
+    damping: float = 0.0
+    held: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    neck: int = 0
+
+    @property
+    def n(self) -> int:
+        return len(self.membrane.rest)
+
+    def rubber_masses(self) -> np.ndarray:
+        """(n,) kg: density x thickness x area, a third of each face to each corner."""
+        m = self.membrane
+        per_face = self.density * m.weight / 3.0
+        return np.bincount(m.faces.ravel(), np.repeat(per_face, 3), minlength=self.n)
+
+    def area_shares(self) -> np.ndarray:
+        """(n,) float summing to 1: each vertex's share of the rest area (the gas's mass goes so)."""
+        m = self.membrane
+        share = np.bincount(m.faces.ravel(), np.repeat(m.rest_area / 3.0, 3), minlength=self.n)
+        return share / share.sum()
+
+
+@dataclass(frozen=True)
+class Tie:
+    """A string from a body's neck to ``anchor`` (3,) m, ``length`` m."""
+
+    anchor: np.ndarray
+    length: float
+
+
+@dataclass(frozen=True)
+class World:
+    """What surrounds the bodies, SI: gravity (3,), air density, outside pressure, planes
+    ((normal, point) pairs), obstacles (triangle meshes the scene moves), friction."""
+
+    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, -9.81, 0.0]))
+    air_density: float = 1.2
+    air_pressure: float = 101325.0
+    planes: tuple = ()
+    obstacles: tuple[Obstacle, ...] = ()
+    friction: float = FRICTION
+
+
+@dataclass(frozen=True)
+class Controls:
+    """What the scene prescribes at one instant, per body: the gas volume (m^3, None: sealed),
+    whether the hand holds it and where its held vertices are ((h, 3) or None: where they
+    rest), its string (or None); and where the obstacles' vertices are ((K, 3))."""
+
+    volumes: tuple
+    held: tuple
+    hands: tuple
+    ties: tuple
+    obstacles: np.ndarray
+
+
+@dataclass(frozen=True)
+class State:
+    """The system at time t (s): positions and velocities (N, 3), per body the gauge pressure
+    (Pa) and, once sealed, its gas (absolute pressure, volume) at sealing; the obstacles'
+    positions; the substep level the next frame starts with; the work done so far."""
+
+    t: float
+    x: np.ndarray
+    v: np.ndarray
+    pressure: tuple
+    sealed: tuple
+    obstacles: np.ndarray
+    level: int = 0
+    substeps: int = 0
+    newton: int = 0
+    accelerations: tuple | None = None
+
+
+class Dynamics:
+    """The moving skins of a scene (``bodies``, one after the other in x) in ``world``."""
+
+    def __init__(self, bodies: tuple[Body, ...], world: World):
+        self.bodies, self.world = tuple(bodies), world
+        self.starts = np.concatenate([[0], np.cumsum([b.n for b in bodies])]).astype(int)
+        self.n = int(self.starts[-1])
+        self.faces = np.concatenate([b.membrane.faces + s for b, s in zip(bodies, self.starts)])
+        self.rest = np.concatenate([b.membrane.rest for b in bodies])
+        self.rubber = np.concatenate([b.rubber_masses() for b in bodies])
+        self.shares = [b.area_shares() for b in bodies]
+        self.order = np.concatenate([b.membrane.solve_order + 3 * s for b, s in zip(bodies, self.starts)])
+        obstacle_rest = np.zeros((sum(o.n_vertices for o in world.obstacles), 3))
+        rest_all = np.vstack([self.rest, obstacle_rest])
+        self.size = float(np.linalg.norm(self.rest.max(axis=0) - self.rest.min(axis=0)))
+        d_hat = min(CONTACT_DISTANCE, 0.5 * _closest_rest_distance(self, rest_all))
+        self.contact = Contact(rest_all, self.faces, self.n, world.obstacles, world.planes, d_hat=d_hat)
+        self._kappa_max = None
+
+    # --- the state ------------------------------------------------------------------
+
+    def rest_state(self, controls: Controls) -> State:
+        x = self.rest.copy()
+        return State(0.0, x, np.zeros_like(x), tuple(0.0 for _ in self.bodies), tuple(None for _ in self.bodies),
+                     np.asarray(controls.obstacles, dtype=np.float64).reshape(-1, 3))
+
+    def body_slice(self, i: int) -> slice:
+        return slice(int(self.starts[i]), int(self.starts[i + 1]))
+
+    def masses(self, state: State, controls: Controls) -> np.ndarray:
+        """(N,) kg: rubber, and each body's gas spread by rest area."""
+        mass = self.rubber.copy()
+        for i, body in enumerate(self.bodies):
+            mass[self.body_slice(i)] += self.gas_mass(i, state, controls) * self.shares[i]
+        return mass
+
+    def gas_mass(self, i: int, state: State, controls: Controls) -> float:
+        body = self.bodies[i]
+        if state.sealed[i] is not None:
+            p0, v0 = state.sealed[i]
+            return body.gas_density * p0 / REFERENCE_PRESSURE * v0
+        volume = body.membrane.volume(state.x[self.body_slice(i)])
+        return body.gas_density * (self.world.air_pressure + state.pressure[i]) / REFERENCE_PRESSURE * volume
+
+    def pinned(self, controls: Controls) -> np.ndarray:
+        """(N,) bool: the vertices held by a hand."""
+        out = np.zeros(self.n, dtype=bool)
+        for i, body in enumerate(self.bodies):
+            if controls.held[i] and len(body.held):
+                out[self.body_slice(i)] = body.held
+        return out
+
+    def sealed_for(self, state: State, controls: Controls) -> tuple:
+        """Each body's sealed gas for a step to ``controls``: sealed where the volume is no longer
+        prescribed, at the pressure and volume it has now."""
+        out = []
+        for i, body in enumerate(self.bodies):
+            if controls.volumes[i] is not None:
+                out.append(None)
+            elif state.sealed[i] is not None:
+                out.append(state.sealed[i])
+            else:
+                volume = body.membrane.volume(state.x[self.body_slice(i)])
+                out.append((self.world.air_pressure + state.pressure[i], volume))
+        return tuple(out)
+
+    # --- energies ---------------------------------------------------------------------
+
+    def conservative(self, mass: np.ndarray, sealed: tuple) -> list:
+        """The smooth conservative terms E_A: membranes, sealed gases, gravity, buoyancy."""
+        w = self.world
+        terms: list = [Elastic(b.membrane, int(s), self.n) for b, s in zip(self.bodies, self.starts)]
+        for i, (body, s) in enumerate(zip(self.bodies, self.starts)):
+            if sealed[i] is not None:
+                terms.append(SealedGas(body.membrane, int(s), self.n, sealed[i][0], sealed[i][1], body.gamma,
+                                       w.air_pressure))
+        terms.append(Gravity(mass, w.gravity))
+        if w.air_density > 0.0:
+            terms.append(VolumeMoment(self.faces, self.n, w.air_density, w.gravity))
+        return terms
+
+    def energy(self, state: State, controls: Controls) -> dict[str, float]:
+        """The system's energies (J): kinetic, elastic, gas (sealed gases' potential), gravity
+        (of the masses) and buoyancy; 'total' their sum."""
+        mass = self.masses(state, controls)
+        sealed = self.sealed_for(state, controls)
+        out = {"kinetic": 0.5 * float(np.dot(mass, np.einsum("ni,ni->n", state.v, state.v)))}
+        names = {Elastic: "elastic", SealedGas: "gas", Gravity: "gravity", VolumeMoment: "buoyancy"}
+        for term in self.conservative(mass, sealed):
+            key = names[type(term)]
+            out[key] = out.get(key, 0.0) + term.value(state.x)
+        out["total"] = sum(out.values())
+        return out
+
+    # --- one step ---------------------------------------------------------------------
+
+    def step(self, state: State, h: float, controls_at) -> State:
+        """The state h seconds on by one TR-BDF2 step (module docstring); ``controls_at(t)`` is
+        what the scene prescribes at time t.  StepFailed where this step size cannot make it
+        (the caller halves it)."""
+        mid, end = controls_at(state.t + GAMMA * h), controls_at(state.t + h)
+        sealed = self.sealed_for(state, end)
+        mass = self.masses(state, end)
+        # stage 1: the trapezoidal rule over gamma h
+        x_mid, v_mid, p_mid, n1 = self._stage(state.x, state.v, state.pressure, state.obstacles, GAMMA * h, mid,
+                                              sealed, mass, trapezoidal=True)
+        # stage 2: BDF2 through t, t + gamma h, t + h, i.e. backward Euler of a h from (X, W)
+        c1, c0 = 1.0 / (GAMMA * (2.0 - GAMMA)), (1.0 - GAMMA) ** 2 / (GAMMA * (2.0 - GAMMA))
+        k = (1.0 - GAMMA) / (2.0 - GAMMA) * h
+        X, W = c1 * x_mid - c0 * state.x, c1 * v_mid - c0 * state.v
+        x1, v1, p1, n2 = self._stage(x_mid, W, p_mid, np.asarray(mid.obstacles, dtype=np.float64).reshape(-1, 3),
+                                     k, end, sealed, mass, trapezoidal=False, base=X)
+        pinned = self.pinned(end)
+        v1 = np.where(pinned[:, None], (x1 - state.x) / h, v1)
+        pressure = list(p1)
+        for i, body in enumerate(self.bodies):
+            if sealed[i] is not None:
+                p0, v_seal = sealed[i]
+                pressure[i] = p0 * (v_seal / body.membrane.volume(x1[self.body_slice(i)])) ** body.gamma \
+                    - self.world.air_pressure
+        return State(state.t + h, x1, v1, tuple(pressure), sealed,
+                     np.asarray(end.obstacles, dtype=np.float64).reshape(-1, 3), state.level,
+                     state.substeps + 1, state.newton + n1 + n2, state.accelerations)
+
+    def _stage(self, x0: np.ndarray, v0: np.ndarray, pressure0: tuple, obstacles0: np.ndarray, h: float,
+               controls: Controls, sealed: tuple, mass: np.ndarray, trapezoidal: bool, base: np.ndarray | None = None):
+        """One implicit stage of length h from positions x0 (velocities v0) to ``controls``:
+        the trapezoidal rule (forces at both ends), or backward Euler from the virtual start
+        (base, v0) (x0 is then only where Newton starts, the stage-1 end).  Returns (x, v,
+        pressures, Newton iterations)."""
+        w = self.world
+        start_x = x0
+        if base is None:
+            base = x0
+        pinned = self.pinned(controls)
+        free = np.repeat(~pinned, 3).astype(np.float64)
+        freev = ~pinned
+
+        conservative = self.conservative(mass, sealed)
+        ties: list[Tether] = []
+        g = float(np.linalg.norm(w.gravity))
+        for i, body in enumerate(self.bodies):
+            tie = controls.ties[i]
+            if tie is not None:
+                sl = self.body_slice(i)
+                load = float(mass[sl].sum()) * g + w.air_density * body.membrane.volume(start_x[sl]) * g
+                ties.append(Tether(int(self.starts[i]) + body.neck, tie.anchor, tie.length, TETHER_SLACK,
+                                   stiffness_for(max(load, 1e-9), TETHER_SLACK), self.n))
+        for tether in ties:
+            if tether.slack(start_x) <= 0.0:
+                raise SolveError(f"a string of length {tether.length:.4g} m is tied to a neck "
+                                 f"{tether.length - tether.slack(start_x):.4g} m from its anchor")
+        constrained = [i for i in range(len(self.bodies)) if controls.volumes[i] is not None]
+        constraints = [PrescribedVolume(self.bodies[i].membrane, int(self.starts[i]), self.n, controls.volumes[i],
+                                        pressure0[i], PENALTY * w.air_pressure / controls.volumes[i])
+                       for i in constrained]
+        contact = self.contact
+        contact.place_obstacles(obstacles0)
+
+        if trapezoidal:
+            # Phi = (1/h^2)|x - x_hat|_M^2 + E(x)/2 + (h/2) P(v(x)),  v = (2/h)(x - x0) - v0
+            force0 = -sum(t.gradient(x0) for t in conservative)
+            for c in constraints:
+                force0 = force0 + c.mu * c.volume_gradient(x0)
+            coefficient, weight, dissipation_weight = 2.0 / (h * h), 0.5, 0.5 * h
+            velocity = Velocity(2.0 / h, x0, v0)
+            smooth_predictor = x0 + h * v0 + 0.25 * h * h * force0 / mass[:, None]
+        else:
+            # Phi = (1/(2h^2))|x - (X + h W)|_M^2 + E(x) + h P(v(x)),  v = (x - X)/h
+            coefficient, weight, dissipation_weight = 1.0 / (h * h), 1.0, h
+            velocity = Velocity(1.0 / h, base, np.zeros_like(v0))
+            smooth_predictor = base + h * v0
+
+        # the barrier's stiffness, as IPC starts it: balanced against the other forces at the start
+        smooth = Inertia(mass, smooth_predictor, coefficient)
+        others = (smooth.gradient(start_x) + weight * sum(t.gradient(start_x) for t in conservative)) * freev[:, None]
+        kappa, kappa_max = contact.initial_stiffness(start_x, others, float(np.mean(mass)))
+        contact.kappa = kappa
+        if trapezoidal:
+            force0 = force0 - contact.gradient(x0) - sum(t.gradient(x0) for t in ties)
+            accel0 = np.where(freev[:, None], force0 / mass[:, None], 0.0)
+            inertia = Inertia(mass, x0 + h * v0 + 0.25 * h * h * accel0, coefficient)
+        else:
+            inertia = smooth
+        dissipations: list = []
+        if w.friction > 0.0 and contact.active(start_x) > 0:
+            obstacle_velocity = (np.asarray(controls.obstacles, dtype=np.float64).reshape(-1, 3) - obstacles0) / h
+            friction = contact.friction(start_x, w.friction, STATIC_SPEED, velocity, dissipation_weight,
+                                        obstacle_velocity)
+            if len(friction):
+                dissipations.append(friction)
+
+        # Newton's start: the hand's vertices where it holds them, the obstacles moved to the end
+        start = start_x.copy()
+        for i, body in enumerate(self.bodies):
+            if controls.held[i] and len(body.held) and controls.hands[i] is not None:
+                start[self.body_slice(i)][body.held] = controls.hands[i]
+        obstacles1 = np.asarray(controls.obstacles, dtype=np.float64).reshape(-1, 3)
+        guess = np.where(freev[:, None], start_x + h * (v0 if trapezoidal else velocity(start_x)), start)
+        if all(t.slack(guess) > 0 for t in ties) and contact.obstacle_move_is_free(start_x, guess, obstacles0,
+                                                                                     obstacles1):
+            start = guess
+        elif not contact.obstacle_move_is_free(start_x, start, obstacles0, obstacles1):
+            raise StepFailed("an obstacle's move would pass through a skin")
+        contact.place_obstacles(obstacles1)
+
+        # the dissipations at the stage's end, lagged at its start
+        drag_faces = [(b, s) for b, s in zip(self.bodies, self.starts) if b.drag > 0.0]
+        v_start = v0 if trapezoidal else velocity(start_x)
+        if w.air_density > 0.0 and drag_faces:
+            faces = np.concatenate([b.membrane.faces + s for b, s in drag_faces])
+            cd = np.concatenate([np.full(len(b.membrane.faces), b.drag) for b, _ in drag_faces])
+            weights = facing_weights(start_x, v_start, faces, 0.5 * w.air_density) * cd
+            dissipations.append(Drag(faces, self.n, weights, velocity, dissipation_weight))
+        for body, s in zip(self.bodies, self.starts):
+            if body.damping > 0.0:
+                dissipations.append(Viscosity(body.membrane, int(s), self.n, body.damping, start_x, velocity,
+                                              dissipation_weight))
+
+        problem = _Problem(self, inertia, conservative + ties + [contact], dissipations, constraints, free, weight)
+        x, iterations = problem.minimise(start, h, kappa_max)
+        pressure = list(pressure0)
+        for i, c in zip(constrained, constraints):
+            pressure[i] = float(c.mu)
+        return x, velocity(x), tuple(pressure), iterations
+
+    def mean_accelerations(self, before: State, after: State, controls: Controls) -> tuple:
+        """Each body's mean acceleration over the step (m/s^2): the change of its momentum
+        over its mass, over h (every force that moves it as a whole: gravity, buoyancy, the
+        floor, props and fingers, drag, the string, the hand)."""
+        h = after.t - before.t
+        mass = self.masses(after, controls)
+        out = []
+        for i in range(len(self.bodies)):
+            sl = self.body_slice(i)
+            m = mass[sl]
+            out.append((m @ after.v[sl] - m @ before.v[sl]) / (float(m.sum()) * h))
+        return tuple(out)
+
+    def local_error(self, previous: tuple | None, current: tuple, h: float) -> float:
+        """The local error of the bodies' motion as a whole (m): h^2/6 |a - a_prev|, the change
+        of each body's mean acceleration from the last step to this one (its jerk times h),
+        largest over the bodies.  The skin's own ripples, which the rubber's viscosity damps
+        and the trapezoidal rule keeps bounded, are not what a frame's accuracy is about."""
+        if previous is None:
+            return 0.0
+        return max((h * h / 6.0 * float(np.linalg.norm(a - b)) for a, b in zip(current, previous)), default=0.0)
+
+    # --- frames -------------------------------------------------------------------------
+
+    def advance(self, state: State, duration: float, controls_at) -> State:
+        """The state ``duration`` seconds on, in substeps duration/2^k (module docstring);
+        ``controls_at(t)`` is what the scene prescribes at time t (s)."""
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._advance(state, duration, controls_at)
+
+    def _advance(self, state: State, duration: float, controls_at) -> State:
+        t0, level = state.t, state.level
+        done = 0                                   # substeps of size duration/2^MAX_LEVEL walked
+        whole = 1 << MAX_LEVEL
+        tolerance = ACCURACY * self.size
+        while done < whole:
+            size = 1 << (MAX_LEVEL - level)
+            if done % size:                        # align with this level's grid (finer steps first)
+                level += 1
+                continue
+            h = duration * size / whole
+            controls = controls_at(t0 + duration * (done + size) / whole)
+            try:
+                after = self.step(state, h, controls_at)
+                accelerations = self.mean_accelerations(state, after, controls)
+                error = self.local_error(state.accelerations, accelerations, h)
+            except (StepFailed, SolveError) as err:
+                if level >= MAX_LEVEL:
+                    raise SolveError(f"at t = {state.t:.4f} s the dynamics could not take a step of "
+                                     f"{h:.3g} s ({err})") from None
+                level += 1
+                continue
+            if error > tolerance and level < MAX_LEVEL:
+                level += 1
+                continue
+            state = replace(after, t=t0 + duration * (done + size) / whole, accelerations=accelerations)
+            done += size
+            if error < tolerance / 8.0 and level > 0 and done % (2 * size) == 0:
+                level -= 1
+        return replace(state, level=level)
+
+
+class _Problem:
+    """Phi of one step (module docstring) and its minimisation."""
+
+    def __init__(self, dynamics: Dynamics, inertia: Inertia, conservative: list, dissipations: list,
+                 constraints: list, free: np.ndarray, weight: float):
+        self.d, self.weight = dynamics, weight
+        self.inertia, self.conservative = inertia, conservative
+        self.dissipations, self.constraints, self.free = dissipations, constraints, free
+        self.tethers = [t for t in conservative if isinstance(t, Tether)]
+        self.contact = dynamics.contact
+
+    def terms(self):
+        yield 1.0, self.inertia
+        for t in self.conservative:
+            yield self.weight, t
+        for t in self.dissipations:
+            yield 1.0, t
+        for t in self.constraints:
+            yield self.weight, t
+
+    def value(self, x: np.ndarray) -> float:
+        return float(sum(w * t.value(x) for w, t in self.terms()))
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        return sum(w * t.gradient(x) for w, t in self.terms())
+
+    def admissible(self, x: np.ndarray) -> bool:
+        return all(b.membrane.admissible(x[self.d.body_slice(i)]) for i, b in enumerate(self.d.bodies))
+
+    def minimise(self, x: np.ndarray, h: float, kappa_max: float):
+        """Newton with the CCD-filtered line search, the prescribed volumes' multipliers updated
+        whenever Newton has converged for them (augmented Lagrangian); (x, iterations)."""
+        freev = self.free.reshape(-1, 3)
+        contact = self.contact
+        previous_distance = contact.min_distance(x)
+        shift = 0.0
+        for iteration in range(1, MAX_NEWTON + 1):
+            grad = self.gradient(x) * freev
+            dx, curvature = self._direction(x, grad, shift)
+            if float(np.max(np.abs(dx), initial=0.0)) <= VELOCITY_TOL * h:
+                unmet = [c for c in self.constraints if abs(c.residual(x)) > VOLUME_TOL * c.target]
+                if not unmet:
+                    return x, iteration
+                for c in unmet:                          # the next multiplier, and on from here
+                    c.update(x)
+                grad = self.gradient(x) * freev
+                dx, curvature = self._direction(x, grad, shift)
+            slope = float(np.sum(grad * dx))
+            if curvature <= 0.0 or slope >= 0.0:
+                shift = max(4.0 * shift, 1e-6)                 # not a descent direction: regularise
+                if shift > 1e6:
+                    raise StepFailed("no descent direction")
+                continue
+            alpha = min([1.0, contact.max_step(x, dx)] + [t.max_step(x, dx) for t in self.tethers])
+            if alpha <= 0.0:
+                raise StepFailed("the collision-free step is empty")
+            phi0 = self.value(x)
+            for _ in range(40):
+                trial = x + alpha * dx
+                if self.admissible(trial) and self.value(trial) <= phi0 + 1e-4 * alpha * slope:
+                    break
+                alpha *= 0.5
+            else:
+                raise StepFailed("the line search found no decrease")
+            x = trial
+            shift = shift * 0.25 if shift > 1e-6 else 0.0
+            distance = contact.min_distance(x)
+            if math.isfinite(distance):
+                contact.kappa = float(_update_kappa(previous_distance, distance, kappa_max, contact.kappa,
+                                                    self.d.size))
+            previous_distance = distance
+        raise StepFailed(f"Newton did not converge in {MAX_NEWTON} iterations")
+
+    def _direction(self, x, grad, shift):
+        """The Newton step dx (N, 3) and its curvature dx^T H dx: H's sparse part factorised
+        (nested-dissection order, SuperLU), its rank-one parts c g g^T by Woodbury."""
+        free = self.free
+        n3 = len(free)
+        H = sp.csr_matrix((n3, n3))
+        low_rank: list[tuple[float, np.ndarray]] = []
+        for w, t in self.terms():
+            H = H + w * t.hessian(x)
+            low_rank.extend((w * c, g.ravel() * free) for c, g in t.rank_one(x))
+        mass_diag = np.repeat(self.inertia.mass * self.inertia.c, 3)
+        D = sp.diags(free)
+        A = (D @ H @ D + sp.diags((1.0 - free) + shift * mass_diag * free)).tocsr()
+        order = self.d.order
+        lu = splu(A[order][:, order].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                  options={"SymmetricMode": True})
+
+        def solve(rhs):
+            out = np.empty_like(rhs)
+            out[order] = lu.solve(np.ascontiguousarray(rhs[order]))
+            return out
+
+        g = grad.ravel()
+        if low_rank:
+            # (A + U C U^T)^-1 g = a - B (C^-1 + U^T B)^-1 U^T a,   A a = g,  A B = U
+            U = np.column_stack([u for _, u in low_rank])
+            C = np.array([c for c, _ in low_rank])
+            sol = solve(np.column_stack([g, U]))
+            a, B = sol[:, 0], sol[:, 1:]
+            dx = -(a - B @ np.linalg.solve(np.diag(1.0 / C) + U.T @ B, U.T @ a))
+        else:
+            dx = -solve(g)
+            U, C = np.zeros((n3, 0)), np.zeros(0)
+        curvature = float(dx @ (A @ dx)) + float(np.sum(C * (U.T @ dx) ** 2))
+        return dx.reshape(-1, 3) * free.reshape(-1, 3), curvature
+
+
+def _update_kappa(previous: float, current: float, kappa_max: float, kappa: float, diagonal: float) -> float:
+    """IPC's barrier stiffness update: doubled while the closest distance keeps falling below
+    a tiny share of the scene's size (ipctk.update_barrier_stiffness)."""
+    return ipctk.update_barrier_stiffness(previous, current, kappa_max, kappa, diagonal)
+
+
+def _closest_rest_distance(dynamics: Dynamics, rest_all: np.ndarray) -> float:
+    """The smallest distance between two non-adjacent primitives of the rest skins (m)."""
+    probe = Contact(dynamics.rest, dynamics.faces, dynamics.n, (), (), d_hat=4 * CONTACT_DISTANCE)
+    distance = probe.min_distance(dynamics.rest)
+    return distance if math.isfinite(distance) else 4 * CONTACT_DISTANCE
