@@ -70,6 +70,7 @@ from threadpoolctl import threadpool_limits
 
 from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
                        PrescribedVolume, VolumeMoment)
+from .energies.contact import plane_mesh
 from .energies.drag import facing_weights
 from .energies.tether import stiffness_for
 from .membrane import Membrane
@@ -84,11 +85,18 @@ MAX_NEWTON = 40
 PENALTY = 10
 #: the substeps' local error (of the bodies' motion as a whole) stays below this share of the system's size
 ACCURACY = 1e-3
+#: the weight of the shape's error estimate (module docstring) beside the motion's as a whole
+SHAPE_WEIGHT = 0.5
 #: substeps are T / 2^k for k up to this
 MAX_LEVEL = 12
 #: IPC's activation distance d_hat of the contact barrier (m), at most; smaller where the rest
 #: skins have primitives closer than twice it (a rolled neck lip)
 CONTACT_DISTANCE = 1e-3
+#: the barrier's stiffness doubles whenever a contact comes closer than this share of d_hat
+CLOSE = 1e-2
+#: a plane (the floor) is a still grid of triangles this many times the system's size across (and
+#: at least this many metres)
+PLANE_SIZE = 20.0
 #: the string's barrier acts on the last this many metres of its slack
 TETHER_SLACK = 1e-3
 #: Coulomb friction of rubber on the floor, props, fingers and rubber; the slip speed (m/s) below
@@ -138,6 +146,14 @@ class Body:
         m = self.membrane
         per_face = self.density * m.weight / 3.0
         return np.bincount(m.faces.ravel(), np.repeat(per_face, 3), minlength=self.n)
+
+    @classmethod
+    def scaled(cls, membrane: Membrane, unit: float, held: np.ndarray, **keys) -> "Body":
+        """A body from a membrane in storyboard units (lengths x ``unit`` metres; the law's mu
+        is already in Pa under dynamics) with the vertices ``held`` by the hand."""
+        thickness = membrane.weight / membrane.rest_area
+        si = Membrane(membrane.rest * unit, membrane.faces, thickness * unit, membrane.law)
+        return cls(si, held=np.asarray(held, dtype=bool), **keys)
 
     def area_shares(self) -> np.ndarray:
         """(n,) float summing to 1: each vertex's share of the rest area (the gas's mass goes so)."""
@@ -210,11 +226,18 @@ class Dynamics:
         self.rubber = np.concatenate([b.rubber_masses() for b in bodies])
         self.shares = [b.area_shares() for b in bodies]
         self.order = np.concatenate([b.membrane.solve_order + 3 * s for b, s in zip(bodies, self.starts)])
-        obstacle_rest = np.zeros((sum(o.n_vertices for o in world.obstacles), 3))
-        rest_all = np.vstack([self.rest, obstacle_rest])
+        self.position = np.empty_like(self.order)
+        self.position[self.order] = np.arange(len(self.order))
         self.size = float(np.linalg.norm(self.rest.max(axis=0) - self.rest.min(axis=0)))
-        d_hat = min(CONTACT_DISTANCE, 0.5 * _closest_rest_distance(self, rest_all))
-        self.contact = Contact(rest_all, self.faces, self.n, world.obstacles, world.planes, d_hat=d_hat)
+        # planes are still obstacles (energies/contact.py), before the ones the scene moves
+        centre = self.rest.mean(axis=0)
+        planes = [plane_mesh(n, p, centre, max(PLANE_SIZE, PLANE_SIZE * self.size)) for n, p in world.planes]
+        self.still = np.vstack([pos for _, pos in planes]) if planes else np.zeros((0, 3))
+        obstacles = tuple(o for o, _ in planes) + tuple(world.obstacles)
+        moving = np.zeros((sum(o.n_vertices for o in world.obstacles), 3))
+        rest_all = np.vstack([self.rest, self.still, moving])
+        d_hat = min(CONTACT_DISTANCE, 0.5 * _closest_rest_distance(self))
+        self.contact = Contact(rest_all, self.faces, self.n, obstacles, (), d_hat=d_hat)
         self._kappa_max = None
 
     # --- the state ------------------------------------------------------------------
@@ -222,7 +245,11 @@ class Dynamics:
     def rest_state(self, controls: Controls) -> State:
         x = self.rest.copy()
         return State(0.0, x, np.zeros_like(x), tuple(0.0 for _ in self.bodies), tuple(None for _ in self.bodies),
-                     np.asarray(controls.obstacles, dtype=np.float64).reshape(-1, 3))
+                     self.obstacles(controls))
+
+    def obstacles(self, controls: Controls) -> np.ndarray:
+        """(K, 3): every obstacle vertex at ``controls`` — the planes', then the moving ones'."""
+        return np.vstack([self.still, np.asarray(controls.obstacles, dtype=np.float64).reshape(-1, 3)])
 
     def body_slice(self, i: int) -> slice:
         return slice(int(self.starts[i]), int(self.starts[i + 1]))
@@ -279,14 +306,30 @@ class Dynamics:
             terms.append(VolumeMoment(self.faces, self.n, w.air_density, w.gravity))
         return terms
 
+    def strings(self, controls: Controls, mass: np.ndarray) -> list[Tether]:
+        """The strings tied at ``controls``, each barrier as stiff as its body's weight and
+        buoyancy need (energies/tether.py)."""
+        w = self.world
+        g = float(np.linalg.norm(w.gravity))
+        out = []
+        for i, body in enumerate(self.bodies):
+            tie = controls.ties[i]
+            if tie is not None:
+                sl = self.body_slice(i)
+                load = float(mass[sl].sum()) * g + w.air_density * body.membrane.volume(body.membrane.rest) * g
+                out.append(Tether(int(self.starts[i]) + body.neck, tie.anchor, tie.length, TETHER_SLACK,
+                                  stiffness_for(max(load, 1e-9), TETHER_SLACK), self.n))
+        return out
+
     def energy(self, state: State, controls: Controls) -> dict[str, float]:
-        """The system's energies (J): kinetic, elastic, gas (sealed gases' potential), gravity
-        (of the masses) and buoyancy; 'total' their sum."""
+        """The system's energies (J): kinetic, elastic (from the rest skins), gas (the sealed gases'
+        potential from their sealing), gravity (of the masses, from y = 0), buoyancy and the
+        strings' barriers; 'total' their sum."""
         mass = self.masses(state, controls)
         sealed = self.sealed_for(state, controls)
         out = {"kinetic": 0.5 * float(np.dot(mass, np.einsum("ni,ni->n", state.v, state.v)))}
-        names = {Elastic: "elastic", SealedGas: "gas", Gravity: "gravity", VolumeMoment: "buoyancy"}
-        for term in self.conservative(mass, sealed):
+        names = {Elastic: "elastic", SealedGas: "gas", Gravity: "gravity", VolumeMoment: "buoyancy", Tether: "string"}
+        for term in self.conservative(mass, sealed) + self.strings(controls, mass):
             key = names[type(term)]
             out[key] = out.get(key, 0.0) + term.value(state.x)
         out["total"] = sum(out.values())
@@ -308,7 +351,7 @@ class Dynamics:
         c1, c0 = 1.0 / (GAMMA * (2.0 - GAMMA)), (1.0 - GAMMA) ** 2 / (GAMMA * (2.0 - GAMMA))
         k = (1.0 - GAMMA) / (2.0 - GAMMA) * h
         X, W = c1 * x_mid - c0 * state.x, c1 * v_mid - c0 * state.v
-        x1, v1, p1, n2 = self._stage(x_mid, W, p_mid, np.asarray(mid.obstacles, dtype=np.float64).reshape(-1, 3),
+        x1, v1, p1, n2 = self._stage(x_mid, W, p_mid, self.obstacles(mid),
                                      k, end, sealed, mass, trapezoidal=False, base=X)
         pinned = self.pinned(end)
         v1 = np.where(pinned[:, None], (x1 - state.x) / h, v1)
@@ -318,8 +361,12 @@ class Dynamics:
                 p0, v_seal = sealed[i]
                 pressure[i] = p0 * (v_seal / body.membrane.volume(x1[self.body_slice(i)])) ** body.gamma \
                     - self.world.air_pressure
-        return State(state.t + h, x1, v1, tuple(pressure), sealed,
-                     np.asarray(end.obstacles, dtype=np.float64).reshape(-1, 3), state.level,
+        # the shape's local error: x1 against the quadratic through x0 (with v0) and the stage-1 end,
+        # extrapolated to t + h; both are second order, their difference O(h^3)
+        curve = (x_mid - state.x - GAMMA * h * state.v) / (GAMMA * h) ** 2
+        departure = np.where(pinned[:, None], 0.0, x1 - (state.x + h * state.v + curve * h * h))
+        self.last_shape_error = float(np.sqrt(np.mean(np.einsum("ni,ni->n", departure, departure))))
+        return State(state.t + h, x1, v1, tuple(pressure), sealed, self.obstacles(end), state.level,
                      state.substeps + 1, state.newton + n1 + n2, state.accelerations)
 
     def _stage(self, x0: np.ndarray, v0: np.ndarray, pressure0: tuple, obstacles0: np.ndarray, h: float,
@@ -337,15 +384,7 @@ class Dynamics:
         freev = ~pinned
 
         conservative = self.conservative(mass, sealed)
-        ties: list[Tether] = []
-        g = float(np.linalg.norm(w.gravity))
-        for i, body in enumerate(self.bodies):
-            tie = controls.ties[i]
-            if tie is not None:
-                sl = self.body_slice(i)
-                load = float(mass[sl].sum()) * g + w.air_density * body.membrane.volume(start_x[sl]) * g
-                ties.append(Tether(int(self.starts[i]) + body.neck, tie.anchor, tie.length, TETHER_SLACK,
-                                   stiffness_for(max(load, 1e-9), TETHER_SLACK), self.n))
+        ties = self.strings(controls, mass)
         for tether in ties:
             if tether.slack(start_x) <= 0.0:
                 raise SolveError(f"a string of length {tether.length:.4g} m is tied to a neck "
@@ -384,7 +423,7 @@ class Dynamics:
             inertia = smooth
         dissipations: list = []
         if w.friction > 0.0 and contact.active(start_x) > 0:
-            obstacle_velocity = (np.asarray(controls.obstacles, dtype=np.float64).reshape(-1, 3) - obstacles0) / h
+            obstacle_velocity = (self.obstacles(controls) - obstacles0) / h
             friction = contact.friction(start_x, w.friction, STATIC_SPEED, velocity, dissipation_weight,
                                         obstacle_velocity)
             if len(friction):
@@ -395,7 +434,7 @@ class Dynamics:
         for i, body in enumerate(self.bodies):
             if controls.held[i] and len(body.held) and controls.hands[i] is not None:
                 start[self.body_slice(i)][body.held] = controls.hands[i]
-        obstacles1 = np.asarray(controls.obstacles, dtype=np.float64).reshape(-1, 3)
+        obstacles1 = self.obstacles(controls)
         guess = np.where(freev[:, None], start_x + h * (v0 if trapezoidal else velocity(start_x)), start)
         if all(t.slack(guess) > 0 for t in ties) and contact.obstacle_move_is_free(start_x, guess, obstacles0,
                                                                                      obstacles1):
@@ -469,7 +508,7 @@ class Dynamics:
             try:
                 after = self.step(state, h, controls_at)
                 accelerations = self.mean_accelerations(state, after, controls)
-                error = self.local_error(state.accelerations, accelerations, h)
+                error = max(self.local_error(state.accelerations, accelerations, h), SHAPE_WEIGHT * self.last_shape_error)
             except (StepFailed, SolveError) as err:
                 if level >= MAX_LEVEL:
                     raise SolveError(f"at t = {state.t:.4f} s the dynamics could not take a step of "
@@ -553,7 +592,9 @@ class _Problem:
             x = trial
             shift = shift * 0.25 if shift > 1e-6 else 0.0
             distance = contact.min_distance(x)
-            if math.isfinite(distance):
+            if distance < CLOSE * contact.d_hat:
+                contact.kappa *= 2.0                      # too soft for the load: the gap closes
+            elif math.isfinite(distance):
                 contact.kappa = float(_update_kappa(previous_distance, distance, kappa_max, contact.kappa,
                                                     self.d.size))
             previous_distance = distance
@@ -564,17 +605,28 @@ class _Problem:
         (nested-dissection order, SuperLU), its rank-one parts c g g^T by Woodbury."""
         free = self.free
         n3 = len(free)
-        H = sp.csr_matrix((n3, n3))
+        rows, cols, vals = [], [], []
         low_rank: list[tuple[float, np.ndarray]] = []
         for w, t in self.terms():
-            H = H + w * t.hessian(x)
+            m = t.hessian(x).tocoo()
+            rows.append(m.row)
+            cols.append(m.col)
+            vals.append(w * m.data)
             low_rank.extend((w * c, g.ravel() * free) for c, g in t.rank_one(x))
-        mass_diag = np.repeat(self.inertia.mass * self.inertia.c, 3)
-        D = sp.diags(free)
-        A = (D @ H @ D + sp.diags((1.0 - free) + shift * mass_diag * free)).tocsr()
+        # one assembly, straight into the elimination order, pinned dofs as identity
+        mass_diag = self.inertia.mass.repeat(3)
+        diagonal = np.arange(n3)
+        rows.append(diagonal)
+        cols.append(diagonal)
+        row, col = np.concatenate(rows), np.concatenate(cols)
+        data = np.concatenate(vals + [np.zeros(n3)])
+        data *= free[row] * free[col]
+        data[-n3:] += (1.0 - free) + shift * mass_diag * free
         order = self.d.order
-        lu = splu(A[order][:, order].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0,
-                  options={"SymmetricMode": True})
+        position = self.d.position
+        lu_matrix = sp.csc_matrix((data, (position[row], position[col])), shape=(n3, n3))
+        A = sp.csr_matrix((data, (row, col)), shape=(n3, n3))
+        lu = splu(lu_matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
         def solve(rhs):
             out = np.empty_like(rhs)
@@ -602,7 +654,7 @@ def _update_kappa(previous: float, current: float, kappa_max: float, kappa: floa
     return ipctk.update_barrier_stiffness(previous, current, kappa_max, kappa, diagonal)
 
 
-def _closest_rest_distance(dynamics: Dynamics, rest_all: np.ndarray) -> float:
+def _closest_rest_distance(dynamics: Dynamics) -> float:
     """The smallest distance between two non-adjacent primitives of the rest skins (m)."""
     probe = Contact(dynamics.rest, dynamics.faces, dynamics.n, (), (), d_hat=4 * CONTACT_DISTANCE)
     distance = probe.min_distance(dynamics.rest)

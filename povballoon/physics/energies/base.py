@@ -91,12 +91,13 @@ def embed(local: sp.spmatrix, start: int, n_total: int) -> sp.csr_matrix:
     return sp.csr_matrix((local.data, (local.row + offset, local.col + offset)), shape=(3 * n_total, 3 * n_total))
 
 
-def block_matrix(blocks: np.ndarray, dofs: np.ndarray, n_dofs: int) -> sp.csr_matrix:
-    """Sum element blocks (m, k, k) over their dofs (m, k) into an (n_dofs, n_dofs) matrix."""
+def block_matrix(blocks: np.ndarray, dofs: np.ndarray, n_dofs: int) -> sp.coo_matrix:
+    """Element blocks (m, k, k) over their dofs (m, k) as an (n_dofs, n_dofs) matrix (COO: the
+    duplicates are summed when the step assembles all its terms at once)."""
     k = dofs.shape[1]
     rows = np.repeat(dofs, k, axis=1).ravel()
     cols = np.tile(dofs, (1, k)).ravel()
-    return sp.csr_matrix((blocks.ravel(), (rows, cols)), shape=(n_dofs, n_dofs))
+    return sp.coo_matrix((blocks.ravel(), (rows, cols)), shape=(n_dofs, n_dofs))
 
 
 def corner_dofs(faces: np.ndarray) -> np.ndarray:

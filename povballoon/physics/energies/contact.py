@@ -13,17 +13,20 @@ by construction, not by a tolerance.
 The collision mesh holds the N moving skin vertices first, then the K vertices
 of the obstacles (props, fingers: triangle meshes whose positions the scene
 prescribes; they are not unknowns).  Obstacles do not collide with each
-other (``ipctk.make_static_obstacle_filter``).  Planes (the floor) are ipctk's
-own plane-vertex contacts.
+other (``ipctk.make_static_obstacle_filter``).  Planes (the floor) are still
+obstacles too, square grids of triangles much larger than the scene
+(:func:`plane_mesh`).
 
 Friction is IPC's lagged smooth Coulomb friction: the normal forces and the
 tangent bases are taken at the step's start (``ipctk.TangentialCollisions``),
 and the friction is a dissipation in the velocities (``ipctk.FrictionPotential``,
 eps_v the slip speed below which it is static, smoothly).
 
-Area weighting (ipctk's convergent formulation) makes the barrier a sum over
-the skin's area, so kappa is a stiffness per area and does not change with the
-mesh's resolution.
+The barrier is IPC's original one, each contact pair weighted alike (the
+convergent formulation's area weights would make a plane's few huge triangles,
+whose vertices stand under the scene, outweigh the skin), its stiffness kappa
+started from the balance of forces and raised while contacts come closer than
+a small share of d_hat (``physics/step.py``).
 """
 
 from __future__ import annotations
@@ -46,6 +49,27 @@ class Obstacle:
 
     faces: np.ndarray
     n_vertices: int
+
+
+def plane_mesh(normal, point, centre, half_size: float, cells: int = 4) -> tuple[Obstacle, np.ndarray]:
+    """A plane as a square grid of triangles (an obstacle and its vertex positions), centred
+    on the foot of ``centre`` in it, ``half_size`` each way.  (ipctk's own plane-vertex
+    contacts are not found by its broad phase in 1.6.1, so a plane is a still mesh.)"""
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    p = np.asarray(point, dtype=np.float64)
+    c = np.asarray(centre, dtype=np.float64)
+    foot = c - np.dot(c - p, n) * n
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    w = np.cross(n, u)
+    s = np.linspace(-half_size, half_size, cells + 1)
+    grid = foot + s[:, None, None] * u + s[None, :, None] * w
+    k = np.arange(cells + 1)
+    idx = k[:, None] * (cells + 1) + k[None, :]
+    a, b, c2, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    faces = np.concatenate([np.stack([a, b, c2], 1), np.stack([a, c2, d], 1)])
+    return Obstacle(faces, (cells + 1) ** 2), grid.reshape(-1, 3)
 
 
 def _mesh(rest: np.ndarray, faces: np.ndarray, n_dynamic: int, planes) -> ipctk.CollisionMesh:
@@ -96,7 +120,6 @@ class Contact(Energy):
         key = x.tobytes()
         if self._cache is None or self._cache[0] != key:
             c = ipctk.NormalCollisions()
-            c.use_area_weighting = True
             c.build(self.mesh, self.full(x), self.d_hat)
             self._cache = (key, c)
         return self._cache[1]
@@ -145,8 +168,7 @@ class Contact(Energy):
         c = self.collisions(x)
         barrier_gradient = ipctk.BarrierPotential(self.d_hat, 1.0).gradient(c, self.mesh, full)
         grad = np.concatenate([energy_gradient.ravel(), np.zeros(3 * (len(full) - self.n_dynamic))])
-        weight = float(np.mean(self.mesh.vertex_areas))
-        return ipctk.initial_barrier_stiffness(diagonal, self.potential().barrier, self.d_hat, mass / weight,
+        return ipctk.initial_barrier_stiffness(diagonal, self.potential().barrier, self.d_hat, mass,
                                                grad, barrier_gradient)
 
     def friction(self, x0: np.ndarray, mu: float, eps_v: float, velocity: Velocity, weight: float,

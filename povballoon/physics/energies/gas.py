@@ -60,9 +60,14 @@ class SealedGas(_OnSkin):
         return self.p0 * (self.v0 / volume) ** self.gamma
 
     def potential(self, volume: float) -> float:
+        """U(V) - U(V0) (J): the work the gas and the atmosphere do from V0 to V, turned; taken
+        from V0 so that a step's potential is not a small change of a large number."""
+        r = volume / self.v0
         if self.gamma == 1.0:
-            return -self.p0 * self.v0 * np.log(volume / self.v0) + self.p_atm * volume
-        return self.p0 * self.v0 ** self.gamma * volume ** (1.0 - self.gamma) / (self.gamma - 1.0) + self.p_atm * volume
+            gas = -self.p0 * self.v0 * np.log(r)
+        else:
+            gas = self.p0 * self.v0 * np.expm1((1.0 - self.gamma) * np.log(r)) / (self.gamma - 1.0)
+        return gas + self.p_atm * (volume - self.v0)
 
     def value(self, x):
         return float(self.potential(self.volume(x)))

@@ -1,0 +1,248 @@
+"""Dynamics (physics/step.py) on small meshes, against the laws it must obey: free fall,
+a helium balloon's terminal speed, a drop on the floor, a string, a crowd that never
+intersects (an exact test), and the energy of a swinging, wobbling balloon."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from povballoon.geometry.sweep import sweep
+from povballoon.physics.balloon import BalloonPhysics
+from povballoon.physics.step import GAS_DENSITY, Body, Controls, Dynamics, Tie, World
+from povballoon.storyboard import loads
+
+UNIT = 0.1           # metres per storyboard unit
+FPS = 24.0
+G = np.array([0.0, -9.81, 0.0])
+
+BOARD = """\
+version: 1
+output: {{width: 32, height: 24, frames: 2, fps: 24}}
+camera: {{location: [0, 0, -5], look_at: [0, 0, 0], angle: 40}}
+balloons:
+  - id: b
+    axis: {{base: [0, 0, 0], direction: [0, 1, 0]}}
+    resolution: {{around: {around}, along: {along}}}
+    physics: {{model: neo-hookean, shear_modulus: 3.0e+5, thickness: {thickness}}}
+    keyframes:
+      - {{at: 0.0, points: [[0.06, 0], [0, 0.06], [-0.06, 0], [0, -0.06]]}}
+      - {{at: 0.3, points: [[0.45, 0], [0, 0.45], [-0.45, 0], [0, -0.45]]}}
+      - {{at: 0.9, points: [[0.6, 0], [0, 0.6], [-0.6, 0], [0, -0.6]]}}
+      - {{at: 1.4, pole: true}}
+"""
+
+
+def balloon_body(gas="air", thickness=0.002, around=10, along=8, drag=0.47, damping=0.0, offset=(0, 0, 0),
+                 turn=None):
+    """A small swept balloon with a neck, in SI, its neck lip held; moved by ``offset`` (m),
+    turned by ``turn`` (3 x 3) about its base first."""
+    board = loads(BOARD.format(around=around, along=along, thickness=thickness))
+    balloon = board.balloons[0]
+    physics = BalloonPhysics(balloon, sweep(balloon))
+    body = Body.scaled(physics.membrane, UNIT, physics.fixed, density=950.0, gas_density=GAS_DENSITY[gas],
+                       gamma=1.66 if gas == "helium" else 1.4, drag=drag, damping=damping)
+    rest = body.membrane.rest
+    if turn is not None:
+        rest = rest @ np.asarray(turn).T
+    rest = rest + np.asarray(offset, dtype=np.float64)
+    from povballoon.physics.membrane import Membrane
+    moved = Membrane(rest, body.membrane.faces, body.membrane.weight / body.membrane.rest_area, body.membrane.law)
+    return Body(moved, body.density, body.gas_density, body.gamma, body.drag, body.damping, body.held, body.neck)
+
+
+class Script:
+    """Controls over time: each body held and inflated from its rest volume to ``ratio`` times it
+    over [0, inflate] s, held until ``release`` s, then let go (sealed); strings from ``ties``."""
+
+    def __init__(self, dynamics: Dynamics, ratio=3.0, inflate=0.25, release=0.3, ties=None, obstacles=None):
+        self.d, self.ratio, self.inflate, self.release = dynamics, ratio, inflate, release
+        self.v0 = [b.membrane.volume(b.membrane.rest) for b in dynamics.bodies]
+        self.ties = ties or tuple(None for _ in dynamics.bodies)
+        self.obstacles = np.zeros((0, 3)) if obstacles is None else obstacles
+
+    def __call__(self, t: float) -> Controls:
+        n = len(self.d.bodies)
+        if t <= self.release + 1e-12:
+            share = min(t / self.inflate, 1.0)
+            volumes = tuple(v * (1.0 + (self.ratio - 1.0) * share) for v in self.v0)
+            return Controls(volumes, (True,) * n, (None,) * n, self.ties, self.obstacles)
+        return Controls((None,) * n, (False,) * n, (None,) * n, self.ties, self.obstacles)
+
+
+def run(dynamics, script, seconds, each=None):
+    state = dynamics.rest_state(script(0.0))
+    for f in range(int(round(seconds * FPS))):
+        state = dynamics.advance(state, 1.0 / FPS, script)
+        if each is not None:
+            each(f + 1, state)
+    return state
+
+
+def centroid(dynamics, state, i=0):
+    sl = dynamics.body_slice(i)
+    return state.x[sl].mean(axis=0)
+
+
+def mass_centre(dynamics, state, script, i=0):
+    """(centre of mass, its velocity) of body i."""
+    sl = dynamics.body_slice(i)
+    m = dynamics.masses(state, script(state.t))[sl]
+    return m @ state.x[sl] / m.sum(), m @ state.v[sl] / m.sum()
+
+
+def test_free_fall_in_vacuum_follows_g_t2_over_2():
+    body = balloon_body()
+    floor = ((np.array([0.0, 1.0, 0.0]), np.array([0.0, -50.0, 0.0])),)
+    d = Dynamics((body,), World(gravity=G, air_density=0.0, planes=floor))
+    script = Script(d, inflate=0.2, release=0.25)
+    state = run(d, script, 0.25)
+    c0, v0 = mass_centre(d, state, script)
+    t0 = state.t
+    for f in range(24):
+        state = d.advance(state, 1.0 / FPS, script)
+        t = state.t - t0
+        c, _ = mass_centre(d, state, script)
+        fall = c0[1] + v0[1] * t - c[1]
+        assert fall == pytest.approx(0.5 * 9.81 * t * t, rel=0.01), (t, fall)
+
+
+def projected_area(points: np.ndarray, faces: np.ndarray, direction: np.ndarray) -> float:
+    """The skin's area facing ``direction`` (the frontal area of a closed skin moving that way)."""
+    a, b, c = (points[faces[:, k]] for k in range(3))
+    return float(np.sum(np.maximum(0.5 * np.cross(b - a, c - a) @ direction, 0.0)))
+
+
+def test_a_helium_balloon_rises_at_its_terminal_speed():
+    """sqrt(2F / (rho_air C_d A)), F = (rho_air - rho_gas) V g - m g, from its own V, A and m."""
+    body = balloon_body(gas="helium", thickness=0.0004, damping=1e-3)
+    d = Dynamics((body,), World(gravity=G, air_density=1.2))
+    script = Script(d, ratio=4.0, inflate=0.2, release=0.3)
+    state = run(d, script, 1.6)
+    _, v = mass_centre(d, state, script)
+    controls = script(state.t)
+    x = state.x
+    volume = body.membrane.volume(x)
+    rubber, gas = d.rubber.sum(), d.gas_mass(0, state, controls)
+    force = 1.2 * volume * 9.81 - (rubber + gas) * 9.81
+    area = projected_area(x, body.membrane.faces, v / np.linalg.norm(v))
+    terminal = np.sqrt(2.0 * force / (1.2 * 0.47 * area))
+    assert v[1] > 0 and abs(v[0]) + abs(v[2]) < 0.02 * v[1]
+    assert np.linalg.norm(v) == pytest.approx(terminal, rel=0.05), (np.linalg.norm(v), terminal)
+
+
+def test_a_dropped_balloon_never_goes_below_the_floor_bounces_and_comes_to_rest_on_it():
+    body = balloon_body(damping=2e-3, offset=(0.0, 0.25, 0.0))
+    floor = 0.0
+    d = Dynamics((body,), World(gravity=G, air_density=1.2,
+                                planes=((np.array([0.0, 1.0, 0.0]), np.array([0.0, floor, 0.0])),)))
+    script = Script(d, ratio=3.0, inflate=0.2, release=0.3)
+    lowest, speeds = [], []
+
+    def each(f, s):
+        lowest.append(float(s.x[:, 1].min()) - floor)
+        speeds.append(mass_centre(d, s, script)[1][1])
+    state = run(d, script, 3.0, each)
+    assert min(lowest) > 0.0                                 # a barrier's distance, not a tolerance
+    touched = int(np.argmax(np.array(lowest) < d.contact.d_hat))
+    assert touched > 0 and max(speeds[touched:touched + 12]) > 0.2   # it comes back up
+    assert lowest[-1] < d.contact.d_hat                      # at rest, touching
+    assert abs(speeds[-1]) < 0.01 and np.abs(state.v).max() < 0.05
+
+
+def test_a_string_never_lets_the_neck_past_its_length_and_a_helium_balloon_stands_above_its_anchor():
+    body = balloon_body(gas="helium", thickness=0.0004, damping=2e-3)
+    d = Dynamics((body,), World(gravity=G, air_density=1.2))
+    neck = body.membrane.rest[body.neck]
+    anchor = neck + np.array([0.08, -0.05, 0.0])         # off to one side and below: it swings
+    length = float(np.linalg.norm(neck - anchor)) + 0.02
+    script = Script(d, ratio=4.0, inflate=0.2, release=0.3, ties=(Tie(anchor, length),))
+    reach = []
+
+    def each(f, s):
+        reach.append(float(np.linalg.norm(s.x[body.neck] - anchor)))
+    state = run(d, script, 3.0, each)
+    assert max(reach) < length                               # never farther than the string
+    assert max(reach) > length - 1e-3                        # and the string did go taut
+    c, v = mass_centre(d, state, script)
+    up = c - anchor
+    assert np.linalg.norm(v) < 0.05
+    assert np.hypot(up[0], up[2]) < 0.03 * up[1]             # straight above the anchor
+
+
+def energy_drift(seconds=2.0):
+    """A balloon on a string, let go 30 degrees from hanging straight down, in vacuum without
+    damping or contact: it swings, and wobbles from the jolt of the release.  (Total energy
+    per frame from the first frame after the release, kinetic energy per frame.)  The jolt's
+    ripples, faster than a step resolves, are gone within that frame (TR-BDF2 is L-stable)."""
+    flip = np.diag([1.0, -1.0, -1.0])                        # neck up: it hangs from its string
+    body = balloon_body(turn=flip, offset=(0.0, 1.0, 0.0), around=8, along=6)
+    d = Dynamics((body,), World(gravity=G, air_density=0.0))
+    neck = body.membrane.rest[body.neck]
+    length = 0.3
+    anchor = neck + length * np.array([np.sin(np.pi / 6), np.cos(np.pi / 6), 0.0]) * 1.0005
+    script = Script(d, ratio=2.5, inflate=0.1, release=0.125, ties=(Tie(anchor, length * 1.0005 + 1e-4),))
+    state = run(d, script, 0.125 + 1.0 / FPS)                # the first frame let go: the jolt
+    controls = script(1.0)
+    totals, kinetic = [], []
+    for _ in range(int(round(seconds * FPS)) + 1):
+        e = d.energy(state, controls)
+        totals.append(e["total"])
+        kinetic.append(e["kinetic"])
+        state = d.advance(state, 1.0 / FPS, script)
+    return np.array(totals), np.array(kinetic)
+
+
+def test_without_damping_or_contact_a_swinging_wobbling_balloon_keeps_its_energy():
+    totals, kinetic = energy_drift()
+    assert kinetic.max() > 1e-3                              # it does swing
+    drift = np.max(np.abs(totals - totals[0]))
+    assert drift <= 0.01 * abs(totals[0]), (drift, totals[0])
+    assert drift <= 0.1 * kinetic.max(), (drift, kinetic.max())   # and a tenth of the motion's
+
+
+def skins_intersect(dynamics: Dynamics, x: np.ndarray) -> bool:
+    """The exact test (ipctk's robust predicates): does any edge of any skin pierce any triangle
+    of any skin, its own included?"""
+    from povballoon.physics.energies import Contact
+    return Contact(x, dynamics.faces, dynamics.n).intersects(x)
+
+
+def crowd(jitter: int | None, seconds: float, around=8, along=6):
+    """Three small balloons blown up above a box 24 cm wide, let go one over the other."""
+    rng = np.random.default_rng(jitter)
+    bodies = []
+    for k in range(3):
+        shift = (0.0, 0.0, 0.0) if jitter is None else tuple(rng.uniform(-0.02, 0.02, 3))
+        bodies.append(balloon_body(around=around, along=along, damping=2e-3,
+                                   offset=(0.03 * (k - 1) + shift[0], 0.05 + 0.13 * k + shift[1], shift[2])))
+    walls = [((0.0, 1.0, 0.0), (0.0, 0.0, 0.0))]
+    for axis in (0, 2):
+        for side in (-1.0, 1.0):
+            normal = np.zeros(3)
+            normal[axis] = -side
+            point = np.zeros(3)
+            point[axis] = 0.12 * side
+            walls.append((normal, point))
+    d = Dynamics(tuple(bodies), World(gravity=G, air_density=1.2, planes=tuple(walls)))
+    script = Script(d, ratio=2.5, inflate=0.15, release=0.2)
+    states = []
+    run(d, script, seconds, lambda f, s: states.append(s))
+    return d, states
+
+
+def test_a_crowd_falling_into_a_box_never_intersects():
+    d, states = crowd(None, 1.5)
+    assert not skins_intersect(d, d.rest)
+    for s in states:
+        assert not skins_intersect(d, s.x), s.t
+    # they did fall and meet: the lowest rests on the floor, and the others on it or the walls
+    lows = [s.x[d.body_slice(i), 1].min() for i in range(3) for s in states[-1:]]
+    assert min(lows) < 2 * d.contact.d_hat and max(lows) < 0.2
+
+
+@pytest.mark.parametrize("jitter", range(10))
+def test_a_jittered_crowd_never_intersects(jitter):
+    d, states = crowd(jitter, 0.8, around=6, along=5)
+    for s in states:
+        assert not skins_intersect(d, s.x), s.t
