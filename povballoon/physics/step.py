@@ -110,7 +110,7 @@ GAS_DENSITY = {"air": 1.204, "helium": 0.1664}
 REFERENCE_PRESSURE = 101325.0
 
 
-class StepFailed(Exception):
+class _StepFailed(Exception):
     """A substep could not be taken at this size (the driver halves it)."""
 
 
@@ -339,7 +339,7 @@ class Dynamics:
 
     def step(self, state: State, h: float, controls_at) -> State:
         """The state h seconds on by one TR-BDF2 step (module docstring); ``controls_at(t)`` is
-        what the scene prescribes at time t.  StepFailed where this step size cannot make it
+        what the scene prescribes at time t.  _StepFailed where this step size cannot make it
         (the caller halves it)."""
         mid, end = controls_at(state.t + GAMMA * h), controls_at(state.t + h)
         sealed = self.sealed_for(state, end)
@@ -440,7 +440,7 @@ class Dynamics:
                                                                                      obstacles1):
             start = guess
         elif not contact.obstacle_move_is_free(start_x, start, obstacles0, obstacles1):
-            raise StepFailed("an obstacle's move would pass through a skin")
+            raise _StepFailed("an obstacle's move would pass through a skin")
         contact.place_obstacles(obstacles1)
 
         # the dissipations at the stage's end, lagged at its start
@@ -509,7 +509,7 @@ class Dynamics:
                 after = self.step(state, h, controls_at)
                 accelerations = self.mean_accelerations(state, after, controls)
                 error = max(self.local_error(state.accelerations, accelerations, h), SHAPE_WEIGHT * self.last_shape_error)
-            except (StepFailed, SolveError) as err:
+            except (_StepFailed, SolveError) as err:
                 if level >= MAX_LEVEL:
                     raise SolveError(f"at t = {state.t:.4f} s the dynamics could not take a step of "
                                      f"{h:.3g} s ({err})") from None
@@ -576,11 +576,11 @@ class _Problem:
             if curvature <= 0.0 or slope >= 0.0:
                 shift = max(4.0 * shift, 1e-6)                 # not a descent direction: regularise
                 if shift > 1e6:
-                    raise StepFailed("no descent direction")
+                    raise _StepFailed("no descent direction")
                 continue
             alpha = min([1.0, contact.max_step(x, dx)] + [t.max_step(x, dx) for t in self.tethers])
             if alpha <= 0.0:
-                raise StepFailed("the collision-free step is empty")
+                raise _StepFailed("the collision-free step is empty")
             phi0 = self.value(x)
             for _ in range(40):
                 trial = x + alpha * dx
@@ -588,7 +588,7 @@ class _Problem:
                     break
                 alpha *= 0.5
             else:
-                raise StepFailed("the line search found no decrease")
+                raise _StepFailed("the line search found no decrease")
             x = trial
             shift = shift * 0.25 if shift > 1e-6 else 0.0
             distance = contact.min_distance(x)
@@ -598,7 +598,7 @@ class _Problem:
                 contact.kappa = float(_update_kappa(previous_distance, distance, kappa_max, contact.kappa,
                                                     self.d.size))
             previous_distance = distance
-        raise StepFailed(f"Newton did not converge in {MAX_NEWTON} iterations")
+        raise _StepFailed(f"Newton did not converge in {MAX_NEWTON} iterations")
 
     def _direction(self, x, grad, shift):
         """The Newton step dx (N, 3) and its curvature dx^T H dx: H's sparse part factorised
