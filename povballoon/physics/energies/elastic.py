@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..membrane import SLACK_STRETCH, Membrane
+from ..membrane import Membrane
 from .base import Energy, block_matrix, corner_dofs
+
+#: an element whose smaller principal stretch is below this is not in biaxial tension
+SLACK_STRETCH = 1.0 + 1e-3
 
 
 class Elastic(Energy):
