@@ -495,3 +495,103 @@ def test_the_mesh_has_the_frames_fingers_floor_props_and_a_membranes_gas():
     a, b = (np.array(f["centre"]) for f in answer["fingers"])
     assert a[0] > 0.5 and b[0] < -0.5 and a[1] == pytest.approx(1.5, abs=1e-9)
     assert api.mesh(FrameBuilder(load(SPECS / "puff.yaml")), 1)["balloons"][0]["gas"] is None   # no membrane
+
+
+# --- inverse design: the target beside the designed balloon ---------------------------------
+
+
+def _designed_pair(tmp_path: Path) -> tuple[Path, Path]:
+    """A target (the test egg, drawn inflated) in a folder of its own, and beside it a storyboard
+    written as `povballoon design` writes one (design/write.py, its header naming the target as
+    the command was given it), its rest shape the design's first guess: the target shrunk by
+    R^(-1/3), not optimised, so its last frame misses the target by a fair amount."""
+    from design_targets import target_text
+
+    from povballoon.design.shape import RestShape, neck_keyframes, scaled_copy
+    from povballoon.design.write import designed_text
+
+    (tmp_path / "targets").mkdir()
+    target_file = tmp_path / "targets" / "egg.yaml"
+    text = target_text("egg", around=12, along=14, frames=3)
+    target_file.write_text(text)
+    board = load(target_file)
+    egg = board.balloons[0]
+    neck = neck_keyframes(egg)
+    guess = RestShape(egg, scaled_copy(egg, 2.0 ** (-1.0 / 3.0), neck), neck)
+    header = ["Designed by `povballoon design targets/egg.yaml --balloon egg --ratio 2 -o egg_designed.yaml`:",
+              "balloon 'egg' rests as the keyframes below and, blown to 2 times its rest volume over all 3 frames,",
+              "comes out as egg.yaml draws it."]
+    designed = tmp_path / "egg_designed.yaml"
+    designed.write_text(designed_text(text, board, 0, guess.balloon_at(np.zeros(guess.n_params)).keyframes, 2.0,
+                                      header))
+    return target_file, designed
+
+
+def test_the_design_target_is_shown_beside_the_designed_balloons_last_frame(tmp_path):
+    """/api/target: the target the design header names (found beside the storyboard), its
+    swept skin, where it stands beside the designed balloon as the camera sees the last frame,
+    and the two-way misfit of that frame, checked here by trimesh (an independent reader)."""
+    import trimesh
+
+    from povballoon.geometry.sweep import sweep
+
+    target_file, designed = _designed_pair(tmp_path)
+    work = tmp_path / "work"
+    work.mkdir()
+    editor = Editor(designed, designed.name, work)
+    with TestClient(make_app(editor, TOKEN, PORT), base_url=f"http://127.0.0.1:{PORT}") as c:
+        c.headers["X-Povballoon-Token"] = TOKEN
+        state = c.get("/api/state").json()
+        assert state["problems"] == []
+        assert state["design"] == {"target": "targets/egg.yaml", "balloon": "egg", "ratio": 2.0}
+        answer = c.get("/api/target").json()
+        mesh = c.get("/api/mesh?frame=3").json()
+
+    assert (answer["target"], answer["balloon"], answer["frame"]) == ("targets/egg.yaml", "egg", 3)
+    skin = sweep(load(target_file).balloons[0])
+    target_v = np.asarray(answer["vertices"]).reshape(-1, 3)
+    target_f = np.asarray(answer["faces"]).reshape(-1, 3)
+    np.testing.assert_allclose(target_v, skin.vertices, atol=1e-5)        # the target as drawn
+    # the designed balloon's last frame, as the builder solves it
+    board = load(designed)
+    builder = FrameBuilder(board)
+    balloon = board.balloons[0]
+    x = builder.equilibrium(balloon, 3).x
+    faces = builder.physics(balloon).membrane.faces
+    ours = trimesh.Trimesh(x, faces, process=False)
+    theirs = trimesh.Trimesh(target_v, target_f, process=False)
+    assert theirs.is_watertight and theirs.volume > 0                       # closed, wound outward
+    forward = trimesh.proximity.closest_point_naive(theirs, x)[1]
+    backward = trimesh.proximity.closest_point_naive(ours, target_v)[1]
+    area = np.zeros(len(target_v))
+    np.add.at(area, target_f.ravel(), np.repeat(theirs.area_faces / 3.0, 3))
+    w = area / area.sum()
+    diagonal = np.linalg.norm(np.ptp(target_v, axis=0))
+    rms = np.sqrt(0.5 * (w @ forward ** 2 + w @ backward ** 2)) / diagonal
+    worst = max(forward.max(), backward.max()) / diagonal
+    match = answer["match"]
+    assert match["rms"] == pytest.approx(rms, rel=1e-3, abs=1e-6)
+    assert match["max"] == pytest.approx(worst, rel=1e-3, abs=1e-6)
+    assert match["limits"] == [0.01, 0.03] and match["within"] == (rms <= 0.01 and worst <= 0.03)
+    assert match["max"] > 0.01                       # a first guess, not a design: it misses
+    # beside: moved along the camera's right (the camera looks down +z: +x), clear of the
+    # balloon drawn at that frame by a gap, nothing else moved
+    drawn = np.asarray(mesh["balloons"][0]["vertices"]).reshape(-1, 3)
+    offset = np.asarray(answer["beside"])
+    assert offset[1] == 0 and offset[2] == pytest.approx(0, abs=1e-9) and offset[0] > 0
+    gap = (target_v[:, 0] + offset[0]).min() - drawn[:, 0].max()
+    assert gap == pytest.approx(0.15 * max(np.ptp(drawn[:, 0]), np.ptp(target_v[:, 0])), rel=1e-3)
+
+
+def test_a_storyboard_without_a_design_header_has_no_target(client, tmp_path):
+    assert client.get("/api/state").json()["design"] is None
+    answer = client.get("/api/target")
+    assert answer.status_code == 404 and "not a designed storyboard" in answer.json()["error"]
+    # a header whose target is not there says where it looked
+    assert api.design_origin("# a comment\n\n# Designed by `povballoon design 'my egg.yaml' --balloon egg "
+                             "--ratio 1.5 -o out.yaml`:\nversion: 1\n") == {
+        "target": "my egg.yaml", "balloon": "egg", "ratio": 1.5}
+    assert api.design_origin("version: 1\n# Designed by `povballoon design a.yaml --balloon b`:\n") is None
+    assert api.find_target("my egg.yaml", tmp_path / "designed.yaml") is None
+    (tmp_path / "my egg.yaml").write_text("version: 1\n")
+    assert api.find_target("elsewhere/my egg.yaml", tmp_path / "designed.yaml") == (tmp_path / "my egg.yaml").resolve()

@@ -11,6 +11,7 @@ Every function takes data and returns JSON-ready data.
 
 from __future__ import annotations
 
+import shlex
 import time
 from pathlib import Path
 
@@ -19,10 +20,11 @@ import numpy as np
 from ..scene.build import FrameBuilder
 from ..scene.emit import FINGER_COLOR
 from ..geometry.splines import closed_section
+from ..errors import EditError
 from ..storyboard.model import Storyboard
 
 __all__ = ["SAMPLES_PER_SPAN", "actions", "section_curve", "sections", "timeline",
-           "mesh", "render_preview"]
+           "mesh", "design_origin", "find_target", "design_target", "render_preview"]
 
 #: points of the drawn curve per span between two control points
 SAMPLES_PER_SPAN = 24
@@ -178,6 +180,112 @@ def scene_shapes(storyboard: Storyboard) -> dict:
         props.append({kind: shape, "color": list(prop.material.color)})
     return {"floor": None if floor is None else {"height": floor.height, "color": list(floor.material.color)},
             "props": props}
+
+
+# --- inverse design: the target beside the designed balloon --------------------------
+
+#: how the header `povballoon design` writes on top of a designed storyboard begins
+#: (design/command.py): "# Designed by `povballoon design TARGET --balloon ID --ratio R -o OUT`:"
+DESIGNED_BY = "Designed by `povballoon design "
+
+
+def design_origin(text: str) -> dict | None:
+    """What a designed storyboard was designed from, read from the header comment
+    `povballoon design` writes on top of it: {"target": TARGET as the command was given it,
+    "balloon": ID, "ratio": R}; None when ``text`` does not start with that header."""
+    for line in text.splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        if not line.startswith("#"):                # past the comments on top
+            return None
+        comment = line.lstrip("#").strip()
+        if comment.startswith(DESIGNED_BY) and "`" in comment[len(DESIGNED_BY):]:
+            args = comment[len(DESIGNED_BY):].split("`", 1)[0]
+            try:
+                words = shlex.split(args)
+            except ValueError:
+                return None
+            named = dict(zip(words[1::2], words[2::2])) if words else {}
+            if not words or "--balloon" not in named:
+                return None
+            try:
+                ratio = float(named["--ratio"]) if "--ratio" in named else None
+            except ValueError:
+                ratio = None
+            return {"target": words[0], "balloon": named["--balloon"], "ratio": ratio}
+    return None
+
+
+def find_target(written: str, storyboard_file: Path) -> Path | None:
+    """The target file of a designed storyboard (``written`` as `povballoon design` was given
+    it, relative to the folder that command ran in, which the header does not say): tried
+    beside the designed storyboard, from the current folder, then by its name beside the
+    designed storyboard; None when none of them is a file."""
+    given = Path(written).expanduser()
+    here = Path(storyboard_file).resolve().parent
+    for path in ([given] if given.is_absolute() else [here / given, Path.cwd() / given]) + [here / given.name]:
+        if path.is_file():
+            return path.resolve()
+    return None
+
+
+#: the gap between the designed balloon and the target drawn beside it, as a share of the wider
+BESIDE_GAP = 0.15
+
+
+def design_target(builder: FrameBuilder, target_file: Path, balloon_id: str, shown_as: str | None = None) -> dict:
+    """The target of balloon ``balloon_id`` (the balloon of that id in the storyboard at
+    ``target_file``, drawn as it should look inflated) and how the designed balloon's last
+    frame matches it, the way `povballoon design` measures it.
+
+    {"target": its file (``shown_as``, else its path), "balloon", "frame" (the last),
+    "vertices", "faces" (the target's swept skin, POV-Ray coordinates, as :func:`mesh`
+    sends a skin), "color" (the target's material), "beside" (the offset [x, y, z] that
+    puts it beside the designed balloon as the camera sees that frame: along the camera's
+    right, past the balloon by ``BESIDE_GAP`` of the wider), "match": {"rms", "max" (shares
+    of the target's bounding-box diagonal, both ways: design/command.py ``compare``),
+    "worst" (the target point missed most), "limits": [rms, max] (what `povballoon design`
+    accepts), "within": bool}}.  Solves the designed membrane up to its last frame (once:
+    the stage cache keeps it).  Raises EditError (no such balloon, no physics) and the
+    target's StoryboardError (it does not load)."""
+    from ..design.command import ACCEPT_MAX, ACCEPT_RMS, compare
+    from ..design.inverse import target_surface
+    from ..storyboard import load
+    from ..storyboard.timeline import camera_at
+
+    board = builder.storyboard
+    designed = next((b for b in board.balloons if b.id == balloon_id), None)
+    if designed is None:
+        raise EditError(f"no balloon '{balloon_id}' in the storyboard (the design's --balloon)")
+    if designed.physics is None:
+        raise EditError(f"balloon '{balloon_id}' has no physics: a designed balloon is a membrane")
+    target_board = load(target_file)
+    target = next((b for b in target_board.balloons if b.id == balloon_id), None)
+    if target is None:
+        raise EditError(f"{shown_as or target_file}: no balloon '{balloon_id}' (the design's --balloon)")
+    last = board.output.frames
+    surface = target_surface(target)
+    state = builder.equilibrium(designed, last)
+    match = compare(state.x, builder.physics(designed).membrane.faces, surface)
+    skin = builder.mesh(designed, last).vertices
+    camera = camera_at(board, last)
+    forward = np.subtract(camera.look_at, camera.location, dtype=np.float64)
+    right = np.cross([0.0, 1.0, 0.0], forward)             # left-handed, y up: the screen's right
+    if np.linalg.norm(right) < 1e-9 * max(1.0, np.linalg.norm(forward)):   # looking straight up or down
+        right = np.array([1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    ours, theirs = skin @ right, surface.vertices @ right
+    gap = BESIDE_GAP * max(np.ptp(ours), np.ptp(theirs))
+    beside = right * (ours.max() + gap - theirs.min())
+    return {"target": shown_as or str(target_file), "balloon": balloon_id, "frame": last,
+            "vertices": np.round(surface.vertices, MESH_DECIMALS).ravel().tolist(),
+            "faces": surface.faces.astype(np.int64).ravel().tolist(),
+            "color": list(target.material.color),
+            "beside": np.round(beside, MESH_DECIMALS).tolist(),
+            "match": {"rms": match.rms, "max": match.max, "worst": np.round(match.worst, MESH_DECIMALS).tolist(),
+                      "limits": [ACCEPT_RMS, ACCEPT_MAX],
+                      "within": bool(match.rms <= ACCEPT_RMS and match.max <= ACCEPT_MAX)}}
 
 
 def render_preview(storyboard: Storyboard, work_dir: Path, frame: int,

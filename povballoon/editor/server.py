@@ -170,6 +170,7 @@ class Editor:
                              for d in doc.problems()],
                 "values": doc.values,
                 "sections": api.sections(doc.values),
+                "design": api.design_origin(doc.text),    # a designed storyboard: its target
             }
             builder = self.builder()
         if full or builder is not None:
@@ -331,6 +332,32 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
         out["seconds"] = time.perf_counter() - start
         return JSONResponse(out)
 
+    def target(request: Request) -> Response:
+        """The design target beside the designed balloon's last frame (api.design_target), the
+        target being the one the storyboard's `povballoon design` header names (never a path
+        the page sends)."""
+        origin = api.design_origin(editor.draft.text)
+        if origin is None:
+            return _problem(404, "not a designed storyboard: no '# Designed by `povballoon design TARGET "
+                                 "--balloon ID ...`' header on top, so no target to show")
+        found = api.find_target(origin["target"], editor.path)
+        if found is None:
+            return _problem(404, f"the design target {origin['target']!r} is not found beside "
+                                 f"{editor.path.name} nor from the folder the editor runs in")
+        builder = editor.builder()
+        if builder is None:
+            return _problem(409, "the storyboard has errors; no designed balloon to compare",
+                            state=editor.state(full=False))
+        start = time.perf_counter()
+        with editor.lock:                       # solves the designed membrane to its last frame
+            try:
+                out = api.design_target(builder, found, origin["balloon"], shown_as=origin["target"])
+            except PovballoonError as err:
+                return _problem(422, str(err))
+        out["version"] = editor.draft.digest
+        out["seconds"] = time.perf_counter() - start
+        return JSONResponse(out)
+
     async def render(request: Request) -> Response:
         body = await _json_body(request)
 
@@ -377,6 +404,7 @@ def make_app(editor: Editor, token: str, port: int) -> Starlette:
         Route("/api/mesh", mesh),
         Route("/api/progress", progress),
         Route("/api/actions", actions),
+        Route("/api/target", target),
         Route("/api/render", render, methods=["POST"]),
         Route("/api/frame.png", frame_png),
     ]

@@ -118,6 +118,8 @@ function render() {
   renderProblems();
   renderSection();
   renderTracks();
+  $("target-row").hidden = !s.design;
+  if (!s.design && $("target").checked) { $("target").checked = false; showTarget(null); }
 }
 
 function problemsOfKeyframe(k) {
@@ -596,7 +598,7 @@ const view3d = new View3D($("view3d"));
 $("wire").onchange = () => { view3d.wireframe = $("wire").checked; view3d.draw(); };
 let meshBusy = false, meshAgain = false;
 // true while an edit or a mesh is on its way (the tests wait for quiet)
-window.editorBusy = () => inFlight || queued.length > 0 || meshBusy || meshAgain || curveBusy;
+window.editorBusy = () => inFlight || queued.length > 0 || meshBusy || meshAgain || curveBusy || targetBusy;
 async function requestMesh() {
   if (meshBusy) { meshAgain = true; return; }
   if (ui.state.problems.length) return;
@@ -624,6 +626,7 @@ async function requestMesh() {
       renderTracks();
     }
     ui.meshVersion = r.data.version + ":" + r.data.frame;
+    if ($("target").checked && ui.target.version !== r.data.version) requestTarget();   // the draft moved on
     ui.stats.meshes.push(performance.now() - t0);
     $("mesh-info").textContent = `mesh ${Math.round(performance.now() - t0)} ms`;
   }
@@ -643,6 +646,43 @@ function showGas(answer) {
   el.textContent = lines.join("\n");
   el.title = lines.length ? `at frame ${answer.frame}; pressure in the units of shear_modulus (gauge)` : "";
 }
+// --- the design target beside (or over) the designed balloon's last frame ------------------
+ui.target = { answer: null, version: null };
+let targetBusy = false;
+const percent = (x) => `${(100 * x).toFixed(2)}%`;
+function showTarget(answer) {
+  view3d.setTarget(answer, answer ? $("target-mode").value : null);
+  const info = $("target-info");
+  if (!answer) { info.textContent = ""; info.className = ""; return; }
+  const m = answer.match, [rms, max] = m.limits;
+  info.textContent = `${answer.target}: frame ${answer.frame} within RMS ${percent(m.rms)}, max ${percent(m.max)} of its size`
+    + (m.within ? "" : ` (beyond the design's ${percent(rms)} / ${percent(max)})`);
+  info.className = m.within ? "" : "bad";
+  info.title = `two ways, shares of the target's bounding-box diagonal; missed most near (${m.worst.join(", ")})`;
+}
+async function requestTarget() {
+  if (targetBusy || !$("target").checked) return;
+  targetBusy = true;
+  $("target-info").textContent = "solving the designed balloon to its last frame…";
+  const r = await call("GET", "/api/target");
+  targetBusy = false;
+  if (!$("target").checked) return;
+  if (!r.ok) {
+    showTarget(null);
+    $("target-info").textContent = r.data.error || `no target (${r.status})`;
+    $("target-info").className = "bad";
+    return;
+  }
+  ui.target = { answer: r.data, version: r.data.version };
+  showTarget(r.data);
+}
+$("target").onchange = () => {
+  if (!$("target").checked) { ui.target = { answer: null, version: null }; showTarget(null); return; }
+  const frames = (ui.state.timeline || {}).frames || ((ui.state.values || {}).output || {}).frames || 1;
+  if (ui.frame !== frames) setFrame(frames);          // the designed balloon's last frame beside it
+  requestTarget();
+};
+$("target-mode").onchange = () => { if (ui.target.answer) showTarget(ui.target.answer); };
 let pauseTimer = null;
 // the frame shown: the 3-D view's mesh, the timeline's cursor, a render on the pause
 function setFrame(f) {

@@ -112,7 +112,24 @@ class View3D {
       if (m) this.meshes.push({ ...m, color: p.color, prop: true, twoSided: !!m.anyWinding });
     }
     this.floor = scene.floor || null;
+    if (this.target && this.target.mode === "beside") this.meshes.push(this.target.mesh);
     if (!keepView) this.framed = false;
+    this.frameAll();
+    this.draw();
+  }
+
+  // the design target (the server's /api/target answer) drawn with the balloons: "beside"
+  // (moved by its `beside` offset, solid, in the painter's sort), "over" (in place, a wire
+  // over everything), or null (none)
+  setTarget(answer, mode) {
+    this.meshes = this.meshes.filter((m) => !m.target);
+    this.target = null;
+    if (answer && mode) {
+      const v = Float64Array.from(answer.vertices);
+      if (mode === "beside") for (let i = 0; i < v.length; i++) v[i] += answer.beside[i % 3];
+      this.target = { mode, mesh: { v, f: Uint32Array.from(answer.faces), color: answer.color, target: true, twoSided: true } };
+      if (mode === "beside") this.meshes.push(this.target.mesh);
+    }
     this.frameAll();
     this.draw();
   }
@@ -120,7 +137,7 @@ class View3D {
   frameAll() {
     let lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
     for (const m of this.meshes) {
-      if (!m.balloon && !m.finger) continue;          // the view is framed on the balloons
+      if (!m.balloon && !m.finger && !m.target) continue;   // the view is framed on the balloons
       for (let i = 0; i < m.v.length; i += 3) {
         for (let k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], m.v[i + k]); hi[k] = Math.max(hi[k], m.v[i + k]); }
       }
@@ -205,8 +222,18 @@ class View3D {
         ctx.stroke();
       }
     }
+    if (this.target && this.target.mode === "over") this._drawWire(ctx, this.target.mesh, screen, dist);
     ctx.fillStyle = "#776";
     ctx.font = "12px system-ui, sans-serif";
+    const ti = this.meshes.findIndex((m) => m.target);
+    if (ti >= 0) {                                 // "target" under the target drawn beside
+      const { vx, vy } = projected[ti];
+      let x0 = Infinity, x1 = -Infinity, y1 = -Infinity;
+      for (let i = 0; i < vx.length; i++) { x0 = Math.min(x0, vx[i]); x1 = Math.max(x1, vx[i]); y1 = Math.max(y1, vy[i]); }
+      ctx.textAlign = "center";
+      ctx.fillText("target", (x0 + x1) / 2, Math.min(H - 24, y1 + 16));
+      ctx.textAlign = "start";
+    }
     if (this.burst && this.burst.length) ctx.fillText(`burst: ${this.burst.join(", ")} (shreds)`, 10, H - 10);
     this.drawnFaces = tris.length;
   }
@@ -260,6 +287,30 @@ class View3D {
       ctx.fill();
     }
     return true;
+  }
+
+  // the edges of a mesh's triangles that face the eye, over everything drawn so far (the
+  // target laid over the balloon: where the balloon bulges out of it, the wire is behind)
+  _drawWire(ctx, m, screen, dist) {
+    const n = m.v.length / 3, p = [], vx = new Float64Array(n), vy = new Float64Array(n);
+    for (let i = 0; i < n; i++) {
+      p.push(this._viewOf(m.v[3 * i], m.v[3 * i + 1], m.v[3 * i + 2]));
+      [vx[i], vy[i]] = screen(p[i]);
+    }
+    ctx.lineWidth = 0.8;
+    ctx.strokeStyle = "rgba(20, 60, 160, 0.6)";
+    ctx.beginPath();
+    let drawn = 0;
+    for (let t = 0; t < m.f.length / 3; t++) {
+      const a = p[m.f[3 * t]], b = p[m.f[3 * t + 1]], c = p[m.f[3 * t + 2]];
+      const u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]], w = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+      const nrm = [u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]];
+      if (nrm[0] * a[0] + nrm[1] * a[1] + nrm[2] * (a[2] + dist) >= 0) continue;   // faces away (as draw)
+      this._tri(ctx, m.f, t, vx, vy);
+      drawn++;
+    }
+    ctx.stroke();
+    this.wireDrawn = drawn;
   }
 
   _tri(ctx, f, t, vx, vy) {
