@@ -30,7 +30,7 @@ def test_each_action_is_one_declaration_the_loader_and_the_editor_read():
         assert action.one_frame == ("frame" in action.keys.options and "frames" not in action.keys.options)
         if action.physics is not None and "balloon" in action.keys.options:   # (a join, on two balloons,
             assert action.instead, action.name                  # is refused at its `balloons`)
-    assert set(BY_NAME) == {"fill", "puff", "inflate", "squash", "twist", "burst", "join"}
+    assert set(BY_NAME) >= {"fill", "puff", "inflate", "squash", "twist", "burst", "join"}   # (and any added)
     assert lint.VALUE_KEYS == {a.name: a.moves for a in ACTIONS if a.moves}
     assert set(lint.CHECKS) >= {check for a in ACTIONS for check in a.lint}
 
@@ -94,8 +94,7 @@ def test_an_action_for_one_kind_of_balloon_is_refused_on_the_other_as_its_declar
 
 
 def test_a_second_track_of_a_once_action_is_refused():
-    once = [a for a in ACTIONS if a.once]
-    assert [a.name for a in once] == ["burst"]
+    assert BY_NAME["burst"].once
     text = MEMBRANE.replace("PHYSICS", "").replace(
         "TRACK", "{balloon: b, action: burst, frame: 3}\n  - {balloon: b, action: burst, frame: 5}")
     with pytest.raises(StoryboardError) as err:

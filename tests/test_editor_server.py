@@ -440,11 +440,12 @@ def test_the_action_catalogue_is_the_storyboards_declarations_and_its_starters_l
                                                                         "description": "The finger."}
     finger = by_action["squash"]["starters"]["red"]["indenter"]
     offered = [a for a in by_action if "red" in by_action[a]["starters"]]
-    assert offered == ["fill", "puff", "squash", "twist", "burst"]   # what a balloon without physics takes
+    assert offered == [a.name for a in ACTIONS if a.physics is not True]   # what a balloon without physics takes
+    assert {"fill", "puff", "squash", "twist", "burst"} <= set(offered) and "inflate" not in offered
     for action in [a for a in offered if a != "puff"]:               # a new track of each loads (red's
         # own puff track covers every frame: a second one would overlap it)
         track = {"balloon": "red", "action": action, **by_action[action]["starters"]["red"]}
-        track.update({"frame": 30} if action == "burst" else {"frames": [30, 40]})
+        track.update({"frame": 30} if "frame" in by_action[action]["schema"]["properties"] else {"frames": [30, 40]})
         state = client.post("/api/edit", json={"ops": [{"op": "insert", "path": ["timeline", 1],
                                                          "value": track}]}).json()
         assert state["problems"] == [], (action, state["problems"])

@@ -11,7 +11,8 @@ the model classes below are what every later stage reads.
 one object, declared in one module of ``actions/``: its track, its keys, its editor
 colour, what it says at frame f, its warnings and its place in the deformer list.
 Adding an action is a module there (and its name in ``actions.ACTIONS``), and — if it
-changes the skin — its stage in ``scene/graph.py``: see ``actions/__init__.py``.
+changes the skin — its stage in ``scene/graph.py``: see ``actions/__init__.py`` and
+docs/actions.md.
 """
 
 from .keys import reference_markdown, schema
