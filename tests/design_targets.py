@@ -86,3 +86,31 @@ def target_text(name: str, around: int = 16, along: int = 20, frames: int = 6) -
         lines.append(f"      - {{at: {at}, points: {_points(points)}}}")
     lines.append(f"      - {{at: {top}, pole: true}}")
     return "\n".join(lines) + "\n"
+
+
+def designed_first_guess(folder, name: str = "egg", ratio: float = 2.0):
+    """(target file, designed file) in ``folder``: the target ``name`` (12 x 14, 3 frames) in
+    ``folder/targets/``, and beside it a storyboard written as `povballoon design` writes one
+    (design/write.py, its header naming the target as the command was given it) whose rest
+    shape is the design's first guess, the target shrunk by ratio^(-1/3): not optimised (quick
+    to make), so its last frame misses the target by a fair amount."""
+    from povballoon.design.shape import RestShape, neck_keyframes, scaled_copy
+    from povballoon.design.write import designed_text
+    from povballoon.storyboard import load
+
+    (folder / "targets").mkdir()
+    target_file = folder / "targets" / f"{name}.yaml"
+    text = target_text(name, around=12, along=14, frames=3)
+    target_file.write_text(text)
+    board = load(target_file)
+    balloon = board.balloons[0]
+    neck = neck_keyframes(balloon)
+    guess = RestShape(balloon, scaled_copy(balloon, ratio ** (-1.0 / 3.0), neck), neck)
+    header = [f"Designed by `povballoon design targets/{name}.yaml --balloon {name} --ratio {ratio:g} "
+              f"-o {name}_designed.yaml`:",
+              f"balloon '{name}' rests as the keyframes below and, blown to {ratio:g} times its rest volume "
+              "over all 3 frames,", f"comes out as {name}.yaml draws it."]
+    designed = folder / f"{name}_designed.yaml"
+    designed.write_text(designed_text(text, board, 0, guess.balloon_at(np.zeros(guess.n_params)).keyframes, ratio,
+                                      header))
+    return target_file, designed

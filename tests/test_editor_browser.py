@@ -555,6 +555,60 @@ def test_the_3d_view_draws_the_fingers_and_the_floor_and_tells_the_gas(session, 
         s.close()
 
 
+COUNT_DRAWN = """() => {
+    const c = document.getElementById('view3d'), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    const columns = new Array(c.width).fill(false);
+    let wire = 0;
+    for (let i = 0; i < d.length; i += 4) {
+        const r = d[i], g = d[i + 1], b = d[i + 2];
+        if (r > g + 40 && r > b + 40) columns[(i / 4) % c.width] = true;   // the balloons' red skin
+        if (b > r + 30 && b > g + 20) wire++;                              // the target's blue wire
+    }
+    let blobs = 0;                                 // runs of columns with skin in them
+    columns.forEach((on, x) => { if (on && !columns[x - 1]) blobs++; });
+    return {blobs, wire};
+}"""
+
+
+def test_the_design_target_shows_beside_the_designed_balloon(session, tmp_path):
+    """A designed storyboard gets the "design target" box; ticked, the view goes to the last
+    frame and draws the target beside the balloon (two red shapes apart), or over it as a blue
+    wire, and says the server's misfit; unticked, the wire goes."""
+    from design_targets import designed_first_guess
+
+    assert session.page.eval_on_selector("#target-row", "e => e.hidden")          # puff.yaml: not designed
+    _, designed = designed_first_guess(tmp_path)
+    s = EditorSession(designed, beside=session)
+    try:
+        s.open()
+        page = s.page
+        assert not page.eval_on_selector("#target-row", "e => e.hidden")
+        show_frame(s, 3)
+        alone = page.evaluate(COUNT_DRAWN)
+        page.check("#target")
+        page.wait_for_function("() => !window.editorBusy() && document.getElementById('target-info')"
+                               ".textContent.includes('RMS')", timeout=120_000)
+        beside = page.evaluate(COUNT_DRAWN)
+        served = page.evaluate("async () => (await call('GET', '/api/target')).data")
+        match = served["match"]
+        assert page.text_content("#target-info") == (
+            f"targets/egg.yaml: frame 3 within RMS {100 * match['rms']:.2f}%, max {100 * match['max']:.2f}% "
+            "of its size" + ("" if match["within"] else " (beyond the design's 1.00% / 3.00%)"))
+        assert (page.get_attribute("#target-info", "class") == "bad") == (not match["within"])
+        # the target is drawn beside: the view widens to take both, and shows about twice the skin
+        # the target beside: two balloons side by side, with a gap between them
+        assert (alone["blobs"], beside["blobs"], beside["wire"]) == (1, 2, 0), (alone, beside)
+        page.select_option("#target-mode", "over")
+        over = page.evaluate(COUNT_DRAWN)
+        assert over["blobs"] == 1 and over["wire"] > 500 and page.evaluate("() => view3d.wireDrawn") > 0, over
+        page.uncheck("#target")
+        s.settle()
+        assert page.evaluate(COUNT_DRAWN)["wire"] == 0 and page.text_content("#target-info") == ""
+        assert s.errors == []
+    finally:
+        s.close()
+
+
 def test_no_request_left_127_0_0_1(session):
     assert session.requests, "no requests recorded"
     outside = [u for u in session.requests if not u.startswith(session.origin)]

@@ -501,42 +501,18 @@ def test_the_mesh_has_the_frames_fingers_floor_props_and_a_membranes_gas():
 # --- inverse design: the target beside the designed balloon ---------------------------------
 
 
-def _designed_pair(tmp_path: Path) -> tuple[Path, Path]:
-    """A target (the test egg, drawn inflated) in a folder of its own, and beside it a storyboard
-    written as `povballoon design` writes one (design/write.py, its header naming the target as
-    the command was given it), its rest shape the design's first guess: the target shrunk by
-    R^(-1/3), not optimised, so its last frame misses the target by a fair amount."""
-    from design_targets import target_text
-
-    from povballoon.design.shape import RestShape, neck_keyframes, scaled_copy
-    from povballoon.design.write import designed_text
-
-    (tmp_path / "targets").mkdir()
-    target_file = tmp_path / "targets" / "egg.yaml"
-    text = target_text("egg", around=12, along=14, frames=3)
-    target_file.write_text(text)
-    board = load(target_file)
-    egg = board.balloons[0]
-    neck = neck_keyframes(egg)
-    guess = RestShape(egg, scaled_copy(egg, 2.0 ** (-1.0 / 3.0), neck), neck)
-    header = ["Designed by `povballoon design targets/egg.yaml --balloon egg --ratio 2 -o egg_designed.yaml`:",
-              "balloon 'egg' rests as the keyframes below and, blown to 2 times its rest volume over all 3 frames,",
-              "comes out as egg.yaml draws it."]
-    designed = tmp_path / "egg_designed.yaml"
-    designed.write_text(designed_text(text, board, 0, guess.balloon_at(np.zeros(guess.n_params)).keyframes, 2.0,
-                                      header))
-    return target_file, designed
-
-
 def test_the_design_target_is_shown_beside_the_designed_balloons_last_frame(tmp_path):
     """/api/target: the target the design header names (found beside the storyboard), its
     swept skin, where it stands beside the designed balloon as the camera sees the last frame,
     and the two-way misfit of that frame, checked here by trimesh (an independent reader)."""
     import trimesh
 
-    from povballoon.geometry.sweep import sweep
+    from design_targets import designed_first_guess
 
-    target_file, designed = _designed_pair(tmp_path)
+    from povballoon.geometry.sweep import sweep
+    from povballoon.storyboard.timeline import camera_at
+
+    target_file, designed = designed_first_guess(tmp_path)
     work = tmp_path / "work"
     work.mkdir()
     editor = Editor(designed, designed.name, work)
@@ -579,6 +555,9 @@ def test_the_design_target_is_shown_beside_the_designed_balloons_last_frame(tmp_
     # balloon drawn at that frame by a gap, nothing else moved
     drawn = np.asarray(mesh["balloons"][0]["vertices"]).reshape(-1, 3)
     offset = np.asarray(answer["beside"])
+    camera = camera_at(board, 3)
+    assert answer["camera"] == {"location": list(camera.location), "look_at": list(camera.look_at)}
+    assert camera.look_at[2] > camera.location[2] and camera.look_at[0] == camera.location[0]   # looks down +z
     assert offset[1] == 0 and offset[2] == pytest.approx(0, abs=1e-9) and offset[0] > 0
     gap = (target_v[:, 0] + offset[0]).min() - drawn[:, 0].max()
     assert gap == pytest.approx(0.15 * max(np.ptp(drawn[:, 0]), np.ptp(target_v[:, 0])), rel=1e-3)

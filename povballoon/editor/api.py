@@ -243,7 +243,8 @@ def design_target(builder: FrameBuilder, target_file: Path, balloon_id: str, sho
     "vertices", "faces" (the target's swept skin, POV-Ray coordinates, as :func:`mesh`
     sends a skin), "color" (the target's material), "beside" (the offset [x, y, z] that
     puts it beside the designed balloon as the camera sees that frame: along the camera's
-    right, past the balloon by ``BESIDE_GAP`` of the wider), "match": {"rms", "max" (shares
+    right, past the balloon by ``BESIDE_GAP`` of the wider), "camera" ({"location", "look_at"}
+    at that frame: the page looks along it), "match": {"rms", "max" (shares
     of the target's bounding-box diagonal, both ways: design/command.py ``compare``),
     "worst" (the target point missed most), "limits": [rms, max] (what `povballoon design`
     accepts), "within": bool}}.  Solves the designed membrane up to its last frame (once:
@@ -283,6 +284,7 @@ def design_target(builder: FrameBuilder, target_file: Path, balloon_id: str, sho
             "faces": surface.faces.astype(np.int64).ravel().tolist(),
             "color": list(target.material.color),
             "beside": np.round(beside, MESH_DECIMALS).tolist(),
+            "camera": {"location": list(camera.location), "look_at": list(camera.look_at)},
             "match": {"rms": match.rms, "max": match.max, "worst": np.round(match.worst, MESH_DECIMALS).tolist(),
                       "limits": [ACCEPT_RMS, ACCEPT_MAX],
                       "within": bool(match.rms <= ACCEPT_RMS and match.max <= ACCEPT_MAX)}}

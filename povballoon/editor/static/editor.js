@@ -673,8 +673,13 @@ async function requestTarget() {
     $("target-info").className = "bad";
     return;
   }
+  const first = !ui.target.answer;
   ui.target = { answer: r.data, version: r.data.version };
   showTarget(r.data);
+  if (first) {                                         // seen as the storyboard's camera sees it
+    const c = r.data.camera;
+    view3d.lookAlong([0, 1, 2].map((k) => c.look_at[k] - c.location[k]));
+  }
 }
 $("target").onchange = () => {
   if (!$("target").checked) { ui.target = { answer: null, version: null }; showTarget(null); return; }

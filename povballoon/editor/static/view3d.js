@@ -134,6 +134,14 @@ class View3D {
     this.draw();
   }
 
+  // turn the view to look along direction f (the storyboard camera's, so that what stands
+  // beside the balloon in its picture stands beside it here)
+  lookAlong(f) {
+    this.azimuth = Math.atan2(-f[0], f[2]);
+    this.elevation = Math.max(-1.5, Math.min(1.5, Math.atan2(f[1], Math.hypot(f[0], f[2]))));
+    this.draw();
+  }
+
   frameAll() {
     let lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
     for (const m of this.meshes) {
