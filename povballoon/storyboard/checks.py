@@ -27,8 +27,6 @@ from .yamlloc import YMap, YScalar, YSeq
 COINCIDENT_TOL = 1e-9
 #: control points whose spread across their main line is below this (relative) are collinear
 COLLINEAR_TOL = 1e-9
-#: an indenter direction within asin(PARALLEL_SIN) ~ 2.9 degrees of the axis is "parallel"
-PARALLEL_SIN = 0.05
 #: samples per spline span for the self-intersection test, and the cap on the total
 SAMPLES_PER_SPAN = 32
 MAX_SAMPLES = 2048
@@ -200,8 +198,8 @@ def check_storyboard(e: Entries) -> None:
                               f"'{balloon}' (frames [{a}, {b}])",
                         loc=t.loc(key), path=key_path(path, key))
         same.append((i, first, last))
-        if issubclass(t.keys.model, SquashTrack) and balloon in ids:
-            _check_indenter(e, key_path(path, "indenter"), balloon, index_path("balloons", ids[balloon]))
+        if declared.check is not None and balloon in ids:      # the action's own (its module's)
+            declared.check(e, path, balloon, index_path("balloons", ids[balloon]))
     if ids:
         _check_joins(e, ids)
 
@@ -317,39 +315,6 @@ def _check_join_balloons(e: Entries, t: Entries, path: str, names: tuple, ids: d
         elif not _has_physics(e, index_path("balloons", ids[name])):
             e.error(None, f"balloon '{name}' has no physics (expected `physics:` on both balloons of a "
                           "join: the gas flows between their membranes' pressures)", loc=at, path=item_path)
-
-
-def _check_indenter(e: Entries, path: str, balloon: str, balloon_path: str) -> None:
-    """The finger must come from across the axis and press where the balloon is."""
-    ctx = e.ctx
-    direction = ctx.value(path, "direction")
-    axis = ctx.value(key_path(balloon_path, "axis"), "direction")
-    spine_points = ctx.value(key_path(balloon_path, "axis"), "points")
-    if spine_points is not None:             # a curved spine: across its tangent at ``at``
-        from ..geometry.spine import Spine
-        at = ctx.value(path, "at")
-        try:
-            axis = None if at is None else Spine(spine_points).frames(float(at))[1]
-        except ValueError:                   # coincident points: reported at the axis
-            axis = None
-    if direction is not None and axis is not None:
-        a, d = np.asarray(axis, dtype=float), np.asarray(direction, dtype=float)
-        sin = np.linalg.norm(np.cross(a, d)) / (np.linalg.norm(a) * np.linalg.norm(d))
-        if sin < PARALLEL_SIN:
-            e.error(None, f"nearly parallel to the axis of balloon '{balloon}' "
-                          "(expected a direction across the axis)",
-                    loc=ctx.entries[path].loc("direction"), path=key_path(path, "direction"))
-    at = ctx.value(path, "at")
-    keyframes = ctx.entries[balloon_path].nodes.get("keyframes") if balloon_path in ctx.entries else None
-    if at is None or not isinstance(keyframes, YSeq) or not keyframes.items:
-        return
-    kf = key_path(balloon_path, "keyframes")
-    lo = ctx.value(index_path(kf, 0), "at")
-    hi = ctx.value(index_path(kf, len(keyframes.items) - 1), "at")
-    if lo is not None and hi is not None and lo < hi and not lo <= at <= hi:
-        e.error(None, f"outside balloon '{balloon}' (expected within [{fmt(lo)}, {fmt(hi)}] "
-                      "along its axis)",
-                loc=ctx.entries[path].loc("at"), path=key_path(path, "at"))
 
 
 # --- geometry of the built storyboard -------------------------------------------------

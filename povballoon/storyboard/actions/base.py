@@ -121,6 +121,9 @@ class Action:
     deformer: the deformer stage that applies it (scene/graph.py ``DEFORMERS``), or None
     lint:     its warnings: functions of the lint (scene/lint.py ``Lint``: the storyboard and,
               made when asked, its frame builder) returning located diagnostics
+    check:    check(e, track_path, balloon_id, balloon_path): the loader's check of one track
+              against its (known) balloon, reported with ``e.error`` (``fields.Entries``; values
+              through ``e.ctx.value``, INVALID ones None): the squash's finger against the axis
     starter:  starter(storyboard, balloon) -> the values of the keys a new track on that
               balloon must have and that have no default, beyond its frames (the editor's
               "+ track"); None: the action cannot act on that balloon.  Without one: {} on
@@ -139,6 +142,7 @@ class Action:
     once: bool = False
     deformer: str | None = None
     lint: tuple[Callable[[Any], list[Diagnostic]], ...] = ()
+    check: Callable[[Any, str, str, str], None] | None = None
     starter: Callable[[Any, Any], dict | None] | None = None
 
     @property

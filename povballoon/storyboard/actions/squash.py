@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fields import Boolean, Keys, Number, Pair, Section, Vector, fmt
+from ..fields import Boolean, Entries, Keys, Number, Pair, Section, Vector, fmt, index_path, key_path
 from ..model import Node, Track, Vec2, Vec3
+from ..yamlloc import YSeq
 from .base import Action, RangedTrackKeys, Said, lerp, progress, speaking, tracks_of, warn
 
 
@@ -102,6 +103,45 @@ def volume_kept_anyway(lint) -> list:
         if balloon.physics is not None and not track.conserve_volume]
 
 
+#: an indenter direction within asin(PARALLEL_SIN) ~ 2.9 degrees of the axis is "parallel"
+PARALLEL_SIN = 0.05
+
+
+def check(e: Entries, track_path: str, balloon: str, balloon_path: str) -> None:
+    """The loader's check of a squash against its balloon (storyboard/checks.py): the finger
+    must come from across the axis and press where the balloon is."""
+    ctx = e.ctx
+    path = key_path(track_path, "indenter")
+    direction = ctx.value(path, "direction")
+    axis = ctx.value(key_path(balloon_path, "axis"), "direction")
+    spine_points = ctx.value(key_path(balloon_path, "axis"), "points")
+    if spine_points is not None:             # a curved spine: across its tangent at ``at``
+        from ...geometry.spine import Spine
+        at = ctx.value(path, "at")
+        try:
+            axis = None if at is None else Spine(spine_points).frames(float(at))[1]
+        except ValueError:                   # coincident points: reported at the axis
+            axis = None
+    if direction is not None and axis is not None:
+        a, d = np.asarray(axis, dtype=float), np.asarray(direction, dtype=float)
+        sin = np.linalg.norm(np.cross(a, d)) / (np.linalg.norm(a) * np.linalg.norm(d))
+        if sin < PARALLEL_SIN:
+            e.error(None, f"nearly parallel to the axis of balloon '{balloon}' "
+                          "(expected a direction across the axis)",
+                    loc=ctx.entries[path].loc("direction"), path=key_path(path, "direction"))
+    at = ctx.value(path, "at")
+    keyframes = ctx.entries[balloon_path].nodes.get("keyframes") if balloon_path in ctx.entries else None
+    if at is None or not isinstance(keyframes, YSeq) or not keyframes.items:
+        return
+    kf = key_path(balloon_path, "keyframes")
+    lo = ctx.value(index_path(kf, 0), "at")
+    hi = ctx.value(index_path(kf, len(keyframes.items) - 1), "at")
+    if lo is not None and hi is not None and lo < hi and not lo <= at <= hi:
+        e.error(None, f"outside balloon '{balloon}' (expected within [{fmt(lo)}, {fmt(hi)}] "
+                      "along its axis)",
+                loc=ctx.entries[path].loc("at"), path=key_path(path, "at"))
+
+
 def starter(storyboard, balloon) -> dict:
     """A finger for a new squash (the editor's "+ track"): at the middle of the balloon's
     keyframes, a third of its widest section's radius, coming from the camera's side across
@@ -131,5 +171,5 @@ def _round(x: float) -> float:
 
 
 SQUASH = Action("squash", SquashTrack, SquashKeys, colour="#90caf9", state=state, moves="depth",
-                deformer="squash", lint=(press_misses, volume_kept_anyway), starter=starter,
+                deformer="squash", lint=(press_misses, volume_kept_anyway), starter=starter, check=check,
                 says=(Said("squeeze", Squeeze | None, "the finger pressing now, or None"),))
