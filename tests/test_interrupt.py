@@ -95,14 +95,15 @@ def test_a_render_killed_mid_frame_resumes_to_byte_identical_pngs(tmp_path, slow
     povrays: set[int] = set()
     deadline = time.monotonic() + 120
     try:
-        # kill the moment the first frame is finished: the other POV-Ray is mid-frame
-        while not any((killed / name).exists() for name in PNGS):
+        # kill once the first frame is finished and the next one's POV-Ray is mid-frame (on a
+        # loaded machine a poll may fall between one POV-Ray's exit and the next one's start)
+        running: list[int] = []
+        while not (running and any((killed / name).exists() for name in PNGS)):
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no frame finished in 120 s"
             povrays.update(children(proc.pid))
+            running = [p for p in povrays if alive(p)]
             time.sleep(0.01)
-        povrays.update(children(proc.pid))
-        running = [p for p in povrays if alive(p)]
         proc.send_signal(sig)
         out, err = proc.communicate(timeout=60)
     finally:

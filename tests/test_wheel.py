@@ -39,6 +39,11 @@ def installed(tmp_path_factory) -> Path:
     with zipfile.ZipFile(wheel) as zf:
         assert "povballoon/templates/frame.pov.j2" in zf.namelist()
         assert "povballoon/editor/static/editor.js" in zf.namelist()
+        # every module of the checkout's package (pyproject.toml lists the packages by name:
+        # a new folder left out of that list imports in the checkout and fails installed)
+        modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "povballoon").rglob("*.py")}
+        missing = sorted(modules - set(zf.namelist()))
+        assert not missing, f"not in the wheel (add their packages to pyproject.toml): {missing}"
 
     env_dir = work / "venv"
     venv.create(env_dir, with_pip=False)
