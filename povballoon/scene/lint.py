@@ -24,7 +24,9 @@ output: they only read the storyboard and the frames the builder would make.
   keyframe's ``thickness`` on a balloon without (only the membrane reads it);
 - a decal's ``u``/``v`` box on the side of the balloon away from the camera at frame 1
   (seen mirrored through the skin; ``facing: camera`` is what was meant), or a
-  ``facing`` print too large for the skin around it (left bare where it would fold).
+  ``facing`` print too large for the skin around it (left bare where it would fold);
+- a modelling balloon of a rubber that never stiffens (made of Gent rubber instead), a
+  bubble of fewer turns than hold (the gas pushes it open again).
 """
 
 from __future__ import annotations

@@ -171,7 +171,11 @@ def check_storyboard(e: Entries) -> None:
         balloon = ctx.value(path, "balloon")
         if balloon is not None and ids and balloon not in ids:
             e.error(None, _unknown_balloon(balloon, ids), loc=t.loc("balloon"), path=key_path(path, "balloon"))
-        if balloon in ids and declared.physics is not None:
+        if balloon in ids and declared.modelling and not _has_modelling(e, index_path("balloons", ids[balloon])):
+            e.error(None, f"balloon '{balloon}' is not a modelling balloon (expected `modelling:` on the balloon: "
+                          f"only a modelling balloon is twisted into bubbles)",
+                    loc=t.loc("action"), path=key_path(path, "action"))
+        elif balloon in ids and declared.physics is not None:
             _check_physics(e, t, path, declared, balloon, index_path("balloons", ids[balloon]))
         one_frame = declared.one_frame
         key = "frame" if one_frame else "frames"
@@ -230,6 +234,13 @@ def _check_physics(e: Entries, t, path: str, action, balloon: str, balloon_path:
     elif not action.physics and physics:
         e.error(None, f"balloon '{balloon}' has membrane physics (expected {action.instead})",
                 loc=t.loc("action"), path=key_path(path, "action"))
+
+
+def _has_modelling(e: Entries, balloon_path: str) -> bool:
+    """The balloon at ``balloon_path`` has a ``modelling:`` mapping written (valid or not)."""
+    entries = e.ctx.entries.get(balloon_path)
+    node = entries.nodes.get("modelling") if entries is not None else None
+    return node is not None and not (isinstance(node, YScalar) and node.value is None)
 
 
 def _has_physics(e: Entries, balloon_path: str) -> bool:

@@ -21,8 +21,8 @@ from .fields import (Boolean, Choice, Color, Discriminator, Either, Entries, Exc
                      String, Tagged, Text, Vector, fmt, index_path, json_schema, key_path,
                      reference_markdown as _reference)
 from .actions import TRACKS
-from .model import (Axis, Background, Balloon, Camera, CameraKey, Decal, Keyframe, Law, Light, Material, Output,
-                    Physics, Resolution, Storyboard, TextBackground)
+from .model import (Axis, Background, Balloon, Camera, CameraKey, Decal, Keyframe, Law, Light, Material, Modelling,
+                    Output, Physics, Resolution, Storyboard, TextBackground)
 from .model import (Box, Cylinder, Floor, Plane, Prop, Region, Scene, Sphere, SurfaceMaterial,
                     Thinning)
 from .yamlloc import YSeq
@@ -474,15 +474,62 @@ class PhysicsKeys(Keys, model=Physics):
                 "sooner).", gt=0, le=1e6)
 
 
+class ModellingKeys(Keys, model=Modelling):
+    """A modelling balloon (a "260" is 0.05 x 1.5 in metres), instead of `keyframes`: a long
+    latex tube with a rolled neck at the base and a nipple at the far end, inflated from the neck
+    by `inflate` tracks (the blown part grows along it, the rest stays a tail) and twisted into
+    bubbles (`bubble`) that `lock` tracks twist together. Its rest tube is the nominal size
+    divided by the stretches of a bulge running along a tube of the default rubber (gent, jm 50:
+    4.086 around, 2.890 along): a 260 is a rest tube 12.2 mm across and 51.9 cm long, with
+    rubber 3 times the wall's at the neck (docs/twisting.md). Needs `physics`."""
+
+    length = Number("Nominal inflated length: the length of the balloon blown all the way.", gt=0)
+    diameter = Number("Nominal inflated diameter.", gt=0)
+
+    @classmethod
+    def check(cls, e: Entries) -> None:
+        from ..geometry.modelling import min_length
+        if e.ok("length", "diameter") and e["length"] < min_length(e["diameter"]):
+            e.error("length", f"too short for a modelling balloon {fmt(e['diameter'])} across: "
+                              f"{fmt(e['length'])} (expected at least {min_length(e['diameter']):.4g}, room "
+                              "for its neck, the first bubble and the nipple)")
+
+
+def modelling_keyframes(modelling: Modelling, thickness: float, path: str) -> tuple[Keyframe, ...]:
+    """The keyframes of a modelling balloon's rest tube (``geometry/modelling.py``): circles of
+    PINCH_POINTS control points, the rubber's thickness the wall's ``thickness`` times the
+    section's share."""
+    from ..geometry.modelling import tube_sections
+
+    angle = 2.0 * np.pi * np.arange(PINCH_POINTS) / PINCH_POINTS
+    circle = np.column_stack([np.cos(angle), np.sin(angle)])
+    out = []
+    for i, section in enumerate(tube_sections(modelling.length, modelling.diameter)):
+        pole = section.radius is None
+        k = 1 if pole else PINCH_POINTS
+        out.append(Keyframe(at=section.at, points=None if pole else _frozen(section.radius * circle),
+                            moduli=_frozen(np.ones(k)), pole=pole,
+                            thickness=_frozen(np.full(k, section.thickness * thickness)),
+                            path=index_path(key_path(path, "modelling"), i), loc=modelling.loc))
+    return tuple(out)
+
 
 class BalloonKeys(Keys, model=Balloon):
-    """A balloon: cross-sections swept along an axis, with its skin."""
+    """A balloon: cross-sections swept along an axis (`keyframes`), or a modelling balloon
+    (`modelling`), with its skin."""
+
+    rules = (Exclusive((("modelling",), ("keyframes",)), expected="keyframes, or modelling",
+                       missing="missing required key 'keyframes' (expected keyframes: a list of keyframes)"),
+             Requires("modelling", "physics", expected="physics: beside it, the modelling balloon's rubber "
+                                                       "(e.g. {model: gent, shear_modulus: 1.0, "
+                                                       "thickness: 0.0004, jm: 50})"))
 
     id = Identifier("Name of the balloon, used by the timeline's tracks.", max_length=64)
     axis = Section(AxisKeys, "The sweep axis: a straight line, or a curved spine through points.")
     resolution = Section(ResolutionKeys, "Mesh resolution.")
-    keyframes = ListOf("Cross-sections ordered from the base to the top.",
-                       item=Section(KeyframeKeys), noun="keyframes", min_items=2)
+    keyframes = ListOf("Cross-sections ordered from the base to the top (or `modelling`).",
+                       item=Section(KeyframeKeys), noun="keyframes", min_items=2,
+                       requirement="required unless `modelling`")
     material = Section(MaterialKeys, "The skin's appearance.")
     decal = Section(DecalKeys, "A text or image printed on the skin.")
     burst_stretch = Nullable(Number(gt=1), "Burst when the local linear stretch of the skin (current "
@@ -495,9 +542,16 @@ class BalloonKeys(Keys, model=Balloon):
                      item=Section(RegionKeys), noun="regions")
     physics = Nullable(Section(PhysicsKeys), "Membrane physics (blown by `inflate` tracks); null: the "
                                              "thesis' atan law (`puff`).")
+    modelling = Nullable(Section(ModellingKeys), "A modelling balloon instead of `keyframes` (its rest "
+                                                 "tube is swept from its size; `axis` places it, the neck "
+                                                 "at the base). Needs `physics`; `resolution` defaults "
+                                                 "to 16 points around and rings about square when blown.")
 
     @classmethod
     def check(cls, e: Entries) -> None:
+        if e.chosen("modelling"):
+            _check_modelling(e)
+            return
         # Read each keyframe's own keys, so that an error elsewhere in a keyframe
         # does not hide a misplaced one.
         node = e.nodes.get("keyframes")
@@ -531,6 +585,40 @@ class BalloonKeys(Keys, model=Balloon):
                     loc=e.ctx.entries[e.key_path("resolution")].loc("along")
                     if e.given("resolution") else e.node.loc,
                     path=key_path(e.key_path("resolution"), "along"))
+
+    @classmethod
+    def build(cls, e: Entries) -> dict[str, Any]:
+        kwargs = super().build(e)
+        if e["modelling"] is not None and e["physics"] is not None:
+            kwargs["keyframes"] = modelling_keyframes(e["modelling"], e["physics"].thickness, e.path)
+            kwargs["resolution"] = _modelling_resolution(e)
+        return kwargs
+
+
+def _check_modelling(e: Entries) -> None:
+    """A modelling balloon: a straight axis, a resolution its sections fit in."""
+    if e.given("axis") and e.ok("axis") and e["axis"].points is not None:
+        e.error("axis", "a modelling balloon lies along a straight axis (expected base and direction: "
+                        "the twists and locks bend it)")
+    if e.ok("modelling", "resolution") and e.given("resolution") and e["modelling"] is not None:
+        from ..geometry.modelling import tube_sections
+        sections = len(tube_sections(e["modelling"].length, e["modelling"].diameter))
+        along = _modelling_resolution(e).along
+        if along < sections:
+            e.error(None, f"must be >= {sections}, the sections of the modelling balloon's tube (got {along})",
+                    loc=e.ctx.entries[e.key_path("resolution")].loc("along"),
+                    path=key_path(e.key_path("resolution"), "along"))
+
+
+def _modelling_resolution(e: Entries) -> Resolution:
+    """A modelling balloon's resolution: as written, else 16 around and rings about square blown."""
+    from ..geometry.modelling import AROUND, tube_resolution
+    written = e.ctx.entries.get(e.key_path("resolution"))
+    res = e["resolution"]
+    around = res.around if written is not None and written.given("around") else AROUND
+    along = res.along if written is not None and written.given("along") else \
+        tube_resolution(e["modelling"].length, e["modelling"].diameter, around)
+    return Resolution(around=around, along=along, path=res.path, loc=res.loc, key_locs=res.key_locs)
 
 
 # --- timeline -------------------------------------------------------------------

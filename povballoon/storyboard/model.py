@@ -210,9 +210,18 @@ class Physics(Node):
 
 
 @dataclass(frozen=True)
+class Modelling(Node):
+    """A modelling balloon (MISSION 10.4): a long tube sold by its inflated size; the loader
+    sweeps its rest tube (``geometry/modelling.py``) into the balloon's keyframes."""
+
+    length: float                        # nominal inflated length (storyboard units)
+    diameter: float                      # nominal inflated diameter
+
+
+@dataclass(frozen=True)
 class Balloon(Node):
     id: str
-    keyframes: tuple[Keyframe, ...]
+    keyframes: tuple[Keyframe, ...] = ()
     axis: Axis = field(default_factory=Axis)
     resolution: Resolution = field(default_factory=Resolution)
     material: Material = field(default_factory=Material)
@@ -221,6 +230,7 @@ class Balloon(Node):
     thinning: Thinning = field(default_factory=Thinning)
     regions: tuple[Region, ...] = ()
     physics: Physics | None = None       # None: the thesis' atan puff
+    modelling: Modelling | None = None   # a modelling balloon: its keyframes are its rest tube
 
 
 # --- scene -----------------------------------------------------------------

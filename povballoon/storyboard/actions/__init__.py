@@ -30,21 +30,23 @@ the ones of the first actions are also importable from ``storyboard.model``.
 from __future__ import annotations
 
 from .base import Action, LAWS, lerp, progress, speaking
+from .bubble import BUBBLE, BubbleKeys, BubbleTrack
 from .burst import BURST, BurstKeys, BurstTrack
 from .fill import FILL, FillKeys, FillTrack
 from .inflate import INFLATE, InflateKeys, InflateTrack
 from .join import JOIN, JoinKeys, JoinTrack
+from .lock import LOCK, LockKeys, LockTrack
 from .puff import PUFF, PuffKeys, PuffTrack
 from .squash import SQUASH, Indenter, IndenterKeys, SquashKeys, SquashTrack, Squeeze
 from .twist import TWIST, TwistKeys, TwistTrack
 
 #: every action of the timeline, in the order the editor lists them
-ACTIONS: tuple[Action, ...] = (FILL, PUFF, INFLATE, SQUASH, TWIST, BURST, JOIN)
+ACTIONS: tuple[Action, ...] = (FILL, PUFF, INFLATE, SQUASH, TWIST, BURST, JOIN, BUBBLE, LOCK)
 #: their key declarations: the variants of a timeline entry (by its ``action``)
 TRACKS = tuple(a.keys for a in ACTIONS)
 BY_NAME = {a.name: a for a in ACTIONS}
 
 __all__ = ["ACTIONS", "TRACKS", "BY_NAME", "Action", "LAWS", "lerp", "progress", "speaking",
-           "BurstTrack", "FillTrack", "InflateTrack", "JoinTrack", "PuffTrack", "SquashTrack", "TwistTrack",
-           "Indenter", "Squeeze", "BurstKeys", "FillKeys", "InflateKeys", "JoinKeys", "PuffKeys", "SquashKeys",
+           "BubbleTrack", "BurstTrack", "FillTrack", "LockTrack", "InflateTrack", "JoinTrack", "PuffTrack", "SquashTrack", "TwistTrack",
+           "Indenter", "Squeeze", "BubbleKeys", "BurstKeys", "FillKeys", "LockKeys", "InflateKeys", "JoinKeys", "PuffKeys", "SquashKeys",
            "IndenterKeys", "TwistKeys"]

@@ -114,6 +114,8 @@ class Action:
               values are equal changes nothing: a warning), or None
     physics:  True: only for a balloon with membrane physics; False: only for one without;
               None: either (the loader refuses the track on the wrong kind of balloon)
+    modelling: True: only for a modelling balloon (``modelling:``; refused on another, as for
+              ``physics``)
     instead:  what to write instead on the wrong kind of balloon ("a puff track"), for
               that refusal's message (storyboard/checks.py; a join, acting on the two
               balloons of its ``balloons``, is refused at them by its own check there)
@@ -139,6 +141,7 @@ class Action:
     moves: str | None = None
     physics: bool | None = None
     instead: str = ""
+    modelling: bool = False
     once: bool = False
     deformer: str | None = None
     lint: tuple[Callable[[Any], list[Diagnostic]], ...] = ()
@@ -155,8 +158,9 @@ class Action:
         return "frame" in self.keys.options
 
     def fits(self, balloon) -> bool:
-        """The action may act on ``balloon`` (its ``physics`` requirement)."""
-        return self.physics is None or self.physics == (balloon.physics is not None)
+        """The action may act on ``balloon`` (its ``physics`` and ``modelling`` requirements)."""
+        return ((self.physics is None or self.physics == (balloon.physics is not None))
+                and (not self.modelling or balloon.modelling is not None))
 
     def start(self, storyboard, balloon) -> dict | None:
         """What a new track of this action on ``balloon`` needs (see ``starter``), or None."""

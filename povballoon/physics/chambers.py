@@ -1,0 +1,434 @@
+"""Equilibrium of one membrane holding its gas in several sealed chambers.
+
+A twisted modelling balloon (``physics/twisting.py``) is one skin whose gas the
+twists have shut into chambers, each with its own amount of gas.  The skin's
+equilibrium minimises the elastic energy E(x) (plus any further energies: the
+contact barrier) subject to one volume constraint per chamber, V_k(x) = V_k*,
+whose Lagrange multipliers are the chambers' gauge pressures p_k:
+
+    r_x = dE/dx - sum_k p_k dV_k/dx = 0,        h_k = V_k(x) - V_k* = 0.
+
+Newton on (x, p) with the sparse Lagrangian Hessian K = d2E - sum_k p_k d2V_k
+(each face's volume Hessian weighted by its own chamber's pressure), the k
+constraints forming a border of k columns G = [dV_1 .. dV_k] eliminated through
+solves with K (a Schur complement of size k):
+
+    K a = r_x,   K B = G,   (H^T B) dp = H^T a - h,   dx = -a + B dp,
+
+where H holds the constraints' gradients (= G for volume constraints).  A
+constraint may instead prescribe another scalar of the skin (``Control``): the
+radius of one ring, which carries the solve through the snap of a bulge forming
+in a long tube, where the volume turns back along the path while the bulge's
+radius keeps growing (displacement control, Riks).  With k = 1 and volume
+constraints this is ``solver.py``'s bordered Newton; the border of k columns is
+its generalisation.
+
+Kinematics the twists need, in the full vertex numbering of the skin's grid:
+
+* ``pinned`` vertices take the positions they are given (the hand holding the
+  neck, a ring being pinched by the fingers, joints being brought together);
+* ``merged`` vertices follow another one (``rep``) at a given offset, x_i = x_rep + o_i:
+  a ring twisted shut is one point (offsets 0), every vertex of it the same
+  unknown; a ring being pinched keeps the shape the fingers give it and moves
+  as one (offsets from its first vertex).  The elements that a merge into one
+  point collapses (two corners on the shut ring) carry no energy and are left
+  out (the rubber gathered into the twist); the others are assembled onto the
+  representatives' dofs (K_reduced = P^T K P, P the 0/1 map of the merge: the
+  offsets are constant, so they change neither the Hessian nor the reduction).
+
+Elements not in biaxial tension get their Hessian projected onto its positive
+part (projected Newton, as ``membrane.py``), a Levenberg term eps*D removes the
+zero-energy motions (a bubble turning freely about its joint), and each step is
+globalised by a backtracking line search on the scaled residual norm, limited by
+any energy's largest safe step (continuous collision detection of a contact).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from ..geometry.surface import cross3
+from .laws import Law
+from .membrane import SLACK_STRETCH, Membrane
+from .ordering import dof_order, nested_dissection
+from .solver import FORCE_TOL, VOLUME_TOL, SolveError
+
+MAX_ITERATIONS = 80
+#: SuperLU threshold pivoting (the exact Lagrangian Hessian is indefinite)
+PIVOT = 0.1
+#: the relaxation (ChamberSolver._relax): its first proximal stiffness (times the Levenberg scale
+#: D, a vertex's share of the skin's stiffness), how it eases after a converged step and stiffens
+#: after a failed one, where it ends, its bounds in steps and in stiffness, and the Newton
+#: iterations each step may take
+RELAX_START = 1.0
+RELAX_EASE = 0.3
+RELAX_STIFFEN = 10.0
+RELAX_END = 1e-4
+RELAX_MAX = 1e6
+RELAX_STEPS = 60
+RELAX_ITERATIONS = 12
+
+import os
+DEBUG = os.environ.get("TWIST_DEBUG") in ("2", "3")
+
+
+class Term(Protocol):
+    """A further energy of the positions x (n, 3): value, gradient (n, 3), Hessian (3n, 3n),
+    and the largest fraction of a step dx it allows (1: any)."""
+
+    def value(self, x: np.ndarray) -> float: ...
+    def gradient(self, x: np.ndarray) -> np.ndarray: ...
+    def hessian(self, x: np.ndarray) -> sp.spmatrix: ...
+    def max_step(self, x: np.ndarray, dx: np.ndarray) -> float: ...
+
+
+@dataclass(frozen=True)
+class Control:
+    """A scalar of the skin prescribed instead of a chamber's volume: g(x) = target.
+
+    g(x) -> float and its gradient (n, 3); ``scale`` makes the residual dimensionless."""
+
+    value: Callable[[np.ndarray], float]
+    gradient: Callable[[np.ndarray], np.ndarray]
+    target: float
+    scale: float
+
+
+def ring_radius(ring: np.ndarray) -> Callable[[np.ndarray], float]:
+    """g(x) = the mean distance of the ring's vertices from their centroid."""
+    def value(x: np.ndarray) -> float:
+        p = x[ring]
+        return float(np.mean(np.linalg.norm(p - p.mean(axis=0), axis=1)))
+    return value
+
+
+def ring_radius_gradient(ring: np.ndarray, n: int) -> Callable[[np.ndarray], np.ndarray]:
+    """dg/dx of :func:`ring_radius` (the centroid's own motion cancels: sum of unit vectors / k)."""
+    def gradient(x: np.ndarray) -> np.ndarray:
+        p = x[ring]
+        d = p - p.mean(axis=0)
+        u = d / np.linalg.norm(d, axis=1, keepdims=True)
+        u -= u.mean(axis=0)
+        out = np.zeros((n, 3))
+        out[ring] = u / len(ring)
+        return out
+    return gradient
+
+
+@dataclass(frozen=True)
+class Topology:
+    """Which vertices are one (merged), which faces carry energy, and their chambers.
+
+    rep:      (n,) int — the vertex each vertex follows (itself unless merged)
+    faces:    (m, 3) int — the faces that carry energy (none collapsed by a merge), full numbering
+    chamber:  (m,) int — the chamber of each face (0 .. k-1)
+    caps:     ((ring (A,) int, chamber), ...) — open rings closing two chambers: a fan from the
+              ring's centroid over its edges closes ``chamber`` (outward for the fan
+              (centroid, ring[j], ring[j + 1])) and, reversed, ``chamber + 1``
+    """
+
+    rep: np.ndarray
+    faces: np.ndarray
+    chamber: np.ndarray
+    n_chambers: int
+    caps: tuple = ()
+
+    @property
+    def merged(self) -> np.ndarray:
+        """(n,) bool: vertices that follow another."""
+        return self.rep != np.arange(len(self.rep))
+
+
+@dataclass(frozen=True)
+class State:
+    """One solved state: positions (n, 3) (merged vertices at their representative's),
+    the chambers' pressures and volumes (k,), the iterations it took."""
+
+    x: np.ndarray
+    pressures: np.ndarray
+    volumes: np.ndarray
+    iterations: int = 0
+
+
+class ChamberMembrane:
+    """A membrane on a :class:`Topology`: energy, forces, Newton matrix, chamber volumes."""
+
+    def __init__(self, rest: np.ndarray, thickness: np.ndarray, law: Law, topology: Topology,
+                 order: np.ndarray):
+        self.topology = topology
+        self.n = len(rest)
+        self.membrane = Membrane(rest, topology.faces, thickness, law)
+        self.rep = topology.rep
+        faces = topology.faces
+        self.dofs = (3 * self.rep[faces][:, :, None] + np.arange(3)).reshape(-1, 9)    # (m, 9), merged
+        self._rows = np.repeat(self.dofs, 9, axis=1).ravel()
+        self._cols = np.tile(self.dofs, (1, 9)).ravel()
+        self.order = order                                  # (3n,) dof elimination order
+        self._gradients: tuple | None = None
+        self._any_merged = bool(topology.merged.any())
+
+    def sync(self, x: np.ndarray, offsets: np.ndarray | None = None) -> np.ndarray:
+        """x with every merged vertex at its representative (plus its offset, (n, 3), if given)."""
+        return x[self.rep] if offsets is None else x[self.rep] + offsets
+
+    def reduce(self, g: np.ndarray) -> np.ndarray:
+        """Per-vertex vectors (n, 3) summed onto the representatives (merged rows 0)."""
+        if not self._any_merged:
+            return g
+        return np.stack([np.bincount(self.rep, g[:, i], minlength=self.n) for i in range(3)], axis=1)
+
+    def volumes(self, x: np.ndarray) -> np.ndarray:
+        """(k,) the chambers' volumes (each chamber's faces, and the caps of its open rings)."""
+        a, b, c = (x[self.topology.faces[:, i]] for i in range(3))
+        per_face = np.einsum("mi,mi->m", a, cross3(b, c)) / 6.0
+        out = np.bincount(self.topology.chamber, per_face, minlength=self.topology.n_chambers)
+        for ring, k in self.topology.caps:
+            r = x[ring]
+            cap = float(np.einsum("i,ji->", r.mean(axis=0), np.cross(r, np.roll(r, -1, axis=0)))) / 6.0
+            out[k] += cap
+            out[k + 1] -= cap
+        return out
+
+    def volume_gradients(self, x: np.ndarray) -> np.ndarray:
+        """(k, n, 3): dV_k/dx, reduced onto the representatives (memoised for the last x)."""
+        if self._gradients is not None and self._gradients[0] is x:
+            return self._gradients[1]
+        faces = self.topology.faces
+        a, b, c = (x[faces[:, i]] for i in range(3))
+        corner = np.stack([cross3(b, c), cross3(c, a), cross3(a, b)], axis=1) / 6.0   # (m, 3, 3)
+        k_of = np.repeat(self.topology.chamber, 3)
+        slot = (k_of * self.n + self.rep[faces].ravel())                             # (3m,)
+        size = self.topology.n_chambers * self.n
+        flat = corner.reshape(-1, 3)
+        out = np.stack([np.bincount(slot, flat[:, i], minlength=size) for i in range(3)], axis=1)
+        out = out.reshape(self.topology.n_chambers, self.n, 3)
+        for ring, k in self.topology.caps:
+            # cap = sum_j o . (r_j x r_j+1) / 6, o the centroid: d/dr_j = (r_j+1 x o + o x r_j-1
+            # + sum_i r_i x r_i+1 / A) / 6
+            r = x[ring]
+            o = r.mean(axis=0)
+            after, before = np.roll(r, -1, axis=0), np.roll(r, 1, axis=0)
+            g = (np.cross(after, o) + np.cross(o, before) + np.cross(r, after).sum(axis=0) / len(r)) / 6.0
+            np.add.at(out[k], self.rep[ring], g)
+            np.add.at(out[k + 1], self.rep[ring], -g)
+        self._gradients = (x, out)
+        return out
+
+    def energy_gradient(self, x: np.ndarray) -> np.ndarray:
+        return self.reduce(self.membrane.energy_gradient(x))
+
+    def hessian(self, x: np.ndarray, pressures: np.ndarray, project: bool = False) -> sp.csr_matrix:
+        """d2(E - sum p_k V_k) in the merged dofs (3n, 3n); ``project``: slack elements' Hessians
+        projected onto their positive part."""
+        m = self.membrane
+        blocks = m.element_hessians(x)
+        slack = np.flatnonzero(m.principal_stretches(x)[:, 1] < SLACK_STRETCH) if project else []
+        if len(slack):
+            w, v = np.linalg.eigh(blocks[slack])
+            blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+        blocks -= pressures[self.topology.chamber][:, None, None] * m.element_volume_hessians(x)
+        return sp.csr_matrix((blocks.ravel(), (self._rows, self._cols)), shape=(3 * self.n, 3 * self.n))
+
+
+class ChamberSolver:
+    """Newton on (x, p) for a :class:`ChamberMembrane` (module docstring).
+
+    pinned: (n,) bool — vertices held where they are given (merged vertices are held by
+    their representative and need not be listed)."""
+
+    def __init__(self, body: ChamberMembrane, pinned: np.ndarray, terms: tuple[Term, ...] = (), *,
+                 force_tol: float = FORCE_TOL, max_iterations: int = MAX_ITERATIONS):
+        self.body = body
+        self.offsets: np.ndarray | None = None         # (n, 3): merged vertices' offsets, or None
+        self.terms = terms
+        self.force_tol, self.max_iterations = force_tol, max_iterations
+        n = body.n
+        held = np.asarray(pinned, dtype=bool) | body.topology.merged
+        self.free = np.repeat(~held, 3).astype(np.float64)
+        m = body.membrane
+        edges = m.rest[m.faces[:, 1]] - m.rest[m.faces[:, 0]]
+        self.length = float(np.mean(np.linalg.norm(edges, axis=1)))
+        thickness = m.weight / m.rest_area
+        self.force_scale = m.law.mu * float(np.mean(thickness)) * self.length
+        vertex_weight = np.bincount(body.rep[m.faces].ravel(), np.repeat(m.weight, 3), minlength=n) / 3.0
+        self.diag = np.repeat(m.law.mu * vertex_weight / self.length ** 2, 3)
+        self.factorisations = 0
+
+    # --- residuals ------------------------------------------------------------
+
+    def _forces(self, x: np.ndarray, p: np.ndarray, anchor: np.ndarray | None = None, c: float = 0.0):
+        """(r_x (3n,), G (3n, k)) at x: the reduced, masked residual and volume gradients; with an
+        ``anchor`` the proximal term c D (x - anchor) is part of the residual."""
+        g = self.body.energy_gradient(x)
+        for term in self.terms:
+            g = g + self.body.reduce(term.gradient(x))
+        gv = self.body.volume_gradients(x).reshape(len(p), -1) * self.free
+        r = g.ravel() * self.free - gv.T @ p
+        if anchor is not None:
+            r = r + c * self.diag * self.free * (x - anchor).ravel()
+        return r, gv.T
+
+    def _constraints(self, x: np.ndarray, targets: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(h (k,), H (3n, k), scales (k,)): each chamber's volume or its control."""
+        volumes = self.body.volumes(x)
+        gv = None
+        h, scales, columns = np.empty(len(targets)), np.empty(len(targets)), []
+        for k, target in enumerate(targets):
+            if isinstance(target, Control):
+                h[k], scales[k] = target.value(x) - target.target, target.scale
+                columns.append(self.body.reduce(target.gradient(x)).ravel() * self.free)
+            else:
+                if gv is None:
+                    gv = self.body.volume_gradients(x).reshape(len(targets), -1) * self.free
+                h[k], scales[k] = volumes[k] - target, target
+                columns.append(gv[k])
+        return h, np.stack(columns, axis=1), scales
+
+    def _merit(self, rx: np.ndarray, h: np.ndarray, scales: np.ndarray) -> float:
+        return float(np.dot(rx, rx) / self.force_scale ** 2 + np.sum((h / scales) ** 2))
+
+    def _converged(self, rx: np.ndarray, h: np.ndarray, scales: np.ndarray) -> bool:
+        return bool(np.max(np.abs(rx)) <= self.force_tol * self.force_scale
+                    and np.all(np.abs(h) <= VOLUME_TOL * scales))
+
+    def _factor(self, x: np.ndarray, p: np.ndarray, shift: float, project: bool):
+        """A solver for the Newton matrix with ``shift`` D on the free diagonal."""
+        body = self.body
+        k = body.hessian(x, p, project)
+        for term in self.terms:
+            k = k + _reduced(term.hessian(x), body.rep)
+        f = self.free
+        d = sp.diags(f)
+        k = (d @ k @ d + sp.diags((1.0 - f) + shift * self.diag * f)).tocsc()
+        order = body.order
+        lu = splu(k[order][:, order].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=PIVOT,
+                  options={"SymmetricMode": True})
+        self.factorisations += 1
+
+        def solve(rhs: np.ndarray) -> np.ndarray:
+            out = np.empty_like(rhs)
+            out[order] = lu.solve(np.ascontiguousarray(rhs[order]))
+            return out
+        return solve
+
+    # --- Newton ---------------------------------------------------------------
+
+    def solve(self, x: np.ndarray, p: np.ndarray, targets: tuple, offsets: np.ndarray | None = None) -> State:
+        """The equilibrium with each chamber at its target (a volume, or a :class:`Control`),
+        from (x, p); pinned vertices stay where x has them, merged ones at their representative
+        plus ``offsets`` ((n, 3); None: zero).
+
+        Newton first; where it does not converge (a snap: the state it started from has no
+        equilibrium near it, or one it cannot tell from a bifurcation), the relaxation of
+        :meth:`_relax` carries the skin to the equilibrium it falls into."""
+        self.offsets = offsets
+        x = self.body.sync(np.array(x, dtype=np.float64), offsets)
+        p = np.array(p, dtype=np.float64)
+        try:
+            return self._newton(x, p, targets, offsets, self.max_iterations)
+        except SolveError:
+            return self._relax(x, p, targets, offsets)
+
+    def _relax(self, x: np.ndarray, p: np.ndarray, targets: tuple, offsets) -> State:
+        """Proximal-point relaxation: each step the equilibrium of the energy plus c/2 |x - a|_D^2
+        about the last state a (c D a stiffness of the order of the skin's own, so every step's
+        Newton matrix is positive on what the constraints leave free); c falls by RELAX_EASE after a
+        step that converges and rises by RELAX_STIFFEN after one that does not.  The path is that of
+        a heavily damped motion: it runs down into a stable equilibrium, never up to a saddle.
+        Ends with a plain Newton solve once c is small."""
+        c, iterations = RELAX_START, 0
+        for _ in range(RELAX_STEPS):
+            try:
+                state = self._newton(x, p, targets, offsets, RELAX_ITERATIONS, anchor=x.copy(), c=c)
+            except SolveError as err:
+                if DEBUG:
+                    print(f"   relax c={c:.2e} failed: {err}", flush=True)
+                c *= RELAX_STIFFEN
+                if c > RELAX_MAX:
+                    break
+                continue
+            if DEBUG:
+                rx, _ = self._forces(state.x, state.pressures)
+                print(f"   relax c={c:.2e} ok it={state.iterations} plain |r| {np.max(np.abs(rx)) / self.force_scale:.2e} "
+                      f"move {np.max(np.abs(state.x - x)) / self.length:.2e}", flush=True)
+            iterations += state.iterations
+            x, p = state.x, state.pressures
+            if c <= RELAX_END:
+                try:
+                    final = self._newton(x, p, targets, offsets, self.max_iterations)
+                    return State(final.x, final.pressures, final.volumes, iterations + final.iterations)
+                except SolveError:
+                    pass
+            # a step that converged at once eases fast (the skin is near its equilibrium)
+            c = max(c * (RELAX_EASE ** 2 if state.iterations <= 3 else RELAX_EASE), RELAX_END * RELAX_EASE)
+        raise SolveError(f"the relaxation found no equilibrium in {RELAX_STEPS} steps")
+
+    def _newton(self, x: np.ndarray, p: np.ndarray, targets: tuple, offsets, max_iterations: int,
+                anchor: np.ndarray | None = None, c: float = 0.0) -> State:
+        """Newton on (x, p) (module docstring), with the proximal term about ``anchor`` if given."""
+        body = self.body
+        rx, _ = self._forces(x, p, anchor, c)
+        h, H, scales = self._constraints(x, targets)
+        merit = self._merit(rx, h, scales)
+        eps = 1e-9
+        project = False
+        for iteration in range(1, max_iterations + 1):
+            if self._converged(rx, h, scales):
+                return State(x, p, body.volumes(x), iteration - 1)
+            _, G = self._forces(x, p)
+            solve = self._factor(x, p, eps + c, project)
+            sol = solve(np.column_stack([rx, G]))
+            a, B = sol[:, 0], sol[:, 1:]
+            schur = H.T @ B
+            try:
+                dp = np.linalg.solve(schur, H.T @ a - h)
+            except np.linalg.LinAlgError:
+                dp = np.linalg.lstsq(schur, H.T @ a - h, rcond=None)[0]
+            dx = (B @ dp - a).reshape(-1, 3)
+            step = min([1.0] + [term.max_step(x, dx) for term in self.terms])
+            accepted = False
+            for _ in range(30):
+                xt, pt = body.sync(x + step * dx, offsets), p + step * dp
+                if body.membrane.admissible(xt):
+                    rxt, _ = self._forces(xt, pt, anchor, c)
+                    ht, Ht, _ = self._constraints(xt, targets)
+                    merit_t = self._merit(rxt, ht, scales)
+                    if merit_t < (1.0 - 1e-4 * step) * merit or self._converged(rxt, ht, scales):
+                        accepted = True
+                        break
+                step *= 0.5
+            if not accepted:
+                if not project:
+                    project = True               # the exact Newton step failed: the projected one
+                    continue
+                eps *= 100.0
+                if eps > 1e3:
+                    raise SolveError(f"no descent after {iteration} iterations")
+                continue
+            project = step < 0.25
+            if DEBUG and os.environ.get("TWIST_DEBUG") == "2":
+                print(f"    it {iteration} c {c:.2e} step {step:.3g} merit {merit_t:.3e} "
+                      f"|r| {np.max(np.abs(rxt)) / self.force_scale:.2e} eps {eps:.1e}", flush=True)
+            x, p, rx, h, H, merit = xt, pt, rxt, ht, Ht, merit_t
+            if step == 1.0:
+                eps = max(eps * 0.1, 1e-12)
+        if self._converged(rx, h, scales):
+            return State(x, p, body.volumes(x), max_iterations)
+        raise SolveError(f"Newton did not converge in {max_iterations} iterations")
+
+
+def _reduced(k: sp.spmatrix, rep: np.ndarray) -> sp.csr_matrix:
+    """P^T k P for the merge map ``rep`` (vertex i -> rep[i]) on dofs 3 v + c."""
+    k = k.tocoo()
+    dof_rep = (3 * rep[:, None] + np.arange(3)).ravel()
+    return sp.csr_matrix((k.data, (dof_rep[k.row], dof_rep[k.col])), shape=k.shape)
+
+
+def grid_order(rest: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(3n,) the dof elimination order of a skin (nested dissection of its rest mesh)."""
+    return dof_order(nested_dissection(rest, faces))

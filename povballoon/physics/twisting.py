@@ -1,0 +1,598 @@
+"""A modelling balloon under membrane physics: blown from the neck, twisted into bubbles, locked.
+
+One skin (the rest tube of ``geometry/modelling.py``, the neck's rolled lip held by
+the hand) solved frame after frame, each frame's equilibrium reached from the
+frame before (frame 0 is the rest tube), so a frame is a deterministic function
+of the storyboard and its number.  The gas and the skin's kinematics change with
+the timeline:
+
+Inflating.  An ``inflate`` track prescribes the gas volume.  A long latex tube
+blown by volume first swells uniformly to its pressure peak; then a bulge forms
+where the rubber gives first (the seed band behind the neck) and, as more gas
+comes, the bulge runs along the tube at a constant pressure while the rest stays
+a narrow tail: the Maxwell (equal-area) pressure of the closed tube's curve,
+with the bulge's and the tail's stretches at its two crossings (Chater &
+Hutchinson 1984; ``physics/laws.py``).  The bulge forms with a snap: past the
+peak the volume along the path of equilibria turns back before it grows again
+(the pressure drop lets the long uniform part give back gas), so the solve is
+carried through it under control of the forming bulge's radius
+(``chambers.Control``) and resumes at the frame's volume on the bulged side.
+
+Bubbles.  A ``bubble`` track at arc length ``at`` takes the ring of the skin
+nearest that arc length along the centre line (as the balloon stands at the
+track's first frame).  For the first PINCH_SHARE of its frames the fingers
+pinch that ring shut: its vertices are held on the ring shrinking about its
+centre, to SHUT of its radius; the gas still passes.  Then the ring is twisted
+shut: its vertices become one point (the joint, free from then on), the
+elements between it and its neighbours collapsed there carry no energy (the
+rubber gathered into the twist), and the gas either side is sealed into two
+chambers with the volumes they have, each kept by its own constraint
+(``chambers.py``: one Lagrange multiplier, one pressure, per chamber).  Over the
+rest of the frames the far side is wound ``turns`` times round its own axis
+about the joint (a rigid turn of a part hanging on one point costs no energy:
+the wound rubber is in the joint).
+
+Why two turns.  The gas pushes a pinched twist open: the pressure on the two
+bubbles' ends unwinds the rubber rope of the joint.  What holds it is the rope's
+grip on itself, friction of rubber wound on rubber, which grows like a capstan's,
+e^(mu * 2 pi * turns); balloon artists' rule (and the storyboard contract) is
+that a twist of two turns holds.  The model takes the rule: a bubble of at
+least HOLDING_TURNS turns seals; one of fewer is pinched over its first
+PINCH_SHARE and, from its last frame on, pushed open again by the gas over
+UNWIND_FRAMES frames, never sealing (``povballoon check`` warns).
+
+Locks.  A ``lock`` track brings two joints (counted from the neck among those
+sealed when it starts) together: over its frames they are held on the straight
+path to their midpoint, and at its last frame they become one point, free from
+then on (twisted together).  The bubbles between them fold into a loop.
+
+Pressures and volumes are reported per chamber (``report``), counted from the neck.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import PovballoonError
+from ..geometry.surface import Surface, grid_faces
+from ..geometry.sweep import NECK_CAP_RINGS
+from ..storyboard.model import Balloon, BubbleTrack, InflateTrack, LockTrack, Storyboard
+from ..storyboard.timeline import lerp, progress
+from .balloon import rest_thickness
+from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
+                       ring_radius_gradient)
+from .laws import Law, closed_tube_curve, maxwell_pressure
+from .solver import SolveError
+
+#: a twist of at least this many turns holds (module docstring)
+HOLDING_TURNS = 2.0
+#: share of a bubble's frames the fingers spend pinching the ring (the rest: winding it)
+PINCH_SHARE = 0.5
+#: radius the pinch brings the ring to before it is twisted shut, times its radius at the start
+SHUT = 0.05
+#: frames in which the gas pushes a twist of too few turns open again
+UNWIND_FRAMES = 4
+#: largest relative change of a chamber's gas volume in one continuation step
+MAX_VOLUME_STEP = 0.12
+#: farthest a held vertex moves in one continuation step, times the rest mesh spacing
+MAX_PIN_STEP = 0.25
+#: a twisted skin's force tolerance (times the solver's force scale: the nodes sit within about
+#: this many mesh spacings of their equilibrium), looser than a single balloon's: bubbles hang
+#: on their joints as on hinges, which no force holds straight, and wrinkled rubber at a twist
+#: carries no compression, so Newton converges only linearly there (as at a finger's press)
+FORCE_TOL = 1e-5
+#: Newton iterations a continuation step may take before it is halved
+STEP_ITERATIONS = 12
+#: continuation steps are halved down to this share of a frame before the solve gives up
+MIN_STEP = 1.0 / 512
+#: radius growth per step of the control carrying the solve through a bulge's snap
+SNAP_GROWTH = 1.03
+#: a twist goes no nearer than this many rings to another joint or to the ends of the tube
+JOINT_CLEARANCE = 3
+
+import os
+DEBUG = bool(os.environ.get("TWIST_DEBUG"))
+
+
+@dataclass(frozen=True)
+class Bulge:
+    """A bulge propagating along a long closed tube of one rubber (Chater & Hutchinson 1984).
+
+    pressure: the Maxwell (equal-area) pressure, in units of mu H / R (rest thickness over radius)
+    tail:     (hoop, axial) stretches of the tube ahead of the bulge, at that pressure
+    bulge:    (hoop, axial) stretches of the bulged tube behind its front
+    """
+
+    pressure: float
+    tail: tuple[float, float]
+    bulge: tuple[float, float]
+
+    def volume_per_length(self, phase: tuple[float, float]) -> float:
+        """Gas volume per rest length of a phase, over pi R^2: hoop^2 * axial."""
+        return phase[0] ** 2 * phase[1]
+
+    def tail_rest_length(self, volume: float, rest_length: float, rest_radius: float) -> float:
+        """The rest length left as tail when ``volume`` of gas fills a uniform tube of
+        ``rest_length`` and ``rest_radius``: the volume balance
+        V = pi R^2 (b l_bulge + a l_tail), l_bulge + l_tail = L, a and b the phases' volumes per length."""
+        a, b = self.volume_per_length(self.tail), self.volume_per_length(self.bulge)
+        bulged = (volume / (np.pi * rest_radius ** 2) - a * rest_length) / (b - a)
+        return rest_length - bulged
+
+
+def propagating_bulge(law: Law, samples: int = 40000) -> Bulge:
+    """The propagating bulge of ``law`` from the closed tube's curve (``laws.closed_tube_curve``):
+    its equal-area pressure and the stretches of its two crossings (hoop sampled up to where a
+    Gent rubber locks); None-free: raises ValueError for a law whose curve never rises again."""
+    hoop = np.linspace(1.0001, 12.0, samples)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        axial, pressure, volume = closed_tube_curve(law, hoop, 1.0)
+    ok = np.isfinite(pressure)
+    if law.model == "gent":
+        ok &= hoop ** 2 + axial ** 2 + 1.0 / (hoop * axial) ** 2 - 3.0 < law.jm
+    hoop, axial, pressure, volume = hoop[ok], axial[ok], pressure[ok], volume[ok]
+    falls = np.flatnonzero(np.diff(pressure) < 0)
+    if not len(falls) or np.argmin(pressure[falls[0]:]) + falls[0] == len(pressure) - 1:
+        raise ValueError(f"a {law.model} tube's pressure never rises again: no bulge propagates")
+    pm = maxwell_pressure(pressure, volume)
+    crossings = np.flatnonzero(np.diff(np.sign(pressure - pm)))
+    lo, hi = crossings[0], crossings[-1]
+
+    def at(i: int) -> tuple[float, float]:                # linear between the samples either side
+        f = (pm - pressure[i]) / (pressure[i + 1] - pressure[i])
+        return (float(hoop[i] + f * (hoop[i + 1] - hoop[i])), float(axial[i] + f * (axial[i + 1] - axial[i])))
+    return Bulge(float(pm), at(lo), at(hi))
+
+
+class TwistError(PovballoonError):
+    """A bubble or lock the balloon cannot take (reported without a traceback)."""
+
+
+def modelling_law(balloon: Balloon) -> Law:
+    """The rubber of a modelling balloon: its Gent law, or Gent with the physics' jm where the
+    law never stiffens (neo-Hookean, Mooney-Rivlin): no bulge would run along such a tube, it
+    would balloon out at one place without bound (``povballoon check`` warns)."""
+    physics = balloon.physics
+    return Law("gent", physics.shear_modulus, jm=physics.jm)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A bubble twist as the skin holds it.
+
+    ring: the grid ring twisted; centre (3,), start (A, 3), radius: where the ring stood
+    when the twist began; holds: it has turns enough to seal."""
+
+    track: BubbleTrack
+    ring: int
+    centre: np.ndarray
+    start: np.ndarray
+    radius: float
+    holds: bool
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The skin at one frame.
+
+    state:   the solved positions and each chamber's pressure and volume, neck first
+    sealed:  the joints whose ring separates two chambers (indices into the bubble tracks), in
+             ring order: from a twist's first frame (the fingers close the passage at once)
+    shut:    the sealed joints whose ring is twisted shut into one point
+    merged:  groups of shut joints twisted together by locks
+    gas:     the chambers' gas volumes (the constraint targets), neck first
+    wound:   turns each shut joint has been wound so far
+    nodes:   the locks' start positions of their joints, by lock index (held while locking)
+    """
+
+    state: State
+    sealed: tuple[int, ...] = ()
+    shut: tuple[int, ...] = ()
+    merged: tuple[tuple[int, ...], ...] = ()
+    gas: tuple[float, ...] = ()
+    wound: dict = field(default_factory=dict)
+    nodes: dict = field(default_factory=dict)
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.state.x
+
+    @property
+    def pressures(self) -> np.ndarray:
+        return self.state.pressures
+
+
+@dataclass
+class Hold:
+    """What the hands hold: ``pins`` {vertex: position}; ``shapes`` {joint: (A, 3) its ring's
+    vertices' offsets from its first vertex} (the ring moves as one, in the fingers' shape)."""
+
+    pins: dict
+    shapes: dict
+
+    def without(self, vertices=(), joint: int | None = None) -> "Hold":
+        return Hold({v: p for v, p in self.pins.items() if v not in set(vertices)},
+                    {j: o for j, o in self.shapes.items() if j != joint})
+
+
+class TwistedBalloon:
+    """The skin of one modelling balloon and its memoised frames (module docstring)."""
+
+    def __init__(self, storyboard: Storyboard, balloon: Balloon, rest: Surface):
+        self.balloon_id = balloon.id
+        self.rest = rest
+        self.R, self.A = rest.n_rings, rest.n_around
+        self.n = len(rest.vertices)
+        self.faces = np.array(grid_faces(self.R, self.A))
+        thickness = rest_thickness(balloon)
+        self.face_thickness = thickness[self.faces].mean(axis=1)
+        self.law = modelling_law(balloon)
+        # the band of every face: -1 the base fan, i the quads between rings i and i + 1, R - 1 the top fan
+        self.band = np.concatenate([np.full(self.A, -1), np.repeat(np.arange(self.R - 1), 2 * self.A),
+                                    np.full(self.A, self.R - 1)])
+        self.order = grid_order(rest.vertices, self.faces)
+        neck = np.zeros(self.n, dtype=bool)
+        neck[0] = True
+        neck[1:1 + NECK_CAP_RINGS * self.A] = True        # the rolled lip, held by the hand
+        self.neck = neck
+        self.neck_ring = NECK_CAP_RINGS                    # the neck section's ring
+        tracks = storyboard.tracks_for(balloon.id)
+        self.inflates = [t for t in tracks if isinstance(t, InflateTrack)]
+        self.bubbles = sorted((t for t in tracks if isinstance(t, BubbleTrack)), key=lambda t: t.first)
+        self.locks = sorted((t for t in tracks if isinstance(t, LockTrack)), key=lambda t: t.first)
+        self.joints: dict[int, Joint] = {}
+        self._bodies: dict[tuple, ChamberMembrane] = {}
+        self.rest_volume = float(self._body((), (), ()).volumes(rest.vertices).sum())
+        self._frames = [Frame(State(rest.vertices.copy(), np.zeros(1), np.array([self.rest_volume])),
+                              gas=(self.rest_volume,))]
+        self.solving: int | None = None       # the frame being solved, if any
+        self.factorisations = 0
+
+    # --- the timeline ----------------------------------------------------------
+
+    def gas_volume(self, frame: int) -> float:
+        """The inflate tracks' gas volume at ``frame`` (the timeline's rule: the most recently
+        started track speaks; before the first, its start value)."""
+        if not self.inflates:
+            return self.rest_volume
+        started = [t for t in self.inflates if t.first <= frame]
+        track = max(started, key=lambda t: t.first) if started else min(self.inflates, key=lambda t: t.first)
+        return lerp(track.volume, progress(track, frame)) * self.rest_volume
+
+    def pinch_radius(self, j: int, frame: int) -> float | None:
+        """The radius the fingers hold joint j's ring at, at ``frame``, while it is sealed and
+        not shut; None: not held (not begun, shut, or pushed open again)."""
+        joint, track = self.joints[j], self.bubbles[j]
+        if frame < track.first:
+            return None
+        fract = progress(track, frame)
+        shut = SHUT * joint.radius
+        pinch = joint.radius + (shut - joint.radius) * min(fract / PINCH_SHARE, 1.0)
+        if joint.holds or frame <= track.last:
+            return pinch
+        back = (frame - track.last) / UNWIND_FRAMES                  # pushed open again
+        return None if back >= 1.0 else pinch + (joint.radius - pinch) * back
+
+    def winding(self, j: int, frame: int) -> float:
+        """Turns joint j has been wound by at ``frame`` (0 until it is shut)."""
+        track = self.bubbles[j]
+        if frame < track.first:
+            return 0.0
+        fract = progress(track, frame)
+        return track.turns * max(0.0, (fract - PINCH_SHARE) / (1.0 - PINCH_SHARE))
+
+    # --- the skin's topology -----------------------------------------------------
+
+    def _ring(self, k: int) -> np.ndarray:
+        """(A,) int: the vertices of grid ring k."""
+        return 1 + k * self.A + np.arange(self.A)
+
+    def _body(self, sealed: tuple[int, ...], shut: tuple[int, ...], merged: tuple[tuple[int, ...], ...],
+              rigid: tuple[int, ...] = ()) -> ChamberMembrane:
+        """The membrane with chambers parted at the ``sealed`` joints' rings, the ``shut`` ones'
+        rings one point each, ``merged`` joints one point together and the ``rigid`` ones' rings
+        moving as one, in the shape the fingers give them (cached)."""
+        key = (sealed, shut, merged, rigid)
+        if key not in self._bodies:
+            rep = np.arange(self.n)
+            for j in shut:
+                ring = self._ring(self.joints[j].ring)
+                rep[ring] = ring[0]
+            for group in merged:
+                first = self._ring(self.joints[group[0]].ring)[0]
+                for j in group[1:]:
+                    rep[self._ring(self.joints[j].ring)] = first
+            faces = self.faces
+            kept = np.flatnonzero((rep[faces[:, 0]] != rep[faces[:, 1]]) & (rep[faces[:, 1]] != rep[faces[:, 2]])
+                                  & (rep[faces[:, 2]] != rep[faces[:, 0]]))
+            for j in rigid:                                   # after the collapse test: not collapsed
+                ring = self._ring(self.joints[j].ring)
+                rep[ring] = ring[0]
+            rings = np.sort([self.joints[j].ring for j in sealed])
+            chamber = np.searchsorted(rings, self.band[kept], side="right")
+            caps = tuple((self._ring(k), c) for c, k in enumerate(rings)
+                         if not any(self.joints[j].ring == k for j in shut))
+            topology = Topology(rep, faces[kept], chamber, len(rings) + 1, caps)
+            self._bodies[key] = ChamberMembrane(self.rest.vertices, self.face_thickness[kept], self.law,
+                                                topology, self.order)
+        return self._bodies[key]
+
+    def centreline(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(ring centroids (R, 3), arc length of each from the neck section (R,))."""
+        centres = x[1:-1].reshape(self.R, self.A, 3).mean(axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(centres, axis=0), axis=1))])
+        return centres, arc - arc[self.neck_ring]
+
+    def _new_joint(self, j: int, x: np.ndarray, sealed: tuple[int, ...]) -> Joint:
+        track = self.bubbles[j]
+        centres, arc = self.centreline(x)
+        lo, hi = self.neck_ring + JOINT_CLEARANCE, self.R - 1 - JOINT_CLEARANCE - 4
+        if not arc[lo] <= track.at <= arc[hi]:
+            raise TwistError(f"balloon '{self.balloon_id}', bubble at {track.at:g} (frame {track.first}): "
+                             f"off the balloon (expected `at` within [{arc[lo]:.4g}, {arc[hi]:.4g}], its "
+                             "length from the neck as it stands then)")
+        k = int(np.argmin(np.abs(arc[lo:hi + 1] - track.at))) + lo
+        if any(abs(k - self.joints[i].ring) < JOINT_CLEARANCE for i in sealed):
+            raise TwistError(f"balloon '{self.balloon_id}', bubble at {track.at:g} (frame {track.first}): "
+                             "too near another twist (expected a bubble at least "
+                             f"{JOINT_CLEARANCE} rings long)")
+        ring = x[self._ring(k)]
+        centre = ring.mean(axis=0)
+        radius = float(np.mean(np.linalg.norm(ring - centre, axis=1)))
+        return Joint(track, k, centre, ring.copy(), radius, track.turns >= HOLDING_TURNS)
+
+    def _by_ring(self, joints) -> tuple[int, ...]:
+        return tuple(sorted(joints, key=lambda j: self.joints[j].ring))
+
+    def _chamber_map(self, old: tuple[int, ...], new: tuple[int, ...]) -> np.ndarray:
+        """For each chamber between the ``new`` sealed joints, the chamber between the ``old`` ones
+        that holds its first band (a chamber split keeps its pressure on both sides)."""
+        old_rings = [self.joints[j].ring for j in old]
+        starts = [-1] + [self.joints[j].ring for j in new]
+        return np.searchsorted(old_rings, starts, side="right")
+
+    # --- frames --------------------------------------------------------------------
+
+    @property
+    def solved(self) -> int:
+        return len(self._frames) - 1
+
+    def at(self, frame: int) -> Frame:
+        """The skin at ``frame`` (>= 1); frames are solved in order, each once."""
+        while len(self._frames) <= frame:
+            f = len(self._frames)
+            self.solving = f
+            try:
+                self._frames.append(self._solve_frame(f, self._frames[-1]))
+            except SolveError as err:
+                raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the membrane solve failed ({err}); "
+                                 "try slower tracks (more frames) or a finer resolution") from None
+            finally:
+                self.solving = None
+        return self._frames[frame]
+
+    def skin(self, frame: int) -> Surface:
+        return self.rest.with_vertices(self.at(frame).x)
+
+    def _held(self, frame: int, sealed, shut, nodes: dict) -> Hold:
+        """What the hands hold at ``frame`` besides the neck: the rings being pinched (or pushed
+        open) in the shape of the fingers, and the joints being locked where they are brought."""
+        hold = Hold({}, {})
+        for j in sealed:
+            if j in shut:
+                continue
+            joint = self.joints[j]
+            radius = self.pinch_radius(j, frame)
+            if radius is not None:
+                hold.shapes[j] = (joint.start - joint.start[0]) * (radius / joint.radius)
+        for i, lock in enumerate(self.locks):
+            if i in nodes and lock.first <= frame:
+                fract = progress(lock, frame)
+                (a, pa), (b, pb) = nodes[i]
+                middle = 0.5 * (pa + pb)
+                hold.pins[a] = pa + fract * (middle - pa)
+                hold.pins[b] = pb + fract * (middle - pb)
+        return hold
+
+    def _lock_joints(self, lock: LockTrack, shut: tuple[int, ...]) -> tuple[int, int]:
+        """The bubble indices of a lock's joints (counted from the neck among the shut)."""
+        by_ring = self._by_ring(shut)
+        i, j = lock.joints
+        if j > len(by_ring):
+            raise TwistError(f"balloon '{self.balloon_id}', lock of joints [{i}, {j}] (frame {lock.first}): "
+                             f"there are {len(by_ring)} twists then (expected joints within "
+                             f"[1, {len(by_ring)}])")
+        return by_ring[i - 1], by_ring[j - 1]
+
+    def _solve_frame(self, f: int, before: Frame) -> Frame:
+        sealed, shut, merged = before.sealed, before.shut, before.merged
+        wound, nodes = dict(before.wound), dict(before.nodes)
+        state, gas = before.state, list(before.gas)
+        # twists starting now: the fingers close the passage, the gas either side is sealed
+        for j, track in enumerate(self.bubbles):
+            if track.first == f:
+                self.joints[j] = self._new_joint(j, state.x, sealed)
+                new = self._by_ring(sealed + (j,))
+                body = self._body(new, shut, merged)
+                gas = [float(v) for v in body.volumes(state.x)]
+                state = replace(state, pressures=state.pressures[self._chamber_map(sealed, new)],
+                                volumes=np.array(gas))
+                sealed = new
+        for i, lock in enumerate(self.locks):                 # locks starting now: their joints' nodes
+            if lock.first == f:
+                a, b = self._lock_joints(lock, shut)
+                na, nb = self._ring(self.joints[a].ring)[0], self._ring(self.joints[b].ring)[0]
+                nodes[i] = ((na, state.x[na].copy()), (nb, state.x[nb].copy()))
+        start_gas = tuple(gas)
+        gas[0] += self.gas_volume(f) - self.gas_volume(f - 1)
+        held = self._held(f, sealed, shut, nodes)
+        state = self._continue(state, self._held(f - 1, sealed, shut, nodes), held, start_gas, tuple(gas),
+                               (sealed, shut, merged))
+        # twists shut now: the ring becomes one point
+        for j in self._by_ring(sealed):
+            joint = self.joints[j]
+            if joint.holds and j not in shut and progress(joint.track, f) >= PINCH_SHARE:
+                ring = self._ring(joint.ring)
+                x = state.x.copy()
+                x[ring] = x[ring].mean(axis=0)
+                shut = self._by_ring(shut + (j,))
+                held = held.without(joint=j)
+                state = self._solve(replace(state, x=x), held, tuple(gas), (sealed, shut, merged))
+        # winding: the far side of each shut joint turns about the joint
+        for j in shut:
+            turns = self.winding(j, f)
+            if turns != wound.get(j, 0.0):
+                x = self._wind(state.x, j, turns - wound.get(j, 0.0), merged, held)
+                wound[j] = turns
+                state = self._solve(replace(state, x=x), held, tuple(gas), (sealed, shut, merged))
+        # twists of too few turns pushed open: the chambers either side are one again
+        for j in list(sealed):
+            track = self.bubbles[j]
+            if not self.joints[j].holds and f >= track.last + UNWIND_FRAMES:
+                k = self._by_ring(sealed).index(j)
+                new = tuple(i for i in self._by_ring(sealed) if i != j)
+                gas = gas[:k] + [gas[k] + gas[k + 1]] + gas[k + 2:]
+                state = replace(state, pressures=np.delete(state.pressures, k + 1))
+                sealed = new
+                held = held.without(joint=j)
+                state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
+        # locks ending now: the two joints become one
+        for i, lock in enumerate(self.locks):
+            if lock.last == f and i in nodes:
+                a, b = self._lock_joints(lock, shut)
+                groups = [g for g in merged if a not in g and b not in g]
+                joined = self._by_ring({a, b}.union(*[g for g in merged if a in g or b in g]))
+                merged = tuple(sorted(groups + [joined]))
+                (na, _), (nb, _) = nodes.pop(i)
+                held = held.without(vertices=(na, nb))
+                state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
+        return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes)
+
+    def _wind(self, x: np.ndarray, j: int, turns: float, merged, held: Hold) -> np.ndarray:
+        """x with the far side of joint j (every ring past it) turned ``turns`` times about the axis
+        from the joint through the next rings' centre, unless something holds the far side or a
+        lock ties it to the near side."""
+        k = self.joints[j].ring
+        if any(v > self._ring(k)[-1] for v in held.pins) or any(self.joints[i].ring > k for i in held.shapes):
+            return x                         # the far side is held somewhere: it cannot turn
+        for group in merged:
+            rings = [self.joints[i].ring for i in group]
+            if min(rings) <= k < max(rings):
+                return x                     # a loop through this joint: nothing hangs free on it
+        node = x[self._ring(k)[0]]
+        axis = x[self._ring(min(k + 2, self.R - 1))].mean(axis=0) - node
+        axis /= np.linalg.norm(axis)
+        angle = 2.0 * np.pi * turns
+        c, s = np.cos(angle), np.sin(angle)
+        cross = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        rotation = c * np.eye(3) + s * cross + (1.0 - c) * np.outer(axis, axis)
+        out = x.copy()
+        far = np.arange(1 + (k + 1) * self.A, self.n)
+        out[far] = node + (x[far] - node) @ rotation.T
+        return out
+
+    # --- continuation ----------------------------------------------------------------
+
+    def _solver(self, topology: tuple, held: Hold) -> ChamberSolver:
+        pinned = self.neck.copy()
+        pinned[list(held.pins)] = True
+        body = self._body(*topology, tuple(sorted(held.shapes)))
+        return ChamberSolver(body, pinned, force_tol=FORCE_TOL, max_iterations=STEP_ITERATIONS)
+
+    def _offsets(self, shapes: dict) -> np.ndarray | None:
+        if not shapes:
+            return None
+        offsets = np.zeros((self.n, 3))
+        for j, shape in shapes.items():
+            offsets[self._ring(self.joints[j].ring)] = shape
+        return offsets
+
+    def _solve(self, start: State, held: Hold, gas: tuple, topology: tuple) -> State:
+        solver = self._solver(topology, held)
+        x = start.x.copy()
+        if held.pins:
+            x[list(held.pins)] = np.array(list(held.pins.values()))
+        p = np.resize(start.pressures, len(gas))
+        return self._timed(solver, x, p, gas, self._offsets(held.shapes))
+
+    def _continue(self, start: State, held0: Hold, held1: Hold, gas0, gas1, topology: tuple) -> State:
+        """From ``start`` (held as ``held0``, the chambers at ``gas0``) to held as ``held1`` with
+        the chambers at ``gas1``: continuation in steps small enough for Newton (at most
+        MAX_VOLUME_STEP of any chamber's gas, MAX_PIN_STEP mesh spacings of any held vertex),
+        halved where a step fails; a bulge's snap is crossed under control."""
+        solver = self._solver(topology, held1)
+        keys = list(held1.pins)
+        end = np.array([held1.pins[v] for v in keys]).reshape(-1, 3)
+        begin = np.array([held0.pins.get(v, start.x[v]) for v in keys]).reshape(-1, 3)
+        shapes = sorted(held1.shapes)
+        shape1 = {j: held1.shapes[j] for j in shapes}
+        shape0 = {j: held0.shapes.get(j, start.x[self._ring(self.joints[j].ring)]
+                                      - start.x[self._ring(self.joints[j].ring)[0]]) for j in shapes}
+        g0, g1 = np.asarray(gas0, dtype=float), np.asarray(gas1, dtype=float)
+        moves = max([float(np.max(np.linalg.norm(end - begin, axis=1), initial=0.0))]
+                    + [float(np.max(np.linalg.norm(shape1[j] - shape0[j], axis=1))) for j in shapes])
+        steps = max(1, int(np.ceil(moves / solver.length / MAX_PIN_STEP)),
+                    int(np.ceil(np.max(np.abs(np.log(g1 / g0))) / np.log1p(MAX_VOLUME_STEP))))
+        t, h = 0.0, 1.0 / steps
+        state = start
+        past: list[tuple[float, np.ndarray]] = [(0.0, start.x)]
+        while t < 1.0 - 1e-12:
+            h = min(h, 1.0 - t)
+            s = t + h
+            x = state.x.copy()
+            if len(past) >= 2:                                   # secant predictor in the step
+                (ta, xa), (tb, xb) = past[-2], past[-1]
+                x = xb + (s - tb) / (tb - ta) * (xb - xa)
+            if keys:
+                x[keys] = begin + s * (end - begin)
+            offsets = self._offsets({j: shape0[j] + s * (shape1[j] - shape0[j]) for j in shapes})
+            gas = tuple(g0 * (g1 / g0) ** s)
+            try:
+                state = self._timed(solver, x, state.pressures, gas, offsets)
+            except SolveError as err:
+                if DEBUG:
+                    print(f"  step t={t:.4f} h={h:.5f} failed: {err}", flush=True)
+                if h > MIN_STEP:
+                    h *= 0.5
+                    continue
+                if len(gas) == 1 and not keys and not shapes and g1[0] > g0[0]:
+                    state = self._snap(solver, state, gas[0])
+                    past = [(s, state.x)]
+                    t = s
+                    continue
+                if DEBUG:
+                    self.debug = (solver, state, x, offsets, gas)
+                raise
+            if DEBUG:
+                print(f"  step t={t:.4f} h={h:.5f} ok it={state.iterations}", flush=True)
+            past = past[-2:] + [(s, state.x)]
+            t = s
+            h = min(2.0 * h, 1.0 / steps)
+        return state
+
+    def _timed(self, solver: ChamberSolver, x, p, gas, offsets=None) -> State:
+        before = solver.factorisations
+        try:
+            return solver.solve(x, p, gas, offsets)
+        finally:
+            self.factorisations += solver.factorisations - before
+
+    def _snap(self, solver: ChamberSolver, state: State, target: float) -> State:
+        """Through a bulge's snap to the gas volume ``target`` (module docstring): the radius of
+        the widest ring grows by SNAP_GROWTH per step, the volume free, until the volume on the
+        path has come back past the target; then the volume is prescribed again."""
+        rings = state.x[1:-1].reshape(self.R, self.A, 3)
+        radii = np.linalg.norm(rings - rings.mean(axis=1, keepdims=True), axis=2).mean(axis=1)
+        k = int(np.argmax(radii))
+        ring = self._ring(k)
+        value, gradient = ring_radius(ring), ring_radius_gradient(ring, self.n)
+        radius = float(radii[k])
+        scale = float(np.mean(np.linalg.norm(self.rest.rings[k] - self.rest.rings[k].mean(axis=0), axis=1)))
+        for _ in range(400):
+            radius *= SNAP_GROWTH
+            state = self._timed(solver, state.x, state.pressures, (Control(value, gradient, radius, scale),))
+            if state.volumes[0] >= target:
+                return self._timed(solver, state.x, state.pressures, (target,))
+        raise SolveError(f"no bulged state at volume {target:.6g}")

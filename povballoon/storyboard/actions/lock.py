@@ -1,0 +1,36 @@
+"""lock: two twist joints of a modelling balloon brought together and twisted into one."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..fields import Integer, Pair
+from ..model import Track
+from .base import Action, RangedTrackKeys
+
+
+@dataclass(frozen=True)
+class LockTrack(Track):
+    """Two twist joints (counted from the neck, 1 the nearest) brought together and twisted
+    into one: the bubbles between them fold into a loop (physics/twisting.py)."""
+
+    joints: tuple[int, int] = (1, 2)
+    action = "lock"
+
+
+class LockKeys(RangedTrackKeys, model=LockTrack):
+    """Two twist joints of a modelling balloon brought together over the frames and twisted into
+    one (a lock twist): the bubbles between them fold into a loop (the ears of a dog, a pair of
+    legs). The bubbles press on each other and never pass through each other."""
+
+    joints = Pair("The two joints, counted from the neck (1 the twist nearest the neck), among the "
+                  "twists shut when the lock starts.", item=Integer(ge=1), names=("i", "j"), order="<")
+
+
+def starter(storyboard, balloon) -> dict | None:
+    """A new lock takes the first and third joints (a loop of two bubbles: a pair of ears)."""
+    return None if balloon.modelling is None else {"joints": [1, 3]}
+
+
+LOCK = Action("lock", LockTrack, LockKeys, colour="#9fa8da", deformer="blow", physics=True, modelling=True,
+              instead="a modelling balloon (`modelling:`)", starter=starter)

@@ -1,0 +1,135 @@
+"""A modelling balloon (docs/twisting.md): blown from the neck, it fills as a bulge that runs
+along the tube and leaves a tail, whose length the bulge-propagation volume balance sets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from povballoon.errors import StoryboardError
+from povballoon.geometry.modelling import REST_AXIAL, REST_HOOP, SEED, rest_size
+from povballoon.physics import Law
+from povballoon.physics.twisting import propagating_bulge
+from povballoon.scene.build import FrameBuilder
+from povballoon.storyboard import loads
+
+LENGTH, DIAMETER, THICKNESS = 0.6, 0.05, 0.0002
+BALLOON = f"""\
+balloons:
+  - id: b
+    modelling: {{length: {LENGTH}, diameter: {DIAMETER}}}
+    resolution: {{around: 12}}
+    physics: {{model: gent, shear_modulus: 1.0, thickness: {THICKNESS}, jm: 50}}
+"""
+
+
+def board(timeline: str, frames: int):
+    return loads(f"output: {{frames: {frames}}}\n" + BALLOON + "timeline:\n" + timeline)
+
+
+def ring_radii(rings: np.ndarray) -> np.ndarray:
+    """(R,) mean distance of each ring's points from its centroid."""
+    return np.linalg.norm(rings - rings.mean(axis=1, keepdims=True), axis=2).mean(axis=1)
+
+
+def slab_volume(rings: np.ndarray, a: int, b: int) -> float:
+    """The volume of the skin between rings a < b (R, A, 3 grid), closed by a fan over each ring:
+    the divergence theorem on the quads between them and the two caps."""
+    def cap(ring):
+        o = ring.mean(axis=0)
+        return float(np.einsum("i,ji->", o, np.cross(ring, np.roll(ring, -1, axis=0)))) / 6.0
+    total = 0.0
+    for i in range(a, b):
+        p, q = rings[i], rings[i + 1]
+        pn, qn = np.roll(p, -1, axis=0), np.roll(q, -1, axis=0)
+        # the grid's two triangles per quad, outward: (p_j, p_j+1, q_j+1), (p_j, q_j+1, q_j)
+        total += np.einsum("ji,ji->", p, np.cross(pn, qn)) / 6.0 + np.einsum("ji,ji->", p, np.cross(qn, q)) / 6.0
+    return total + cap(rings[b]) - cap(rings[a])
+
+
+def test_rest_tube_is_the_default_rubbers_propagating_bulge():
+    """The rest tube is the nominal size over the Gent (Jm 50) bulge's stretches, so blown it is
+    the size the storyboard names."""
+    bulge = propagating_bulge(Law("gent", 1.0, jm=50.0))
+    assert bulge.bulge[0] == pytest.approx(REST_HOOP, rel=2e-4)
+    assert bulge.bulge[1] == pytest.approx(REST_AXIAL, rel=2e-4)
+    radius, length = rest_size(1.5, 0.05)                      # a 260
+    assert 2 * radius == pytest.approx(0.01224, abs=1e-5) and length == pytest.approx(0.519, abs=1e-3)
+    with pytest.raises(ValueError, match="never rises again"):
+        propagating_bulge(Law("neo-hookean", 1.0))
+
+
+def test_modelling_balloon_fills_from_the_neck_and_leaves_the_tail_the_volume_balance_gives():
+    b = board("  - {balloon: b, action: inflate, frames: [1, 6], volume: [1, 20]}\n", 6)
+    balloon = b.balloons[0]
+    builder = FrameBuilder(b)
+    rest = builder.rest_surface(balloon)
+    r0, l0 = rest_size(LENGTH, DIAMETER)
+    rest_s = rest.rings.mean(axis=1) @ np.array([0.0, 1.0, 0.0])        # along the axis (y)
+    rest_r = ring_radii(rest.rings)
+    bulge = propagating_bulge(Law("gent", 1.0, jm=50.0))
+    mid = 0.5 * (bulge.tail[0] + bulge.bulge[0])
+    fronts = []
+    for frame in (4, 6):
+        eq = builder.equilibrium(balloon, frame)
+        rings = builder.blown_skin(balloon, frame).rings
+        hoop = ring_radii(rings) / rest_r
+        # the wall: from past the seed (bulged by now) to before the rounded end
+        a = int(np.searchsorted(rest_s, (SEED[1] + 3.0) * r0))
+        z = int(np.searchsorted(rest_s, l0 - 3.0 * r0))
+        wall = hoop[a:z + 1]
+        assert wall[0] > mid > wall[-1]                                # bulged at the neck end, tail beyond
+        front = a + int(np.flatnonzero(wall < mid)[0])                 # first ring of the tail
+        # the front is where the hoop stretch crosses the middle, between two rings
+        f = (hoop[front - 1] - mid) / (hoop[front - 1] - hoop[front])
+        front_s = rest_s[front - 1] + f * (rest_s[front] - rest_s[front - 1])
+        measured = rest_s[z] - front_s
+        # the volume balance over the wall: its gas in bulge and tail at their Maxwell stretches
+        predicted = bulge.tail_rest_length(slab_volume(rings, a, z), rest_s[z] - rest_s[a], r0)
+        spacing = float(np.mean(np.diff(rest_s[a:z])))
+        print(f"frame {frame}: tail {measured / r0:.2f} rest radii, volume balance {predicted / r0:.2f}; "
+              f"bulge {np.max(hoop):.3f} (Maxwell {bulge.bulge[0]:.3f}), tail {np.median(hoop[front + 3:z]):.3f} "
+              f"({bulge.tail[0]:.3f}), pressure {eq.pressure * r0 / THICKNESS:.4f} ({bulge.pressure:.4f})")
+        # the front spreads over about three rings, where the hoop stretch ramps between the
+        # phases: its gas (which goes as the stretch squared) is less than a sharp front's, so the
+        # bulge runs a little further than the balance of two uniform phases (about a ring)
+        assert measured == pytest.approx(predicted, abs=2.0 * spacing), frame
+        # the two phases and the pressure are the Maxwell state's, to the 12-sided tube's own error
+        # (a 12-gon of the circle's radius holds 4.5% less: its skin is the stiffer)
+        assert np.max(hoop) == pytest.approx(bulge.bulge[0], rel=0.03)
+        assert np.median(hoop[front + 3:z]) == pytest.approx(bulge.tail[0], rel=0.03)
+        assert eq.pressure * r0 / THICKNESS == pytest.approx(bulge.pressure, rel=0.05)
+        fronts.append((front_s, measured, predicted))
+    # more gas: the bulge ran on, about as far as the balance says (within a fifth: on so short a
+    # tube the bulge is still widening to its Maxwell stretch, its fronts still taking shape)
+    ran = fronts[1][0] - fronts[0][0]
+    assert ran > 3 * spacing
+    assert ran == pytest.approx(fronts[0][2] - fronts[1][2], rel=0.2)
+
+
+@pytest.mark.parametrize("balloon, message", [
+    ("modelling: {length: 1.5, diameter: 0.05}",
+     "balloons[0].modelling: 'modelling' only goes with 'physics' (expected physics: beside it"),
+    ("modelling: {length: 1.5, diameter: 0.05}\n    physics: {}\n"
+     "    keyframes: [{at: 0, pole: true}, {at: 1, points: [[1, 0], [0, 1], [-1, 0]]}]",
+     "balloons[0].keyframes: 'keyframes' cannot be combined with 'modelling'"),
+    ("modelling: {length: 0.2, diameter: 0.05}\n    physics: {}",
+     "balloons[0].modelling.length: too short for a modelling balloon 0.05 across: 0.2"),
+])
+def test_modelling_balloon_errors(balloon, message):
+    with pytest.raises(StoryboardError) as info:
+        loads(f"balloons:\n  - id: b\n    {balloon}\n")
+    assert message in str(info.value)
+
+
+def test_bubbles_are_for_modelling_balloons_and_loose_twists_warn():
+    with pytest.raises(StoryboardError) as info:
+        loads("balloons:\n  - id: b\n    keyframes: [{at: 0, pole: true}, {at: 1, points: [[1, 0], [0, 1], [-1, 0]]}]\n"
+              "timeline:\n  - {balloon: b, action: bubble, frames: [1, 4], at: 0.1}\n")
+    assert "timeline[0].action: balloon 'b' is not a modelling balloon" in str(info.value)
+    from povballoon.scene.lint import storyboard_warnings
+    warnings = [str(w) for w in storyboard_warnings(loads(
+        "balloons:\n  - id: b\n    modelling: {length: 1.5, diameter: 0.05}\n    physics: {model: neo-hookean}\n"
+        "timeline:\n  - {balloon: b, action: bubble, frames: [1, 4], at: 0.1, turns: 1}\n"))]
+    assert any("physics.model: warning: a modelling balloon of neo-hookean rubber" in w for w in warnings)
+    assert any("timeline[0].turns: warning: a twist of 1 turns does not hold" in w for w in warnings)
