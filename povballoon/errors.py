@@ -185,6 +185,13 @@ class SolveError(PovballoonError):
     exit_code = 2
 
 
+class TwistError(PovballoonError):
+    """A bubble or lock a modelling balloon cannot take (a twist off the balloon or too near
+    another, a lock of joints it does not have then), located at the track's key."""
+
+    exit_code = 2
+
+
 class EditError(PovballoonError):
     """An edit that cannot be applied to this text (bad path, a merged key, ...)."""
 

@@ -20,26 +20,27 @@ carried through it under control of the forming bulge's radius
 
 Bubbles.  A ``bubble`` track at arc length ``at`` takes the ring of the skin
 nearest that arc length along the centre line (as the balloon stands at the
-track's first frame).  For the first PINCH_SHARE of its frames the fingers
-pinch that ring shut: its vertices are held on the ring shrinking about its
-centre, to SHUT of its radius; the gas still passes.  Then the ring is twisted
-shut: its vertices become one point (the joint, free from then on), the
+track's first frame).  At that frame the fingers close the passage: the gas
+either side is sealed into two chambers with the volumes they have (each closed
+by a fan over the ring), each kept by its own constraint from then on
+(``chambers.py``: one Lagrange multiplier, one pressure, per chamber).  For the
+first PINCH_SHARE of its frames the fingers pinch the ring shut: its vertices
+keep the shape of the ring shrinking about its centre, to SHUT of its radius,
+the ring moving as one (where the bubbles push it).  Then the ring is twisted
+shut: its vertices become one point (the joint, free from then on), and the
 elements between it and its neighbours collapsed there carry no energy (the
-rubber gathered into the twist), and the gas either side is sealed into two
-chambers with the volumes they have, each kept by its own constraint
-(``chambers.py``: one Lagrange multiplier, one pressure, per chamber).  Over the
-rest of the frames the far side is wound ``turns`` times round its own axis
-about the joint (a rigid turn of a part hanging on one point costs no energy:
-the wound rubber is in the joint).
+rubber gathered into the twist).  Over the rest of the frames the far side is
+wound ``turns`` times round its own axis about the joint (a rigid turn of a part
+hanging on one point costs no energy: the wound rubber is in the joint).
 
 Why two turns.  The gas pushes a pinched twist open: the pressure on the two
 bubbles' ends unwinds the rubber rope of the joint.  What holds it is the rope's
 grip on itself, friction of rubber wound on rubber, which grows like a capstan's,
 e^(mu * 2 pi * turns); balloon artists' rule (and the storyboard contract) is
 that a twist of two turns holds.  The model takes the rule: a bubble of at
-least HOLDING_TURNS turns seals; one of fewer is pinched over its first
-PINCH_SHARE and, from its last frame on, pushed open again by the gas over
-UNWIND_FRAMES frames, never sealing (``povballoon check`` warns).
+least HOLDING_TURNS turns is twisted shut; one of fewer is pinched and, from its
+last frame on, pushed open again by the gas over UNWIND_FRAMES frames, its two
+chambers one again (``povballoon check`` warns).
 
 Locks.  A ``lock`` track brings two joints (counted from the neck among those
 sealed when it starts) together: over its frames they are held on the straight
@@ -47,6 +48,7 @@ path to their midpoint, and at its last frame they become one point, free from
 then on (twisted together).  The bubbles between them fold into a loop.
 
 Pressures and volumes are reported per chamber (``report``), counted from the neck.
+The model and its tests: docs/twisting.md.
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import PovballoonError
+from ..errors import SolveError, TwistError
 from ..geometry.surface import Surface, grid_faces
 from ..geometry.sweep import NECK_CAP_RINGS
 from ..storyboard.model import Balloon, BubbleTrack, InflateTrack, LockTrack, Storyboard
@@ -64,7 +66,6 @@ from .balloon import rest_thickness
 from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
                        ring_radius_gradient)
 from .laws import Law, closed_tube_curve, maxwell_pressure
-from .solver import SolveError
 
 #: a twist of at least this many turns holds (module docstring)
 HOLDING_TURNS = 2.0
@@ -144,10 +145,6 @@ def propagating_bulge(law: Law, samples: int = 40000) -> Bulge:
         f = (pm - pressure[i]) / (pressure[i + 1] - pressure[i])
         return (float(hoop[i] + f * (hoop[i + 1] - hoop[i])), float(axial[i] + f * (axial[i + 1] - axial[i])))
     return Bulge(float(pm), at(lo), at(hi))
-
-
-class TwistError(PovballoonError):
-    """A bubble or lock the balloon cannot take (reported without a traceback)."""
 
 
 def modelling_law(balloon: Balloon) -> Law:
@@ -330,14 +327,15 @@ class TwistedBalloon:
         centres, arc = self.centreline(x)
         lo, hi = self.neck_ring + JOINT_CLEARANCE, self.R - 1 - JOINT_CLEARANCE - 4
         if not arc[lo] <= track.at <= arc[hi]:
-            raise TwistError(f"balloon '{self.balloon_id}', bubble at {track.at:g} (frame {track.first}): "
-                             f"off the balloon (expected `at` within [{arc[lo]:.4g}, {arc[hi]:.4g}], its "
-                             "length from the neck as it stands then)")
+            raise TwistError(f"off balloon '{self.balloon_id}': {track.at:g} (expected within "
+                             f"[{arc[lo]:.4g}, {arc[hi]:.4g}], the arc length from the neck to near the end as "
+                             f"the balloon stands at frame {track.first})", loc=track.loc_of("at"),
+                             path=f"{track.path}.at" if track.path else "at")
         k = int(np.argmin(np.abs(arc[lo:hi + 1] - track.at))) + lo
         if any(abs(k - self.joints[i].ring) < JOINT_CLEARANCE for i in sealed):
-            raise TwistError(f"balloon '{self.balloon_id}', bubble at {track.at:g} (frame {track.first}): "
-                             "too near another twist (expected a bubble at least "
-                             f"{JOINT_CLEARANCE} rings long)")
+            raise TwistError(f"too near another twist of balloon '{self.balloon_id}': {track.at:g} (expected "
+                             f"bubbles at least {JOINT_CLEARANCE} rings of its mesh long)", loc=track.loc_of("at"),
+                             path=f"{track.path}.at" if track.path else "at")
         ring = x[self._ring(k)]
         centre = ring.mean(axis=0)
         radius = float(np.mean(np.linalg.norm(ring - centre, axis=1)))
@@ -401,9 +399,9 @@ class TwistedBalloon:
         by_ring = self._by_ring(shut)
         i, j = lock.joints
         if j > len(by_ring):
-            raise TwistError(f"balloon '{self.balloon_id}', lock of joints [{i}, {j}] (frame {lock.first}): "
-                             f"there are {len(by_ring)} twists then (expected joints within "
-                             f"[1, {len(by_ring)}])")
+            raise TwistError(f"balloon '{self.balloon_id}' has {len(by_ring)} twists shut at frame {lock.first}: "
+                             f"[{i}, {j}] (expected joints within [1, {len(by_ring)}], counted from the neck)",
+                             loc=lock.loc_of("joints"), path=f"{lock.path}.joints" if lock.path else "joints")
         return by_ring[i - 1], by_ring[j - 1]
 
     def _solve_frame(self, f: int, before: Frame) -> Frame:

@@ -211,7 +211,7 @@ class Physics(Node):
 
 @dataclass(frozen=True)
 class Modelling(Node):
-    """A modelling balloon (MISSION 10.4): a long tube sold by its inflated size; the loader
+    """A modelling balloon (docs/contract.md#modelling-balloons): a long tube sold by its inflated size; the loader
     sweeps its rest tube (``geometry/modelling.py``) into the balloon's keyframes."""
 
     length: float                        # nominal inflated length (storyboard units)
