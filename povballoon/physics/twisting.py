@@ -182,6 +182,7 @@ class Frame:
     gas:     the chambers' gas volumes (the constraint targets), neck first
     wound:   turns each shut joint has been wound so far
     nodes:   the locks' start positions of their joints, by lock index (held while locking)
+    joints:  every bubble's joint begun by this frame, by bubble index
     """
 
     state: State
@@ -191,6 +192,7 @@ class Frame:
     gas: tuple[float, ...] = ()
     wound: dict = field(default_factory=dict)
     nodes: dict = field(default_factory=dict)
+    joints: dict = field(default_factory=dict)
 
     @property
     def x(self) -> np.ndarray:
@@ -214,10 +216,17 @@ class Hold:
                     {j: o for j, o in self.shapes.items() if j != joint})
 
 
+def twisting_tracks(storyboard: Storyboard, balloon_id: str) -> tuple:
+    """The tracks a modelling balloon's skin reads: its inflate, bubble and lock tracks."""
+    return tuple(t for t in storyboard.tracks_for(balloon_id) if isinstance(t, (InflateTrack, BubbleTrack, LockTrack)))
+
+
 class TwistedBalloon:
     """The skin of one modelling balloon and its memoised frames (module docstring)."""
 
-    def __init__(self, storyboard: Storyboard, balloon: Balloon, rest: Surface):
+    def __init__(self, balloon: Balloon, tracks: tuple, rest: Surface):
+        """balloon: its shape and physics; tracks: its inflate, bubble and lock tracks
+        (:func:`twisting_tracks`); rest: its rest tube."""
         self.balloon_id = balloon.id
         self.rest = rest
         self.R, self.A = rest.n_rings, rest.n_around
@@ -235,16 +244,12 @@ class TwistedBalloon:
         neck[1:1 + NECK_CAP_RINGS * self.A] = True        # the rolled lip, held by the hand
         self.neck = neck
         self.neck_ring = NECK_CAP_RINGS                    # the neck section's ring
-        tracks = storyboard.tracks_for(balloon.id)
         self.inflates = [t for t in tracks if isinstance(t, InflateTrack)]
         self.bubbles = sorted((t for t in tracks if isinstance(t, BubbleTrack)), key=lambda t: t.first)
         self.locks = sorted((t for t in tracks if isinstance(t, LockTrack)), key=lambda t: t.first)
-        self.joints: dict[int, Joint] = {}
+        self.joints: dict[int, Joint] = {}    # the frame being solved's (from the frame before)
         self._bodies: dict[tuple, ChamberMembrane] = {}
         self.rest_volume = float(self._body((), (), ()).volumes(rest.vertices).sum())
-        self._frames = [Frame(State(rest.vertices.copy(), np.zeros(1), np.array([self.rest_volume])),
-                              gas=(self.rest_volume,))]
-        self.solving: int | None = None       # the frame being solved, if any
         self.factorisations = 0
 
     # --- the timeline ----------------------------------------------------------
@@ -353,26 +358,23 @@ class TwistedBalloon:
 
     # --- frames --------------------------------------------------------------------
 
-    @property
-    def solved(self) -> int:
-        return len(self._frames) - 1
+    def start(self) -> Frame:
+        """Frame 0: the rest tube, its one chamber at the rest volume."""
+        return Frame(State(self.rest.vertices.copy(), np.zeros(1), np.array([self.rest_volume])),
+                     gas=(self.rest_volume,))
 
-    def at(self, frame: int) -> Frame:
-        """The skin at ``frame`` (>= 1); frames are solved in order, each once."""
-        while len(self._frames) <= frame:
-            f = len(self._frames)
-            self.solving = f
-            try:
-                self._frames.append(self._solve_frame(f, self._frames[-1]))
-            except SolveError as err:
-                raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the membrane solve failed ({err}); "
-                                 "try slower tracks (more frames) or a finer resolution") from None
-            finally:
-                self.solving = None
-        return self._frames[frame]
+    def step(self, before: Frame, f: int) -> Frame:
+        """Frame ``f`` from frame ``f - 1`` (a pure function of the two: the joints come with
+        the frame, so a run resumes from any stored frame with the same bits)."""
+        self.joints = dict(before.joints)
+        try:
+            return self._solve_frame(f, before)
+        except SolveError as err:
+            raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the membrane solve failed ({err}); "
+                             "try slower tracks (more frames) or a finer resolution") from None
 
-    def skin(self, frame: int) -> Surface:
-        return self.rest.with_vertices(self.at(frame).x)
+    def skin(self, frame: Frame) -> Surface:
+        return self.rest.with_vertices(frame.x)
 
     def _held(self, frame: int, sealed, shut, nodes: dict) -> Hold:
         """What the hands hold at ``frame`` besides the neck: the rings being pinched (or pushed
@@ -466,7 +468,7 @@ class TwistedBalloon:
                 (na, _), (nb, _) = nodes.pop(i)
                 held = held.without(vertices=(na, nb))
                 state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
-        return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes)
+        return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints))
 
     def _wind(self, x: np.ndarray, j: int, turns: float, merged, held: Hold) -> np.ndarray:
         """x with the far side of joint j (every ring past it) turned ``turns`` times about the axis

@@ -32,6 +32,7 @@ from ..memo import At, Chain, ChainRun, Ref, Stage, StageCache, key_of
 from ..physics.balloon import BalloonPhysics, PressState
 from ..physics.join import Flow, gas_tracks, gas_volume
 from ..physics.solver import Equilibrium, Finger
+from ..physics.twisting import Frame as TwistedFrame, TwistedBalloon, twisting_tracks
 from ..storyboard.model import Balloon, InflateTrack, JoinTrack, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state, camera_at
 from . import graph
@@ -100,7 +101,11 @@ class FrameBuilder:
 
     def equilibrium(self, balloon: Balloon, frame: int) -> Equilibrium:
         """The membrane's unpressed equilibrium at ``frame`` (frames 1..frame solved in order,
-        each once, whoever asks: the stage cache keeps them under the volumes they were solved for)."""
+        each once, whoever asks: the stage cache keeps them under the volumes they were solved for).
+        A modelling balloon's: its whole skin, the pressure of its neck's chamber and all its gas."""
+        if balloon.modelling is not None:
+            at = self.twisted_frame(balloon, frame)
+            return Equilibrium(at.x, float(at.pressures[0]), float(sum(at.gas)), at.state.iterations)
         try:
             return self._equilibria(balloon).state(frame).eq
         except SolveError as err:
@@ -128,6 +133,29 @@ class FrameBuilder:
         key = "volume" if isinstance(track, InflateTrack) else "balloons"
         return err.located(track.loc_of(key), f"{track.path}.{key}" if track.path else key)
 
+    # --- a modelling balloon ------------------------------------------------------------------
+
+    def _modelling(self, balloon: Balloon) -> Ref:
+        return self._handle("modelling", balloon, lambda: self.cache.ref(
+            self._stages["modelling"], graph.membrane_of(balloon), twisting_tracks(self.storyboard, balloon.id),
+            self._rest(balloon)))
+
+    def twisted(self, balloon: Balloon) -> TwistedBalloon:
+        """A modelling balloon's tube, rubber and tracks (physics/twisting.py)."""
+        return self._modelling(balloon).value
+
+    def _twisting(self, balloon: Balloon) -> ChainRun:
+        def make():
+            modelling = self._modelling(balloon)
+            return self.cache.chain(self._stages["twisting"], modelling, lambda: modelling.value.start(), "start",
+                                    lambda f: f, label=balloon.id)
+        return self._handle("twisting", balloon, make)
+
+    def twisted_frame(self, balloon: Balloon, frame: int) -> TwistedFrame:
+        """A modelling balloon at ``frame``: its skin, its chambers' gas and pressures, its joints
+        (frames 1..frame solved in order, each once)."""
+        return self._twisting(balloon).state(frame)
+
     def flow(self, track: JoinTrack) -> Flow:
         """The join's flow: from both balloons' states the frame before the valve opens."""
         a, b = (self.storyboard.balloon(i) for i in track.balloons)
@@ -146,14 +174,16 @@ class FrameBuilder:
         """The last frame f such that the balloon's frames 1..f need no membrane solve (all
         frames for the atan law): nothing is solved to tell."""
         frames = self.storyboard.output.frames
-        return frames if balloon.physics is None else self._equilibria(balloon).known(frames)
+        if balloon.physics is None:
+            return frames
+        return (self._twisting(balloon) if balloon.modelling is not None else self._equilibria(balloon)).known(frames)
 
     # --- the membrane pressed by fingers ---------------------------------------------------
 
     def _presses_membrane(self, balloon: Balloon, state: BalloonState) -> bool:
         """A finger presses the membrane (not the limp skin of a fill) at this state."""
-        return (balloon.physics is not None and state.squeeze is not None and state.squeeze.depth > 0.0
-                and state.fill >= 1.0)
+        return (balloon.physics is not None and balloon.modelling is None and state.squeeze is not None
+                and state.squeeze.depth > 0.0 and state.fill >= 1.0)
 
     def _membrane_fingers(self, balloon: Balloon, frame: int) -> tuple[tuple[Finger, ...], tuple[Finger, ...]]:
         """(where the fingers are, where they would just touch) at ``frame``: their dents on
@@ -227,6 +257,8 @@ class FrameBuilder:
         """The thesis' atan puff — or, for a filled balloon with membrane physics, the membrane's
         equilibrium with the frame's gas, pressed in its solve by the squash's fingers while
         they press it (``pressed``)."""
+        if balloon.modelling is not None:
+            return self.cache.ref(self._stages["twisted skin"], self._modelling(balloon), At(self._twisting(balloon), frame))
         if balloon.physics is not None and state.fill >= 1.0:
             solved = self._pressed_at(balloon, frame) if pressed else At(self._equilibria(balloon), frame)
             return self.cache.ref(self._stages["membrane skin"], self._membrane(balloon), solved)
@@ -334,7 +366,7 @@ class FrameBuilder:
     def _peak(self, balloon: Balloon, frame: int) -> Ref:
         """The largest stretch of the intact skin at ``frame`` and where: a membrane's own
         principal stretch of its elements, else the grid-line vertex stretch over the rest skin."""
-        if balloon.physics is not None:
+        if balloon.physics is not None and balloon.modelling is None:
             return self.cache.ref(self._stages["membrane peak"], self._membrane(balloon), self._intact(balloon, frame))
         return self.cache.ref(self._stages["peak"], self._rest(balloon), self._intact(balloon, frame))
 

@@ -24,6 +24,10 @@ pressed (chain)        membrane; start: equilibria at the run's first frame and 
                        the touching fingers; step f: the fingers and the volume
 limp                   rest, fill amount, seed, creases, axis                      deform.fill.fill
 membrane skin          membrane, a chain state                                     BalloonPhysics.skin
+modelling              shape + physics, its inflate/bubble/lock tracks, rest       physics.twisting.TwistedBalloon
+twisting (chain)       modelling; step f: the frame number (its tracks are in      TwistedBalloon.step
+                       the context), so state f is keyed by the tracks and f
+twisted skin           modelling, a twisting state                                 TwistedBalloon.skin
 puffed                 skin, pressure                                              deform.puff.puff
 twisted                skin, twist angle, axis                                     deform.twist.twist
 dents                  the skin before the squeeze, the squeeze, axis              deform.squash.dents
@@ -67,6 +71,7 @@ from ..physics.balloon import BalloonPhysics, MembraneState, PressState, rest_th
 from ..physics.join import Flow, solve_flow
 from ..errors import SolveError
 from ..physics.solver import Equilibrium, Finger, Warm
+from ..physics.twisting import TwistedBalloon
 from ..storyboard.model import Balloon, Storyboard
 
 
@@ -196,6 +201,14 @@ def _flow(a: BalloonPhysics, b: BalloonPhysics, start_a: MembraneState, start_b:
         raise SolveError(f"a membrane solve of the flow failed ({err})") from None
 
 
+def _twisting_step(balloon: TwistedBalloon, state, frame: int, index: int, live):
+    return balloon.step(state, frame), None
+
+
+def _twisted_skin(balloon: TwistedBalloon, state):
+    return balloon.skin(state)
+
+
 def _limp(rest, amount: float, axis, seed: int, creases: int):
     return fill(rest, amount, axis.base, axis.direction, seed=seed, creases=creases, spine=spine_of(axis))
 
@@ -291,6 +304,9 @@ EQUILIBRIA = Chain("equilibria", _equilibria_step, MEMBRANE_CODEC,
                    doc="the unpressed membrane at each frame, by volume continuation")
 FLOW = Stage("flow", _flow, codec=FLOW_CODEC, doc="the gas flow of a join")
 PRESSED = Chain("pressed", _pressed_step, PRESS_CODEC, doc="the membrane pressed by fingers, over one run of frames")
+MODELLING = Stage("modelling", TwistedBalloon, doc="a modelling balloon's tube, rubber and twisting tracks")
+TWISTING = Chain("twisting", _twisting_step, doc="a modelling balloon at each frame: blown, twisted, locked")
+TWISTED_SKIN = Stage("twisted skin", _twisted_skin, per_frame=True, doc="a twisting state as a skin")
 LIMP = Stage("limp", _limp, per_frame=True, doc="the fill's limp skin")
 MEMBRANE_SKIN = Stage("membrane skin", _membrane_skin, per_frame=True, doc="a membrane state as a skin")
 PUFFED = Stage("puffed", puff, per_frame=True, doc="the thesis' atan puff")
@@ -314,5 +330,6 @@ TEXTURES = Stage("textures", _textures, doc="decal and background images")
 DEFORMERS = ("fill", "blow", "twist", "squash", "burst")
 
 #: every stage, in the order a frame needs them
-STAGES = (REST, REST_AREAS, REST_THICKNESS, MEMBRANE, EQUILIBRIA, FLOW, PRESSED, LIMP, MEMBRANE_SKIN, PUFFED,
-          TWISTED, DENTS, SQUASHED, VERTEX_PEAK, MEMBRANE_PEAK, BURST_SCAN, PIECES, PLACEMENT, TEXTURES)
+STAGES = (REST, REST_AREAS, REST_THICKNESS, MEMBRANE, EQUILIBRIA, FLOW, PRESSED, MODELLING, TWISTING,
+          TWISTED_SKIN, LIMP, MEMBRANE_SKIN, PUFFED, TWISTED, DENTS, SQUASHED, VERTEX_PEAK, MEMBRANE_PEAK,
+          BURST_SCAN, PIECES, PLACEMENT, TEXTURES)
