@@ -390,7 +390,11 @@ class ChamberSolver:
             except np.linalg.LinAlgError:
                 dp = np.linalg.lstsq(schur, H.T @ a - h, rcond=None)[0]
             dx = (B @ dp - a).reshape(-1, 3)
-            step = min([1.0] + [term.max_step(x, dx) for term in self.terms])
+            if self.terms:                       # every vertex's own move (merged ones follow theirs)
+                move = body.sync(x + dx, offsets) - x
+                step = min([1.0] + [term.max_step(x, move) for term in self.terms])
+            else:
+                step = 1.0
             accepted = False
             for _ in range(30):
                 xt, pt = body.sync(x + step * dx, offsets), p + step * dp

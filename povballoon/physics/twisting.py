@@ -66,6 +66,7 @@ from .balloon import rest_thickness
 from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
                        ring_radius_gradient)
 from .laws import Law, closed_tube_curve, maxwell_pressure
+from .skin_contact import SkinContact
 
 #: a twist of at least this many turns holds (module docstring)
 HOLDING_TURNS = 2.0
@@ -90,6 +91,9 @@ STEP_ITERATIONS = 12
 MIN_STEP = 1.0 / 512
 #: radius growth per step of the control carrying the solve through a bulge's snap
 SNAP_GROWTH = 1.03
+#: how far the hands draw a lock's joints back from the side its chain folds to, at most, times
+#: their distance when the lock begins
+LOCK_BEND = 0.5
 #: a twist goes no nearer than this many rings to another joint or to the ends of the tube
 JOINT_CLEARANCE = 3
 
@@ -181,7 +185,8 @@ class Frame:
     merged:  groups of shut joints twisted together by locks
     gas:     the chambers' gas volumes (the constraint targets), neck first
     wound:   turns each shut joint has been wound so far
-    nodes:   the locks' start positions of their joints, by lock index (held while locking)
+    nodes:   the locks' joints, by lock index (held while locking): (vertex, start position) of
+             each, and the side the chain between them folds to
     joints:  every bubble's joint begun by this frame, by bubble index
     """
 
@@ -249,7 +254,16 @@ class TwistedBalloon:
         self.locks = sorted((t for t in tracks if isinstance(t, LockTrack)), key=lambda t: t.first)
         self.joints: dict[int, Joint] = {}    # the frame being solved's (from the frame before)
         self._bodies: dict[tuple, ChamberMembrane] = {}
+        self._collapse: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._contacts: dict[tuple, SkinContact] = {}
         self.rest_volume = float(self._body((), (), ()).volumes(rest.vertices).sum())
+        plain = ChamberSolver(self._body((), (), ()), self.neck)
+        self.spacing = plain.length                       # the rest mesh spacing
+        # vertices left out of the contact: the neck (in the hand) and those the rest skin already
+        # has within the barrier's reach of a face of its own (the rolled lip, the nipple)
+        self.untouched = self.neck.copy()
+        self.force_scale = plain.force_scale
+        self.untouched[SkinContact(rest.vertices, self.faces, self.spacing, self.force_scale).touching(rest.vertices)] = True
         self.factorisations = 0
 
     # --- the timeline ----------------------------------------------------------
@@ -309,6 +323,7 @@ class TwistedBalloon:
             faces = self.faces
             kept = np.flatnonzero((rep[faces[:, 0]] != rep[faces[:, 1]]) & (rep[faces[:, 1]] != rep[faces[:, 2]])
                                   & (rep[faces[:, 2]] != rep[faces[:, 0]]))
+            collapse = rep.copy()
             for j in rigid:                                   # after the collapse test: not collapsed
                 ring = self._ring(self.joints[j].ring)
                 rep[ring] = ring[0]
@@ -319,7 +334,26 @@ class TwistedBalloon:
             topology = Topology(rep, faces[kept], chamber, len(rings) + 1, caps)
             self._bodies[key] = ChamberMembrane(self.rest.vertices, self.face_thickness[kept], self.law,
                                                 topology, self.order)
+            self._collapse[key] = (collapse, kept)
         return self._bodies[key]
+
+    def contact_faces(self, sealed, shut, merged) -> np.ndarray:
+        """(m, 3) int: the faces the bubbles touch each other by, in the collapsed numbering
+        (physics/skin_contact.py): all that carry rubber but those touching a twist's ring and
+        those of the untouched vertices."""
+        key = (sealed, shut, merged, ())
+        self._body(*key)
+        collapse, kept = self._collapse[key]
+        faces = self.faces[kept]
+        rings = [self.joints[j].ring for j in sealed]
+        near = np.isin(self.band[kept], [k + d for k in rings for d in (-1, 0)]) | self.untouched[faces].any(axis=1)
+        return collapse[faces[~near]]
+
+    def collapsed_faces(self, frame: "Frame") -> np.ndarray:
+        """(m, 3) int: the skin's faces at ``frame`` that carry rubber, in the numbering where a
+        ring twisted shut (and two locked joints) is one vertex: the skin the bubbles are."""
+        body = self._body(frame.sealed, frame.shut, frame.merged)
+        return body.rep[body.topology.faces]
 
     def centreline(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ring centroids (R, 3), arc length of each from the neck section (R,))."""
@@ -390,11 +424,30 @@ class TwistedBalloon:
         for i, lock in enumerate(self.locks):
             if i in nodes and lock.first <= frame:
                 fract = progress(lock, frame)
-                (a, pa), (b, pb) = nodes[i]
+                (a, pa), (b, pb), side = nodes[i]
                 middle = 0.5 * (pa + pb)
-                hold.pins[a] = pa + fract * (middle - pa)
-                hold.pins[b] = pb + fract * (middle - pb)
+                # the hands bring the two joints together and draw them back from the side the
+                # chain between them is to fold to: the chain bends that way instead of being pushed
+                # straight along its length (a column under end load has no side to buckle to)
+                back = LOCK_BEND * float(np.linalg.norm(pb - pa)) * np.sin(np.pi * fract) * side
+                hold.pins[a] = pa + fract * (middle - pa) - back
+                hold.pins[b] = pb + fract * (middle - pb) - back
         return hold
+
+    def _fold_side(self, x: np.ndarray, ka: int, kb: int) -> np.ndarray:
+        """The unit vector a lock's chain between rings ka < kb folds towards: where its middle
+        already stands off the line between its ends, else square to that line in the x-y plane."""
+        centres, _ = self.centreline(x)
+        pa, pb = centres[ka], centres[kb]
+        u = (pb - pa) / np.linalg.norm(pb - pa)
+        off = centres[(ka + kb) // 2] - pa
+        off -= np.dot(off, u) * u
+        if np.linalg.norm(off) > 0.05 * np.linalg.norm(pb - pa):
+            return off / np.linalg.norm(off)
+        side = np.cross([0.0, 0.0, 1.0], u)
+        if np.linalg.norm(side) < 1e-6:
+            side = np.cross([1.0, 0.0, 0.0], u)
+        return side / np.linalg.norm(side)
 
     def _lock_joints(self, lock: LockTrack, shut: tuple[int, ...]) -> tuple[int, int]:
         """The bubble indices of a lock's joints (counted from the neck among the shut)."""
@@ -424,7 +477,8 @@ class TwistedBalloon:
             if lock.first == f:
                 a, b = self._lock_joints(lock, shut)
                 na, nb = self._ring(self.joints[a].ring)[0], self._ring(self.joints[b].ring)[0]
-                nodes[i] = ((na, state.x[na].copy()), (nb, state.x[nb].copy()))
+                nodes[i] = ((na, state.x[na].copy()), (nb, state.x[nb].copy()),
+                            self._fold_side(state.x, self.joints[a].ring, self.joints[b].ring))
         start_gas = tuple(gas)
         gas[0] += self.gas_volume(f) - self.gas_volume(f - 1)
         held = self._held(f, sealed, shut, nodes)
@@ -444,7 +498,7 @@ class TwistedBalloon:
         for j in shut:
             turns = self.winding(j, f)
             if turns != wound.get(j, 0.0):
-                x = self._wind(state.x, j, turns - wound.get(j, 0.0), merged, held)
+                x = self._wind(state.x, j, turns - wound.get(j, 0.0), (sealed, shut, merged), held)
                 wound[j] = turns
                 state = self._solve(replace(state, x=x), held, tuple(gas), (sealed, shut, merged))
         # twists of too few turns pushed open: the chambers either side are one again
@@ -465,19 +519,19 @@ class TwistedBalloon:
                 groups = [g for g in merged if a not in g and b not in g]
                 joined = self._by_ring({a, b}.union(*[g for g in merged if a in g or b in g]))
                 merged = tuple(sorted(groups + [joined]))
-                (na, _), (nb, _) = nodes.pop(i)
+                (na, _), (nb, _), _ = nodes.pop(i)
                 held = held.without(vertices=(na, nb))
                 state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
         return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints))
 
-    def _wind(self, x: np.ndarray, j: int, turns: float, merged, held: Hold) -> np.ndarray:
+    def _wind(self, x: np.ndarray, j: int, turns: float, topology: tuple, held: Hold) -> np.ndarray:
         """x with the far side of joint j (every ring past it) turned ``turns`` times about the axis
         from the joint through the next rings' centre, unless something holds the far side or a
         lock ties it to the near side."""
         k = self.joints[j].ring
         if any(v > self._ring(k)[-1] for v in held.pins) or any(self.joints[i].ring > k for i in held.shapes):
             return x                         # the far side is held somewhere: it cannot turn
-        for group in merged:
+        for group in topology[2]:
             rings = [self.joints[i].ring for i in group]
             if min(rings) <= k < max(rings):
                 return x                     # a loop through this joint: nothing hangs free on it
@@ -491,15 +545,24 @@ class TwistedBalloon:
         out = x.copy()
         far = np.arange(1 + (k + 1) * self.A, self.n)
         out[far] = node + (x[far] - node) @ rotation.T
-        return out
+        return x if self.contact(topology).intersects(out) else out     # (it would turn through the near side)
 
     # --- continuation ----------------------------------------------------------------
+
+    def contact(self, topology: tuple) -> SkinContact:
+        """The bubbles' contact for the chambers of ``topology`` (sealed, shut, merged)."""
+        if topology not in self._contacts:
+            self._contacts[topology] = SkinContact(self.rest.vertices, self.contact_faces(*topology),
+                                                   self.spacing, self.force_scale)
+        return self._contacts[topology]
 
     def _solver(self, topology: tuple, held: Hold) -> ChamberSolver:
         pinned = self.neck.copy()
         pinned[list(held.pins)] = True
         body = self._body(*topology, tuple(sorted(held.shapes)))
-        return ChamberSolver(body, pinned, force_tol=FORCE_TOL, max_iterations=STEP_ITERATIONS)
+        # a tube blown straight from the neck touches nothing: the contact joins from the first twist
+        terms = (self.contact(topology),) if topology[0] else ()
+        return ChamberSolver(body, pinned, terms, force_tol=FORCE_TOL, max_iterations=STEP_ITERATIONS)
 
     def _offsets(self, shapes: dict) -> np.ndarray | None:
         if not shapes:
@@ -549,6 +612,12 @@ class TwistedBalloon:
                 x[keys] = begin + s * (end - begin)
             offsets = self._offsets({j: shape0[j] + s * (shape1[j] - shape0[j]) for j in shapes})
             gas = tuple(g0 * (g1 / g0) ** s)
+            x = self._free_start(solver, state.x, x, keys, begin + s * (end - begin), offsets)
+            if x is None:                                        # the hands' move would pass a skin through
+                if h > MIN_STEP:
+                    h *= 0.5
+                    continue
+                raise SolveError("the twist or lock would pass a bubble through another")
             try:
                 state = self._timed(solver, x, state.pressures, gas, offsets)
             except SolveError as err:
@@ -571,6 +640,17 @@ class TwistedBalloon:
             t = s
             h = min(2.0 * h, 1.0 / steps)
         return state
+
+    def _free_start(self, solver: ChamberSolver, x0: np.ndarray, x: np.ndarray, keys, pins, offsets):
+        """A start for the step from x0: the predictor ``x`` if the straight move to it passes no
+        skin through another, else x0 with only the held vertices moved; None if that does too."""
+        for start in (x, x0.copy()):
+            if keys:
+                start[keys] = pins
+            start = solver.body.sync(start, offsets)
+            if not solver.terms or solver.terms[0].free(x0, start):
+                return start
+        return None
 
     def _timed(self, solver: ChamberSolver, x, p, gas, offsets=None) -> State:
         before = solver.factorisations
