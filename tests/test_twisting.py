@@ -72,7 +72,7 @@ def test_modelling_balloon_fills_from_the_neck_and_leaves_the_tail_the_volume_ba
     fronts = []
     for frame in (4, 6):
         eq = builder.equilibrium(balloon, frame)
-        rings = builder.blown_skin(balloon, frame).rings
+        rings = builder.skin_after(balloon, frame, "blow").rings
         hoop = ring_radii(rings) / rest_r
         # the wall: from past the seed (bulged by now) to before the rounded end
         a = int(np.searchsorted(rest_s, (SEED[1] + 3.0) * r0))

@@ -54,11 +54,13 @@ from scipy.sparse.linalg import splu
 
 from ..geometry.surface import cross3
 from .laws import Law
-from .membrane import SLACK_STRETCH, Membrane
+from .membrane import Membrane
 from .ordering import dof_order, nested_dissection
 from .solver import FORCE_TOL, VOLUME_TOL, SolveError
 
 MAX_ITERATIONS = 80
+#: elements whose smaller principal stretch is below this are slack (their Hessian projected)
+SLACK_STRETCH = 1.0 + 1e-3
 #: SuperLU threshold pivoting (the exact Lagrangian Hessian is indefinite)
 PIVOT = 0.1
 #: the relaxation (ChamberSolver._relax): its first proximal stiffness (times the Levenberg scale

@@ -60,22 +60,19 @@ import numpy as np
 from ..errors import SolveError, TwistError
 from ..geometry.surface import Surface, grid_faces
 from ..geometry.sweep import NECK_CAP_RINGS
-from ..storyboard.model import Balloon, BubbleTrack, InflateTrack, LockTrack, Storyboard
-from ..storyboard.timeline import lerp, progress
+from ..storyboard.actions import BubbleTrack, InflateTrack, LockTrack, lerp, progress
+from ..storyboard.actions.bubble import HOLDING_TURNS, UNWIND_FRAMES
+from ..storyboard.model import Balloon, Storyboard
 from .balloon import rest_thickness
 from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
                        ring_radius_gradient)
 from .laws import Law, closed_tube_curve, maxwell_pressure
 from .skin_contact import SkinContact
 
-#: a twist of at least this many turns holds (module docstring)
-HOLDING_TURNS = 2.0
 #: share of a bubble's frames the fingers spend pinching the ring (the rest: winding it)
 PINCH_SHARE = 0.5
 #: radius the pinch brings the ring to before it is twisted shut, times its radius at the start
 SHUT = 0.05
-#: frames in which the gas pushes a twist of too few turns open again
-UNWIND_FRAMES = 4
 #: largest relative change of a chamber's gas volume in one continuation step
 MAX_VOLUME_STEP = 0.12
 #: farthest a held vertex moves in one continuation step, times the rest mesh spacing

@@ -216,9 +216,24 @@ def decal_out_of_sight(lint: Lint) -> list[Diagnostic]:
     return out
 
 
+def modelling_rubber(lint: Lint) -> list[Diagnostic]:
+    """A modelling balloon of a rubber that never stiffens (neo-Hookean, Mooney-Rivlin): no bulge
+    would run along it, so it is made of Gent rubber with its ``jm`` (physics/twisting.py)."""
+    out = []
+    for balloon in lint.storyboard.balloons:
+        if balloon.modelling is not None and balloon.physics is not None and balloon.physics.model != "gent":
+            physics = balloon.physics
+            out.append(Diagnostic(physics.loc_of("model"), f"{physics.path}.model" if physics.path else "model",
+                                  WARNING + f"a modelling balloon of {physics.model} rubber would balloon out "
+                                  "at one place without bound (its tube's pressure never rises again, so no "
+                                  f"bulge runs along it): it is made of gent rubber with jm {fmt(physics.jm)} "
+                                  "(expected model: gent)"))
+    return out
+
+
 #: the warnings: the storyboard's own, then each action's (storyboard/actions/: ``Action.lint``)
 CHECKS = (track_after_burst, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection,
-          unread_keyframe_keys, decal_out_of_sight, *(check for action in ACTIONS for check in action.lint))
+          unread_keyframe_keys, decal_out_of_sight, modelling_rubber, *(check for action in ACTIONS for check in action.lint))
 
 
 INFO = "info: "
