@@ -133,3 +133,81 @@ def test_bubbles_are_for_modelling_balloons_and_loose_twists_warn():
         "timeline:\n  - {balloon: b, action: bubble, frames: [1, 4], at: 0.1, turns: 1}\n"))]
     assert any("physics.model: warning: a modelling balloon of neo-hookean rubber" in w for w in warnings)
     assert any("timeline[0].turns: warning: a twist of 1 turns does not hold" in w for w in warnings)
+
+
+# --- bubbles: a short tube blown and twisted twice (a module-wide solve, ~20 CPU-s) ----------------
+
+TWISTED = """\
+  - {balloon: b, action: inflate, frames: [1, 6], volume: [1, 20]}
+  - {balloon: b, action: bubble, frames: [8, 11], at: 0.06}
+  - {balloon: b, action: bubble, frames: [12, 15], at: 0.12, turns: 3}
+"""
+
+
+@pytest.fixture(scope="module")
+def twisted():
+    """(storyboard, builder, {frame: twisting state}) of the tube above, every frame solved."""
+    b = board(TWISTED, 17)
+    builder = FrameBuilder(b)
+    balloon = b.balloons[0]
+    return b, builder, {f: builder.twisted_frame(balloon, f) for f in range(1, 18)}
+
+
+def test_each_twist_seals_its_bubbles_gas_and_keeps_it_through_the_later_twists(twisted):
+    b, builder, frames = twisted
+    balloon = b.balloons[0]
+    rest = builder.twisted(balloon).rest_volume
+    assert [len(frames[f].gas) for f in (7, 8, 11, 12, 17)] == [1, 2, 2, 3, 3]
+    # at a twist's first frame the gas either side is sealed as it stands: all of it is still there
+    assert sum(frames[8].gas) == pytest.approx(20.0 * rest, rel=1e-12)
+    assert sum(frames[12].gas) == pytest.approx(20.0 * rest, rel=1e-12)
+    sealed = {0: (8, 0), 1: (12, 1)}               # bubble: (frame it is sealed, its chamber from the neck)
+    for bubble, (first, k) in sealed.items():
+        gas = frames[first].gas[k]
+        for f in range(first, 18):
+            measured = builder.twisted(balloon).collapsed_volumes(frames[f])[k]
+            # the chamber's own volume, measured on the skin (not the solver's target), within 0.1%
+            assert abs(measured / gas - 1.0) <= 1e-3, (bubble, f, measured / gas)
+    # the bubbles are round, with their own pressures, higher than the long tail's
+    p = frames[17].pressures
+    assert p[0] > p[2] and p[1] > p[2]
+    print("pressures (mu H / R):", p * rest_size(LENGTH, DIAMETER)[0] / THICKNESS)
+
+
+def test_a_joint_is_twisted_shut_to_within_2_percent_of_the_tubes_radius(twisted):
+    b, builder, frames = twisted
+    balloon = b.balloons[0]
+    for f in (11, 15, 17):
+        rings = builder.skin_after(balloon, f, "blow").rings
+        radii = ring_radii(rings)
+        tube = float(np.max(radii))                                  # the blown bubbles' radius
+        for joint in frames[f].joints.values():
+            if f >= joint.track.last:
+                assert radii[joint.ring] <= 0.02 * tube, (f, joint.ring, radii[joint.ring] / tube)
+    # while the fingers pinch, the ring closes in steps: half-way through the first twist it is
+    # narrower than at its start and not yet shut
+    joint = frames[9].joints[0]
+    r9 = ring_radii(builder.skin_after(balloon, 9, "blow").rings)[joint.ring]
+    assert 0.02 * joint.radius < r9 < joint.radius
+
+
+def test_no_skin_passes_through_itself_in_any_frame(twisted):
+    from povballoon.geometry.intersections import intersecting_pairs
+    b, builder, frames = twisted
+    balloon = b.balloons[0]
+    twisted_balloon = builder.twisted(balloon)
+    for f, frame in frames.items():
+        faces = twisted_balloon.collapsed_faces(frame)
+        assert intersecting_pairs(frame.x, faces, limit=1) == [], f
+
+
+def test_report_gives_each_chambers_pressure_and_volume(twisted):
+    from povballoon.output.report import report_csv, report_rows
+    b, builder, frames = twisted
+    text = report_csv(report_rows(b, "b", builder)).splitlines()
+    assert text[0] == ("frame,volume_ratio,pressure,max_stretch,pressure_1,volume_1,pressure_2,volume_2,"
+                       "pressure_3,volume_3")
+    last = text[-1].split(",")
+    assert float(last[1]) == pytest.approx(20.0, rel=1e-9)
+    assert [float(v) for v in last[4::2]] == pytest.approx(list(frames[17].pressures), rel=1e-8)
+    assert text[7].split(",")[6:] == ["", "", "", ""]                # one chamber before the first twist

@@ -152,7 +152,9 @@ def mesh(builder: FrameBuilder, frame: int) -> dict:
             vertices, faces = tri.vertices, tri.faces
             if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
                 row = report_row(builder, balloon, frame)
-                entry["gas"] = {"volume": row.volume_ratio * builder.physics(balloon).rest_volume,
+                rest_volume = (builder.twisted(balloon) if balloon.modelling is not None
+                               else builder.physics(balloon)).rest_volume
+                entry["gas"] = {"volume": row.volume_ratio * rest_volume,
                                 "volume_ratio": float(row.volume_ratio), "pressure": float(row.pressure)}
         entry["vertices"] = np.round(vertices, MESH_DECIMALS).ravel().tolist()
         entry["faces"] = faces.astype(np.int64).ravel().tolist()

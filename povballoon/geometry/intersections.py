@@ -121,9 +121,29 @@ def _segment_meets_triangle(a, b, t) -> bool:
     return all(v >= 0 for v in s) or all(v <= 0 for v in s)
 
 
-def _triangles_meet(t1, t2) -> bool:
-    return (any(_segment_meets_triangle(t1[i], t1[(i + 1) % 3], t2) for i in range(3))
-            or any(_segment_meets_triangle(t2[i], t2[(i + 1) % 3], t1) for i in range(3)))
+def _segments_meet_triangles(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(k,) bool: closed segment [a_i, b_i] meets closed triangle t_i ((k, 3), (k, 3), (k, 3, 3)),
+    all at once; the coplanar ones one by one (:func:`_segment_meets_triangle`)."""
+    sa = orient3d(t[:, 0], t[:, 1], t[:, 2], a)
+    sb = orient3d(t[:, 0], t[:, 1], t[:, 2], b)
+    out = np.zeros(len(a), dtype=bool)
+    crossing = np.flatnonzero((sa * sb <= 0) & ~((sa == 0) & (sb == 0)))
+    if len(crossing):
+        ac, bc, tc = a[crossing], b[crossing], t[crossing]
+        s = np.stack([orient3d(ac, bc, tc[:, i], tc[:, (i + 1) % 3]) for i in range(3)], axis=1)
+        out[crossing] = np.all(s >= 0, axis=1) | np.all(s <= 0, axis=1)
+    for i in np.flatnonzero((sa == 0) & (sb == 0)):
+        out[i] = _segment_meets_triangle(a[i], b[i], t[i])
+    return out
+
+
+def _triangles_meet_all(t1: np.ndarray, t2: np.ndarray) -> np.ndarray:
+    """(k,) bool: triangles t1_i and t2_i ((k, 3, 3)) meet (module docstring)."""
+    out = np.zeros(len(t1), dtype=bool)
+    for one, other in ((t1, t2), (t2, t1)):
+        for i in range(3):
+            out |= _segments_meet_triangles(one[:, i], one[:, (i + 1) % 3], other)
+    return out
 
 
 def _in_open_wedge(v, c, d, p) -> bool:
@@ -168,19 +188,24 @@ def intersecting_pairs(x: np.ndarray, faces: np.ndarray, limit: int | None = Non
     overlap = np.all((lo[i] <= hi[j]) & (lo[j] <= hi[i]), axis=1)
     i, j = i[overlap], j[overlap]
     shared = (faces[i][:, :, None] == faces[j][:, None, :]).sum(axis=(1, 2))
-    out = []
-    for a, b, n in zip(i, j, shared):
-        if n >= 2:
-            continue
-        if n == 0:
-            hit = _triangles_meet(tri[a], tri[b])
-        else:
-            fa, fb = list(faces[a]), list(faces[b])
-            v = next(k for k in fa if k in fb)
-            ra, rb = [k for k in fa if k != v], [k for k in fb if k != v]
-            hit = _fans_meet(x[v], x[ra[0]], x[ra[1]], x[rb[0]], x[rb[1]])
-        if hit:
-            out.append((int(min(a, b)), int(max(a, b))))
-            if limit is not None and len(out) >= limit:
-                break
-    return sorted(out)
+    apart = shared == 0                             # (sharing an edge: neighbours, not tested)
+    hits = np.zeros(len(i), dtype=bool)
+    hits[apart] = _triangles_meet_all(tri[i[apart]], tri[j[apart]])
+    fan = np.flatnonzero(shared == 1)
+    if len(fan):
+        eq = faces[i[fan]][:, :, None] == faces[j[fan]][:, None, :]
+        ia, ib = eq.any(axis=2).argmax(axis=1), eq.any(axis=1).argmax(axis=1)
+        k = np.arange(len(fan))
+        ta, tb = tri[i[fan]], tri[j[fan]]
+        v = ta[k, ia]
+        a1, a2 = ta[k, (ia + 1) % 3], ta[k, (ia + 2) % 3]
+        b1, b2 = tb[k, (ib + 1) % 3], tb[k, (ib + 2) % 3]
+        meet = _segments_meet_triangles(a1, a2, tb) | _segments_meet_triangles(b1, b2, ta)
+        # coplanar corners: an edge from v may run into the other's corner (one by one; rare)
+        flat = np.flatnonzero(~meet & (orient3d(v, b1, b2, a1) == 0) & (orient3d(v, b1, b2, a2) == 0))
+        for q in flat:
+            meet[q] = _fans_meet(v[q], a1[q], a2[q], b1[q], b2[q])
+        hits[fan] = meet
+    out = [(int(min(a, b)), int(max(a, b))) for a, b in zip(i[hits], j[hits])]
+    out = sorted(out)
+    return out if limit is None else out[:limit]

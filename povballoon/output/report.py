@@ -38,15 +38,23 @@ HEADER = "frame,volume_ratio,pressure,max_stretch"
 
 @dataclass(frozen=True)
 class Row:
+    """One frame's row; ``chambers``: a modelling balloon's (pressure, volume ratio) per sealed
+    chamber, counted from the neck (``header(n)``'s last columns; empty where fewer are sealed)."""
+
     frame: int
     volume_ratio: float
     pressure: float
     max_stretch: float
+    chambers: tuple[tuple[float, float], ...] | None = None
 
-    def csv(self) -> str:
+    def csv(self, chambers: int = 0) -> str:
         if self.burst:
-            return f"{self.frame},,,"
-        return f"{self.frame},{self.volume_ratio:.6f},{self.pressure:.9g},{self.max_stretch:.6f}"
+            return f"{self.frame},,," + "," * (2 * chambers)
+        out = f"{self.frame},{self.volume_ratio:.6f},{self.pressure:.9g},{self.max_stretch:.6f}"
+        have = self.chambers or ()
+        for i in range(chambers):
+            out += f",{have[i][0]:.9g},{have[i][1]:.6f}" if i < len(have) else ",,"
+        return out
 
     @property
     def burst(self) -> bool:
@@ -66,6 +74,13 @@ def report_rows(storyboard: Storyboard, balloon_id: str, builder: FrameBuilder |
 def report_row(builder: FrameBuilder, balloon: Balloon, frame: int) -> Row:
     """The row of a frame the balloon is intact at (the editor shows it at the frame it is on;
     the caller knows the burst, which under physics takes solving every frame to find)."""
+    if balloon.modelling is not None:
+        twisted = builder.twisted(balloon)
+        at = builder.twisted_frame(balloon, frame)
+        rest = twisted.rest_volume
+        stretch = float(np.max(twisted.principal_stretches(at)))
+        return Row(frame, float(sum(at.gas)) / rest, float(at.pressures[0]), stretch,
+                   tuple((float(p), float(v) / rest) for p, v in zip(at.pressures, at.state.volumes)))
     if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
         physics = builder.physics(balloon)
         eq = builder.membrane_state(balloon, frame)
@@ -77,8 +92,15 @@ def report_row(builder: FrameBuilder, balloon: Balloon, frame: int) -> Row:
                float(np.max(vertex_stretch(rest, skin))))
 
 
+def header(chambers: int = 0) -> str:
+    """The CSV header; a modelling balloon's adds pressure_i,volume_i for each of its ``chambers``
+    (i from 1 at the neck; a volume over the whole rest tube's, as volume_ratio)."""
+    return HEADER + "".join(f",pressure_{i},volume_{i}" for i in range(1, chambers + 1))
+
+
 def report_csv(rows: list[Row]) -> str:
-    return "\n".join([HEADER, *(r.csv() for r in rows)]) + "\n"
+    chambers = max((len(r.chambers) for r in rows if r.chambers), default=0)
+    return "\n".join([header(chambers), *(r.csv(chambers) for r in rows)]) + "\n"
 
 
 def sphere_reference(builder: FrameBuilder, balloon: Balloon, ratios: np.ndarray) -> np.ndarray:

@@ -75,9 +75,6 @@ RELAX_MAX = 1e6
 RELAX_STEPS = 60
 RELAX_ITERATIONS = 12
 
-import os
-DEBUG = os.environ.get("TWIST_DEBUG") in ("2", "3")
-
 
 class Term(Protocol):
     """A further energy of the positions x (n, 3): value, gradient (n, 3), Hessian (3n, 3n),
@@ -348,16 +345,10 @@ class ChamberSolver:
             try:
                 state = self._newton(x, p, targets, offsets, RELAX_ITERATIONS, anchor=x.copy(), c=c)
             except SolveError as err:
-                if DEBUG:
-                    print(f"   relax c={c:.2e} failed: {err}", flush=True)
                 c *= RELAX_STIFFEN
                 if c > RELAX_MAX:
                     break
                 continue
-            if DEBUG:
-                rx, _ = self._forces(state.x, state.pressures)
-                print(f"   relax c={c:.2e} ok it={state.iterations} plain |r| {np.max(np.abs(rx)) / self.force_scale:.2e} "
-                      f"move {np.max(np.abs(state.x - x)) / self.length:.2e}", flush=True)
             iterations += state.iterations
             x, p = state.x, state.pressures
             if c <= RELAX_END:
@@ -417,9 +408,6 @@ class ChamberSolver:
                     raise SolveError(f"no descent after {iteration} iterations")
                 continue
             project = step < 0.25
-            if DEBUG and os.environ.get("TWIST_DEBUG") == "2":
-                print(f"    it {iteration} c {c:.2e} step {step:.3g} merit {merit_t:.3e} "
-                      f"|r| {np.max(np.abs(rxt)) / self.force_scale:.2e} eps {eps:.1e}", flush=True)
             x, p, rx, h, H, merit = xt, pt, rxt, ht, Ht, merit_t
             if step == 1.0:
                 eps = max(eps * 0.1, 1e-12)

@@ -91,11 +91,11 @@ SNAP_GROWTH = 1.03
 #: how far the hands draw a lock's joints back from the side its chain folds to, at most, times
 #: their distance when the lock begins
 LOCK_BEND = 0.5
+#: how far from the lock's point the hands draw the joint between a loop's two bubbles, times the
+#: nearer one's length when the lock begins (the two bubbles lie side by side, bowed)
+FOLD_REACH = 0.8
 #: a twist goes no nearer than this many rings to another joint or to the ends of the tube
 JOINT_CLEARANCE = 3
-
-import os
-DEBUG = bool(os.environ.get("TWIST_DEBUG"))
 
 
 @dataclass(frozen=True)
@@ -349,8 +349,21 @@ class TwistedBalloon:
     def collapsed_faces(self, frame: "Frame") -> np.ndarray:
         """(m, 3) int: the skin's faces at ``frame`` that carry rubber, in the numbering where a
         ring twisted shut (and two locked joints) is one vertex: the skin the bubbles are."""
-        body = self._body(frame.sealed, frame.shut, frame.merged)
-        return body.rep[body.topology.faces]
+        return self._collapse[self._frame_body(frame)][0][self.faces[self._collapse[self._frame_body(frame)][1]]]
+
+    def collapsed_volumes(self, frame: "Frame") -> np.ndarray:
+        """(k,) the chambers' volumes measured on the skin at ``frame``, neck first."""
+        return self._bodies[self._frame_body(frame)].volumes(frame.x)
+
+    def principal_stretches(self, frame: "Frame") -> np.ndarray:
+        """(m,) the larger principal stretch of every element carrying rubber at ``frame``."""
+        return self._bodies[self._frame_body(frame)].membrane.principal_stretches(frame.x)[:, 0]
+
+    def _frame_body(self, frame: "Frame") -> tuple:
+        self.joints = dict(frame.joints)
+        key = (frame.sealed, frame.shut, frame.merged, ())
+        self._body(*key)
+        return key
 
     def centreline(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ring centroids (R, 3), arc length of each from the neck section (R,))."""
@@ -421,8 +434,10 @@ class TwistedBalloon:
         for i, lock in enumerate(self.locks):
             if i in nodes and lock.first <= frame:
                 fract = progress(lock, frame)
-                (a, pa), (b, pb), side = nodes[i]
+                (a, pa), (b, pb), side, between = nodes[i]
                 middle = 0.5 * (pa + pb)
+                for v, start, end in between:          # the fold's far end, drawn out to the side
+                    hold.pins[v] = start + fract * (end - start)
                 # the hands bring the two joints together and draw them back from the side the
                 # chain between them is to fold to: the chain bends that way instead of being pushed
                 # straight along its length (a column under end load has no side to buckle to)
@@ -430,6 +445,20 @@ class TwistedBalloon:
                 hold.pins[a] = pa + fract * (middle - pa) - back
                 hold.pins[b] = pb + fract * (middle - pb) - back
         return hold
+
+    def _fold_tip(self, x: np.ndarray, a: int, b: int, shut: tuple, side: np.ndarray) -> tuple:
+        """The joint between a lock's two when there is one (a loop of two bubbles: ears, legs):
+        ((vertex, where it starts, where the hands bring it),), drawn out to ``side`` to FOLD_REACH
+        of the nearer bubble's length from the lock's point; () for a longer or shorter chain
+        (its joints follow the bubbles)."""
+        ka, kb = self.joints[a].ring, self.joints[b].ring
+        inside = [j for j in shut if ka < self.joints[j].ring < kb]
+        if len(inside) != 1:
+            return ()
+        v = self._ring(self.joints[inside[0]].ring)[0]
+        pa, pb, pm = x[self._ring(ka)[0]], x[self._ring(kb)[0]], x[v]
+        reach = FOLD_REACH * min(np.linalg.norm(pm - pa), np.linalg.norm(pm - pb))
+        return ((v, pm.copy(), 0.5 * (pa + pb) + reach * side),)
 
     def _fold_side(self, x: np.ndarray, ka: int, kb: int) -> np.ndarray:
         """The unit vector a lock's chain between rings ka < kb folds towards: where its middle
@@ -474,8 +503,9 @@ class TwistedBalloon:
             if lock.first == f:
                 a, b = self._lock_joints(lock, shut)
                 na, nb = self._ring(self.joints[a].ring)[0], self._ring(self.joints[b].ring)[0]
-                nodes[i] = ((na, state.x[na].copy()), (nb, state.x[nb].copy()),
-                            self._fold_side(state.x, self.joints[a].ring, self.joints[b].ring))
+                side = self._fold_side(state.x, self.joints[a].ring, self.joints[b].ring)
+                nodes[i] = ((na, state.x[na].copy()), (nb, state.x[nb].copy()), side,
+                            self._fold_tip(state.x, a, b, shut, side))
         start_gas = tuple(gas)
         gas[0] += self.gas_volume(f) - self.gas_volume(f - 1)
         held = self._held(f, sealed, shut, nodes)
@@ -516,8 +546,8 @@ class TwistedBalloon:
                 groups = [g for g in merged if a not in g and b not in g]
                 joined = self._by_ring({a, b}.union(*[g for g in merged if a in g or b in g]))
                 merged = tuple(sorted(groups + [joined]))
-                (na, _), (nb, _), _ = nodes.pop(i)
-                held = held.without(vertices=(na, nb))
+                (na, _), (nb, _), _, between = nodes.pop(i)
+                held = held.without(vertices=(na, nb, *(v for v, _, _ in between)))
                 state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
         return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints))
 
@@ -617,9 +647,7 @@ class TwistedBalloon:
                 raise SolveError("the twist or lock would pass a bubble through another")
             try:
                 state = self._timed(solver, x, state.pressures, gas, offsets)
-            except SolveError as err:
-                if DEBUG:
-                    print(f"  step t={t:.4f} h={h:.5f} failed: {err}", flush=True)
+            except SolveError:
                 if h > MIN_STEP:
                     h *= 0.5
                     continue
@@ -628,11 +656,7 @@ class TwistedBalloon:
                     past = [(s, state.x)]
                     t = s
                     continue
-                if DEBUG:
-                    self.debug = (solver, state, x, offsets, gas)
                 raise
-            if DEBUG:
-                print(f"  step t={t:.4f} h={h:.5f} ok it={state.iterations}", flush=True)
             past = past[-2:] + [(s, state.x)]
             t = s
             h = min(2.0 * h, 1.0 / steps)
