@@ -16,9 +16,10 @@ from povballoon.design.sensitivity import Sensitivity, assemble, rest_force_bloc
 from povballoon.geometry.sweep import sweep
 from povballoon.physics import Law, Membrane, VolumeSolver
 from povballoon.physics.balloon import BalloonPhysics
+from povballoon.physics.membrane import SLACK, TAUT, WRINKLED
 from povballoon.storyboard import loads
 
-from test_physics import LAWS, uv_sphere
+from test_physics import LAWS, _three_regimes, uv_sphere
 
 SMALL_BALLOON = """
 version: 1
@@ -37,22 +38,30 @@ balloons:
 """
 
 
+@pytest.mark.parametrize("relaxed", [False, True], ids=["law", "relaxed"])
 @pytest.mark.parametrize("law", LAWS, ids=lambda l: l.model)
-def test_rest_force_derivative_matches_finite_differences(law):
+def test_rest_force_derivative_matches_finite_differences(law, relaxed):
+    """d(force)/d(rest) of the law's energy, and of the tension-field (relaxed) energy in
+    all three of its regimes at once (taut, wrinkled, slack: ``physics/laws.py``)."""
     rest, faces = uv_sphere(4, 6)
     rng = np.random.default_rng(3)
-    rest = rest + rng.normal(scale=0.03, size=rest.shape)
-    x = rest * 1.3 + rng.normal(scale=0.05, size=rest.shape)
     thickness = np.linspace(0.01, 0.02, len(faces))
-    m = Membrane(rest, faces, thickness, law)
+    if relaxed:
+        x = _three_regimes(rest)
+    else:
+        rest = rest + rng.normal(scale=0.03, size=rest.shape)
+        x = rest * 1.3 + rng.normal(scale=0.05, size=rest.shape)
+    m = Membrane(rest, faces, thickness, law, relaxed=relaxed)
+    if relaxed:
+        assert {TAUT, WRINKLED, SLACK} <= set(m.regimes(x).tolist())
     b = assemble(m, rest_force_blocks(m, x)).toarray()
     h = 1e-6
     fd = np.empty_like(b)
     for i in range(b.shape[1]):
         e = np.zeros(b.shape[1])
         e[i] = h
-        ahead = Membrane(rest + e.reshape(-1, 3), faces, thickness, law).energy_gradient(x).ravel()
-        behind = Membrane(rest - e.reshape(-1, 3), faces, thickness, law).energy_gradient(x).ravel()
+        ahead = Membrane(rest + e.reshape(-1, 3), faces, thickness, law, relaxed=relaxed).energy_gradient(x).ravel()
+        behind = Membrane(rest - e.reshape(-1, 3), faces, thickness, law, relaxed=relaxed).energy_gradient(x).ravel()
         fd[:, i] = (ahead - behind) / (2 * h)
     assert np.max(np.abs(b - fd)) <= 1e-8 * np.max(np.abs(b))
 

@@ -50,8 +50,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from ..physics.laws import energy_td
-from ..physics.membrane import Membrane
+from ..physics.laws import energy_td, uniaxial
+from ..physics.membrane import TAUT, WRINKLED, Membrane
 
 #: corners from edges: node a's share of edge column k (x0 = -(e1 + e2), x1 = e1, x2 = e2)
 _CORNERS = np.array([[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
@@ -66,45 +66,116 @@ def _edges(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def rest_force_blocks(membrane: Membrane, x: np.ndarray) -> np.ndarray:
     """(m, 9, 9) float: d(dE/dx_a,i) / dX_b,j for every element, corners a, b and
     coordinates i, j (rows the force, columns the rest position), at the current
-    positions ``x`` (n, 3).  See the module docstring."""
+    positions ``x`` (n, 3), for the membrane's own energy: the law's, or with
+    ``membrane.relaxed`` the tension field's by regime (taut: the law's; wrinkled:
+    its uniaxial energy of the larger stretch; slack: none).  See the module docstring."""
     faces = membrane.faces
     dx = _edges(x, faces)                                        # (m, 3, 2)
     dX = _edges(membrane.rest, faces)
     a = np.einsum("mik,mil->mkl", dx, dx)
     g = np.einsum("mik,mil->mkl", dX, dX)
     det_g = g[:, 0, 0] * g[:, 1, 1] - g[:, 0, 1] ** 2
-    h = np.stack([np.stack([g[:, 1, 1], -g[:, 0, 1]], -1), np.stack([-g[:, 1, 0], g[:, 0, 0]], -1)], 1) / det_g[:, None, None]
-    adj_a = np.stack([np.stack([a[:, 1, 1], -a[:, 0, 1]], -1), np.stack([-a[:, 1, 0], a[:, 0, 0]], -1)], 1)
+    h = _adjugate(g) / det_g[:, None, None]
     det_a = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] ** 2
     t = np.einsum("mkl,mlk->m", a, h)
     d = det_a / det_g
+    regime = membrane._regimes(t, d)
+    out = np.zeros((len(faces), 3, 2, 3, 2))                     # (m, i, k, j, l): df[i, k] / dDX[j, l]
+    taut, wrinkled = regime == TAUT, regime == WRINKLED          # slack: no force, no derivative
+    if np.any(taut):
+        out[taut] = _taut_blocks(membrane, dx[taut], dX[taut], a[taut], h[taut], det_g[taut], d[taut],
+                                 t[taut], membrane.weight[taut])
+    if np.any(wrinkled):
+        out[wrinkled] = _wrinkled_blocks(membrane, dx[wrinkled], dX[wrinkled], a[wrinkled], g[wrinkled],
+                                         h[wrinkled], membrane.weight[wrinkled])
+    # to corners: block[a i, b j] = sum_kl C[a, k] C[b, l] out[i, k, j, l]
+    blocks = np.einsum("ak,bl,mikjl->maibj", _CORNERS, _CORNERS, out)
+    return blocks.reshape(len(faces), 9, 9)
+
+
+def _adjugate(q: np.ndarray) -> np.ndarray:
+    """adj(q) of (m, 2, 2) matrices."""
+    return np.stack([np.stack([q[:, 1, 1], -q[:, 0, 1]], -1), np.stack([-q[:, 1, 0], q[:, 0, 0]], -1)], 1)
+
+
+def _metric_changes(dX: np.ndarray, h: np.ndarray, j: int, l: int):
+    """The rest metric's change dg = E^T DX + DX^T E for the edge change E = e_j e_l^T, with
+    dh = -h dg h and tau = tr(h dg) = d ln det g: (dg, dh, tau)."""
+    row = dX[:, j, :]                                            # (m, 2): DX[j, :]
+    dg = np.zeros((len(dX), 2, 2))
+    dg[:, l, :] += row
+    dg[:, :, l] += row
+    dh = -np.matmul(np.matmul(h, dg), h)
+    return dg, dh, np.einsum("mkl,mlk->m", h, dg)
+
+
+def _taut_blocks(membrane, dx, dX, a, h, det_g, d, t, w) -> np.ndarray:
+    """(m, 3, 2, 3, 2) df / dDX of taut elements: the law's energy psi(t, d)."""
     _, (wt, wd), (wtt, wtd, wdd) = energy_td(membrane.law, t, d)
-    w = membrane.weight                                          # H A0 = H sqrt(det g) / 2
     dx_h = 2.0 * np.matmul(dx, h)                                # dt/dDx      (m, 3, 2)
-    dx_adj = 2.0 * np.matmul(dx, adj_a) / det_g[:, None, None]   # dd/dDx
+    dx_adj = 2.0 * np.matmul(dx, _adjugate(a)) / det_g[:, None, None]   # dd/dDx
     f = w[:, None, None] * (wt[:, None, None] * dx_h + wd[:, None, None] * dx_adj)
-    m = len(faces)
-    out = np.empty((m, 3, 2, 3, 2))                              # (m, i, k, j, l): df[i, k] / dDX[j, l]
+    out = np.empty((len(dx), 3, 2, 3, 2))
     for j in range(3):
         for l in range(2):
-            # E = e_j e_l^T: dg = E^T DX + DX^T E
-            row = dX[:, j, :]                                    # (m, 2): DX[j, :]
-            dg = np.zeros((m, 2, 2))
-            dg[:, l, :] += row
-            dg[:, :, l] += row
-            dh = -np.matmul(np.matmul(h, dg), h)
-            tau = np.einsum("mkl,mlk->m", h, dg)
+            _, dh, tau = _metric_changes(dX, h, j, l)
             dt = np.einsum("mkl,mlk->m", a, dh)
             dd = -d * tau
             dwt = wtt * dt + wtd * dd
             dwd = wtd * dt + wdd * dd
-            df = (0.5 * tau)[:, None, None] * f + w[:, None, None] * (
+            out[:, :, :, j, l] = (0.5 * tau)[:, None, None] * f + w[:, None, None] * (
                 dwt[:, None, None] * dx_h + wt[:, None, None] * 2.0 * np.matmul(dx, dh)
                 + (dwd - wd * tau)[:, None, None] * dx_adj)
-            out[:, :, :, j, l] = df
-    # to corners: block[a i, b j] = sum_kl C[a, k] C[b, l] out[i, k, j, l]
-    blocks = np.einsum("ak,bl,mikjl->maibj", _CORNERS, _CORNERS, out)
-    return blocks.reshape(m, 9, 9)
+    return out
+
+
+def _wrinkled_blocks(membrane, dx, dX, a, g, h, w) -> np.ndarray:
+    """(m, 3, 2, 3, 2) df / dDX of wrinkled elements: psi = w(s1) (``laws.uniaxial``), s1 the
+    larger root of det(a - s g) = 0 (the larger eigenvalue of C).  With v, u the pencil's
+    eigenvectors (a v = s1 g v, a u = s2 g u, v^T g v = u^T g u = 1, u^T g v = 0) and
+    P = v v^T:
+
+        ds1 = v^T da v - s1 v^T dg v,    f = dE/dDx = w psi' 2 Dx P,
+
+    and along a rest change (da = 0): ds1 = -s1 v^T dg v, dv = alpha u + beta v with
+    alpha = s1 u^T dg v / (s2 - s1), beta = -v^T dg v / 2, so that
+
+        df = (tau / 2) f + w (psi'' ds1 2 Dx P + psi' 2 Dx (dv v^T + v dv^T))."""
+    hal = np.matmul(h, a)                                        # h a: eigenvalues s1 >= s2
+    half = 0.5 * (hal[:, 0, 0] + hal[:, 1, 1])
+    det = hal[:, 0, 0] * hal[:, 1, 1] - hal[:, 0, 1] * hal[:, 1, 0]
+    r = np.sqrt(np.maximum(half * half - det, 0.0))
+    s1, s2 = half + r, half - r
+    v, u = _pencil_vector(a, g, s1), _pencil_vector(a, g, s2)
+    # u g-orthogonal to v (it is, up to rounding when the roots are apart: wrinkled, s1 - s2 > 3/2 (s1 - 1))
+    u = u - np.einsum("mk,mkl,ml->m", v, g, u)[:, None] * v
+    u = u / np.sqrt(np.einsum("mk,mkl,ml->m", u, g, u))[:, None]
+    _, w1, w2 = uniaxial(membrane.law, s1)
+    P = v[:, :, None] * v[:, None, :]
+    dx_p = 2.0 * np.matmul(dx, P)                                # ds1/dDx   (m, 3, 2)
+    f = (w * w1)[:, None, None] * dx_p
+    out = np.empty((len(dx), 3, 2, 3, 2))
+    for j in range(3):
+        for l in range(2):
+            dg, _, tau = _metric_changes(dX, h, j, l)
+            vgv = np.einsum("mk,mkl,ml->m", v, dg, v)
+            ugv = np.einsum("mk,mkl,ml->m", u, dg, v)
+            ds1 = -s1 * vgv
+            dv = (s1 * ugv / (s2 - s1))[:, None] * u - (0.5 * vgv)[:, None] * v
+            dP = dv[:, :, None] * v[:, None, :] + v[:, :, None] * dv[:, None, :]
+            out[:, :, :, j, l] = (0.5 * tau)[:, None, None] * f + w[:, None, None] * (
+                (w2 * ds1)[:, None, None] * dx_p + w1[:, None, None] * 2.0 * np.matmul(dx, dP))
+    return out
+
+
+def _pencil_vector(a: np.ndarray, g: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """(m, 2): the eigenvector of (a - s g) v = 0 for the root s, normalised v^T g v = 1, from
+    whichever row of a - s g is the larger (the better conditioned)."""
+    q = a - s[:, None, None] * g
+    first = np.abs(q[:, 0, 0]) + np.abs(q[:, 0, 1]) >= np.abs(q[:, 1, 0]) + np.abs(q[:, 1, 1])
+    row = np.where(first[:, None], q[:, 0, :], q[:, 1, :])
+    v = np.stack([-row[:, 1], row[:, 0]], -1)
+    return v / np.sqrt(np.einsum("mk,mkl,ml->m", v, g, v))[:, None]
 
 
 def assemble(membrane: Membrane, blocks: np.ndarray) -> sp.csr_matrix:
