@@ -181,6 +181,8 @@ class Workspace:
 
         def state_at(balloon_id: str, frame: int):
             balloon = self.storyboard.balloon(balloon_id)
+            if builder.moves(balloon):                  # scene.dynamics: the scene's motion, once a frame
+                return builder.motion_at(frame)
             if frame > 1 and builder.is_burst(balloon, frame - 1):     # shreds: no membrane to solve
                 return None
             return builder.membrane_state(balloon, frame)

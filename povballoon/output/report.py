@@ -1,6 +1,8 @@
 """`povballoon report`: a balloon's gas, pressure and stretch per frame (docs/contract.md#membrane-physics).
 
-CSV on stdout, header ``frame,volume_ratio,pressure,max_stretch``, one row per
+CSV on stdout, header ``frame,volume_ratio,pressure,max_stretch`` (under
+``scene.dynamics`` ``,cx,cy,cz,speed`` after it: the centroid of the balloon's
+vertices in storyboard units and its speed in units per second), one row per
 frame of the storyboard:
 
 * a balloon with membrane ``physics``: the solved equilibrium — the enclosed
@@ -23,7 +25,7 @@ the rows of any balloon a join connects it to (the other side of the flow).
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +36,8 @@ from ..scene.build import FrameBuilder
 from ..storyboard.model import Balloon, JoinTrack, Storyboard
 
 HEADER = "frame,volume_ratio,pressure,max_stretch"
+#: under ``scene.dynamics``: the centroid (storyboard units) and its speed (units per second) too
+MOTION_HEADER = HEADER + ",cx,cy,cz,speed"
 
 
 @dataclass(frozen=True)
@@ -46,11 +50,17 @@ class Row:
     pressure: float
     max_stretch: float
     chambers: tuple[tuple[float, float], ...] | None = None
+    centroid: tuple[float, float, float] | None = None     # under dynamics: the vertices' mean
+    speed: float | None = None                            # and its speed, units per second
 
     def csv(self, chambers: int = 0) -> str:
+        motion = self.centroid is not None
         if self.burst:
-            return f"{self.frame},,," + "," * (2 * chambers)
+            return f"{self.frame},,," + ",,,," * motion + "," * (2 * chambers)
         out = f"{self.frame},{self.volume_ratio:.6f},{self.pressure:.9g},{self.max_stretch:.6f}"
+        if motion:
+            cx, cy, cz = self.centroid
+            out += f",{cx:.6f},{cy:.6f},{cz:.6f},{self.speed:.6f}"
         have = self.chambers or ()
         for i in range(chambers):
             out += f",{have[i][0]:.9g},{have[i][1]:.6f}" if i < len(have) else ",,"
@@ -66,7 +76,10 @@ def report_rows(storyboard: Storyboard, balloon_id: str, builder: FrameBuilder |
     builder = builder or FrameBuilder(storyboard)
     balloon = next(b for b in storyboard.balloons if b.id == balloon_id)
     burst = builder.burst(balloon)
-    return [Row(frame, float("nan"), float("nan"), float("nan")) if burst is not None and frame >= burst.frame
+    motion = storyboard.scene.dynamics is not None and balloon.modelling is None
+    gone = Row(0, float("nan"), float("nan"), float("nan"), centroid=(float("nan"),) * 3 if motion else None,
+               speed=float("nan") if motion else None)
+    return [replace(gone, frame=frame) if burst is not None and frame >= burst.frame
             else report_row(builder, balloon, frame)
             for frame in range(1, storyboard.output.frames + 1)]
 
@@ -81,6 +94,8 @@ def report_row(builder: FrameBuilder, balloon: Balloon, frame: int) -> Row:
         stretch = float(np.max(twisted.principal_stretches(at)))
         return Row(frame, float(sum(at.gas)) / rest, float(at.pressures[0]), stretch,
                    tuple((float(p), float(v) / rest) for p, v in zip(at.pressures, at.state.volumes)))
+    if builder.storyboard.scene.dynamics is not None:
+        return _motion_row(builder, balloon, frame)
     if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
         physics = builder.physics(balloon)
         eq = builder.membrane_state(balloon, frame)
@@ -92,15 +107,43 @@ def report_row(builder: FrameBuilder, balloon: Balloon, frame: int) -> Row:
                float(np.max(vertex_stretch(rest, skin))))
 
 
-def header(chambers: int = 0) -> str:
-    """The CSV header; a modelling balloon's adds pressure_i,volume_i for each of its ``chambers``
-    (i from 1 at the neck; a volume over the whole rest tube's, as volume_ratio)."""
-    return HEADER + "".join(f",pressure_{i},volume_{i}" for i in range(1, chambers + 1))
+def _motion_row(builder: FrameBuilder, balloon: Balloon, frame: int) -> Row:
+    """A row under ``scene.dynamics``: a moving balloon's own state (pressure in Pa), or a still
+    one's skin (its centroid's speed from the frames either side)."""
+    if builder.moves(balloon):
+        system = builder.motion_system()
+        state = builder.motion_at(frame)
+        physics = builder.physics(balloon)
+        x = system.positions(state, balloon.id)
+        centroid, velocity = system.centroid(state, balloon.id)
+        stretch = float(physics.membrane.principal_stretches(x)[:, 0].max())
+        return Row(frame, physics.membrane.volume(x) / physics.rest_volume, system.pressure(state, balloon.id),
+                   stretch, centroid=tuple(float(c) for c in centroid), speed=float(np.linalg.norm(velocity)))
+    skin = builder.intact_skin(balloon, frame)
+    rest = builder.rest_surface(balloon)
+    centre = skin.vertices.mean(axis=0)
+    frames = builder.storyboard.output.frames
+    a, b = max(frame - 1, 1), min(frame + 1, frames)
+    speed = 0.0
+    if b > a:
+        ends = [builder.intact_skin(balloon, f).vertices.mean(axis=0) for f in (a, b)]
+        speed = float(np.linalg.norm(ends[1] - ends[0]) * builder.storyboard.output.fps / (b - a))
+    return Row(frame, surface_volume(skin) / surface_volume(rest), builder.state(balloon, frame).pressure,
+               float(np.max(vertex_stretch(rest, skin))), centroid=tuple(float(c) for c in centre), speed=speed)
+
+
+def header(chambers: int = 0, motion: bool = False) -> str:
+    """The CSV header; under ``scene.dynamics`` with cx,cy,cz,speed; a modelling balloon's adds
+    pressure_i,volume_i for each of its ``chambers`` (i from 1 at the neck; a volume over the
+    whole rest tube's, as volume_ratio)."""
+    return (MOTION_HEADER if motion else HEADER) + "".join(f",pressure_{i},volume_{i}"
+                                                           for i in range(1, chambers + 1))
 
 
 def report_csv(rows: list[Row]) -> str:
     chambers = max((len(r.chambers) for r in rows if r.chambers), default=0)
-    return "\n".join([header(chambers), *(r.csv(chambers) for r in rows)]) + "\n"
+    motion = bool(rows) and rows[0].centroid is not None
+    return "\n".join([header(chambers, motion), *(r.csv(chambers) for r in rows)]) + "\n"
 
 
 def sphere_reference(builder: FrameBuilder, balloon: Balloon, ratios: np.ndarray) -> np.ndarray:

@@ -173,12 +173,14 @@ class Tie:
 @dataclass(frozen=True)
 class World:
     """What surrounds the bodies, SI: gravity (3,), air density, outside pressure, planes
-    ((normal, point) pairs), obstacles (triangle meshes the scene moves), friction."""
+    ((normal, point) pairs), still meshes ((Obstacle, (k, 3) vertices) pairs: props),
+    obstacles (triangle meshes the scene moves), friction."""
 
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, -9.81, 0.0]))
     air_density: float = 1.2
     air_pressure: float = 101325.0
     planes: tuple = ()
+    meshes: tuple = ()
     obstacles: tuple[Obstacle, ...] = ()
     friction: float = FRICTION
 
@@ -232,6 +234,7 @@ class Dynamics:
         # planes are still obstacles (energies/contact.py), before the ones the scene moves
         centre = self.rest.mean(axis=0)
         planes = [plane_mesh(n, p, centre, max(PLANE_SIZE, PLANE_SIZE * self.size)) for n, p in world.planes]
+        planes += [(o, np.asarray(v, dtype=np.float64)) for o, v in world.meshes]
         self.still = np.vstack([pos for _, pos in planes]) if planes else np.zeros((0, 3))
         obstacles = tuple(o for o, _ in planes) + tuple(world.obstacles)
         moving = np.zeros((sum(o.n_vertices for o in world.obstacles), 3))

@@ -24,12 +24,13 @@ import numpy as np
 from ..deform import Dent, seed_for, shreds_at
 from ..deform.burst import Shreds
 from ..deform.scan import Burst
-from ..errors import BurstError, SolveError
+from ..errors import BurstError, Diagnostic, SolveError, StoryboardError
 from ..geometry.surface import Surface, TriMesh, triangulate
 from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of
 from ..look.decal import PrintPlacement
 from ..memo import At, Chain, ChainRun, Ref, Stage, StageCache, key_of
 from ..physics.balloon import BalloonPhysics, PressState
+from ..physics import motion
 from ..physics.join import Flow, gas_tracks, gas_volume
 from ..physics.solver import Equilibrium, Finger
 from ..physics.twisting import Frame as TwistedFrame, TwistedBalloon, twisting_tracks
@@ -170,20 +171,80 @@ class FrameBuilder:
             raise SolveError(f"the join of balloons '{a.id}' and '{b.id}' "
                              f"(timeline[{self.storyboard.timeline.index(track)}]): {err}") from None
 
+    # --- dynamics: every physics balloon moving together ------------------------------------
+
+    @property
+    def dynamic(self) -> bool:
+        """The scene moves in real time (``scene.dynamics``) and has a physics balloon."""
+        return self.storyboard.scene.dynamics is not None and any(b.physics is not None
+                                                                   for b in self.storyboard.balloons)
+
+    def moves(self, balloon: Balloon) -> bool:
+        """The balloon is moved by the scene's dynamics (a membrane balloon; a modelling one is
+        twisted by its own solve)."""
+        return motion.moving(balloon) and self.storyboard.scene.dynamics is not None
+
+    def _system(self) -> Ref:
+        def make():
+            physical = [b for b in self.storyboard.balloons if self.moves(b)]
+            return self.cache.ref(self._stages["dynamics system"], motion.scene_of(self.storyboard),
+                                  tuple(self._membrane(b) for b in physical))
+        return self._handle("dynamics system", self.storyboard.balloons[0], make)
+
+    def _frame_input(self, frame: int) -> motion.FrameInput:
+        return self._handle("dynamics input", self.storyboard.balloons[0], lambda: motion.frame_input(
+            self.storyboard, frame, lambda i, f: self.gas_volume(self.storyboard.balloon(i), f)), frame)
+
+    def _dynamics(self) -> ChainRun:
+        """The scene's dynamics chain: state k is frame k + 1 (module physics/motion.py)."""
+        def make():
+            system = self._system()
+            first = self._frame_input(1)
+            return self.cache.chain(self._stages["dynamics"], system, lambda: self._motion_start(system.value, first),
+                                    key_of(first), lambda k: self._frame_input(k + 1), label="scene",
+                                    frame_of=lambda k: k + 1)
+        return self._handle("dynamics", self.storyboard.balloons[0], make)
+
+    def _motion_start(self, system: motion.SceneMotion, first: motion.FrameInput) -> motion.MotionState:
+        """Frame 1 of the dynamics; balloons that pass through each other there are a located
+        error (at the later balloon's axis): no contact can part skins that already cross."""
+        state = system.start(first)
+        moving = [b for b in self.storyboard.balloons if self.moves(b)]
+        skins = [(system.positions(state, b.id), system.dynamics.bodies[i].membrane.faces)
+                 for i, b in enumerate(moving)]
+        found = [Diagnostic(moving[j].loc_of("axis"), f"{moving[j].path}.axis",
+                            f"balloon '{moving[j].id}' passes through balloon '{moving[i].id}' at frame 1 "
+                            "(expected them apart: under scene.dynamics no skin passes through another, "
+                            "so none can start inside one)")
+                 for i, j in motion.intersecting_pairs(skins)]
+        if found:
+            raise StoryboardError(found)
+        return state
+
+    def motion_at(self, frame: int) -> motion.MotionState:
+        """The scene's dynamic state at ``frame`` (frames 1..frame integrated in order, once)."""
+        return self._dynamics().state(frame - 1)
+
+    def motion_system(self) -> motion.SceneMotion:
+        return self._system().value
+
     def known_frames(self, balloon: Balloon) -> int:
         """The last frame f such that the balloon's frames 1..f need no membrane solve (all
         frames for the atan law): nothing is solved to tell."""
         frames = self.storyboard.output.frames
         if balloon.physics is None:
             return frames
+        if self.moves(balloon):
+            return min(frames, self._dynamics().known(frames - 1) + 1)
         return (self._twisting(balloon) if balloon.modelling is not None else self._equilibria(balloon)).known(frames)
 
     # --- the membrane pressed by fingers ---------------------------------------------------
 
     def _presses_membrane(self, balloon: Balloon, state: BalloonState) -> bool:
-        """A finger presses the membrane (not the limp skin of a fill) at this state."""
+        """A finger presses the membrane (not the limp skin of a fill) at this state (the
+        quasi-static press: not under dynamics)."""
         return (balloon.physics is not None and balloon.modelling is None and state.squeeze is not None
-                and state.squeeze.depth > 0.0 and state.fill >= 1.0)
+                and state.squeeze.depth > 0.0 and state.fill >= 1.0 and not self.moves(balloon))
 
     def _membrane_fingers(self, balloon: Balloon, frame: int) -> tuple[tuple[Finger, ...], tuple[Finger, ...]]:
         """(where the fingers are, where they would just touch) at ``frame``: their dents on
@@ -256,7 +317,11 @@ class FrameBuilder:
     def _blow(self, balloon: Balloon, frame: int, state: BalloonState, skin: Ref, pressed: bool) -> Ref:
         """The thesis' atan puff — or, for a filled balloon with membrane physics, the membrane's
         equilibrium with the frame's gas, pressed in its solve by the squash's fingers while
-        they press it (``pressed``)."""
+        they press it (``pressed``); under ``scene.dynamics`` the moving membrane at that frame
+        (physics/motion.py)."""
+        if self.moves(balloon):
+            return self.cache.ref(self._stages["moving skin"], self._system(), At(self._dynamics(), frame - 1),
+                                  balloon.id)
         if balloon.modelling is not None:
             return self.cache.ref(self._stages["twisted skin"], self._modelling(balloon), At(self._twisting(balloon), frame))
         if balloon.physics is not None and state.fill >= 1.0:

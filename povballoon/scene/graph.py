@@ -20,6 +20,11 @@ equilibria (chain)     membrane; step f: the gas volume at f (inflate tracks and
                        joins' flows), so state f is keyed by volumes 1..f
 flow                   both membranes, both equilibria at the frame before the     physics.join.solve_flow
                        valve opens, the volumes then, conductance, open time
+dynamics system        what dynamics reads of the scene (physics.motion.scene_of),  physics.motion.SceneMotion
+                       every physics balloon's membrane
+dynamics (chain)       the system; start: every balloon's frame-1 input; step k:   SceneMotion.step
+                       what the storyboard says at frame k + 1 (gas volumes,
+                       the hand, the strings), so state k is keyed by frames 1..k+1
 pressed (chain)        membrane; start: equilibria at the run's first frame and    BalloonPhysics.press
                        the touching fingers; step f: the fingers and the volume
 limp                   rest, fill amount, seed, creases, axis                      deform.fill.fill
@@ -28,6 +33,7 @@ modelling              shape + physics, its inflate/bubble/lock tracks, rest    
 twisting (chain)       modelling; step f: the frame number (its tracks are in      TwistedBalloon.step
                        the context), so state f is keyed by the tracks and f
 twisted skin           modelling, a twisting state                                 TwistedBalloon.skin
+moving skin            the dynamics system, a dynamics state, the balloon's id      SceneMotion.skin
 puffed                 skin, pressure                                              deform.puff.puff
 twisted                skin, twist angle, axis                                     deform.twist.twist
 dents                  the skin before the squeeze, the squeeze, axis              deform.squash.dents
@@ -69,6 +75,7 @@ from ..look.appearance import skin_areas
 from ..memo import Chain, Codec, Stage
 from ..physics.balloon import BalloonPhysics, MembraneState, PressState, rest_thickness
 from ..physics.join import Flow, solve_flow
+from ..physics import motion
 from ..errors import SolveError
 from ..physics.solver import Equilibrium, Finger, Warm
 from ..physics.twisting import TwistedBalloon
@@ -209,6 +216,16 @@ def _twisted_skin(balloon: TwistedBalloon, state):
     return balloon.skin(state)
 
 
+def _dynamics_step(system: motion.SceneMotion, state: motion.MotionState, frame_input: motion.FrameInput,
+                   index: int, live):
+    """State ``index`` of the scene's dynamics chain is frame index + 1 (state 0 is frame 1)."""
+    return system.step(state, frame_input, index + 1), None
+
+
+def _moving_skin(system: motion.SceneMotion, state: motion.MotionState, balloon_id: str):
+    return system.skin(state, balloon_id)
+
+
 def _limp(rest, amount: float, axis, seed: int, creases: int):
     return fill(rest, amount, axis.base, axis.direction, seed=seed, creases=creases, spine=spine_of(axis))
 
@@ -303,6 +320,11 @@ MEMBRANE = Stage("membrane", BalloonPhysics, doc="the membrane of a physics ball
 EQUILIBRIA = Chain("equilibria", _equilibria_step, MEMBRANE_CODEC,
                    doc="the unpressed membrane at each frame, by volume continuation")
 FLOW = Stage("flow", _flow, codec=FLOW_CODEC, doc="the gas flow of a join")
+DYNAMICS_SYSTEM = Stage("dynamics system", motion.SceneMotion,
+                        doc="every physics balloon of a scene under dynamics, as one moving system")
+DYNAMICS = Chain("dynamics", _dynamics_step, Codec(motion.encode, motion.decode),
+                 doc="the scene's moving balloons, frame after frame (state k: frame k + 1)")
+MOVING_SKIN = Stage("moving skin", _moving_skin, per_frame=True, doc="a balloon's skin in a dynamics state")
 PRESSED = Chain("pressed", _pressed_step, PRESS_CODEC, doc="the membrane pressed by fingers, over one run of frames")
 MODELLING = Stage("modelling", TwistedBalloon, doc="a modelling balloon's tube, rubber and twisting tracks")
 TWISTING = Chain("twisting", _twisting_step, doc="a modelling balloon at each frame: blown, twisted, locked")
@@ -330,6 +352,6 @@ TEXTURES = Stage("textures", _textures, doc="decal and background images")
 DEFORMERS = ("fill", "blow", "twist", "squash", "burst")
 
 #: every stage, in the order a frame needs them
-STAGES = (REST, REST_AREAS, REST_THICKNESS, MEMBRANE, EQUILIBRIA, FLOW, PRESSED, MODELLING, TWISTING,
-          TWISTED_SKIN, LIMP, MEMBRANE_SKIN, PUFFED, TWISTED, DENTS, SQUASHED, VERTEX_PEAK, MEMBRANE_PEAK,
-          BURST_SCAN, PIECES, PLACEMENT, TEXTURES)
+STAGES = (REST, REST_AREAS, REST_THICKNESS, MEMBRANE, EQUILIBRIA, FLOW, DYNAMICS_SYSTEM, DYNAMICS, PRESSED, MODELLING,
+          TWISTING, TWISTED_SKIN, LIMP, MEMBRANE_SKIN, MOVING_SKIN, PUFFED, TWISTED, DENTS, SQUASHED, VERTEX_PEAK,
+          MEMBRANE_PEAK, BURST_SCAN, PIECES, PLACEMENT, TEXTURES)

@@ -27,6 +27,9 @@ output: they only read the storyboard and the frames the builder would make.
   ``facing`` print too large for the skin around it (left bare where it would fold);
 - a modelling balloon of a rubber that never stiffens (made of Gent rubber instead), a
   bubble of fewer turns than hold (the gas pushes it open again).
+- two membrane balloons through each other at frame 1 without ``scene.dynamics`` (nothing parts
+  them; under dynamics it is an error), and under dynamics a balloon that leaves the
+  camera's view for good (read from the frames integrated already).
 """
 
 from __future__ import annotations
@@ -231,9 +234,84 @@ def modelling_rubber(lint: Lint) -> list[Diagnostic]:
     return out
 
 
+def balloons_through_each_other(lint: Lint) -> list[Diagnostic]:
+    """Without ``scene.dynamics``: two membrane balloons (``physics:``) whose skins pass through
+    each other at frame 1 (an exact triangle test; nothing pushes them apart).  Under dynamics
+    that is an error (``FrameBuilder``: no contact can part skins that already cross).  Drawn
+    balloons (the atan law) may cross as their author draws them: a balloon dog's joints."""
+    balloons = [b for b in lint.storyboard.balloons if b.physics is not None]
+    if lint.storyboard.scene.dynamics is not None or len(balloons) < 2:
+        return []
+    from ..geometry.surface import grid_faces
+    from ..physics.motion import intersecting_pairs
+
+    builder = lint.builder
+    intact = [b for b in balloons if not builder.is_burst(b, 1)]
+    skins = []
+    for b in intact:
+        skin = builder.intact_skin(b, 1)
+        skins.append((skin.vertices, grid_faces(skin.n_rings, skin.n_around)))
+    return [Diagnostic(intact[j].loc_of("axis"), f"{intact[j].path}.axis",
+                       WARNING + f"balloon '{intact[j].id}' passes through balloon '{intact[i].id}' at frame 1 "
+                       "(nothing pushes them apart: expected them apart, or `scene.dynamics` with `physics:` "
+                       "on both, where they collide)")
+            for i, j in intersecting_pairs(skins)]
+
+
+def balloon_leaves_the_view(lint: Lint) -> list[Diagnostic]:
+    """Under ``scene.dynamics``: a moving balloon outside the camera's view from some frame to
+    the last (it floated or fell away for good).  Read from the frames already integrated
+    (``FrameBuilder.known_frames``: a render's, or a stored one's): nothing is integrated to
+    tell."""
+    sb = lint.storyboard
+    if sb.scene.dynamics is None or not any(b.physics is not None for b in sb.balloons):
+        return []
+    from ..storyboard.timeline import camera_at
+
+    builder = lint.builder
+    frames = sb.output.frames
+    out = []
+    for balloon in sb.balloons:
+        if not builder.moves(balloon) or builder.known_frames(balloon) < frames:
+            continue
+        gone = None
+        for f in range(frames, 0, -1):
+            x = builder.motion_system().positions(builder.motion_at(f), balloon.id)
+            if _in_view(camera_at(sb, f), x, sb.output.width / sb.output.height):
+                break
+            gone = f
+        if gone is not None:
+            out.append(Diagnostic(balloon.loc_of("id"), f"{balloon.path}.id",
+                                  WARNING + f"balloon '{balloon.id}' leaves the camera's view at frame {gone} "
+                                  "and does not come back (expected a tether, a floor, or a camera that "
+                                  "follows it)"))
+    return out
+
+
+def _in_view(camera, points: np.ndarray, aspect: float) -> bool:
+    """Is any of ``points`` inside the camera's view (POV-Ray's perspective camera: ``angle``
+    the horizontal field of view, y up)?"""
+    eye = np.asarray(camera.location, dtype=np.float64)
+    forward = np.asarray(camera.look_at, dtype=np.float64) - eye
+    forward /= np.linalg.norm(forward)
+    right = np.cross([0.0, 1.0, 0.0], forward)
+    right /= np.linalg.norm(right)
+    up = np.cross(forward, right)
+    rel = points - eye
+    depth = rel @ forward
+    ahead = depth > 0
+    if not np.any(ahead):
+        return False
+    half = np.tan(np.radians(camera.angle) / 2.0)
+    sx = (rel[ahead] @ right) / depth[ahead]
+    sy = (rel[ahead] @ up) / depth[ahead]
+    return bool(np.any((np.abs(sx) <= half) & (np.abs(sy) <= half / aspect)))
+
+
 #: the warnings: the storyboard's own, then each action's (storyboard/actions/: ``Action.lint``)
 CHECKS = (track_after_burst, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection,
-          unread_keyframe_keys, decal_out_of_sight, modelling_rubber, *(check for action in ACTIONS for check in action.lint))
+          unread_keyframe_keys, decal_out_of_sight, modelling_rubber, balloons_through_each_other,
+          balloon_leaves_the_view, *(check for action in ACTIONS for check in action.lint))
 
 
 INFO = "info: "

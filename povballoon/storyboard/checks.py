@@ -171,7 +171,11 @@ def check_storyboard(e: Entries) -> None:
         balloon = ctx.value(path, "balloon")
         if balloon is not None and ids and balloon not in ids:
             e.error(None, _unknown_balloon(balloon, ids), loc=t.loc("balloon"), path=key_path(path, "balloon"))
-        if balloon in ids and declared.modelling and not _has_modelling(e, index_path("balloons", ids[balloon])):
+        if declared.dynamics and not _has_dynamics(e):
+            e.error(None, f"a {action} track needs `scene.dynamics` (expected a `dynamics:` section in "
+                          "`scene`: without it nothing moves by itself)", loc=t.loc("action"),
+                    path=key_path(path, "action"))
+        elif balloon in ids and declared.modelling and not _has_modelling(e, index_path("balloons", ids[balloon])):
             e.error(None, f"balloon '{balloon}' is not a modelling balloon (expected `modelling:` on the balloon: "
                           f"only a modelling balloon is twisted into bubbles)",
                     loc=t.loc("action"), path=key_path(path, "action"))
@@ -240,6 +244,13 @@ def _has_modelling(e: Entries, balloon_path: str) -> bool:
     """The balloon at ``balloon_path`` has a ``modelling:`` mapping written (valid or not)."""
     entries = e.ctx.entries.get(balloon_path)
     node = entries.nodes.get("modelling") if entries is not None else None
+    return node is not None and not (isinstance(node, YScalar) and node.value is None)
+
+
+def _has_dynamics(e: Entries) -> bool:
+    """The storyboard has a ``scene.dynamics`` mapping written (valid or not)."""
+    scene = e.ctx.entries.get("scene")
+    node = scene.nodes.get("dynamics") if scene is not None else None
     return node is not None and not (isinstance(node, YScalar) and node.value is None)
 
 

@@ -23,7 +23,7 @@ from .fields import (Boolean, Choice, Color, Discriminator, Either, Entries, Exc
 from .actions import TRACKS
 from .model import (Axis, Background, Balloon, Camera, CameraKey, Decal, Keyframe, Law, Light, Material, Modelling,
                     Output, Physics, Resolution, Storyboard, TextBackground)
-from .model import (Box, Cylinder, Floor, Plane, Prop, Region, Scene, Sphere, SurfaceMaterial,
+from .model import (Box, Cylinder, Dynamics, Floor, Plane, Prop, Region, Scene, Sphere, SurfaceMaterial,
                     Thinning)
 from .yamlloc import YSeq
 
@@ -472,6 +472,20 @@ class PhysicsKeys(Keys, model=Physics):
                    "large stretch).", ge=0, le=100)
     jm = Number("Gent only: the limiting value of I1 - 3, where the chains lock (smaller locks "
                 "sooner).", gt=0, le=1e6)
+    density = Number("Under `scene.dynamics`: the rubber's density, kg/m^3 (the skin's mass is "
+                     "density x thickness x area).", gt=0, le=1e5)
+    damping = Number("Under `scene.dynamics`: the rubber's own damping, as the share of critical "
+                     "damping of a skin wobble at 10 Hz (a viscous rubber: a wobble at f Hz gets "
+                     "damping x f / 10, so ripples die out fast, while the swing of the whole "
+                     "balloon, which does not strain the rubber, only the air damps); 0 = none.",
+                     ge=0, le=10)
+    drag = Number("Under `scene.dynamics`: the drag coefficient C_d; the air pulls back with "
+                  "1/2 air_density C_d A |v| v, A the area the skin turns to its motion.", ge=0, le=10)
+    gas = Choice("Under `scene.dynamics`: the gas inside: `air` (1.204 kg/m^3 at 101325 Pa, 20 C) "
+                 "or `helium` (0.1664 kg/m^3), denser as it is compressed.", choices=("air", "helium"))
+    gamma = Nullable(Number(ge=1, le=2),
+                     "Under `scene.dynamics`: the exponent of the sealed gas, p V^gamma = const after "
+                     "its `release`; null: 1.4 for air, 1.66 for helium; 1 = isothermal.")
 
 
 class ModellingKeys(Keys, model=Modelling):
@@ -687,6 +701,18 @@ class FloorKeys(Keys, model=Floor):
     material = Section(SurfaceMaterialKeys, "How the floor looks.")
 
 
+class DynamicsKeys(Keys, model=Dynamics):
+    """The scene moves in real time: every balloon with `physics` has mass and is moved by
+    gravity, its gas, the air and its contacts; the floor, plane props and every other
+    balloon are obstacles, and no skin ever passes through another skin or itself. Shear
+    moduli and pressures are in Pa."""
+
+    gravity = Vector("Gravity, m/s^2, in storyboard axes (y is up).")
+    unit = Number("Metres per storyboard length unit.", gt=0, le=1e3)
+    air_density = Number("Density of the air, kg/m^3 (0 = vacuum: no buoyancy, no drag).", ge=0, le=1e3)
+    air_pressure = Number("Pressure of the air outside the balloons, Pa.", gt=0, le=1e8)
+
+
 class SceneKeys(Keys, model=Scene):
     """What surrounds the balloons."""
 
@@ -695,6 +721,8 @@ class SceneKeys(Keys, model=Scene):
     floor = Nullable(Section(FloorKeys), "A floor; null for none.")
     props = ListOf("Simple objects: spheres, boxes, cylinders, planes.", item=Section(PropKeys),
                    noun="props")
+    dynamics = Nullable(Section(DynamicsKeys), "Time: balloons with `physics` fall, float, bounce, "
+                                               "swing on strings and collide; null: nothing moves by itself.")
 
 
 # --- the storyboard ---------------------------------------------------------------

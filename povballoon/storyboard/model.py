@@ -207,6 +207,12 @@ class Physics(Node):
     thickness: float = 0.01              # rest thickness (storyboard length units)
     alpha: float = 0.1                   # Mooney-Rivlin C2/C1
     jm: float = 50.0                     # Gent's limiting I1 - 3
+    # under scene.dynamics (docs/dynamics.md): the rubber's mass, damping and drag, the gas
+    density: float = 950.0               # kg/m^3 of rubber
+    damping: float = 0.02                # the share of critical damping of a 10 Hz skin wobble
+    drag: float = 0.47                   # drag coefficient C_d
+    gas: str = "air"                     # air | helium
+    gamma: float | None = None           # the sealed gas's exponent; None: 1.4 air, 1.66 helium
 
 
 @dataclass(frozen=True)
@@ -290,12 +296,24 @@ class Floor(Node):
 
 
 @dataclass(frozen=True)
+class Dynamics(Node):
+    """The scene moves in real time (docs/dynamics.md): gravity (m/s^2), metres per
+    storyboard length unit, the air's density (kg/m^3) and pressure (Pa)."""
+
+    gravity: Vec3 = (0.0, -9.81, 0.0)
+    unit: float = 1.0
+    air_density: float = 1.2
+    air_pressure: float = 101325.0
+
+
+@dataclass(frozen=True)
 class Scene(Node):
-    """What surrounds the balloons: ambient light, a floor, props."""
+    """What surrounds the balloons: ambient light, a floor, props, and time (``dynamics``)."""
 
     ambient: float = 0.1
     floor: Floor | None = None
     props: tuple[Prop, ...] = ()
+    dynamics: Dynamics | None = None     # None: nothing moves by itself
 
 
 # --- timeline -------------------------------------------------------------

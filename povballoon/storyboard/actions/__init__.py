@@ -37,16 +37,19 @@ from .inflate import INFLATE, InflateKeys, InflateTrack
 from .join import JOIN, JoinKeys, JoinTrack
 from .lock import LOCK, LockKeys, LockTrack
 from .puff import PUFF, PuffKeys, PuffTrack
+from .release import RELEASE, ReleaseKeys, ReleaseTrack
 from .squash import SQUASH, Indenter, IndenterKeys, SquashKeys, SquashTrack, Squeeze
+from .tether import TETHER, TetherKeys, TetherTrack
 from .twist import TWIST, TwistKeys, TwistTrack
 
 #: every action of the timeline, in the order the editor lists them
-ACTIONS: tuple[Action, ...] = (FILL, PUFF, INFLATE, SQUASH, TWIST, BURST, JOIN, BUBBLE, LOCK)
+ACTIONS: tuple[Action, ...] = (FILL, PUFF, INFLATE, SQUASH, TWIST, BURST, JOIN, BUBBLE, LOCK, RELEASE, TETHER)
 #: their key declarations: the variants of a timeline entry (by its ``action``)
 TRACKS = tuple(a.keys for a in ACTIONS)
 BY_NAME = {a.name: a for a in ACTIONS}
 
 __all__ = ["ACTIONS", "TRACKS", "BY_NAME", "Action", "LAWS", "lerp", "progress", "speaking",
-           "BubbleTrack", "BurstTrack", "FillTrack", "LockTrack", "InflateTrack", "JoinTrack", "PuffTrack", "SquashTrack", "TwistTrack",
-           "Indenter", "Squeeze", "BubbleKeys", "BurstKeys", "FillKeys", "LockKeys", "InflateKeys", "JoinKeys", "PuffKeys", "SquashKeys",
-           "IndenterKeys", "TwistKeys"]
+           "BubbleTrack", "BurstTrack", "FillTrack", "LockTrack", "InflateTrack", "JoinTrack", "PuffTrack",
+           "ReleaseTrack", "SquashTrack", "TetherTrack", "TwistTrack", "Indenter", "Squeeze", "BubbleKeys",
+           "BurstKeys", "FillKeys", "LockKeys", "InflateKeys", "JoinKeys", "PuffKeys", "ReleaseKeys", "SquashKeys",
+           "TetherKeys", "IndenterKeys", "TwistKeys"]

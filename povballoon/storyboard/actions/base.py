@@ -116,6 +116,8 @@ class Action:
               None: either (the loader refuses the track on the wrong kind of balloon)
     modelling: True: only for a modelling balloon (``modelling:``; refused on another, as for
               ``physics``)
+    dynamics: True: only under ``scene.dynamics`` (a `release`, a `tether`: nothing moves by
+              itself without it; the loader refuses the track elsewhere)
     instead:  what to write instead on the wrong kind of balloon ("a puff track"), for
               that refusal's message (storyboard/checks.py; a join, acting on the two
               balloons of its ``balloons``, is refused at them by its own check there)
@@ -140,6 +142,7 @@ class Action:
     state: Callable[[list, int], dict[str, Any]] | None = None
     moves: str | None = None
     physics: bool | None = None
+    dynamics: bool = False
     instead: str = ""
     modelling: bool = False
     once: bool = False
@@ -164,6 +167,6 @@ class Action:
 
     def start(self, storyboard, balloon) -> dict | None:
         """What a new track of this action on ``balloon`` needs (see ``starter``), or None."""
-        if not self.fits(balloon):
+        if not self.fits(balloon) or (self.dynamics and storyboard.scene.dynamics is None):
             return None
         return {} if self.starter is None else self.starter(storyboard, balloon)

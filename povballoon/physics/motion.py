@@ -1,0 +1,334 @@
+"""A storyboard's scene under ``scene.dynamics``: every physics balloon as one moving system.
+
+Frame f is the state after f - 1 frames of integration (``physics/step.py``)
+from the storyboard's start, t = (f - 1) / fps seconds:
+
+* frame 1 is each balloon at its frame-1 gas volume, still (the quasi-static
+  membrane at that volume: ``BalloonPhysics.advance`` from the rest shape);
+* until its ``release`` frame r the hand holds the balloon's neck (the base
+  pole and its rolled lip, as the quasi-static solve holds them) where it
+  stands, and its gas volume is the timeline's (inflate tracks), linear in time
+  between frames; from frame r on (t > (r - 1)/fps) the neck is free, the gas
+  sealed at the pressure and volume it has then;
+* a ``tether`` ties the neck to its anchor from its first frame to its last;
+* the floor and plane props are planes; box, sphere and cylinder props still
+  triangle meshes (:func:`prop_mesh`: a box exactly, a sphere and a cylinder by
+  polyhedra a little outside them, so that a skin touching one never dips into the
+  round shape POV-Ray draws).
+
+The chain's step (frame f - 1 -> f) is a pure function of the previous state and
+:class:`FrameInput`, the storyboard's say over that interval; the state holds
+every array the next step reads, so a chain stored after any frame resumes with
+the same bits anywhere.  Lengths are storyboard units outside, metres inside
+(``scene.dynamics.unit``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..errors import SolveError
+from ..geometry.surface import Surface, grid_faces
+from ..storyboard.actions import ReleaseTrack, TetherTrack
+from ..storyboard.model import Dynamics as DynamicsKeys, Storyboard
+from .balloon import BalloonPhysics
+from .energies import Contact, Obstacle
+from .step import GAS_DENSITY, Body, Controls, Dynamics, State, Tie, World
+
+#: the exponent of a sealed gas where ``physics.gamma`` is null (adiabatic, diatomic / monatomic)
+GAMMA = {"air": 1.4, "helium": 1.66}
+#: ``physics.damping`` is the share of critical damping of a wobble at this frequency (Hz)
+DAMPING_FREQUENCY = 10.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the dynamics reads of a storyboard (a projection: an edit elsewhere keeps its key):
+    the dynamics keys, fps, the floor's height, the plane props, and per physics balloon its id,
+    physics and tracks that move it (inflate volumes per frame are inputs, not here)."""
+
+    dynamics: DynamicsKeys
+    fps: float
+    floor: float | None
+    planes: tuple                    # ((normal, distance), ...) storyboard units
+    solids: tuple                    # the box, sphere and cylinder props (storyboard Props)
+    ids: tuple[str, ...]
+    physics: tuple                   # the balloons' Physics
+
+
+@dataclass(frozen=True)
+class FrameInput:
+    """The storyboard's say over one frame interval, per balloon: gas volume ratio at its end
+    (None: released, sealed), held at its end, its string at its end ((anchor, length) in
+    storyboard units, or None)."""
+
+    volumes: tuple
+    held: tuple
+    ties: tuple
+
+
+def moving(balloon) -> bool:
+    """A balloon the dynamics moves (under ``scene.dynamics``): a membrane balloon, not a
+    modelling one (twisted by its own solve, physics/twisting.py)."""
+    return balloon.physics is not None and balloon.modelling is None
+
+
+def scene_of(storyboard: Storyboard) -> Scene:
+    balloons = [b for b in storyboard.balloons if moving(b)]
+    sc = storyboard.scene
+    planes = tuple((p.plane.normal, p.plane.distance) for p in sc.props if p.plane is not None)
+    solids = tuple(replace(p, material=None) for p in sc.props if p.plane is None)
+    return Scene(sc.dynamics, storyboard.output.fps, None if sc.floor is None else sc.floor.height, planes,
+                 solids, tuple(b.id for b in balloons), tuple(b.physics for b in balloons))
+
+
+#: a sphere or cylinder prop's polyhedron: this many segments around (and a sphere's subdivisions)
+ROUND_SEGMENTS = 24
+SPHERE_SUBDIVISIONS = 2
+
+
+def prop_mesh(prop, unit: float) -> tuple[Obstacle, np.ndarray]:
+    """A box, sphere or cylinder prop as a closed triangle mesh in metres: (obstacle, vertices).
+    A sphere's and a cylinder's polyhedra circumscribe them (their faces' planes touch the round
+    surface), so a skin kept off the mesh is off the shape POV-Ray draws."""
+    if prop.box is not None:
+        lo = np.minimum(prop.box.corner1, prop.box.corner2)
+        hi = np.maximum(prop.box.corner1, prop.box.corner2)
+        corners = np.array([[(hi if (k >> a) & 1 else lo)[a] for a in range(3)] for k in range(8)])
+        faces = np.array([[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4],
+                          [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]])
+        return Obstacle(faces, 8), corners * unit
+    if prop.sphere is not None:
+        vertices, faces = _icosphere(SPHERE_SUBDIVISIONS)
+        # the inscribed sphere of the polyhedron: its faces' nearest distance from the centre
+        a, b, c = (vertices[faces[:, k]] for k in range(3))
+        normal = np.cross(b - a, c - a)
+        inner = float(np.min(np.abs(np.einsum("ij,ij->i", normal, a)) / np.linalg.norm(normal, axis=1)))
+        points = np.asarray(prop.sphere.center) + vertices * (prop.sphere.radius / inner)
+        return Obstacle(faces, len(vertices)), points * unit
+    cyl = prop.cylinder
+    base, cap = np.asarray(cyl.base, dtype=np.float64), np.asarray(cyl.cap, dtype=np.float64)
+    axis = (cap - base) / np.linalg.norm(cap - base)
+    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    w = np.cross(axis, u)
+    k = ROUND_SEGMENTS
+    angle = 2.0 * np.pi * np.arange(k) / k
+    radius = cyl.radius / np.cos(np.pi / k)                  # the polygon's sides touch the circle
+    ring = radius * (np.cos(angle)[:, None] * u + np.sin(angle)[:, None] * w)
+    vertices = np.vstack([base + ring, cap + ring, base, cap])
+    i, j = np.arange(k), (np.arange(k) + 1) % k
+    faces = np.concatenate([np.stack([i, j, k + j], 1), np.stack([i, k + j, k + i], 1),
+                            np.stack([np.full(k, 2 * k), j, i], 1), np.stack([np.full(k, 2 * k + 1), k + i, k + j], 1)])
+    return Obstacle(faces, len(vertices)), vertices * unit
+
+
+def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """A unit icosahedron subdivided ``subdivisions`` times, its vertices on the unit sphere."""
+    t = (1.0 + 5.0 ** 0.5) / 2.0
+    v = [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
+         [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]]
+    f = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+         [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11],
+         [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    vertices = [np.array(p, dtype=np.float64) / np.linalg.norm(p) for p in v]
+    faces = f
+    for _ in range(subdivisions):
+        middle: dict = {}
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in middle:
+                p = vertices[a] + vertices[b]
+                vertices.append(p / np.linalg.norm(p))
+                middle[key] = len(vertices) - 1
+            return middle[key]
+        faces = [g for a, b, c in faces for g in ([a, mid(a, b), mid(c, a)], [b, mid(b, c), mid(a, b)],
+                                                  [c, mid(c, a), mid(b, c)], [mid(a, b), mid(b, c), mid(c, a)])]
+    return np.array(vertices), np.array(faces)
+
+
+def frame_input(storyboard: Storyboard, frame: int, volume_of) -> FrameInput:
+    """What the storyboard says at ``frame`` (the end of the interval frame-1 -> frame);
+    ``volume_of(id, f)``: the gas volume ratio of a balloon at frame f (its inflate tracks)."""
+    volumes, held, ties = [], [], []
+    for b in storyboard.balloons:
+        if not moving(b):
+            continue
+        release = next((t.first for t in storyboard.tracks_for(b.id) if isinstance(t, ReleaseTrack)), None)
+        holding = release is None or frame < release
+        held.append(holding)
+        volumes.append(float(volume_of(b.id, frame)) if holding else None)
+        tie = next((t for t in storyboard.tracks_for(b.id) if isinstance(t, TetherTrack)
+                    and t.first <= frame <= t.last), None)
+        ties.append(None if tie is None else (tuple(tie.anchor), float(tie.length)))
+    return FrameInput(tuple(volumes), tuple(held), tuple(ties))
+
+
+class SceneMotion:
+    """The moving system of a :class:`Scene` and the membranes of its balloons."""
+
+    def __init__(self, scene: Scene, membranes: tuple[BalloonPhysics, ...]):
+        self.scene, self.membranes = scene, tuple(membranes)
+        dyn = scene.dynamics
+        self.unit = dyn.unit
+        bodies = []
+        for physics, phys in zip(membranes, scene.physics):
+            bodies.append(Body.scaled(physics.membrane, dyn.unit, physics.fixed, density=phys.density,
+                                      gas_density=GAS_DENSITY[phys.gas],
+                                      gamma=phys.gamma if phys.gamma is not None else GAMMA[phys.gas],
+                                      drag=phys.drag, damping=phys.damping / (np.pi * DAMPING_FREQUENCY)))
+        planes = []
+        if scene.floor is not None:
+            planes.append((np.array([0.0, 1.0, 0.0]), np.array([0.0, scene.floor * dyn.unit, 0.0])))
+        for normal, distance in scene.planes:
+            n = np.asarray(normal, dtype=np.float64)
+            n = n / np.linalg.norm(n)
+            planes.append((n, n * distance * dyn.unit))
+        world = World(gravity=np.asarray(dyn.gravity, dtype=np.float64), air_density=dyn.air_density,
+                      air_pressure=dyn.air_pressure, planes=tuple(planes),
+                      meshes=tuple(prop_mesh(p, dyn.unit) for p in scene.solids))
+        self.dynamics = Dynamics(tuple(bodies), world)
+
+    @property
+    def fps(self) -> float:
+        return self.scene.fps
+
+    def controls(self, start: FrameInput, end: FrameInput, t0: float):
+        """controls_at(t) over one frame interval from ``t0``: volumes linear between the
+        frames' (metres^3), the hand and the strings as at the interval's end."""
+        d = self.dynamics
+        h = 1.0 / self.fps
+        rests = [b.membrane.volume(b.membrane.rest) for b in d.bodies]
+        ties = tuple(None if tie is None else Tie(np.asarray(tie[0], dtype=np.float64) * self.unit,
+                                                  tie[1] * self.unit) for tie in end.ties)
+
+        def at(t: float) -> Controls:
+            s = min(max((t - t0) / h, 0.0), 1.0)
+            volumes = []
+            for i, rest in enumerate(rests):
+                if end.volumes[i] is None:
+                    volumes.append(None)
+                else:
+                    v0 = start.volumes[i] if start.volumes[i] is not None else end.volumes[i]
+                    volumes.append(rest * (v0 + (end.volumes[i] - v0) * s))
+            return Controls(tuple(volumes), end.held, tuple(None for _ in rests), ties, np.zeros((0, 3)))
+        return at
+
+    def start(self, first: FrameInput) -> "MotionState":
+        """Frame 1: each balloon at its frame-1 volume, quasi-statically, still."""
+        xs = []
+        pressures = []
+        for physics, ratio in zip(self.membranes, first.volumes):
+            state = physics.rest_state()
+            if ratio is not None and abs(ratio - 1.0) > 1e-12:
+                state, _ = physics.advance(state, ratio, 1)
+            xs.append(state.eq.x * self.unit)
+            pressures.append(state.eq.pressure)          # in Pa under dynamics (shear_modulus in Pa)
+        x = np.concatenate(xs) if xs else np.zeros((0, 3))
+        d = self.dynamics
+        controls = self.controls(first, first, 0.0)(0.0)
+        s = d.rest_state(controls)
+        return MotionState(replace(s, x=x, pressure=tuple(pressures)), first)
+
+    def step(self, state: "MotionState", end: FrameInput, frame: int) -> "MotionState":
+        """Frame ``frame`` from frame - 1's state."""
+        t0 = (frame - 2) / self.fps
+        controls_at = self.controls(state.input, end, t0)
+        try:
+            moved = self.dynamics.advance(replace(state.state, t=t0), 1.0 / self.fps, controls_at)
+        except SolveError as err:
+            raise SolveError(f"scene dynamics, frame {frame}: {err}") from None
+        return MotionState(moved, end)
+
+    # --- reading a state -------------------------------------------------------------------
+
+    def index(self, balloon_id: str) -> int:
+        return self.scene.ids.index(balloon_id)
+
+    def positions(self, state: "MotionState", balloon_id: str) -> np.ndarray:
+        """(n, 3) the balloon's vertices in storyboard units."""
+        i = self.index(balloon_id)
+        return state.state.x[self.dynamics.body_slice(i)] / self.unit
+
+    def skin(self, state: "MotionState", balloon_id: str) -> Surface:
+        return self.membranes[self.index(balloon_id)].rest.with_vertices(self.positions(state, balloon_id))
+
+    def centroid(self, state: "MotionState", balloon_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """(the mean of the balloon's vertices, its velocity): storyboard units, and per second."""
+        sl = self.dynamics.body_slice(self.index(balloon_id))
+        return state.state.x[sl].mean(axis=0) / self.unit, state.state.v[sl].mean(axis=0) / self.unit
+
+    def pressure(self, state: "MotionState", balloon_id: str) -> float:
+        """Gauge pressure, Pa."""
+        return float(state.state.pressure[self.index(balloon_id)])
+
+
+@dataclass(frozen=True)
+class MotionState:
+    """One frame of the scene: the system's state and what the storyboard said at that frame
+    (the next interval starts from its volumes)."""
+
+    state: State
+    input: FrameInput
+
+
+# --- the chain's codec: a state to arrays and back, exact -----------------------------------------
+
+
+def encode(m: MotionState) -> dict:
+    s = m.state
+    n = len(s.pressure)
+    sealed = np.array([[np.nan, np.nan] if q is None else q for q in s.sealed], dtype=np.float64).reshape(n, 2)
+    out = {"t": np.float64(s.t), "x": s.x, "v": s.v, "pressure": np.array(s.pressure, dtype=np.float64),
+           "sealed": sealed, "obstacles": s.obstacles, "level": np.int64(s.level),
+           "substeps": np.int64(s.substeps), "newton": np.int64(s.newton),
+           "volumes": np.array([np.nan if v is None else v for v in m.input.volumes], dtype=np.float64),
+           "held": np.array(m.input.held, dtype=bool)}
+    if s.accelerations is not None:
+        out["accelerations"] = np.array(s.accelerations, dtype=np.float64).reshape(n, 3)
+    ties = np.array([[np.nan] * 4 if t is None else [*t[0], t[1]] for t in m.input.ties], dtype=np.float64)
+    out["ties"] = ties.reshape(n, 4)
+    return out
+
+
+def decode(data: dict) -> MotionState:
+    sealed = tuple(None if np.isnan(row[0]) else (float(row[0]), float(row[1])) for row in data["sealed"])
+    acc = data.get("accelerations")
+    state = State(float(data["t"]), data["x"], data["v"], tuple(float(p) for p in data["pressure"]), sealed,
+                  data["obstacles"], int(data["level"]), int(data["substeps"]), int(data["newton"]),
+                  None if acc is None else tuple(np.array(a) for a in acc))
+    ties = tuple(None if np.isnan(row[0]) else ((float(row[0]), float(row[1]), float(row[2])), float(row[3]))
+                 for row in data["ties"])
+    fi = FrameInput(tuple(None if np.isnan(v) else float(v) for v in data["volumes"]),
+                    tuple(bool(h) for h in data["held"]), ties)
+    return MotionState(state, fi)
+
+
+# --- skins through each other -----------------------------------------------------------------
+
+
+def intersecting_pairs(skins: list[tuple[np.ndarray, np.ndarray]]) -> list[tuple[int, int]]:
+    """The pairs (i, j), i < j, of skins ((vertices, faces) each) that pass through each other:
+    an edge of one pierces a triangle of the other (ipctk's exact predicates), among those
+    whose boxes meet; a skin's folds through itself are not counted."""
+    boxes = [(v.min(axis=0), v.max(axis=0)) for v, _ in skins]
+    alone: dict[int, bool] = {}
+
+    def crossed(vertices, faces) -> bool:
+        return Contact(vertices, faces, len(vertices)).intersects(vertices)
+    out = []
+    for i in range(len(skins)):
+        for j in range(i + 1, len(skins)):
+            if np.any(boxes[i][1] < boxes[j][0]) or np.any(boxes[j][1] < boxes[i][0]):
+                continue
+            (vi, fi), (vj, fj) = skins[i], skins[j]
+            if crossed(np.vstack([vi, vj]), np.vstack([fi, fj + len(vi)])):
+                for k in (i, j):
+                    if k not in alone:
+                        alone[k] = crossed(*skins[k])
+                if not (alone[i] or alone[j]):
+                    out.append((i, j))
+    return out
