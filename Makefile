@@ -25,6 +25,7 @@ bench: venv system-deps
 	$(BIN)/python bench/editor.py
 	$(BIN)/python bench/design.py
 	$(BIN)/python bench/dynamics.py
+	$(BIN)/python bench/twisting.py
 
 # The README's picture of the editor, taken by its browser test (a small palette PNG).
 editor-screenshot: venv system-deps test-deps

@@ -1,0 +1,66 @@
+"""Twisting benchmark (``make bench``): the CPU to make a modelling balloon, per frame.
+
+Solves every frame of a storyboard of twists (default specs/bubble_chain.yaml: a 260
+blown and twisted into four bubbles; the twisted dog of issue 23 is this figure's aim,
+once its locks are quick enough to be a spec) in order, as a render does, and prints each
+frame's CPU seconds by what happens at it (inflating, twisting, winding, locking), the
+Newton factorisations and the contact pairs active, then the totals.  Usage:
+python bench/twisting.py [SPEC.yaml]
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from povballoon.scene.build import FrameBuilder                              # noqa: E402
+from povballoon.storyboard import load                                       # noqa: E402
+from povballoon.storyboard.actions import BubbleTrack, InflateTrack, LockTrack, progress   # noqa: E402
+
+
+def phase(tracks, frame: int) -> str:
+    """What the timeline does at ``frame``: the track that is under way then, by its action."""
+    for track in sorted(tracks, key=lambda t: -t.first):
+        if track.first <= frame <= track.last:
+            if isinstance(track, BubbleTrack):
+                return "twisting" if progress(track, frame) < 0.5 else "winding"
+            return "locking" if isinstance(track, LockTrack) else "inflating" if isinstance(track, InflateTrack) \
+                else track.action
+    return "holding"
+
+
+def main(argv: list[str]) -> int:
+    spec = Path(argv[0]) if argv else ROOT / "specs" / "bubble_chain.yaml"
+    board = load(spec)
+    builder = FrameBuilder(board)
+    balloon = next(b for b in board.balloons if b.modelling is not None)
+    twisted = builder.twisted(balloon)
+    tracks = [t for t in board.tracks_for(balloon.id)]
+    print(f"twisting {spec.relative_to(ROOT) if spec.is_relative_to(ROOT) else spec}: balloon '{balloon.id}', "
+          f"{twisted.n} vertices ({twisted.R} rings x {twisted.A}), {board.output.frames} frames")
+    print(f"{'frame':>6}  {'phase':<10}{'CPU s':>8}{'factor.':>9}{'chambers':>10}{'contacts':>10}")
+    by_phase: dict[str, list[float]] = defaultdict(list)
+    total = 0.0
+    for f in range(1, board.output.frames + 1):
+        factor0, cpu0 = twisted.factorisations, time.process_time()
+        frame = builder.twisted_frame(balloon, f)
+        cpu = time.process_time() - cpu0
+        total += cpu
+        name = phase(tracks, f)
+        by_phase[name].append(cpu)
+        contacts = twisted.contact((frame.sealed, frame.shut, frame.merged)).active(frame.x) if frame.sealed else 0
+        print(f"{f:>6}  {name:<10}{cpu:>8.2f}{twisted.factorisations - factor0:>9d}{len(frame.gas):>10d}"
+              f"{contacts:>10d}", flush=True)
+    print("per phase: " + ", ".join(f"{k} {sum(v) / len(v):.2f} CPU-s a frame ({len(v)} frames)"
+                                    for k, v in by_phase.items()))
+    print(f"total {total:.1f} CPU-s, {total / board.output.frames:.2f} CPU-s a frame")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
