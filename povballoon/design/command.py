@@ -116,7 +116,7 @@ def run(target_path: str, balloon_id: str, ratio: float, output: Path, max_itera
                                  "shear_modulus: ..., thickness: ...})")
     progress = Progress(report)
     try:
-        result: Design = design(target, ratio, progress, budget=max_iterations)
+        result: Design = design(target, ratio, progress, budget=max_iterations, frames=storyboard.output.frames)
     except SolveError as err:
         raise StoryboardError.at(target.loc, target.path, f"balloon '{balloon_id}' could not be designed: its "
                                  f"membrane would not blow up to --ratio {ratio:g} ({err}); a dent or a fold "

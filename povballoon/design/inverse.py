@@ -60,9 +60,11 @@ def target_surface(balloon: Balloon) -> MeshSurface:
 
 def design(target: Balloon, ratio: float, progress: Progress | None = None,
            goal: tuple[float, float] = (GOAL_RMS, GOAL_MAX), rounds: int = MAX_ROUNDS,
-           iterations: int = ROUND_ITERATIONS, budget: int = MAX_ITERATIONS) -> Design:
+           iterations: int = ROUND_ITERATIONS, budget: int = MAX_ITERATIONS, frames: int | None = None) -> Design:
     """The rest keyframes of ``target`` (a physics balloon drawn inflated) that inflate
-    into it at ``ratio`` times their rest volume, in at most ``budget`` outer iterations.
+    into it at ``ratio`` times their rest volume, in at most ``budget`` outer iterations;
+    ``frames``: the storyboard's, over which the designed inflate track blows it up (each
+    trial is inflated through them, as the render will).
 
     A target finer than COARSE is designed on a coarse copy of its mesh first (the
     keyframes do not depend on the mesh; a coarse membrane solves many times faster),
@@ -76,13 +78,13 @@ def design(target: Balloon, ratio: float, progress: Progress | None = None,
         rough = replace(target, resolution=coarse)
         progress(f"design: on a {coarse.around} x {coarse.along} mesh first")
         first = _rounds(RestShape(rough, sections, neck), target_surface(rough), ratio, progress, goal, rounds,
-                        iterations, budget=budget)
+                        iterations, budget=budget, frames=frames)
         sections = first.shape.rebased(first.fit.theta).sections
         iterations_done = first.iterations
         progress(f"design: at the balloon's own {target.resolution.around} x {target.resolution.along} mesh")
         rounds = POLISH_ROUNDS
     out = _rounds(RestShape(target, sections, neck), target_surface(target), ratio, progress, goal, rounds,
-                  iterations, iterations_done, budget)
+                  iterations, iterations_done, budget, frames)
     return out
 
 
@@ -94,9 +96,9 @@ def coarse_resolution(resolution: Resolution) -> Resolution | None:
 
 
 def _rounds(shape: RestShape, surface: MeshSurface, ratio: float, progress: Progress, goal, rounds: int,
-            iterations: int, done: int = 0, budget: int = MAX_ITERATIONS) -> Design:
+            iterations: int, done: int = 0, budget: int = MAX_ITERATIONS, frames: int | None = None) -> Design:
     target, neck = shape.balloon, shape.neck
-    designer = Designer(shape, surface, ratio, progress)
+    designer = Designer(shape, surface, ratio, progress, frames)
     designer.iterations, designer.budget = done, budget
     fit = designer.evaluate(np.zeros(shape.n_params))
     for round_ in range(rounds):

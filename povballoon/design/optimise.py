@@ -49,6 +49,11 @@ from .target import Closest, MeshSurface
 #: Newton iterations a trial step's equilibrium may take from the tangent's prediction
 TRIAL_ITERATIONS = 25
 TRIAL_FORCE_TOL = 1e-5
+#: the smallest continuation step a trial blown up from rest halves down to (relative volume):
+#: a trial is only a trial, and one the solve cannot take in steps this short is refused
+#: (the render halves further, down to physics/solver.py's MIN_VOLUME_STEP, so what a trial
+#: reaches the render reaches)
+TRIAL_MIN_VOLUME_STEP = 0.01
 #: weight of the regulariser: a second difference of the offsets of D costs as much as an
 #: RMS misfit of D times sqrt(REGULARISER)
 REGULARISER = 1e-4
@@ -107,10 +112,16 @@ class Designer:
     """Designs the rest keyframes of ``shape``'s balloon so that, inflated to ``ratio``
     times its rest volume, it matches ``target`` (a :class:`MeshSurface`)."""
 
-    def __init__(self, shape: RestShape, target: MeshSurface, ratio: float, progress: Progress | None = None):
+    def __init__(self, shape: RestShape, target: MeshSurface, ratio: float, progress: Progress | None = None,
+                 frames: int | None = None):
         self.shape = shape
         self.target = target
         self.ratio = float(ratio)
+        # the gas of each frame of the inflate track DESIGNED.yaml gets (volume [1, R] over all
+        # frames, linear): a trial is blown up from rest through exactly these, as a render
+        # blows it up (None: in the solver's own continuation steps)
+        self.volumes = (None if frames is None or frames < 2
+                        else [1.0 + (self.ratio - 1.0) * (f - 1) / (frames - 1) for f in range(2, frames + 1)])
         self.progress = progress or Progress()
         self.step = 1e-6 * target.diagonal                 # finite-difference step of the sweep
         # no part of the body may rest narrower than the neck's narrowest section (the rubber
@@ -133,8 +144,17 @@ class Designer:
         skin = self.shape.skin(theta)
         physics = BalloonPhysics(balloon, skin)
         target_volume = self.ratio * physics.rest_volume
-        if warm is None:
+        if warm is None and self.volumes is None:
             state = physics.solver.advance(physics.solver.rest_state(), target_volume)
+        elif warm is None:
+            # frame by frame (``physics/balloon.py``, the render's own path): near rest a dented
+            # shape's solve depends on the path (its notch pops out through hoop compression), and
+            # a design another path reaches may be one the render cannot take off rest
+            chain = physics.rest_state()
+            solver = VolumeSolver(physics.membrane, physics.fixed, min_volume_step=TRIAL_MIN_VOLUME_STEP)
+            for frame, volume in enumerate(self.volumes, start=2):
+                chain, solver = physics.advance(chain, volume, frame, solver)
+            state = chain.eq
         else:
             # a trial step: Newton from the tangent's prediction, on a budget (a step that
             # needs more is too long: the loop shortens it)

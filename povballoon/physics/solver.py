@@ -158,8 +158,10 @@ class VolumeSolver:
     """Newton solver for one membrane with pinned vertices ``fixed`` ((n,) bool)."""
 
     def __init__(self, membrane: Membrane, fixed: np.ndarray | None = None, *,
-                 force_tol: float = FORCE_TOL, max_iterations: int = MAX_ITERATIONS, linear: str | None = None):
+                 force_tol: float = FORCE_TOL, max_iterations: int = MAX_ITERATIONS, linear: str | None = None,
+                 min_volume_step: float = MIN_VOLUME_STEP):
         self.membrane = membrane
+        self.min_volume_step = min_volume_step      # the continuation's smallest step (relative volume)
         self.factoriser = Factoriser(linear)
         self.force_tol, self.max_iterations = force_tol, max_iterations
         n = len(membrane.rest)
@@ -587,7 +589,7 @@ class VolumeSolver:
 
     def _advance(self, state: Equilibrium, target: float) -> Equilibrium:
         """Continuation in volume with adaptive steps: at most MAX_VOLUME_STEP (relative) each;
-        a step whose solve fails is halved (down to MIN_VOLUME_STEP of the whole way), and
+        a step whose solve fails is halved (down to min_volume_step, MIN_VOLUME_STEP unless told), and
         after a success the next one may double again."""
         start = state.volume
         total = np.log(target / start)
@@ -606,7 +608,7 @@ class VolumeSolver:
                 self._lu = None
                 # a Gent skin at its lock gains nothing from smaller steps: say so at once
                 locked = lock_share(self.membrane, state.x) > LOCK_SHARE
-                if locked or h * abs(total) <= np.log1p(MIN_VOLUME_STEP):
+                if locked or h * abs(total) <= np.log1p(self.min_volume_step):
                     err.reached = replace(state, past=past)        # the last state solved
                     raise
                 h *= 0.5
