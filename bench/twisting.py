@@ -1,8 +1,8 @@
 """Twisting benchmark (``make bench``): the CPU to make a modelling balloon, per frame.
 
-Solves every frame of a storyboard of twists (default specs/bubble_chain.yaml: a 260
-blown and twisted into four bubbles; the twisted dog of issue 23 is this figure's aim,
-once its locks are quick enough to be a spec) in order, as a render does, and prints each
+Solves every frame of a storyboard of twists (default specs/bubble_chain.yaml: a short
+modelling balloon blown and twisted into three bubbles; the twisted dog is this figure's
+aim, once its locks are quick enough to be a spec) in order, as a render does, and prints each
 frame's CPU seconds by what happens at it (inflating, twisting, winding, locking), the
 Newton factorisations and the contact pairs active, then the totals.  Usage:
 python bench/twisting.py [SPEC.yaml]

@@ -35,7 +35,7 @@ def main() -> int:
     cells = [Image.open(out / f"frame_{f:04d}.png").convert("RGB") for f in shown]
     w, h = cells[0].size[0] // 2, cells[0].size[1] // 2
     rows = (len(cells) + COLUMNS - 1) // COLUMNS
-    sheet = Image.new("RGB", (COLUMNS * w, rows * h), (255, 255, 255))
+    sheet = Image.new("RGB", (COLUMNS * w, rows * h), cells[0].getpixel((0, 0)))   # the backdrop's colour
     draw = ImageDraw.Draw(sheet)
     for i, (f, cell) in enumerate(zip(shown, cells)):
         x, y = (i % COLUMNS) * w, (i // COLUMNS) * h
