@@ -24,6 +24,7 @@ bench: venv system-deps
 	$(BIN)/python bench/run.py
 	$(BIN)/python bench/editor.py
 	$(BIN)/python bench/design.py
+	$(BIN)/python bench/solver.py
 	$(BIN)/python bench/dynamics.py
 	$(BIN)/python bench/twisting.py
 
