@@ -1,6 +1,8 @@
-"""Hard but reasonable physics storyboards (tests/fixtures/physics/): the ones that can be solved
-are solved, every frame, as a render would; the ones that cannot get a located error from
-``check`` that names the cause (issue 20), and nothing is written for them."""
+"""Hard but reasonable physics storyboards (tests/fixtures/physics/: a coarse mesh, one finger,
+a deep pinch, a deflation back to rest, a Gent skin near its lock, two balloons joined at
+their pressure peaks): the ones that can be solved are solved, every frame, as a render
+would; the ones that cannot get a located error from ``check`` that names the cause
+(issue 20), and nothing is written for them."""
 
 from __future__ import annotations
 
@@ -23,10 +25,11 @@ SOLVABLE = sorted(p.stem for p in CORPUS.glob("*.yaml") if not p.stem.startswith
 def solve_all(name: str):
     board = load(CORPUS / f"{name}.yaml")
     builder = FrameBuilder(board)
-    red = board.balloons[0]
-    done = rehearse([red.id], lambda i, f: builder.membrane_state(red, f), list(range(1, board.output.frames + 1)))
-    assert not done.stopped and done.solved == {red.id: board.output.frames}
-    return board, builder, red
+    ids = [b.id for b in board.balloons]
+    done = rehearse(ids, lambda i, f: builder.membrane_state(board.balloon(i), f),
+                    list(range(1, board.output.frames + 1)))
+    assert not done.stopped and done.solved == {i: board.output.frames for i in ids}
+    return board, builder, board.balloons[0]
 
 
 @pytest.mark.parametrize("name", SOLVABLE)
@@ -50,6 +53,22 @@ def test_the_corpus_solves(name):
         last = builder.equilibrium(red, board.output.frames)
         assert last.pressure == pytest.approx(0.0, abs=noise)
         np.testing.assert_allclose(last.x, physics.membrane.rest, atol=1e-4)
+    if name == "joined_peaks":
+        # joined, the gas only moves between them, from the higher pressure to the lower,
+        # and both end near the pressure peak (a sphere's: 7^(1/2) times its rest volume)
+        blue = board.balloons[1]
+        join = board.timeline[2]
+        total = [builder.equilibrium(red, f).volume + builder.equilibrium(blue, f).volume
+                 for f in range(join.first, board.output.frames + 1)]
+        np.testing.assert_allclose(total, total[0], rtol=1e-8)
+        before = [builder.equilibrium(b, join.first - 1) for b in (red, blue)]
+        after = [builder.equilibrium(b, board.output.frames) for b in (red, blue)]
+        high = int(before[1].pressure > before[0].pressure)         # the gas leaves the higher pressure
+        assert after[high].volume < before[high].volume and after[1 - high].volume > before[1 - high].volume
+        assert abs(after[0].pressure - after[1].pressure) < 0.1 * abs(before[0].pressure - before[1].pressure)
+        rest = physics.rest_volume
+        for eq in after:
+            assert eq.volume / rest == pytest.approx(7 ** 0.5, rel=0.05)
     if name == "one_finger":
         # the one finger pressed the skin in: the pressure rose at a fixed gas amount
         first, last = board.timeline[1].first, board.output.frames
