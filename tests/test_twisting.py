@@ -211,3 +211,14 @@ def test_report_gives_each_chambers_pressure_and_volume(twisted):
     assert float(last[1]) == pytest.approx(20.0, rel=1e-9)
     assert [float(v) for v in last[4::2]] == pytest.approx(list(frames[17].pressures), rel=1e-8)
     assert text[7].split(",")[6:] == ["", "", "", ""]                # one chamber before the first twist
+
+
+def test_a_twist_off_the_balloon_is_a_located_error():
+    from povballoon.errors import TwistError
+    b = board("  - {balloon: b, action: inflate, frames: [1, 3], volume: [1, 20]}\n"
+              "  - {balloon: b, action: bubble, frames: [4, 5], at: 5.0}\n", 5)
+    with pytest.raises(TwistError) as info:
+        FrameBuilder(b).twisted_frame(b.balloons[0], 4)
+    message = str(info.value)
+    assert "timeline[1].at: off balloon 'b': 5 (expected within [" in message, message
+    assert "as the balloon stands at frame 4" in message
