@@ -4,10 +4,11 @@
 # rounded tip below — and its physics is the rubber it would be made of.  Rendered
 # as it is, it shows the target itself (no inflate track: the rest shape).
 # `povballoon design specs/heart_target.yaml --balloon heart --ratio 2 -o heart_designed.yaml`
-# designs it to within RMS 0.65% and 3.2% at most of its size on this 32 x 28 mesh,
-# but refuses to write the result today: the designed rest shape carries the notch
-# deeper, and the membrane solver cannot take that slack dent off rest at frame 2
-# (the located message says so); docs/design.md, "Limits".
+# refuses to write a design today (the located message says how close it came): a
+# rest shape with the notch carved deeper, which inflates to within RMS 0.52% and
+# 2.36% of its size, is one the render cannot take off rest (its notch turns out at
+# no pressure, and Newton stops at 1.004 times the rest volume), and through the
+# render's own frames the design gets to RMS 0.76%, 3.3%; docs/design.md, "Limits".
 version: 1
 title: 心形氣球
 output:
