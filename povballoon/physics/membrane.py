@@ -94,6 +94,10 @@ class Membrane:
         self._corners = sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.arange(3 * m))),
                                       shape=(len(self.rest), 3 * m))
         self._ordered: _Pattern | None = None
+        # the last state's element energies and face cross products: a solve asks for E, dE/dx,
+        # V and dV/dx of one state in turn (x copied, so a caller's later change is seen)
+        self._last_energy: tuple | None = None
+        self._last_faces: tuple | None = None
 
     @property
     def solve_order(self) -> np.ndarray:
@@ -163,15 +167,23 @@ class Membrane:
             regime[loose] = np.where(s1[loose] > 1.0, WRINKLED, SLACK)
         return regime
 
+    def _energy_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """psi (m,) and dpsi/df (m, 2, 3) at x (the last state's kept: the same numbers again)."""
+        last = self._last_energy
+        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last[1], last[2]
+        psi, dw_df, _ = self._response(self.gradients(x), hessian=False)
+        self._last_energy = (np.array(x, dtype=np.float64), psi, dw_df)
+        return psi, dw_df
+
     def energy(self, x: np.ndarray) -> float:
-        psi, _, _ = self._response(self.gradients(x), hessian=False)
+        psi, _ = self._energy_terms(x)
         return float(np.dot(self.weight, psi))
 
     def energy_gradient(self, x: np.ndarray) -> np.ndarray:
         """dE/dx: (n, 3) float."""
-        _, dw_df, _ = self._response(self.gradients(x), hessian=False)
-        dw_df *= self.weight[:, None, None]
-        return self._St @ dw_df.reshape(-1, 3)                      # sum_e,k G[e, a, k] dw/df_k
+        _, dw_df = self._energy_terms(x)
+        return self._St @ (dw_df * self.weight[:, None, None]).reshape(-1, 3)   # sum_e,k G[e, a, k] dw/df_k
 
     def energy_hessian(self, x: np.ndarray) -> sp.csr_matrix:
         """d2E/dx2: (3n, 3n) sparse, dof 3*vertex + coordinate."""
@@ -292,14 +304,25 @@ class Membrane:
 
     # --- gas ------------------------------------------------------------------
 
-    def volume(self, x: np.ndarray) -> float:
+    def _face_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each face's first corner a (m, 3), b x c (m, 3) and the cross products (b x c,
+        c x a, a x b) (m, 3, 3) at x (the last state's kept)."""
+        last = self._last_faces
+        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last[1:]
         a, b, c = (x[self.faces[:, k]] for k in range(3))
-        return float(np.einsum("mi,mi->", a, np.cross(b, c)) / 6.0)
+        bc = np.cross(b, c)
+        crosses = np.stack([bc, np.cross(c, a), np.cross(a, b)], axis=1)
+        self._last_faces = (np.array(x, dtype=np.float64), a, bc, crosses)
+        return a, bc, crosses
+
+    def volume(self, x: np.ndarray) -> float:
+        a, bc, _ = self._face_terms(x)
+        return float(np.einsum("mi,mi->", a, bc) / 6.0)
 
     def volume_gradient(self, x: np.ndarray) -> np.ndarray:
         """dV/dx: (n, 3) float."""
-        a, b, c = (x[self.faces[:, k]] for k in range(3))
-        return self._scatter(np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1) / 6.0)
+        return self._scatter(self._face_terms(x)[2] / 6.0)
 
     def element_volume_hessians(self, x: np.ndarray) -> np.ndarray:
         """(m, 9, 9) float: d2V in each face's corner dofs (zero diagonal blocks)."""
