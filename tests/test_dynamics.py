@@ -240,7 +240,7 @@ def crowd(jitter: int | None, seconds: float, around=8, along=6):
 
 
 def test_a_crowd_falling_into_a_box_never_intersects():
-    d, states = crowd(None, 1.0)
+    d, states = crowd(None, 1.5)
     assert not skins_intersect(d, d.rest)
     for s in states:
         assert not skins_intersect(d, s.x), s.t
@@ -251,6 +251,6 @@ def test_a_crowd_falling_into_a_box_never_intersects():
 
 @pytest.mark.parametrize("jitter", range(10))
 def test_a_jittered_crowd_never_intersects(jitter):
-    d, states = crowd(jitter, 0.5, around=6, along=4)
+    d, states = crowd(jitter, 0.5, around=6, along=5)
     for s in states:
         assert not skins_intersect(d, s.x), s.t
