@@ -39,6 +39,10 @@ import scipy.sparse as sp
 
 from .base import Dissipation, Energy, Velocity
 
+#: ipctk's own log (its CCD reports an interval overflow it then handles conservatively, as an
+#: 'error' on stderr, which a user would take for ours): off
+ipctk.set_logger_level(ipctk.LoggerLevel.off)
+
 #: the contact solve is one deterministic thread: the same scene gives the same bits on every worker
 ipctk.set_num_threads(1)
 
