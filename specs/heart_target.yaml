@@ -3,12 +3,10 @@
 # sections along an axis that points at the camera, a rounded notch above and a
 # rounded tip below — and its physics is the rubber it would be made of.  Rendered
 # as it is, it shows the target itself (no inflate track: the rest shape).
-# `povballoon design specs/heart_target.yaml --balloon heart --ratio 2 -o heart_designed.yaml`
-# refuses to write a design today (the located message says how close it came): a
-# rest shape with the notch carved deeper, which inflates to within RMS 0.52% and
-# 2.36% of its size, is one the render cannot take off rest (its notch turns out at
-# no pressure, and Newton stops at 1.004 times the rest volume), and through the
-# render's own frames the design gets to RMS 0.76%, 3.3%; docs/design.md, "Limits".
+# `povballoon design specs/heart_target.yaml --balloon heart --ratio 2 -o specs/heart_designed.yaml`
+# writes specs/heart_designed.yaml, whose last frame is within RMS 0.58% and 2.87% at
+# most of this heart's size (32 x 28 mesh; the notch carved deeper at rest, each trial
+# blown up through the 12 frames below as the render blows it up); docs/design.md.
 version: 1
 title: 心形氣球
 output:
