@@ -348,3 +348,33 @@ def test_a_target_with_flat_faces_is_refused_where_it_misses(tmp_path, capsys):
                     r"the closest design found inflates to within RMS \d+\.\d\d% and at most \d+\.\d\d% of the "
                     r"target's size \(expected at most 1% and 3%\); it misses most near this keyframe", err), err
     assert not out.exists()
+
+
+def test_the_committed_heart_design_inflates_into_its_target():
+    """specs/heart_designed.yaml (the heart section: a notch the membrane rounds out) at its last
+    frame, solved as a render solves it, against specs/heart_target.yaml: RMS <= 1% and max <= 3%
+    of the target's diagonal.  Designing it again takes minutes (bench/design.py does, at the
+    spec's own 32 x 28); this checks the committed design still does what its header says with
+    today's solver."""
+    from povballoon.geometry.surface import grid_faces
+    from povballoon.scene.build import FrameBuilder
+    from povballoon.storyboard import load
+
+    from conftest import TESTS
+
+    specs = TESTS.parent / "specs"
+    target = load(specs / "heart_target.yaml").balloons[0]
+    board = load(specs / "heart_designed.yaml")
+    designed = board.balloons[0]
+    assert [t.action for t in board.timeline] == ["inflate"] and board.timeline[0].volume == (1.0, 2.0)
+    builder = FrameBuilder(board)
+    state = builder.equilibrium(designed, board.output.frames)
+    assert state.volume == pytest.approx(2.0 * builder.physics(designed).rest_volume, rel=1e-6)
+    target_skin, skin = sweep(target), sweep(designed)
+    target_vertices = np.array(target_skin.vertices)
+    rms, worst = _two_way_distances(state.x, grid_faces(skin.n_rings, skin.n_around), target_vertices,
+                                    grid_faces(target_skin.n_rings, target_skin.n_around))
+    diagonal = np.linalg.norm(np.ptp(target_vertices, axis=0))
+    assert rms <= 0.01 * diagonal and worst <= 0.03 * diagonal, (rms / diagonal, worst / diagonal)
+    # the rest shape is not the target scaled: its notch is carved deeper than the target's
+    assert scaled_copy_misfit(target, 2.0) > 2.0 * rms / diagonal
