@@ -51,10 +51,15 @@ def test_an_edit_in_every_spec_keeps_every_other_byte(spec):
     """Multi-line flow mappings (squash.yaml), aligned flow mappings (life.yaml) and
     anchors (gallery 6.3) are where a re-serialising round trip changes text."""
     doc = Document.read(SPECS / spec)
-    kfs = doc.values["balloons"][0]["keyframes"]
-    k = next(i for i, kf in enumerate(kfs) if isinstance(kf.get("points"), list))
-    x = kfs[k]["points"][0][0]
-    new = doc.apply([{"op": "set", "path": KF + [k, "points", 0, 0], "value": x * 1.01 + 0.001}])
+    balloon = doc.values["balloons"][0]
+    if "keyframes" in balloon:
+        k = next(i for i, kf in enumerate(balloon["keyframes"]) if isinstance(kf.get("points"), list))
+        path = KF + [k, "points", 0, 0]
+        x = balloon["keyframes"][k]["points"][0][0]
+    else:                                                   # a modelling balloon: its tube's length
+        path = ["balloons", 0, "modelling", "length"]
+        x = balloon["modelling"]["length"]
+    new = doc.apply([{"op": "set", "path": path, "value": x * 1.01 + 0.001}])
     diff = [line for line in difflib.ndiff(doc.text.splitlines(), new.text.splitlines())
             if line[:1] in "+-"]
     assert len(diff) == 2, diff

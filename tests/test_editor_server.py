@@ -415,7 +415,7 @@ def test_the_editor_opens_every_shipped_spec(name, tmp_path):
         assert state["problems"] == [], state["problems"]
         sb = load(spec)
         for b, balloon in enumerate(sb.balloons):
-            raw = state["values"]["balloons"][b]["keyframes"]
+            raw = state["values"]["balloons"][b].get("keyframes", [])    # none: a modelling balloon
             for k, kf in enumerate(raw):
                 drawn = state["sections"][b][k]
                 assert (drawn is not None) == isinstance(kf.get("points"), list)
