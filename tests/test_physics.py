@@ -25,6 +25,20 @@ def uv_sphere(rings: int, around: int, radius: float = 1.0):
     return vertices, grid_faces(rings, around)
 
 
+def _energy_derivatives(m, x, h: float = 1e-6):
+    """The membrane's gradient and Hessian at x, and both by central differences: (g, k, fd_g, fd_k)."""
+    g = m.energy_gradient(x).ravel()
+    k = m.energy_hessian(x).toarray()
+    fd_g, fd_k = np.empty_like(g), np.empty_like(k)
+    for i in range(len(g)):
+        e = np.zeros(len(g))
+        e[i] = h
+        xp, xm = x + e.reshape(-1, 3), x - e.reshape(-1, 3)
+        fd_g[i] = (m.energy(xp) - m.energy(xm)) / (2 * h)
+        fd_k[:, i] = (m.energy_gradient(xp).ravel() - m.energy_gradient(xm).ravel()) / (2 * h)
+    return g, k, fd_g, fd_k
+
+
 @pytest.mark.parametrize("law", LAWS, ids=lambda l: l.model)
 def test_law_derivatives_match_finite_differences(law):
     rng = np.random.default_rng(1)
@@ -60,17 +74,7 @@ def perturbed():
 def test_element_gradient_and_hessian_match_finite_differences(law, perturbed):
     rest, faces, x = perturbed
     m = Membrane(rest, faces, np.linspace(0.01, 0.02, len(faces)), law)
-    g = m.energy_gradient(x).ravel()
-    k = m.energy_hessian(x).toarray()
-    h = 1e-6
-    fd_g = np.empty_like(g)
-    fd_k = np.empty_like(k)
-    for i in range(len(g)):
-        e = np.zeros(len(g))
-        e[i] = h
-        xp, xm = x + e.reshape(-1, 3), x - e.reshape(-1, 3)
-        fd_g[i] = (m.energy(xp) - m.energy(xm)) / (2 * h)
-        fd_k[:, i] = (m.energy_gradient(xp).ravel() - m.energy_gradient(xm).ravel()) / (2 * h)
+    g, k, fd_g, fd_k = _energy_derivatives(m, x)
     scale = np.max(np.abs(g))
     np.testing.assert_allclose(g, fd_g, atol=1e-7 * scale)
     np.testing.assert_allclose(k, fd_k, atol=1e-6 * np.max(np.abs(k)))
@@ -117,16 +121,7 @@ def test_relaxed_energy_gradient_and_hessian_match_finite_differences(law):
     x = _three_regimes(rest)
     regime = m.regimes(x)
     assert {TAUT, WRINKLED, SLACK} <= set(regime.tolist())
-    g = m.energy_gradient(x).ravel()
-    k = m.energy_hessian(x).toarray()
-    h = 1e-6
-    fd_g, fd_k = np.empty_like(g), np.empty_like(k)
-    for i in range(len(g)):
-        e = np.zeros(len(g))
-        e[i] = h
-        xp, xm = x + e.reshape(-1, 3), x - e.reshape(-1, 3)
-        fd_g[i] = (m.energy(xp) - m.energy(xm)) / (2 * h)
-        fd_k[:, i] = (m.energy_gradient(xp).ravel() - m.energy_gradient(xm).ravel()) / (2 * h)
+    g, k, fd_g, fd_k = _energy_derivatives(m, x)
     np.testing.assert_allclose(g, fd_g, atol=1e-7 * np.max(np.abs(g)))
     np.testing.assert_allclose(k, fd_k, atol=1e-6 * np.max(np.abs(k)))
     blocks = m.element_hessians(x)

@@ -285,6 +285,14 @@ class VolumeSolver:
             return None
         return (factor.negative == 0 and gb > 0.0) or (factor.negative == 1 and gb < 0.0)
 
+    def _onto_volume(self, x, p, direction, target, otherwise):
+        """x put on the volume surface along ``direction`` (_restore) and its residual
+        (x, rx, rp, gv); ``otherwise`` where that fails or leaves an inadmissible skin."""
+        back = self._restore(x, direction.reshape(-1, 3), target)
+        if back is None or not self.membrane.admissible(back):
+            return otherwise
+        return (back, *self._residual(back, p, target))
+
     def _restore(self, x: np.ndarray, direction: np.ndarray, target: float) -> np.ndarray | None:
         """x moved along ``direction`` to the volume ``target`` (the root nearest 0 of the
         exact cubic V(x + s direction) = target, by Newton from s = 0), None if none is near."""
@@ -322,10 +330,7 @@ class VolumeSolver:
         x = np.array(x, dtype=np.float64)
         rx, rp, gv = self._residual(x, p, target)
         if VOLUME_TOL * target < abs(rp) <= RESTORE_SHARE * target:     # onto the volume surface first
-            back = self._restore(x, gv.reshape(-1, 3), target)
-            if back is not None and m.admissible(back):
-                x = back
-                rx, rp, gv = self._residual(x, p, target)
+            x, rx, rp, gv = self._onto_volume(x, p, gv, target, (x, rx, rp, gv))
         merit = self._merit(rx, rp, target)
         energy = m.energy(x)
         eps = EPS_START
@@ -405,10 +410,9 @@ class VolumeSolver:
             if fresh and not feasible:
                 # a step from off the volume surface (the rest state, a far warm start) lands
                 # near it: put it on it, along the step's own K^-1 g
-                back = self._restore(x, b.reshape(-1, 3), target)
-                if back is not None and m.admissible(back):
-                    x = back
-                    rx, rp, gv = self._residual(x, p, target)
+                restored = self._onto_volume(x, p, b, target, None)
+                if restored is not None:
+                    x, rx, rp, gv = restored
                     merit = self._merit(rx, rp, target)
             energy = m.energy(x)
             if fresh:
