@@ -482,10 +482,15 @@ def bench_second_command(work: Path) -> float:
     one's solves.  specs/membrane.yaml: ``report`` with nothing stored (the first solve), then
     ``render`` (preview) of a fresh cache, then ``report`` after it."""
     print("\n== 7. a second command on a physics storyboard (specs/membrane.yaml, separate processes)")
-    env = dict(os.environ, XDG_CACHE_HOME=str(work / "cache-first"))
+    # as an installed povballoon runs: its modules compiled once (pip writes the .pyc files),
+    # not compiled again by every command as under PYTHONDONTWRITEBYTECODE
+    base = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "povballoon")], env=base, check=True,
+                   stdout=subprocess.DEVNULL)
+    env = dict(base, XDG_CACHE_HOME=str(work / "cache-first"))
     first_wall, first_cpu = _command(["report", str(MEMBRANE_SPEC), "--balloon", "red"], env)
     print(f"  report, nothing stored (the first solve): {first_wall:5.1f} s wall, {first_cpu:5.1f} CPU-s")
-    env = dict(os.environ, XDG_CACHE_HOME=str(work / "cache-second"))
+    env = dict(base, XDG_CACHE_HOME=str(work / "cache-second"))
     render_wall, render_cpu = _command(["render", str(MEMBRANE_SPEC), "-o", str(work / "membrane-render"),
                                         "--quality", "preview", "--quiet"], env)
     print(f"  render --quality preview, nothing stored: {render_wall:5.1f} s wall, {render_cpu:5.1f} CPU-s")

@@ -50,7 +50,6 @@ from __future__ import annotations
 import collections
 import contextlib
 import dataclasses
-import io
 import json
 import os
 import threading
@@ -468,9 +467,54 @@ def user_cache_dir() -> Path:
     return Path(base) / "povballoon"
 
 
+#: a stored result's file: ``MAGIC``, the header's length (8 bytes, little endian), the header
+#: (JSON: each array's name, dtype, shape and offset), then the arrays' bytes, each at a
+#: multiple of 64 from the data's start.  Exact to the bit, and read with one read and no
+#: per-array parsing (a frame's state is a dozen arrays; ``.npz``'s zip cost more than the
+#: state's bytes when a command reads a whole chain back)
+MAGIC = b"povballoon-state-1\n"
+STATE_SUFFIX = ".state"
+_ALIGN = 64
+
+
+def _pack(arrays: dict[str, np.ndarray]) -> bytes:
+    header, chunks, offset = {}, [], 0
+    for name, array in arrays.items():
+        array = np.asarray(array)
+        if array.dtype.hasobject:
+            raise TypeError(f"{name}: an object array cannot be stored")
+        header[name] = [array.dtype.str, list(array.shape), offset]
+        raw = array.tobytes(order="C")
+        pad = -len(raw) % _ALIGN
+        chunks.append(raw + b"\0" * pad)
+        offset += len(raw) + pad
+    head = json.dumps(header, sort_keys=True, separators=(",", ":")).encode("ascii")
+    head += b" " * (-(len(MAGIC) + 8 + len(head)) % _ALIGN)
+    return b"".join([MAGIC, len(head).to_bytes(8, "little"), head, *chunks])
+
+
+def _unpack(blob: bytes) -> dict[str, np.ndarray]:
+    """The arrays of :func:`_pack`'s ``blob``, writable (they share one buffer); ValueError if
+    it is not one."""
+    if not blob.startswith(MAGIC):
+        raise ValueError("not a stored state")
+    start = len(MAGIC) + 8
+    size = int.from_bytes(blob[len(MAGIC):start], "little")
+    header = json.loads(blob[start:start + size])
+    buffer, base = bytearray(blob), start + size
+    out = {}
+    for name, (dtype, shape, offset) in header.items():
+        dtype = np.dtype(dtype)
+        count = int(np.prod(shape, dtype=np.int64))
+        if base + offset + count * dtype.itemsize > len(buffer):
+            raise ValueError("a stored state cut short")
+        out[name] = np.frombuffer(buffer, dtype, count, base + offset).reshape(shape)
+    return out
+
+
 @dataclass
 class Store:
-    """A folder of stored stage results, one ``.npz`` file per key.
+    """A folder of stored stage results, one file per key (:func:`_pack`'s format).
 
     The file name is the digest of (salt, key); ``salt`` is povballoon's code
     fingerprint, so results of another version are never read.  Files are written
@@ -485,7 +529,7 @@ class Store:
 
     def path(self, key: str) -> Path:
         name = digest(f"{self.salt}:{key}".encode("ascii"))
-        return self.folder / name[:2] / f"{name}.npz"
+        return self.folder / name[:2] / f"{name}{STATE_SUFFIX}"
 
     def has(self, key: str) -> bool:
         return self.path(key).is_file()
@@ -493,23 +537,21 @@ class Store:
     def read(self, key: str) -> dict | None:
         path = self.path(key)
         try:
-            with np.load(path, allow_pickle=False) as data:
-                out = {name: data[name] for name in data.files}
+            data = _unpack(path.read_bytes())
             os.utime(path)                              # recently used
-        except (OSError, ValueError, EOFError, KeyError):
+        except (OSError, ValueError, KeyError, TypeError):
             return None
-        if out.get("__key__") is None or str(out.pop("__key__")) != key:
+        if data.get("__key__") is None or str(data.pop("__key__")) != key:
             return None                                 # not what the name promises: ignore it
-        return out
+        return data
 
     def write(self, key: str, data: dict) -> None:
-        buf = io.BytesIO()
-        np.savez(buf, __key__=np.array(key), **{k: np.asarray(v) for k, v in data.items()})
+        blob = _pack({"__key__": np.array(key), **{k: np.asarray(v) for k, v in data.items()}})
         try:
-            write_atomic(self.path(key), buf.getvalue())
+            write_atomic(self.path(key), blob)
         except OSError:
             return                                      # a cache: a full or read-only disk loses nothing
-        self._written += buf.tell()
+        self._written += len(blob)
         if self.budget is not None and self._written > self.budget // 16:
             self._written = 0
             self.prune()
@@ -534,7 +576,7 @@ class Store:
         if self.budget is None:
             return
         try:
-            files = [(p.stat().st_mtime, p.stat().st_size, p) for p in self.folder.glob("*/*.npz")]
+            files = [(p.stat().st_mtime, p.stat().st_size, p) for p in self.folder.glob(f"*/*{STATE_SUFFIX}")]
         except OSError:
             return
         total = sum(size for _, size, _ in files)

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from povballoon.cli import main
-from povballoon.memo import Stage, StageCache, Store, key_of
+from povballoon.memo import STATE_SUFFIX, Stage, StageCache, Store, key_of
 from povballoon.scene import graph
 from povballoon.scene.build import FrameBuilder
 from povballoon.storyboard import loads
@@ -93,6 +93,31 @@ def test_the_membrane_chain_resumes_from_a_stored_state_with_the_same_bits(tmp_p
     assert second.cache.made["equilibria"] == 2              # 1..3 read back, 4..5 solved
     for f, (a, b) in enumerate(zip(expected, got), start=1):
         assert np.array_equal(a, b), f"frame {f}"
+
+
+def test_a_stored_result_comes_back_to_the_bit_and_a_damaged_file_is_a_miss(tmp_path):
+    """The store's own format: every dtype a codec writes, 0-d and empty arrays, NaN and -0.0
+    bit patterns; arrays come back writable; a file cut short, another key's file or a file
+    that is not a state reads as a miss (the stage is made again), never as a wrong value."""
+    store = Store(tmp_path / "states", salt="test")
+    weird = np.array([np.nan, -0.0, np.inf, 1e-308, 5e-324])
+    data = {"x": np.random.default_rng(3).normal(size=(7, 3)), "weird": weird, "n": np.array(5, dtype=np.int64),
+            "held": np.array([True, False, True]), "empty": np.zeros((0, 3)), "name": np.array("neck"),
+            "ints": np.arange(10, dtype=np.int32)}
+    store.write("some key", data)
+    back = store.read("some key")
+    assert sorted(back) == sorted(data)
+    for name, array in data.items():
+        assert back[name].dtype == array.dtype and back[name].shape == array.shape, name
+        assert back[name].tobytes() == array.tobytes(), name
+    back["x"][0, 0] = 1.0                                     # writable, as np.load's were
+    path = store.path("some key")
+    assert store.read("another key") is None
+    blob = path.read_bytes()
+    path.write_bytes(blob[:-40])
+    assert store.read("some key") is None
+    path.write_bytes(b"PK\x03\x04" + blob[4:])
+    assert store.read("some key") is None
 
 
 # --- issue 18: the join edit ----------------------------------------------------------------------
@@ -200,7 +225,7 @@ def test_a_second_command_reuses_the_first_ones_solves_and_never_a_stale_one(tmp
     spec.write_text(two(frames=10))
     assert main(["compile", str(spec), "-o", str(tmp_path / "out")]) == 0
     assert len(solved) == 20                                 # two balloons, 10 frames
-    assert sorted((tmp_path / "out" / STATES_DIR).glob("*/*.npz"))         # beside the output too
+    assert sorted((tmp_path / "out" / STATES_DIR).glob(f"*/*{STATE_SUFFIX}"))         # beside the output too
     first = _report(tmp_path, two(frames=10), capsys)
     assert len(solved) == 20                                 # report solved nothing again
     edited = _report(tmp_path, two(frames=10, c=40), capsys)

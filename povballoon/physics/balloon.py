@@ -110,11 +110,13 @@ class BalloonPhysics:
     It keeps no frames: the stage graph (scene/graph.py) keeps and stores the chains of
     states that :meth:`advance` and :meth:`press` step, keyed by what they were solved from."""
 
-    def __init__(self, balloon: Balloon, rest: Surface):
+    def __init__(self, balloon: Balloon, rest: Surface, thickness: np.ndarray | None = None):
+        """``thickness``: the rest thickness per vertex, :func:`rest_thickness` (swept again
+        when not given; the stage graph passes its stored one)."""
         self.balloon_id = balloon.id
         self.rest = rest
         faces = grid_faces(rest.n_rings, rest.n_around)
-        thickness = rest_thickness(balloon)
+        thickness = rest_thickness(balloon) if thickness is None else thickness
         self.membrane = Membrane(rest.vertices, faces, thickness[faces].mean(axis=1), law_of(balloon.physics))
         fixed = np.zeros(len(rest.vertices), dtype=bool)
         fixed[0] = True                                   # the base pole: the neck, held

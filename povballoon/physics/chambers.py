@@ -50,7 +50,6 @@ from typing import Callable, Protocol
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from ..geometry.surface import cross3
 from .laws import Law
@@ -305,6 +304,7 @@ class ChamberSolver:
         d = sp.diags(f)
         k = (d @ k @ d + sp.diags((1.0 - f) + shift * self.diag * f)).tocsc()
         order = body.order
+        from scipy.sparse.linalg import splu   # here: a command that only reads states does not import it
         lu = splu(k[order][:, order].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=PIVOT,
                   options={"SymmetricMode": True})
         self.factorisations += 1

@@ -28,7 +28,6 @@ import warnings
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 try:                                   # CHOLMOD: scikit-sparse over Debian's libsuitesparse-dev
     from sksparse.cholmod import CholmodNotPositiveDefiniteError, CholmodWarning, analyze
@@ -117,6 +116,7 @@ class Factoriser:
     @staticmethod
     def _superlu(matrix: sp.csc_matrix, order: np.ndarray) -> Factorisation | None:
         try:
+            from scipy.sparse.linalg import splu     # here: a command that solves nothing does not import it
             lu = splu(matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
         except RuntimeError:                    # "Factor is exactly singular"
             return None

@@ -83,7 +83,6 @@ class Membrane:
                                                        (len(self.faces),))
         self.n_dofs = 3 * len(self.rest)
         self._dofs = (3 * self.faces[:, :, None] + np.arange(3)).reshape(-1, 9)      # (m, 9)
-        self._natural = _Pattern(self._dofs, np.arange(self.n_dofs))
         # F's columns as one sparse product: row 2e + k of S x is f_k of element e
         m = len(self.faces)
         self._S = sp.csr_matrix((np.transpose(self.G, (0, 2, 1)).ravel(),
@@ -94,6 +93,7 @@ class Membrane:
         self._corners = sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.arange(3 * m))),
                                       shape=(len(self.rest), 3 * m))
         self._ordered: _Pattern | None = None
+        self._natural_pattern: _Pattern | None = None
         # the last state's element energies and face cross products: a solve asks for E, dE/dx,
         # V and dV/dx of one state in turn (x copied, so a caller's later change is seen)
         self._last_energy: tuple | None = None
@@ -103,6 +103,14 @@ class Membrane:
     def solve_order(self) -> np.ndarray:
         """(3n,) int: the dofs in elimination order (nested dissection, ``ordering.py``)."""
         return self.ordered_pattern.order
+
+    @property
+    def _natural(self) -> "_Pattern":
+        """The element matrices' sparsity in the natural dof order, made at the first matrix
+        (a command that only reads solved states never needs it)."""
+        if self._natural_pattern is None:
+            self._natural_pattern = _Pattern(self._dofs, np.arange(self.n_dofs))
+        return self._natural_pattern
 
     @property
     def ordered_pattern(self) -> "_Pattern":

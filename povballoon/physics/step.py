@@ -65,7 +65,6 @@ from dataclasses import dataclass, field, replace
 import ipctk
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 from threadpoolctl import threadpool_limits
 
 from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
@@ -629,6 +628,7 @@ class _Problem:
         position = self.d.position
         lu_matrix = sp.csc_matrix((data, (position[row], position[col])), shape=(n3, n3))
         A = sp.csr_matrix((data, (row, col)), shape=(n3, n3))
+        from scipy.sparse.linalg import splu   # here: a command that only reads states does not import it
         lu = splu(lu_matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
         def solve(rhs):

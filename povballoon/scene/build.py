@@ -77,7 +77,11 @@ class FrameBuilder:
 
     def _membrane(self, balloon: Balloon) -> Ref:
         return self._handle("membrane", balloon, lambda: self.cache.ref(
-            self._stages["membrane"], graph.membrane_of(balloon), self._rest(balloon)))
+            self._stages["membrane"], graph.membrane_of(balloon), self._rest(balloon), self._rest_thickness(balloon)))
+
+    def _rest_thickness(self, balloon: Balloon) -> Ref:
+        return self._handle("rest thickness", balloon, lambda: self.cache.ref(
+            self._stages["rest thickness"], graph.membrane_of(balloon)))
 
     def physics(self, balloon: Balloon) -> BalloonPhysics:
         """The balloon's membrane (``physics:`` balloons only)."""
@@ -541,7 +545,7 @@ class FrameBuilder:
         makes it thicker or thinner (the look follows it, ``look.appearance``); else None."""
         if balloon.physics is None or all(kf.thickness is None for kf in balloon.keyframes):
             return None
-        return self.cache.ref(self._stages["rest thickness"], graph.membrane_of(balloon)).value
+        return self._rest_thickness(balloon).value / balloon.physics.thickness
 
     def balloon_view(self, balloon: Balloon, frame: int) -> BalloonView:
         skin = self.skin(balloon, frame)

@@ -26,9 +26,8 @@ import math
 import re
 import weakref
 from dataclasses import dataclass, fields, replace
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-import jinja2
 import numpy as np
 
 from . import povtext
@@ -38,6 +37,9 @@ from ..look.color import scene_color
 from ..geometry.surface import TriMesh, unit
 from ..storyboard.model import Material, Storyboard, SurfaceMaterial
 from ..look.textures import ASSET_NAME, BACKGROUND_ASSET, decal_asset
+
+if TYPE_CHECKING:                     # imported when first needed: a command that writes no scene
+    import jinja2                     # text (report, export-mesh) does not pay for Jinja
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
@@ -68,6 +70,8 @@ def _asset(value: str) -> str:
 @functools.lru_cache(maxsize=1)
 def environment() -> jinja2.Environment:
     """The one Jinja environment of povballoon."""
+    import jinja2
+
     env = jinja2.Environment(
         loader=jinja2.DictLoader(template_sources()),
         undefined=jinja2.StrictUndefined,

@@ -15,7 +15,7 @@ stage                  keyed by                                                 
 rest                   the balloon's shape: id, keyframes, axis, resolution        geometry.sweep.sweep
 rest areas             rest                                                        look.appearance.skin_areas  
 rest thickness         shape + physics                                             physics.balloon.rest_thickness
-membrane               shape + physics, rest                                       physics.balloon.BalloonPhysics
+membrane               shape + physics, rest, rest thickness                       physics.balloon.BalloonPhysics
 equilibria (chain)     membrane; step f: the gas volume at f (inflate tracks and   BalloonPhysics.advance
                        joins' flows), so state f is keyed by volumes 1..f
 flow                   both membranes, both equilibria at the frame before the     physics.join.solve_flow
@@ -48,7 +48,7 @@ textures               background, output, camera, inflate tracks, each balloon'
 =====================  ==========================================================  ==============================
 
 (chains: sequential stages, state f from state f-1; see :class:`povballoon.memo.Chain`.)
-Results of the two membrane chains, the flows and the rest skins are also
+Results of the two membrane chains, the flows, the rest skins and the rest thickness are also
 stored on disk by a workspace (povballoon/workspace.py); the rest are kept in
 memory.
 
@@ -182,13 +182,14 @@ SURFACE_CODEC = Codec(_surface_encode, _surface_decode)
 MEMBRANE_CODEC = Codec(_membrane_encode, _membrane_decode)
 PRESS_CODEC = Codec(_press_encode, _press_decode)
 FLOW_CODEC = Codec(_flow_encode, _flow_decode)
+ARRAY_CODEC = Codec(lambda array: {"array": array}, lambda data: data["array"])
 
 
 # --- the stage functions (data in, data out) ------------------------------------------------
 
 
-def _rest_thickness(balloon: Balloon) -> np.ndarray:
-    return rest_thickness(balloon) / balloon.physics.thickness
+def _membrane(balloon: Balloon, rest: Surface, thickness: np.ndarray) -> BalloonPhysics:
+    return BalloonPhysics(balloon, rest, thickness)
 
 
 def _equilibria_step(physics: BalloonPhysics, state: MembraneState, ratio: float, frame: int, live):
@@ -314,9 +315,9 @@ def _placement(rest, decal, camera_location, camera_look_at, default_font):
 
 REST = Stage("rest", sweep, codec=SURFACE_CODEC, doc="the smooth, unpressurised skin swept from the keyframes")
 REST_AREAS = Stage("rest areas", skin_areas, doc="area of every vertex's fan of faces on the rest skin")
-REST_THICKNESS = Stage("rest thickness", _rest_thickness,
-                       doc="a membrane's rest thickness over physics.thickness, per vertex")
-MEMBRANE = Stage("membrane", BalloonPhysics, doc="the membrane of a physics balloon, its held vertices")
+REST_THICKNESS = Stage("rest thickness", rest_thickness, codec=ARRAY_CODEC,
+                       doc="a membrane's rest thickness per vertex (m), swept as the moduli are")
+MEMBRANE = Stage("membrane", _membrane, doc="the membrane of a physics balloon, its held vertices")
 EQUILIBRIA = Chain("equilibria", _equilibria_step, MEMBRANE_CODEC,
                    doc="the unpressed membrane at each frame, by volume continuation")
 FLOW = Stage("flow", _flow, codec=FLOW_CODEC, doc="the gas flow of a join")
