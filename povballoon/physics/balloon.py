@@ -46,6 +46,14 @@ from .solver import Equilibrium, Finger, VolumeSolver, Warm
 #: Newton's Hessian (projected onto its positive part) converges only linearly
 PRESS_FORCE_TOL = 1e-5
 PRESS_MAX_ITERATIONS = 200
+#: the first frame from rest starts from the balloon solved on a mesh this many times coarser
+#: each way (``BalloonPhysics._coarse_start``), never coarser than COARSEST (around, along), and
+#: only where that mesh has at most COARSE_SHARE of the vertices; the coarse solve stops at
+#: COARSE_FORCE_TOL (it is only the fine solve's start: the fine one meets the full tolerance)
+COARSE_FACTOR = 3
+COARSEST = (24, 16)
+COARSE_SHARE = 0.4
+COARSE_FORCE_TOL = 1e-4
 
 
 def law_of(physics: Physics) -> Law:
@@ -85,6 +93,26 @@ def gripped_neck(rest: Surface, pole_base: bool) -> np.ndarray:
     return grip
 
 
+def carried(coarse: Surface, displacement: np.ndarray, fine: Surface) -> np.ndarray:
+    """(n_fine, 3) float: a field on the vertices of ``coarse`` ((n_coarse, 3), e.g. a
+    displacement) at the vertices of ``fine``, another sweep of the same balloon: bilinear in
+    the skin's (v, u) -- v through the rings, the poles at v = 0 and 1; u periodic."""
+    rings = displacement[1:-1].reshape(coarse.n_rings, coarse.n_around, 3)
+    rings = np.concatenate([np.broadcast_to(displacement[0], rings[:1].shape), rings,
+                            np.broadcast_to(displacement[-1], rings[:1].shape)])
+    rings = np.concatenate([rings, rings[:, :1]], axis=1)                 # u wraps round
+    v = np.concatenate([[0.0], coarse.v, [1.0]])
+    u = np.concatenate([coarse.u, [coarse.u[0] + 1.0]])
+    i = np.clip(np.searchsorted(v, fine.v) - 1, 0, len(v) - 2)
+    j = np.clip(np.searchsorted(u, fine.u, side="right") - 1, 0, len(u) - 2)
+    tv = ((fine.v - v[i]) / (v[i + 1] - v[i]))[:, None, None]
+    tu = ((fine.u - u[j]) / (u[j + 1] - u[j]))[None, :, None]
+    below = rings[i][:, j] * (1.0 - tu) + rings[i][:, j + 1] * tu
+    above = rings[i + 1][:, j] * (1.0 - tu) + rings[i + 1][:, j + 1] * tu
+    inner = (below * (1.0 - tv) + above * tv).reshape(-1, 3)
+    return np.concatenate([displacement[:1], inner, displacement[-1:]])
+
+
 @dataclass(frozen=True)
 class MembraneState:
     """One frame of a membrane's unpressed chain: its equilibrium (with the tangent and the
@@ -114,6 +142,8 @@ class BalloonPhysics:
         """``thickness``: the rest thickness per vertex, :func:`rest_thickness` (swept again
         when not given; the stage graph passes its stored one)."""
         self.balloon_id = balloon.id
+        self._balloon = balloon                           # (its coarse twin is made from it)
+        self._coarse: BalloonPhysics | None | bool = False  # False: not made yet; None: none
         self.rest = rest
         faces = grid_faces(rest.n_rings, rest.n_around)
         thickness = rest_thickness(balloon) if thickness is None else thickness
@@ -158,11 +188,53 @@ class BalloonPhysics:
         if solver is None:
             solver = self.solver
             solver.resume(state.warm)
+        start = self._coarse_start(ratio) if self._at_rest(state.eq) else None
         try:
-            eq = solver.advance(state.eq, target)
+            eq = solver.advance(state.eq, target, start)
         except SolveError as err:
             raise self._failure(frame, self._cause(err, state.eq, target)) from None
         return MembraneState(eq, solver.warm()), solver
+
+    def _at_rest(self, eq: Equilibrium) -> bool:
+        return eq.pressure == 0.0 and np.array_equal(eq.x, self.membrane.rest)
+
+    def coarse(self) -> "BalloonPhysics | None":
+        """The same balloon on a mesh COARSE_FACTOR times coarser each way (not below
+        COARSEST), None where that would not be much smaller (COARSE_SHARE)."""
+        if self._coarse is False:
+            res = self._balloon.resolution
+            around, along = max(COARSEST[0], round(res.around / COARSE_FACTOR)), max(COARSEST[1], round(res.along / COARSE_FACTOR))
+            self._coarse = None
+            if around * along <= COARSE_SHARE * res.around * res.along:
+                balloon = replace(self._balloon, resolution=replace(res, around=around, along=along))
+                self._coarse = BalloonPhysics(balloon, sweep(balloon))
+        return self._coarse
+
+    def _coarse_start(self, ratio: float) -> tuple[np.ndarray, float] | None:
+        """A start for the solve from rest to ``ratio`` times the rest volume: the coarse
+        twin's equilibrium there (solved from its own rest, to COARSE_FORCE_TOL), its
+        displacement carried onto this mesh through the skin's (u, v) and its pressure.
+
+        From rest Newton is at its worst: the stress-free skin has no stiffness across
+        itself, the projected Hessian of its loose elements converges only linearly, and the
+        shape the gas blows it into is a change of the whole meridian (the neck holds, the
+        body swells, the crown flattens), which no local guess makes.  Solved on a mesh a
+        ninth the size that change costs a ninth; the fine solve from it is left with the
+        mesh's own detail (bench/solver.py: 21 -> 8 iterations, 8 -> 1 factorisations at
+        96 x 72).  None where there is no coarse twin or it fails (the continuation then)."""
+        coarse = self.coarse()
+        if coarse is None:
+            return None
+        solver = coarse.solver
+        solver.force_tol = max(solver.force_tol, COARSE_FORCE_TOL)
+        rest = coarse.rest_state().eq
+        try:
+            guess = solver.advance(rest, ratio * coarse.rest_volume, coarse._coarse_start(ratio))
+        except SolveError:
+            return None
+        moved = self.membrane.rest + carried(coarse.rest, guess.x - coarse.membrane.rest, self.rest)
+        moved[self.fixed] = self.membrane.rest[self.fixed]
+        return moved, guess.pressure
 
     def _failure(self, frame: int, cause: str, key: str = "volume") -> SolveError:
         err = SolveError(f"balloon '{self.balloon_id}', frame {frame}: {cause}")

@@ -90,7 +90,9 @@ class Factoriser:
             if factor is not None:
                 return factor
         factor = self._cholmod(matrix, "simplicial")
-        self._indefinite = factor is not None and factor.negative > 0
+        # one negative eigenvalue is the blowing mode past the peak, there to stay for a while;
+        # more are a passing state (a far warm start), after which L L^T is tried again
+        self._indefinite = factor is not None and factor.negative == 1
         return factor
 
     def _cholmod(self, matrix: sp.csc_matrix, mode: str) -> Factorisation | None:

@@ -272,7 +272,9 @@ class VolumeSolver:
         matrix = m.newton_matrix(x, p, self.free, eps * self.diag, project=True,
                                  natural=self.factoriser.natural_order)
         self.factorisations += 1
-        return self.factoriser.factor(matrix, m.solve_order)
+        # (the nested-dissection order is SuperLU's alone: CHOLMOD orders K itself, and the
+        # order costs as much as a factorisation to make)
+        return self.factoriser.factor(matrix, None if self.factoriser.natural_order else m.solve_order)
 
     @staticmethod
     def _reduced_positive(factor: Factorisation, gb: float) -> bool | None:
@@ -578,17 +580,28 @@ class VolumeSolver:
         m = self.membrane
         return Equilibrium(m.rest.copy(), 0.0, m.volume(m.rest), 0, None)
 
-    def advance(self, state: Equilibrium, target: float) -> Equilibrium:
+    def advance(self, state: Equilibrium, target: float, start: tuple | None = None) -> Equilibrium:
         """From a solved state to volume ``target``, in continuation substeps.
 
         Each substep changes the volume by at most MAX_VOLUME_STEP (relative) and
-        starts from the best of the warm starts of ``_predictors``.
+        starts from the best of the warm starts of ``_predictors``.  ``start``: (x, p), a
+        guess at the equilibrium at ``target`` itself (the same balloon solved on a coarser
+        mesh, ``balloon.py``), solved from at once; the continuation only if that fails.
         """
         if abs(target - state.volume) <= VOLUME_TOL * target:
             return state
         # SuperLU's and numpy's small BLAS calls gain nothing from threads; idle BLAS threads
         # spinning between them cost as much CPU again (bench: 0.60 -> 0.38 CPU-s per frame)
         with threadpool_limits(limits=1, user_api="blas"):
+            if start is not None and self.membrane.admissible(start[0]):
+                try:
+                    solved = self.solve(start[0], start[1], target)
+                except SolveError:
+                    self._lu = None
+                else:
+                    # (the rest state stays in the past: the next frame's polynomial warm start
+                    # runs through it, as after the continuation)
+                    return replace(solved, past=((state.volume, state.x, state.pressure),) + state.past[:PREDICTOR_ORDER - 1])
             return self._advance(state, target)
 
     def _advance(self, state: Equilibrium, target: float) -> Equilibrium:
