@@ -370,3 +370,53 @@ def test_the_pinch_converges_with_the_mesh():
         rises.append(states[-1][1].pressure / states[0][1].pressure - 1.0)
     assert rises[0] > 0.15 and rises[1] > 0.15
     assert rises[0] == pytest.approx(rises[1], rel=0.03)
+
+
+# --- the first frame from rest, from the coarse twin (physics/balloon.py) -------------------------
+
+
+def _membrane_balloon(around: int, along: int):
+    from dataclasses import replace
+    from pathlib import Path
+
+    from povballoon.storyboard import load
+
+    board = load(Path(__file__).resolve().parent.parent / "specs" / "membrane.yaml")
+    balloon = board.balloons[0]
+    return replace(balloon, resolution=replace(balloon.resolution, around=around, along=along))
+
+
+def test_a_field_carried_from_the_coarse_twin_is_the_fine_one():
+    """carried() takes a field from one sweep of a balloon to another through (u, v): a constant
+    exactly, the rest positions themselves to well within the coarse mesh's spacing."""
+    from povballoon.geometry.sweep import sweep
+    from povballoon.physics.balloon import BalloonPhysics, carried
+
+    fine = BalloonPhysics(_membrane_balloon(48, 36), sweep(_membrane_balloon(48, 36)))
+    coarse = fine.coarse()
+    assert (coarse.rest.n_around, coarse.coarse()) == (24, None)                   # 48 / 3 -> 24 (COARSEST), no twin below
+    shift = np.array([0.3, -0.2, 0.1])
+    moved = carried(coarse.rest, np.broadcast_to(shift, coarse.membrane.rest.shape), fine.rest)
+    np.testing.assert_allclose(moved, np.broadcast_to(shift, fine.membrane.rest.shape), atol=1e-15)
+    spacing = coarse.solver.length
+    err = np.linalg.norm(carried(coarse.rest, coarse.membrane.rest, fine.rest) - fine.membrane.rest, axis=1)
+    assert err.max() < 0.3 * spacing and err.mean() < 0.1 * spacing      # (measured: 0.19, 0.048)
+
+
+def test_the_first_frame_from_the_coarse_twin_is_the_continuations_equilibrium():
+    """From rest, a solve started at the coarse twin's equilibrium reaches the equilibrium the
+    plain continuation reaches (to the solver's tolerance), in fewer iterations on the fine mesh."""
+    from povballoon.geometry.sweep import sweep
+    from povballoon.physics.balloon import BalloonPhysics
+
+    balloon = _membrane_balloon(48, 36)
+    with_twin, without = BalloonPhysics(balloon, sweep(balloon)), BalloonPhysics(balloon, sweep(balloon))
+    without._coarse = None                                  # no twin: the continuation from rest
+    ratio = 1.15
+    a, _ = with_twin.advance(with_twin.rest_state(), ratio, 2)
+    b, _ = without.advance(without.rest_state(), ratio, 2)
+    assert a.eq.iterations < b.eq.iterations
+    length = with_twin.solver.length
+    assert np.max(np.linalg.norm(a.eq.x - b.eq.x, axis=1)) < 1e-5 * length
+    assert a.eq.pressure == pytest.approx(b.eq.pressure, rel=1e-6)
+    assert a.eq.volume == pytest.approx(ratio * with_twin.rest_volume, rel=1e-8)
