@@ -166,36 +166,40 @@ class Workspace:
         return out
 
     # --- what the commands do ---------------------------------------------------------------
-    def rehearse(self, frames: list[int], budget: float | None = None):
+    def rehearse(self, frames: list[int], budget: float | None = None, workers: int | None = None):
         """Solve the membranes of the physics balloons through the last of ``frames``, in order,
         before anything is written (``physics.diagnose.rehearse``): a frame one cannot reach
         raises its located SolveError here (exit 2).  ``budget``: CPU seconds to stop after
         (the answer says how far it got).  The states solved are the stage cache's, so the
-        frames that follow reuse them.  None when no balloon has physics (nothing is built)."""
+        frames that follow reuse them.  None when no balloon has physics (nothing is built).
+
+        Without a budget, balloons whose chains do not depend on each other are solved first
+        in up to ``workers`` processes (default: the cores this process may use;
+        ``scene/parallel.py``), into the stores this pass then reads them from."""
         balloons = [b for b in self.storyboard.balloons if b.physics is not None]
         if not balloons:
             return None
         from .physics.diagnose import rehearse
+        from .scene.parallel import solve_chains, state_at
 
         builder = self.builder
+        if budget is None and len(balloons) > 1:
+            from .render.backend import available_cores
 
-        def state_at(balloon_id: str, frame: int):
-            balloon = self.storyboard.balloon(balloon_id)
-            if builder.moves(balloon):                  # scene.dynamics: the scene's motion, once a frame
-                return builder.motion_at(frame)
-            if frame > 1 and builder.is_burst(balloon, frame - 1):     # shreds: no membrane to solve
-                return None
-            return builder.membrane_state(balloon, frame)
-        return rehearse([b.id for b in balloons], state_at, frames, budget)
+            known = min((builder.known_frames(b) for b in balloons), default=0)
+            last = max(frames, default=0)
+            if known < last:
+                solve_chains(self.storyboard, self.cache.stores, last, workers or available_cores())
+        return rehearse([b.id for b in balloons], lambda i, f: state_at(builder, i, f), frames, budget)
 
-    def _solve_first(self, frames: list[int]) -> None:
+    def _solve_first(self, frames: list[int], workers: int | None = None) -> None:
         """:meth:`rehearse` before a command writes frames: a membrane that cannot do what the
         storyboard asks stops it with nothing written (the states it stored beside the frames
         on the way are taken away again, where their folder is new)."""
         states = None if self.out_dir is None else self.out_dir / STATES_DIR
         fresh = states is not None and not states.exists()
         try:
-            self.rehearse(frames)
+            self.rehearse(frames, workers=workers)
         except SolveError:
             if fresh:
                 shutil.rmtree(states, ignore_errors=True)
@@ -211,7 +215,8 @@ class Workspace:
         """``pipeline.render_frames`` with this workspace's builder (options: its keywords)."""
         from .pipeline import render_frames
 
-        self._solve_first(list(range(1, self.storyboard.output.frames + 1)) if frames is None else frames)
+        self._solve_first(list(range(1, self.storyboard.output.frames + 1)) if frames is None else frames,
+                          options.get("jobs"))
         return render_frames(self.storyboard, out_dir or self.out_dir, frames, builder=self.builder, **options)
 
     def report_rows(self, balloon_id: str):
