@@ -73,6 +73,10 @@ RELAX_END = 1e-4
 RELAX_MAX = 1e6
 RELAX_STEPS = 60
 RELAX_ITERATIONS = 12
+#: a brisk Newton (ChamberSolver._newton) gives up after this many halvings without descent, or
+#: after two steps running cut below this share
+BRISK_BACKTRACKS = 8
+BRISK_STEP = 1.0 / 16
 
 
 class Term(Protocol):
@@ -290,8 +294,9 @@ class ChamberSolver:
     def _merit(self, rx: np.ndarray, h: np.ndarray, scales: np.ndarray) -> float:
         return float(np.dot(rx, rx) / self.force_scale ** 2 + np.sum((h / scales) ** 2))
 
-    def _converged(self, rx: np.ndarray, h: np.ndarray, scales: np.ndarray) -> bool:
-        return bool(np.max(np.abs(rx)) <= self.force_tol * self.force_scale
+    def _converged(self, rx: np.ndarray, h: np.ndarray, scales: np.ndarray, force_tol: float | None = None) -> bool:
+        tol = self.force_tol if force_tol is None else force_tol
+        return bool(np.max(np.abs(rx)) <= tol * self.force_scale
                     and np.all(np.abs(h) <= VOLUME_TOL * scales))
 
     def _factor(self, x: np.ndarray, p: np.ndarray, shift: float, project: bool):
@@ -361,17 +366,61 @@ class ChamberSolver:
             c = max(c * (RELAX_EASE ** 2 if state.iterations <= 3 else RELAX_EASE), RELAX_END * RELAX_EASE)
         raise SolveError(f"the relaxation found no equilibrium in {RELAX_STEPS} steps")
 
+    def settle(self, x: np.ndarray, p: np.ndarray, targets: tuple, offsets: np.ndarray | None = None, *,
+               steps: int, c: float, move_tol: float, force_tol: float, anchor: np.ndarray | None = None) -> State:
+        """Pseudo-dynamics: at most ``steps`` proximal steps from (x, p), each the equilibrium of the
+        energy plus c/2 |x - a|_D^2 about the state a before it (the first about ``anchor`` if given,
+        x being then a predicted start) (backward Euler of a motion whose
+        inertia is c D per pseudo-time step squared, every velocity damped away at once), its
+        forces (proximal term included) within ``force_tol`` of the force scale and every chamber's
+        volume met (VOLUME_TOL).  Stops early once a step moves no vertex ``move_tol`` mesh
+        spacings; a step whose Newton fails is taken again four times as stiff.  Ends where the
+        steps leave the skin: where the stiff motions (the rubber's stretch, the gas) have settled
+        and the soft ones (a bubble turning on its joint) have moved as far as their forces carried
+        them in the time, not necessarily at an equilibrium (there may be none to Newton's
+        tolerance where bubbles hang on joints as on hinges)."""
+        self.offsets = offsets
+        x = self.body.sync(np.array(x, dtype=np.float64), offsets)
+        p = np.array(p, dtype=np.float64)
+        iterations, taken, stiffness = 0, 0, c
+        state = None
+        a = x.copy() if anchor is None else self.body.sync(np.array(anchor, dtype=np.float64), offsets)
+        while taken < steps:
+            try:
+                state = self._newton(x, p, targets, offsets, RELAX_ITERATIONS, anchor=a, c=stiffness,
+                                     force_tol=force_tol, brisk=True)
+            except SolveError:
+                stiffness *= 4.0
+                if stiffness > RELAX_MAX:
+                    raise SolveError(f"no pseudo-time step settles (stiffness {stiffness:.3g})") from None
+                continue
+            iterations += state.iterations
+            taken += 1
+            move = float(np.max(np.linalg.norm(state.x - a, axis=1)))
+            x, p, a = state.x, state.pressures, state.x.copy()
+            stiffness = max(c, stiffness / 4.0)
+            if move <= move_tol * self.length:
+                break
+        if state is None:                                    # (steps == 0)
+            return State(x, p, self.body.volumes(x), 0)
+        return State(x, p, state.volumes, iterations)
+
     def _newton(self, x: np.ndarray, p: np.ndarray, targets: tuple, offsets, max_iterations: int,
-                anchor: np.ndarray | None = None, c: float = 0.0) -> State:
-        """Newton on (x, p) (module docstring), with the proximal term about ``anchor`` if given."""
+                anchor: np.ndarray | None = None, c: float = 0.0, force_tol: float | None = None,
+                brisk: bool = False) -> State:
+        """Newton on (x, p) (module docstring), with the proximal term about ``anchor`` if given,
+        to ``force_tol`` (default the solver's); ``brisk``: give up at the first sign of a stall
+        (BRISK_BACKTRACKS halvings find no descent, or two steps running are cut below
+        BRISK_STEP), for a caller with a cheaper way on (a stiffer pseudo-time step)."""
         body = self.body
         rx, _ = self._forces(x, p, anchor, c)
         h, H, scales = self._constraints(x, targets)
         merit = self._merit(rx, h, scales)
         eps = 1e-9
         project = False
+        short = 0
         for iteration in range(1, max_iterations + 1):
-            if self._converged(rx, h, scales):
+            if self._converged(rx, h, scales, force_tol):
                 return State(x, p, body.volumes(x), iteration - 1)
             _, G = self._forces(x, p)
             solve = self._factor(x, p, eps + c, project)
@@ -389,17 +438,19 @@ class ChamberSolver:
             else:
                 step = 1.0
             accepted = False
-            for _ in range(30):
+            for _ in range(BRISK_BACKTRACKS if brisk else 30):
                 xt, pt = body.sync(x + step * dx, offsets), p + step * dp
                 if body.membrane.admissible(xt):
                     rxt, _ = self._forces(xt, pt, anchor, c)
                     ht, Ht, _ = self._constraints(xt, targets)
                     merit_t = self._merit(rxt, ht, scales)
-                    if merit_t < (1.0 - 1e-4 * step) * merit or self._converged(rxt, ht, scales):
+                    if merit_t < (1.0 - 1e-4 * step) * merit or self._converged(rxt, ht, scales, force_tol):
                         accepted = True
                         break
                 step *= 0.5
             if not accepted:
+                if brisk:
+                    raise SolveError(f"no descent after {iteration} iterations")
                 if not project:
                     project = True               # the exact Newton step failed: the projected one
                     continue
@@ -408,10 +459,13 @@ class ChamberSolver:
                     raise SolveError(f"no descent after {iteration} iterations")
                 continue
             project = step < 0.25
+            short = short + 1 if step < BRISK_STEP else 0
+            if brisk and short >= 2:
+                raise SolveError(f"Newton stalls after {iteration} iterations")
             x, p, rx, h, H, merit = xt, pt, rxt, ht, Ht, merit_t
             if step == 1.0:
                 eps = max(eps * 0.1, 1e-12)
-        if self._converged(rx, h, scales):
+        if self._converged(rx, h, scales, force_tol):
             return State(x, p, body.volumes(x), max_iterations)
         raise SolveError(f"Newton did not converge in {max_iterations} iterations")
 

@@ -22,6 +22,7 @@ reach of itself (the rolled lip, the nipple).
 
 from __future__ import annotations
 
+import ipctk
 import numpy as np
 import scipy.sparse as sp
 
@@ -51,6 +52,9 @@ class SkinContact:
         # ipctk's barrier in squared distances, b = -(d^2 - dh^2)^2 ln(d^2 / dh^2): its force at
         # d = dh / 2 is 4.33 kappa dh^3
         self.contact.kappa = KAPPA * force_scale / (4.33 * d_hat ** 3)
+        # the exact Hessian: the chamber solve's Newton minimises the residual's norm, which the
+        # exact Newton direction always decreases (a clamped barrier Hessian slows it to linear)
+        self.contact.projection = ipctk.PSDProjectionMethod.NONE
         self._dofs = (3 * self.used[:, None] + np.arange(3)).ravel()
 
     def value(self, x: np.ndarray) -> float:

@@ -82,6 +82,15 @@ MAX_PIN_STEP = 0.25
 #: on their joints as on hinges, which no force holds straight, and wrinkled rubber at a twist
 #: carries no compression, so Newton converges only linearly there (as at a finger's press)
 FORCE_TOL = 1e-5
+#: a twisted skin is solved as a pseudo-dynamics (docs/twisting.md#the-solve): the proximal
+#: stiffness of a pseudo-time step (times a vertex's share of the skin's stiffness), the steps per
+#: continuation step and at a frame's end, the move (times the mesh spacing) below which a frame's
+#: skin counts as settled, and each step's force tolerance (times the force scale)
+SETTLE_STIFFNESS = 0.1
+STEP_SETTLE = 1
+SETTLE_STEPS = 8
+SETTLE_MOVE = 0.01
+SETTLE_FORCE_TOL = 1e-4
 #: Newton iterations a continuation step may take before it is halved
 STEP_ITERATIONS = 12
 #: continuation steps are halved down to this share of a frame before the solve gives up
@@ -605,7 +614,7 @@ class TwistedBalloon:
         if held.pins:
             x[list(held.pins)] = np.array(list(held.pins.values()))
         p = np.resize(start.pressures, len(gas))
-        return self._timed(solver, x, p, gas, self._offsets(held.shapes))
+        return self._timed(solver, x, p, gas, self._offsets(held.shapes), settle=SETTLE_STEPS if topology[0] else 0)
 
     def _continue(self, start: State, held0: Hold, held1: Hold, gas0, gas1, topology: tuple) -> State:
         """From ``start`` (held as ``held0``, the chambers at ``gas0``) to held as ``held1`` with
@@ -621,6 +630,7 @@ class TwistedBalloon:
         shape0 = {j: held0.shapes.get(j, start.x[self._ring(self.joints[j].ring)]
                                       - start.x[self._ring(self.joints[j].ring)[0]]) for j in shapes}
         g0, g1 = np.asarray(gas0, dtype=float), np.asarray(gas1, dtype=float)
+        settling = bool(topology[0])
         moves = max([float(np.max(np.linalg.norm(end - begin, axis=1), initial=0.0))]
                     + [float(np.max(np.linalg.norm(shape1[j] - shape0[j], axis=1))) for j in shapes])
         steps = max(1, int(np.ceil(moves / solver.length / MAX_PIN_STEP)),
@@ -646,7 +656,8 @@ class TwistedBalloon:
                     continue
                 raise SolveError("the twist or lock would pass a bubble through another")
             try:
-                state = self._timed(solver, x, state.pressures, gas, offsets)
+                state = self._timed(solver, x, state.pressures, gas, offsets, settle=STEP_SETTLE if settling else 0,
+                                    anchor=state.x)
             except SolveError:
                 if h > MIN_STEP:
                     h *= 0.5
@@ -660,6 +671,8 @@ class TwistedBalloon:
             past = past[-2:] + [(s, state.x)]
             t = s
             h = min(2.0 * h, 1.0 / steps)
+        if settling:                                   # the frame's own time to settle in
+            state = self._timed(solver, state.x, state.pressures, tuple(g1), self._offsets(shape1), settle=SETTLE_STEPS)
         return state
 
     def _free_start(self, solver: ChamberSolver, x0: np.ndarray, x: np.ndarray, keys, pins, offsets):
@@ -673,9 +686,14 @@ class TwistedBalloon:
                 return start
         return None
 
-    def _timed(self, solver: ChamberSolver, x, p, gas, offsets=None) -> State:
+    def _timed(self, solver: ChamberSolver, x, p, gas, offsets=None, settle: int = 0, anchor=None) -> State:
+        """The equilibrium from (x, p) (``settle`` 0), or ``settle`` pseudo-time steps of the
+        twisted skin (``ChamberSolver.settle``, the first about ``anchor``)."""
         before = solver.factorisations
         try:
+            if settle:
+                return solver.settle(x, p, gas, offsets, steps=settle, c=SETTLE_STIFFNESS, move_tol=SETTLE_MOVE,
+                                     force_tol=SETTLE_FORCE_TOL, anchor=anchor)
             return solver.solve(x, p, gas, offsets)
         finally:
             self.factorisations += solver.factorisations - before
