@@ -19,6 +19,10 @@ machine changes them little.
    <= 100%;
 4. growth: 8 frames of specs/membrane.yaml at 96 x 72 and at 192 x 144 (4x the vertices);
    the ratio of their solve CPU -- target <= 4.5x.
+5. parallel: two independent copies of specs/membrane.yaml's balloon, frames 1-16, solved
+   as ``render`` solves them before its frames (``Workspace.rehearse``), in one process and
+   in two (``scene/parallel.py``); wall seconds (the figure that parallelism changes), with
+   the states of both runs compared bit for bit.
 
 Newton iterations and sparse factorisations per frame are printed beside the seconds.
 """
@@ -26,6 +30,7 @@ Newton iterations and sparse factorisations per frame are printed beside the sec
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import sys
 import tempfile
@@ -33,6 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -42,7 +48,9 @@ from povballoon.physics.solver import VolumeSolver                              
 from povballoon.pipeline import compile_frames, render_settings                        # noqa: E402
 from povballoon.render.povray import render_frame                                     # noqa: E402
 from povballoon.scene.build import FrameBuilder                                       # noqa: E402
-from povballoon.storyboard import load                                                # noqa: E402
+from povballoon.render.backend import available_cores                                 # noqa: E402
+from povballoon.storyboard import load, loads                                         # noqa: E402
+from povballoon.workspace import Workspace                                            # noqa: E402
 
 MEMBRANE_SPEC = ROOT / "specs" / "membrane.yaml"
 PRESS_SPEC = ROOT / "specs" / "membrane_squash.yaml"
@@ -127,6 +135,32 @@ def with_resolution(spec: Path, resolution: str, folder: Path) -> Path:
     return path
 
 
+def two_balloons(frames: int) -> str:
+    """specs/membrane.yaml with a second, independent copy of its balloon beside the first."""
+    data = yaml.safe_load(MEMBRANE_SPEC.read_text(encoding="utf-8"))
+    data["output"]["frames"] = frames
+    red = data["balloons"][0]
+    blue = copy.deepcopy(red)
+    blue["id"], blue["axis"]["base"] = "blue", [1.8, 0.15, 0.0]
+    data["balloons"].append(blue)
+    track = dict(data["timeline"][0], balloon="blue", frames=[1, frames])
+    data["timeline"] = [dict(data["timeline"][0], frames=[1, frames]), track]
+    return yaml.safe_dump(data, allow_unicode=True)
+
+
+def rehearsal_wall(text: str, frames: int, workers: int, folder: Path) -> tuple[float, list]:
+    """Wall seconds of solving both balloons through ``frames`` (fresh stores), and the states."""
+    import os
+
+    os.environ["XDG_CACHE_HOME"] = str(folder / "cache")
+    ws = Workspace(out_dir=folder / "out")
+    ws.use(loads(text))
+    t = time.perf_counter()
+    ws.rehearse(list(range(1, frames + 1)), workers=workers)
+    wall = time.perf_counter() - t
+    return wall, [ws.builder.equilibrium(b, frames) for b in ws.storyboard.balloons]
+
+
 def line(name: str, f: Frames, start: int = 0) -> str:
     its, facs = f.iterations[start:], f.factorisations[start:]
     return (f"{name:8s} mean {f.mean(start):6.2f} s, max {max(f.seconds[start:]):6.2f} s; "
@@ -159,6 +193,11 @@ def main(argv: list[str] | None = None) -> int:
             for b in backends:
                 results[b]["coarse8"] = solve_frames(board, list(range(1, 9)), b)
                 results[b]["fine8"] = solve_frames(fine, list(range(1, 9)), b)
+            text = two_balloons(frames)
+            serial, serial_states = rehearsal_wall(text, frames, 1, work / "serial")
+            parallel, parallel_states = rehearsal_wall(text, frames, 2, work / "parallel")
+            same = all(np.array_equal(a.x, b.x) and a.pressure == b.pressure
+                       for a, b in zip(serial_states, parallel_states))
 
     print(f"\n  1. unpressed, specs/membrane.yaml 96 x 72, frames 3-{frames} (target <= "
           f"{100 * TARGETS['unpressed']:.0f}% of POV-Ray)")
@@ -185,6 +224,10 @@ def main(argv: list[str] | None = None) -> int:
             coarse, fine = sum(results[b]["coarse8"].seconds), sum(results[b]["fine8"].seconds)
             growth = fine / coarse
             print(f"     {b:8s} {coarse:6.1f} s -> {fine:6.1f} s: {growth:.2f}x  {verdict(growth <= TARGETS['growth'])}")
+        print(f"  5. two independent balloons, frames 1-{frames} (specs/membrane.yaml's twice; wall seconds, "
+              f"{available_cores()} cores here)")
+        print(f"     1 process {serial:6.1f} s, 2 processes {parallel:6.1f} s: {serial / parallel:.2f}x; "
+              f"states {'bit-identical' if same else 'DIFFER'}")
     return 0
 
 

@@ -18,8 +18,12 @@ at its place (``physics.diagnose.rehearse``) and reports it as a serial solve wo
 
 from __future__ import annotations
 
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
+import os
+import pickle
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 from ..errors import SolveError
 from ..memo import StageCache, Store
@@ -62,16 +66,27 @@ def groups(storyboard: Storyboard) -> list[tuple[str, ...]]:
 def solve_chains(storyboard: Storyboard, stores: tuple[Store, ...], last: int, workers: int) -> int:
     """Solve the physics balloons' chains through frame ``last``, the groups (:func:`groups`)
     in up to ``workers`` processes, into ``stores``.  Returns the number of processes used
-    (0: nothing to gain -- one group, one worker or no store -- and nothing done)."""
+    (0: nothing to gain -- one group, one worker or no store -- and nothing done).
+
+    Each process is a fresh interpreter (``python -m povballoon.scene.parallel``, its task
+    pickled on its stdin): a forked one would inherit the BLAS thread pool CHOLMOD's
+    supernodal factorisation waits on (it hangs there), and multiprocessing's spawn runs the
+    caller's main script again (a script without a ``__main__`` guard does not survive it)."""
     todo = groups(storyboard)
     workers = min(workers, len(todo))
     if workers < 2 or not stores:
         return 0
-    # spawn: a clean interpreter (the caller may run threads: a progress bar, a Dask client)
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=context) as pool:
-        for done in [pool.submit(_solve_group, storyboard, stores, ids, last) for ids in todo]:
-            done.result()
+    root = str(Path(__file__).resolve().parents[2])           # the folder povballoon is in
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+
+    def run(ids: tuple[str, ...]) -> int:
+        task = pickle.dumps((storyboard, stores, ids, last), protocol=pickle.HIGHEST_PROTOCOL)
+        done = subprocess.run([sys.executable, "-m", __name__], input=task, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        return done.returncode
+
+    with ThreadPoolExecutor(workers, thread_name_prefix="chains") as pool:
+        list(pool.map(run, todo))          # a process that failed left its states so far; the caller goes on
     return workers
 
 
@@ -88,3 +103,7 @@ def _solve_group(storyboard: Storyboard, stores: tuple[Store, ...], ids: tuple[s
             except SolveError:
                 return frame - 1
     return last
+
+
+if __name__ == "__main__":                      # a worker of solve_chains: its task on stdin
+    _solve_group(*pickle.loads(sys.stdin.buffer.read()))
