@@ -217,13 +217,16 @@ def skins_intersect(dynamics: Dynamics, x: np.ndarray) -> bool:
 
 
 def crowd(jitter: int | None, seconds: float, around=8, along=6):
-    """Three small balloons blown up above a box 24 cm wide, let go one over the other."""
+    """Three small balloons blown up one above the other, 23 cm apart (so that the hand fills
+    them without pressing one into the next: each neck is held where it is, and a balloon blown
+    into another held one would be squeezed by two hands), let go together above a box 24 cm
+    wide and fall into it, onto each other."""
     rng = np.random.default_rng(jitter)
     bodies = []
     for k in range(3):
         shift = (0.0, 0.0, 0.0) if jitter is None else tuple(rng.uniform(-0.02, 0.02, 3))
         bodies.append(balloon_body(around=around, along=along, damping=2e-3,
-                                   offset=(0.03 * (k - 1) + shift[0], 0.05 + 0.13 * k + shift[1], shift[2])))
+                                   offset=(0.03 * (k - 1) + shift[0], 0.05 + 0.23 * k + shift[1], shift[2])))
     walls = [((0.0, 1.0, 0.0), (0.0, 0.0, 0.0))]
     for axis in (0, 2):
         for side in (-1.0, 1.0):
@@ -239,27 +242,57 @@ def crowd(jitter: int | None, seconds: float, around=8, along=6):
     return d, states
 
 
-#: the crowd stalls at its start on today's main: "at t = 0.0012 s the dynamics could not take a step
-#: of 1.02e-05 s (Newton did not converge in 40 iterations)" (seen 2026-12-17 12:14, after ~15 CPU
-#: minutes of halving); not yet diagnosed (the three balloons, 3 cm apart, touch while the hand
-#: inflates them), so skipped rather than left to fail slowly
-CROWD_STALLS = pytest.mark.skip(reason="the crowd's Newton stalls at t = 1.2 ms (see CROWD_STALLS)")
+def touching_pairs(dynamics: Dynamics, x: np.ndarray) -> set[tuple[int, int]]:
+    """The pairs of skins (i < j) the contact barrier holds apart at x: those with a primitive
+    of each within d_hat of the other (ipctk's collision set of the scene)."""
+    contact = dynamics.contact
+    owner = np.searchsorted(dynamics.starts, np.arange(dynamics.n), side="right") - 1
+    pairs = set()
+    collisions = contact.collisions(x)
+    for k in range(len(collisions)):
+        ids = [int(v) for v in collisions[k].vertex_ids(contact.mesh.edges, contact.mesh.faces) if 0 <= v < dynamics.n]
+        bodies = sorted({int(owner[v]) for v in ids})
+        if len(bodies) == 2:
+            pairs.add(tuple(bodies))
+    return pairs
 
 
-@CROWD_STALLS
+def test_the_crowd_starts_apart_and_a_crowd_started_through_itself_is_refused():
+    """The crowd's start passes the exact test; three balloons stacked 13 cm apart (the old
+    crowd: a neck inside the balloon below) are refused at their first step, not left to
+    Newton (which stalled on them for 15 CPU minutes)."""
+    from povballoon.physics.solver import SolveError
+    apart = [balloon_body(around=6, along=5, offset=(0.03 * (k - 1), 0.05 + 0.23 * k, 0.0)) for k in range(3)]
+    d = Dynamics(tuple(apart), World(gravity=G))
+    assert not skins_intersect(d, d.rest)
+    through = [balloon_body(around=6, along=5, offset=(0.03 * (k - 1), 0.05 + 0.13 * k, 0.0)) for k in range(3)]
+    d = Dynamics(tuple(through), World(gravity=G))
+    with pytest.raises(SolveError, match="intersect at the start"):
+        d.advance(d.rest_state(Script(d)(0.0)), 1.0 / FPS, Script(d))
+
+
 def test_a_crowd_falling_into_a_box_never_intersects():
-    d, states = crowd(None, 1.5)
+    d, states = crowd(None, 1.0, around=6, along=5)
     assert not skins_intersect(d, d.rest)
     for s in states:
         assert not skins_intersect(d, s.x), s.t
-    # they did fall and meet: the lowest rests on the floor, and the others on it or the walls
-    lows = [s.x[d.body_slice(i), 1].min() for i in range(3) for s in states[-1:]]
-    assert min(lows) < 2 * d.contact.d_hat and max(lows) < 0.2
+    # they did fall and meet: the lowest lies on the floor, the middle one landed on it and the
+    # top one on the middle one (the barrier held those skins apart at some frame)
+    last = states[-1].x
+    lows = [float(last[d.body_slice(i), 1].min()) for i in range(3)]
+    starts = [float(d.rest[d.body_slice(i), 1].min()) for i in range(3)]
+    assert 0.0 < lows[0] < 2 * d.contact.d_hat, lows
+    assert all(low < start - 0.04 for low, start in zip(lows, starts)), (lows, starts)
+    met = set().union(*(touching_pairs(d, s.x) for s in states))
+    assert {(0, 1), (1, 2)} <= met, met
 
 
-@CROWD_STALLS
 @pytest.mark.parametrize("jitter", range(10))
 def test_a_jittered_crowd_never_intersects(jitter):
     d, states = crowd(jitter, 0.5, around=6, along=5)
+    assert not skins_intersect(d, d.rest)
     for s in states:
         assert not skins_intersect(d, s.x), s.t
+    lowest = min(float(s.x[:, 1].min()) for s in states)
+    assert 0.0 < lowest < 2 * d.contact.d_hat, lowest          # the lowest did land
+

@@ -73,6 +73,11 @@ class Factoriser:
         self._symbolic: dict[str, object] = {}
         self._indefinite = False        # the last K needed L D L^T (past the pressure peak)
 
+    def forget(self) -> None:
+        """Drop the symbolic analyses: the next matrix has another sparsity pattern (the
+        dynamics' contacts come and go; the statics' pattern never changes)."""
+        self._symbolic.clear()
+
     @property
     def natural_order(self) -> bool:
         """True: the matrix comes in the natural dof order (CHOLMOD orders it itself);

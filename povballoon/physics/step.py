@@ -42,7 +42,8 @@ by an augmented Lagrangian whose multiplier is the gauge pressure), each Newton
 step cut to the part that continuous collision detection (and the string's own
 limit) proves free of collisions, then backtracked on Phi.  The barrier's
 stiffness starts and adapts as IPC's does.  Converged when the Newton step moves
-no vertex faster than VELOCITY_TOL and every prescribed volume is met.
+no vertex faster than VELOCITY_TOL times the system's size per second and every
+prescribed volume is met.
 
 Substeps.  A frame of length T is walked in substeps T/2^k: k grows when a
 step fails (Newton does not converge, an obstacle's move cannot be made without
@@ -69,14 +70,18 @@ from threadpoolctl import threadpool_limits
 
 from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
                        PrescribedVolume, VolumeMoment)
-from .energies.contact import plane_mesh
+from .energies.contact import Friction, plane_mesh
 from .energies.drag import facing_weights
 from .energies.tether import stiffness_for
+from .linear import Factoriser
 from .membrane import Membrane
 from .solver import SolveError
 
-#: Newton has converged when its step moves no vertex faster than this (m/s)
-VELOCITY_TOL = 1e-4
+#: Newton has converged when its step moves no vertex faster than this share of the system's size
+#: per second (0.6 mm/s in a 30 cm scene: 0.03 mm a frame).  A step dx = H^-1 g with H ~ M/h^2
+#: moves a vertex at dx/h ~ h g/m, the speed a force g left over would give it within the step:
+#: the tolerance is on the residual force, scaled by the masses and the step.
+VELOCITY_TOL = 2e-3
 #: a prescribed volume is met to this share of it
 VOLUME_TOL = 1e-6
 MAX_NEWTON = 40
@@ -84,6 +89,11 @@ MAX_NEWTON = 40
 PENALTY = 10
 #: the substeps' local error (of the bodies' motion as a whole) stays below this share of the system's size
 ACCURACY = 1e-3
+#: the same share where a skin touches something (the floor, a prop, another skin): a contact's
+#: force jumps as it is made, and resolving that jump to ACCURACY took a bounce of specs/drop.yaml
+#: to steps of a 64th of a frame for no visible gain (its height, its time, its rest are the same
+#: to a pixel; docs/dynamics.md 'Cost')
+CONTACT_ACCURACY = 1e-2
 #: the weight of the shape's error estimate (module docstring) beside the motion's as a whole
 SHAPE_WEIGHT = 0.5
 #: substeps are T / 2^k for k up to this
@@ -240,6 +250,8 @@ class Dynamics:
         rest_all = np.vstack([self.rest, self.still, moving])
         d_hat = min(CONTACT_DISTANCE, 0.5 * _closest_rest_distance(self))
         self.contact = Contact(rest_all, self.faces, self.n, obstacles, (), d_hat=d_hat)
+        self.linear = _Linear(self)
+        self._started = False                       # the first advance checks its start (_check_start)
         self._kappa_max = None
 
     # --- the state ------------------------------------------------------------------
@@ -496,6 +508,9 @@ class Dynamics:
             return self._advance(state, duration, controls_at)
 
     def _advance(self, state: State, duration: float, controls_at) -> State:
+        if not self._started:
+            _check_start(self, state.x)
+            self._started = True
         t0, level = state.t, state.level
         done = 0                                   # substeps of size duration/2^MAX_LEVEL walked
         whole = 1 << MAX_LEVEL
@@ -517,12 +532,16 @@ class Dynamics:
                                      f"{h:.3g} s ({err})") from None
                 level += 1
                 continue
-            if error > tolerance and level < MAX_LEVEL:
+            # a contact's jolt asks only for the steps a bounce needs (CONTACT_ACCURACY)
+            allowed = tolerance
+            if self.contact.active(after.x) or self.contact.active(state.x):
+                allowed = CONTACT_ACCURACY * self.size
+            if error > allowed and level < MAX_LEVEL:
                 level += 1
                 continue
             state = replace(after, t=t0 + duration * (done + size) / whole, accelerations=accelerations)
             done += size
-            if error < tolerance / 8.0 and level > 0 and done % (2 * size) == 0:
+            if error < allowed / 8.0 and level > 0 and done % (2 * size) == 0:
                 level -= 1
         return replace(state, level=level)
 
@@ -566,7 +585,7 @@ class _Problem:
         for iteration in range(1, MAX_NEWTON + 1):
             grad = self.gradient(x) * freev
             dx, curvature = self._direction(x, grad, shift)
-            if float(np.max(np.abs(dx), initial=0.0)) <= VELOCITY_TOL * h:
+            if float(np.max(np.abs(dx), initial=0.0)) <= VELOCITY_TOL * self.d.size * h:
                 unmet = [c for c in self.constraints if abs(c.residual(x)) > VOLUME_TOL * c.target]
                 if not unmet:
                     return x, iteration
@@ -604,37 +623,19 @@ class _Problem:
 
     def _direction(self, x, grad, shift):
         """The Newton step dx (N, 3) and its curvature dx^T H dx: H's sparse part factorised
-        (nested-dissection order, SuperLU), its rank-one parts c g g^T by Woodbury."""
+        (:class:`_Linear`), its rank-one parts c g g^T by Woodbury."""
         free = self.free
         n3 = len(free)
-        rows, cols, vals = [], [], []
+        fixed: list = []
+        varying: list = []
         low_rank: list[tuple[float, np.ndarray]] = []
         for w, t in self.terms():
-            m = t.hessian(x).tocoo()
-            rows.append(m.row)
-            cols.append(m.col)
-            vals.append(w * m.data)
+            m = t.hessian(x)
+            if m.nnz:
+                (varying if isinstance(t, VARYING) else fixed).append((w, m))
             low_rank.extend((w * c, g.ravel() * free) for c, g in t.rank_one(x))
-        # one assembly, straight into the elimination order, pinned dofs as identity
-        mass_diag = self.inertia.mass.repeat(3)
-        diagonal = np.arange(n3)
-        rows.append(diagonal)
-        cols.append(diagonal)
-        row, col = np.concatenate(rows), np.concatenate(cols)
-        data = np.concatenate(vals + [np.zeros(n3)])
-        data *= free[row] * free[col]
-        data[-n3:] += (1.0 - free) + shift * mass_diag * free
-        order = self.d.order
-        position = self.d.position
-        lu_matrix = sp.csc_matrix((data, (position[row], position[col])), shape=(n3, n3))
-        A = sp.csr_matrix((data, (row, col)), shape=(n3, n3))
-        from scipy.sparse.linalg import splu   # here: a command that only reads states does not import it
-        lu = splu(lu_matrix, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-
-        def solve(rhs):
-            out = np.empty_like(rhs)
-            out[order] = lu.solve(np.ascontiguousarray(rhs[order]))
-            return out
+        A = self.d.linear.matrix(fixed, varying, free, shift * self.inertia.mass.repeat(3))
+        solve = self.d.linear.factor(A)
 
         g = grad.ravel()
         if low_rank:
@@ -651,6 +652,76 @@ class _Problem:
         return dx.reshape(-1, 3) * free.reshape(-1, 3), curvature
 
 
+#: the terms whose Hessian's pattern changes from one Newton iteration to the next (the contacts
+#: found, the string taut or slack); every other term's is its skins' triangles', fixed
+VARYING = (Contact, Friction, Tether)
+
+
+class _Linear:
+    """The Newton matrices of one system: assembled and factorised, their sparsity remembered.
+
+    Every term but the contacts and strings has the pattern of its skins' triangles, the same
+    at every iteration of every step: its COO parts are summed into CSC by a scatter map found
+    once (a sort) and reused (a ``bincount``) while the parts' indices stay the same.  The
+    contacts' and strings' small matrices are added to it.  The sum is factorised by CHOLMOD
+    (``physics/linear.py``: supernodal Cholesky; L D^T L where the matrix is indefinite), whose
+    symbolic analysis is redone only when the sum's pattern changes -- a contact made or
+    lost -- or by SuperLU where CHOLMOD is not installed."""
+
+    def __init__(self, dynamics: "Dynamics"):
+        self.n3 = 3 * dynamics.n
+        self.order, self.position = dynamics.order, dynamics.position
+        self.factoriser = Factoriser()
+        self._map: tuple | None = None
+        self._pattern: tuple | None = None
+        self.analyses = 0
+
+    def matrix(self, fixed: list, varying: list, free: np.ndarray, shift: np.ndarray) -> sp.csc_matrix:
+        """The sum of w H over the terms (natural dof order), the pinned dofs' rows and columns
+        replaced by the identity, ``shift`` (n3,) added to the free diagonal."""
+        n3 = self.n3
+        parts = [m.tocoo() if not isinstance(m, sp.coo_matrix) else m for _, m in fixed]
+        diagonal = np.arange(n3)
+        rows = np.concatenate([m.row for m in parts] + [diagonal])
+        cols = np.concatenate([m.col for m in parts] + [diagonal])
+        data = np.concatenate([w * m.data for (w, _), m in zip(fixed, parts)] + [np.zeros(n3)])
+        data *= free[rows] * free[cols]
+        data[-n3:] += (1.0 - free) + shift * free
+        if self._map is None or not (len(rows) == len(self._map[0]) and np.array_equal(rows, self._map[0])
+                                     and np.array_equal(cols, self._map[1])):
+            keys = cols.astype(np.int64) * n3 + rows
+            unique, inverse = np.unique(keys, return_inverse=True)
+            indptr = np.searchsorted(unique // n3, np.arange(n3 + 1)).astype(np.int32)
+            self._map = (rows.copy(), cols.copy(), inverse.ravel(), (unique % n3).astype(np.int32), indptr)
+        _, _, inverse, indices, indptr = self._map
+        A = sp.csc_matrix((np.bincount(inverse, weights=data, minlength=len(indices)), indices, indptr),
+                          shape=(n3, n3))
+        if varying:
+            mask = sp.diags(free)
+            extra = sum(w * m for w, m in varying)
+            A = A + (mask @ extra @ mask).tocsc()
+            A.sort_indices()
+        return A
+
+    def factor(self, A: sp.csc_matrix):
+        """A solve(rhs) in the natural dof order."""
+        if self.factoriser.backend == "superlu":
+            permuted = A[self.order][:, self.order].tocsc()
+            factor = self.factoriser.factor(permuted, self.order)
+        else:
+            pattern = (A.indptr, A.indices)
+            if self._pattern is None or not (len(pattern[1]) == len(self._pattern[1])
+                                             and np.array_equal(pattern[0], self._pattern[0])
+                                             and np.array_equal(pattern[1], self._pattern[1])):
+                self.factoriser.forget()
+                self._pattern = (pattern[0].copy(), pattern[1].copy())
+                self.analyses += 1
+            factor = self.factoriser.factor(A)
+        if factor is None:
+            raise _StepFailed("the Newton matrix is singular")
+        return factor
+
+
 def _update_kappa(previous: float, current: float, kappa_max: float, kappa: float, diagonal: float) -> float:
     """IPC's barrier stiffness update: doubled while the closest distance keeps falling below
     a tiny share of the scene's size (ipctk.update_barrier_stiffness)."""
@@ -658,7 +729,25 @@ def _update_kappa(previous: float, current: float, kappa_max: float, kappa: floa
 
 
 def _closest_rest_distance(dynamics: Dynamics) -> float:
-    """The smallest distance between two non-adjacent primitives of the rest skins (m)."""
-    probe = Contact(dynamics.rest, dynamics.faces, dynamics.n, (), (), d_hat=4 * CONTACT_DISTANCE)
-    distance = probe.min_distance(dynamics.rest)
-    return distance if math.isfinite(distance) else 4 * CONTACT_DISTANCE
+    """The smallest distance between two non-adjacent primitives of one rest skin (m): a
+    neck's rolled lip.  Each skin on its own -- two skins close together at the start are a
+    contact the barrier holds apart, not a reason to shrink it (and two that touch or cross
+    cannot be started at all: :func:`_check_start`)."""
+    closest = 4 * CONTACT_DISTANCE
+    for body in dynamics.bodies:
+        m = body.membrane
+        probe = Contact(m.rest, m.faces, body.n, (), (), d_hat=4 * CONTACT_DISTANCE)
+        distance = probe.min_distance(m.rest)
+        if math.isfinite(distance):
+            closest = min(closest, distance)
+    return closest
+
+
+def _check_start(dynamics: Dynamics, x: np.ndarray) -> None:
+    """SolveError where the skins at x, the first state advanced, cross each other or
+    themselves: no barrier can part them, and Newton would only stall (the storyboard says so
+    at the balloon before, ``scene/build.py``; this is the library's own guard, e.g. for a
+    script that places bodies by hand)."""
+    probe = Contact(x, dynamics.faces, dynamics.n)
+    if probe.intersects(x):
+        raise SolveError("the skins intersect at the start: no contact can part skins that already cross")

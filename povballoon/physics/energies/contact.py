@@ -46,6 +46,12 @@ ipctk.set_logger_level(ipctk.LoggerLevel.off)
 #: the contact solve is one deterministic thread: the same scene gives the same bits on every worker
 ipctk.set_num_threads(1)
 
+#: the narrow phase of the line search's CCD: additive CCD (Li et al. 2021, conservative: the
+#: time it returns is never past the first contact).  Tight-inclusion CCD, ipctk's default, spends
+#: ~40 times longer on a skin above a plane's few huge triangles (measured on specs/drop.yaml:
+#: 0.1 s against 2.4 ms a call), and the line search's CCD was a third of the whole step's time.
+NARROW_PHASE = ipctk.AdditiveCCD()
+
 
 @dataclass(frozen=True)
 class Obstacle:
@@ -153,12 +159,22 @@ class Contact(Energy):
     # --- what the step needs besides ---------------------------------------------------
 
     def max_step(self, x: np.ndarray, dx: np.ndarray) -> float:
-        """The largest fraction of the step x -> x + dx that no collision interrupts (CCD)."""
-        return float(ipctk.compute_collision_free_stepsize(self.mesh, self.full(x), self.full(x + dx)))
+        """The largest fraction of the step x -> x + dx that no collision interrupts (CCD): the
+        candidates are the pairs whose boxes swept along the step come within d_hat (one broad
+        phase), each tested by additive CCD (:data:`NARROW_PHASE`)."""
+        v0, v1 = self.full(x), self.full(x + dx)
+        candidates = ipctk.Candidates()
+        candidates.build(self.mesh, v0, v1, self.d_hat)
+        return float(candidates.compute_collision_free_stepsize(self.mesh, v0, v1, 0.0, NARROW_PHASE))
 
     def obstacle_move_is_free(self, x0: np.ndarray, x1: np.ndarray, before: np.ndarray, after: np.ndarray) -> bool:
-        """Is the straight move of skins x0 -> x1 and obstacles before -> after free of collisions?"""
-        return ipctk.compute_collision_free_stepsize(self.mesh, self.full(x0, before), self.full(x1, after)) >= 1.0
+        """Is the straight move of skins x0 -> x1 and obstacles before -> after free of collisions?
+        (Additive CCD first; where it finds a contact on the way, which it reports early by
+        design, the exact tight-inclusion CCD decides.)"""
+        v0, v1 = self.full(x0, before), self.full(x1, after)
+        if ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, 0.0, None, NARROW_PHASE) >= 1.0:
+            return True
+        return ipctk.compute_collision_free_stepsize(self.mesh, v0, v1) >= 1.0
 
     def intersects(self, x: np.ndarray) -> bool:
         """An exact test (robust predicates): does any edge pierce any triangle?"""
