@@ -296,3 +296,50 @@ def test_a_jittered_crowd_never_intersects(jitter):
     lowest = min(float(s.x[:, 1].min()) for s in states)
     assert 0.0 < lowest < 2 * d.contact.d_hat, lowest          # the lowest did land
 
+
+# --- the tether's string, drawn --------------------------------------------------------------
+
+def test_a_string_is_drawn_straight_when_taut_and_sagging_as_long_as_it_is_when_slack():
+    from povballoon.physics.motion import string_curve
+    anchor, neck, down = np.array([0.8, 0.0, 0.0]), np.array([0.0, 2.0, 0.0]), np.array([0.0, -1.0, 0.0])
+    span = float(np.linalg.norm(neck - anchor))
+    taut = string_curve(anchor, neck, span, down)
+    assert np.allclose(taut[0], anchor) and np.allclose(taut[-1], neck)
+    chord = (neck - anchor) / span
+    off_line = (taut - anchor) - np.outer((taut - anchor) @ chord, chord)
+    assert np.abs(off_line).max() < 1e-12                      # a straight line
+    for length in (1.05 * span, 1.5 * span, 4.0 * span):
+        slack = string_curve(anchor, neck, length, down)
+        assert np.allclose(slack[0], anchor) and np.allclose(slack[-1], neck)
+        drawn = float(np.sum(np.linalg.norm(np.diff(slack, axis=0), axis=1)))
+        assert drawn == pytest.approx(length, rel=0.03), (length, drawn)   # as long as the string
+        middle = slack[len(slack) // 2]
+        line_middle = 0.5 * (anchor + neck)
+        assert middle[1] < line_middle[1]                      # it sags under gravity
+
+
+def _sweep_points(pov: str) -> np.ndarray:
+    import re
+    block = pov[pov.index("sphere_sweep"):]
+    block = block[:block.index("texture")]
+    return np.array([[float(v) for v in m] for m in re.findall(r"<([-\d.e]+), ([-\d.e]+), ([-\d.e]+)>", block)])
+
+
+def test_the_frame_draws_a_tethers_string_from_its_anchor_to_the_neck_and_none_without_one():
+    from test_motion import board
+
+    from povballoon.scene.build import FrameBuilder
+    tied = board(tracks="  - {balloon: b, action: tether, frames: [1, 5], anchor: [0.5, 0.2, 0], length: 1.2}")
+    builder = FrameBuilder(tied)
+    pov = builder.frame_pov(1)
+    assert pov.count("sphere_sweep") == 1
+    points = _sweep_points(pov)
+    system = builder.motion_system()
+    neck = system.positions(builder.motion_at(1), "b")[system.dynamics.bodies[0].neck]
+    assert np.allclose(points[0], [0.5, 0.2, 0.0], atol=1e-5) and np.allclose(points[-1], neck, atol=1e-5)
+    assert np.linalg.norm(neck - [0.5, 0.2, 0.0]) < 1.15                # slack at frame 1
+    drawn = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    assert drawn == pytest.approx(1.2, rel=0.03)               # the whole string, hanging
+    assert points[len(points) // 2][1] < 0.5 * (0.2 + neck[1]) - 0.05    # sagging below its chord
+    assert FrameBuilder(tied).frame_pov(1) == pov              # the same bytes again
+    assert "sphere_sweep" not in FrameBuilder(board()).frame_pov(1)

@@ -26,7 +26,7 @@ from povballoon.scene import povtext
 from povballoon.scene.build import FrameBuilder
 from povballoon.look.textures import ASSET_NAME
 from povballoon.look.color import scene_color
-from povballoon.scene.emit import (BackdropView, BalloonView, CameraView, FingerView, FrameContext,
+from povballoon.scene.emit import (BackdropView, BalloonView, CameraView, FingerView, FrameContext, StringView,
                                    MaterialView, SceneContext, environment, render)
 from povballoon.scene.shreds import ShredsContext
 
@@ -236,7 +236,7 @@ def test_adc_bailout_is_half_the_smallest_reflection_within_bounds_gh14():
 CONTEXTS = {"frame.pov.j2": FrameContext, "scene.inc.j2": SceneContext, "shreds.pov.j2": ShredsContext}
 INCLUDED = {"balloon.pov.j2": {"balloon": BalloonView}, "camera.pov.j2": {"camera": CameraView},
             "backdrop.pov.j2": {"backdrop": BackdropView}, "finger.pov.j2": {"finger": FingerView},
-            "material.pov.j2": {}}
+            "string.pov.j2": {"string": StringView}, "material.pov.j2": {}}
 MACRO_ARGUMENTS = {"m": MaterialView}                 # material.pov.j2's finish(m)
 
 

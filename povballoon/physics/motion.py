@@ -261,9 +261,62 @@ class SceneMotion:
         sl = self.dynamics.body_slice(self.index(balloon_id))
         return state.state.x[sl].mean(axis=0) / self.unit, state.state.v[sl].mean(axis=0) / self.unit
 
+    def strings(self, state: "MotionState") -> list[tuple[str, np.ndarray]]:
+        """The strings tied at this frame, as (balloon id, (k, 3) points from the anchor to the
+        neck, storyboard units): :func:`string_curve` under the scene's gravity, lying on the
+        floor where it would hang below it."""
+        g = np.asarray(self.scene.dynamics.gravity, dtype=np.float64)
+        down = g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, -1.0, 0.0])
+        out = []
+        for i, (balloon_id, tie) in enumerate(zip(self.scene.ids, state.input.ties)):
+            if tie is not None:
+                neck = self.positions(state, balloon_id)[self.dynamics.bodies[i].neck]
+                points = string_curve(np.asarray(tie[0], dtype=np.float64), neck, tie[1], down)
+                if self.scene.floor is not None:          # what would hang below the floor lies on it
+                    points[:, 1] = np.maximum(points[:, 1], self.scene.floor)
+                out.append((balloon_id, points))
+        return out
+
     def pressure(self, state: "MotionState", balloon_id: str) -> float:
         """Gauge pressure, Pa."""
         return float(state.state.pressure[self.index(balloon_id)])
+
+
+#: a drawn string's points from anchor to neck
+STRING_POINTS = 17
+
+
+def string_curve(anchor: np.ndarray, neck: np.ndarray, length: float, down: np.ndarray) -> np.ndarray:
+    """(STRING_POINTS, 3): a string ``length`` long from ``anchor`` to ``neck`` as drawn.  Taut
+    (the neck at its length from the anchor: the string's barrier holds it within a hair of it)
+    a straight line; slack, a parabola sagging along ``down`` (gravity's direction, made
+    perpendicular to the chord) whose arc length is the string's -- the shape of a hanging
+    string (a catenary) to within the drawing's needs, and as long as the string is, so a
+    string about to go taut is drawn nearly straight and a loose one hangs in a U."""
+    chord = neck - anchor
+    span = float(np.linalg.norm(chord))
+    t = np.linspace(0.0, 1.0, STRING_POINTS)[:, None]
+    line = anchor + t * chord
+    if length <= span * (1.0 + 1e-6) or length <= 0.0:
+        return line
+    axis = chord / span if span > 0.0 else np.zeros(3)
+    sag_dir = down - np.dot(down, axis) * axis
+    if np.linalg.norm(sag_dir) < 1e-9:                # a vertical chord: it sags to one side
+        sag_dir = np.cross(axis, [0.0, 0.0, 1.0])
+        if np.linalg.norm(sag_dir) < 1e-9:
+            sag_dir = np.array([1.0, 0.0, 0.0])
+    sag_dir = sag_dir / np.linalg.norm(sag_dir)
+    bump = 4.0 * t * (1.0 - t) * sag_dir
+
+    def arc(sag: float) -> float:
+        fine = np.linspace(0.0, 1.0, 129)[:, None]
+        points = anchor + fine * chord + sag * 4.0 * fine * (1.0 - fine) * sag_dir
+        return float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    low, high = 0.0, float(length)                    # arc(0) = span < length <= arc(length)
+    for _ in range(60):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if arc(mid) < length else (low, mid)
+    return line + 0.5 * (low + high) * bump
 
 
 @dataclass(frozen=True)

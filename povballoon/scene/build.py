@@ -34,10 +34,11 @@ from ..physics import motion
 from ..physics.join import Flow, gas_tracks, gas_volume
 from ..physics.solver import Equilibrium, Finger
 from ..physics.twisting import Frame as TwistedFrame, TwistedBalloon, twisting_tracks
+from ..storyboard.actions import TetherTrack
 from ..storyboard.model import Balloon, InflateTrack, JoinTrack, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state, camera_at
 from . import graph
-from .emit import BalloonView, balloon_view, finger_view, frame_text, scene_include
+from .emit import BalloonView, balloon_view, finger_view, frame_text, scene_include, string_view
 
 
 class FrameBuilder:
@@ -559,7 +560,16 @@ class FrameBuilder:
         views = [self.balloon_view(b, frame) for b in self.storyboard.balloons
                  if not self.is_burst(b, frame)]
         fingers = [finger_view(balloon_id, dent.centre, dent.radius) for balloon_id, dent in self.fingers(frame)]
-        return frame_text(self.storyboard, frame, views, shreds=self.shreds_views(frame), fingers=fingers)
+        return frame_text(self.storyboard, frame, views, shreds=self.shreds_views(frame), fingers=fingers,
+                          strings=self.strings(frame))
+
+    def strings(self, frame: int) -> list:
+        """The tethers' strings at ``frame`` (under ``scene.dynamics``), from anchor to neck."""
+        if not self.dynamic or not any(isinstance(t, TetherTrack) for t in self.storyboard.timeline):
+            return []
+        system = self.motion_system()
+        return [string_view(balloon_id, points, system.unit)
+                for balloon_id, points in system.strings(self.motion_at(frame))]
 
     def assets(self) -> dict[str, bytes]:
         """Images the frames refer to (decals, background): {safe file name: PNG bytes}.

@@ -526,6 +526,27 @@ def finger_view(balloon_id: str, centre, radius: float) -> FingerView:
                       scene_color(FINGER_COLOR))
 
 
+#: a tether's string: its colour (a white ribbon) and radius (metres; storyboard units are
+#: ``scene.dynamics.unit`` metres)
+STRING_COLOR = (0.93, 0.92, 0.88)
+STRING_RADIUS = 0.0015
+
+
+@dataclass(frozen=True)
+class StringView:
+    """A tether's string: a sphere sweep through ``points`` from its anchor to the neck."""
+
+    balloon: str
+    points: tuple[tuple[float, float, float], ...]
+    radius: float
+    color: tuple[float, ...]
+
+
+def string_view(balloon_id: str, points, unit: float) -> StringView:
+    return StringView(_identifier(balloon_id), tuple(tuple(float(c) for c in p) for p in points),
+                      STRING_RADIUS / unit, scene_color(STRING_COLOR))
+
+
 @dataclass(frozen=True)
 class FrameContext:
     """What templates/frame.pov.j2 reads: one frame's scene below the shared scene.inc."""
@@ -538,11 +559,12 @@ class FrameContext:
     backdrop: BackdropView | None      # and the background image facing it
     shreds: tuple                      # ShredsView of the balloons burst by this frame
     fingers: tuple[FingerView, ...]
+    strings: tuple[StringView, ...] = ()
 
 
-def frame_text(storyboard: Storyboard, frame: int, balloons, *, shreds=(), fingers=()) -> str:
+def frame_text(storyboard: Storyboard, frame: int, balloons, *, shreds=(), fingers=(), strings=()) -> str:
     """Text of ``frame_NNNN.pov``: the balloons' views, the burst balloons' shreds
-    (:class:`~povballoon.scene.shreds.ShredsView`), the fingers shown."""
+    (:class:`~povballoon.scene.shreds.ShredsView`), the fingers and strings shown."""
     camera = backdrop = None
     if storyboard.camera.keys is not None:       # the camera moves: this frame's camera (and backdrop)
         from ..storyboard.timeline import camera_at
@@ -553,4 +575,4 @@ def frame_text(storyboard: Storyboard, frame: int, balloons, *, shreds=(), finge
             backdrop = backdrop_view(state, out.width / out.height)
     return render(FrameContext(frame=frame, frames=storyboard.output.frames, balloons=tuple(balloons),
                                camera=camera, backdrop=backdrop, shreds=tuple(shreds),
-                               fingers=tuple(fingers)))
+                               fingers=tuple(fingers), strings=tuple(strings)))
