@@ -156,3 +156,24 @@ def test_the_frame_being_pressed_is_told_while_it_is_pressed():
     pressed = [(e.kind, e.index) for e in events if e.name == "pressed"]
     assert pressed == [("step", 6), ("stepped", 6), ("step", 7), ("stepped", 7)]
     assert all(e.label == "red" for e in events)
+
+
+def test_a_press_resumed_from_a_stored_state_has_the_same_bits(tmp_path):
+    """The press goes on from the factorisation the last frame's press ended with (modified
+    Newton across pressed frames); a run read back from the disk after frame 6 rebuilds it from
+    the state's warm data, so frames 7-8 come out with the bits of a run that never stopped."""
+    from povballoon.memo import StageCache, Store
+
+    b = board()
+    red = b.balloons[0]
+    straight = FrameBuilder(b)
+    expected = [straight.membrane_state(red, f) for f in range(5, 9)]
+    assert expected[-1].held is not None and (expected[-1].held >= 0).any()
+    store = Store(tmp_path / "states", salt="test")
+    first = FrameBuilder(b, StageCache((store,)))
+    first.membrane_state(red, 6)
+    second = FrameBuilder(b, StageCache((store,)))             # another process: only the disk
+    got = [second.membrane_state(red, f) for f in range(5, 9)]
+    assert second.cache.made["pressed"] == 2                  # 5, 6 read back; 7, 8 pressed on
+    for f, (a, c) in enumerate(zip(expected, got), start=5):
+        assert np.array_equal(a.x, c.x) and a.pressure == c.pressure, f"frame {f}"

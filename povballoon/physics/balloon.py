@@ -130,6 +130,7 @@ class PressState:
 
     eq: Equilibrium
     fingers: tuple[Finger, ...]
+    warm: Warm | None = None
 
 
 class BalloonPhysics:
@@ -270,12 +271,18 @@ class BalloonPhysics:
         ``fingers``, the gas at ``volume`` (the unpressed equilibrium's: it keeps its amount).
         A pure function of its arguments (each press starts its solver afresh).  A press the
         skin finds no equilibrium for raises a SolveError with ``frame`` and ``key`` ('depth')."""
+        solver = self.press_solver
+        # modified Newton across the frames of a press, as across unpressed frames: the
+        # factorisation the last frame's press ended with goes on, rebuilt from ``state.warm``
+        # unless the solver holds it still (a run resumed from the disk, or another run between)
+        if state.warm is None or solver.warm() is not state.warm:
+            solver.resume(state.warm)
         try:
-            eq = self.press_solver.press(state.eq, state.fingers, fingers, volume)
+            eq = solver.press(state.eq, state.fingers, fingers, volume, keep=True)
         except SolveError as err:
             raise self._failure(frame, f"the finger's press on the membrane found no equilibrium ({err})",
                                 "depth") from None
-        return PressState(eq, fingers)
+        return PressState(eq, fingers, solver.warm())
 
     def through(self, unpressed: Equilibrium, fingers: tuple[Finger, ...], touching: tuple[Finger, ...],
                 frame: int) -> SolveError | None:

@@ -138,6 +138,7 @@ class Warm:
     pressure: float
     eps: float
     target: float
+    free: np.ndarray | None = None      # (3n,) the dofs free then (a press's held vertices pinned); None: all
 
 
 @dataclass(frozen=True)
@@ -168,6 +169,7 @@ class VolumeSolver:
         fixed = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
         self.pinned = fixed                                         # (n,) bool
         self.free = np.repeat(~fixed, 3).astype(np.float64)          # (3n,) 1 free, 0 pinned
+        self._base_free = self.free                                  # (a press pins more meanwhile)
         edges = membrane.rest[membrane.faces[:, 1]] - membrane.rest[membrane.faces[:, 0]]
         self.length = float(np.mean(np.linalg.norm(edges, axis=1)))
         thickness = membrane.weight / membrane.rest_area
@@ -193,10 +195,16 @@ class VolumeSolver:
         if warm is None:
             self._lu = None
             return
-        with threadpool_limits(limits=1, user_api="blas"):
-            self._lu = self._factor(warm.x, warm.pressure, warm.eps)
-            rx, _, gv = self._residual(warm.x, warm.pressure, warm.target)
-            a, b = self._rigid_free(self._lu(np.column_stack([rx, gv])), warm.x).T
+        base = self.free
+        try:
+            with threadpool_limits(limits=1, user_api="blas"):
+                if warm.free is not None:
+                    self.free = warm.free
+                self._lu = self._factor(warm.x, warm.pressure, warm.eps)
+                rx, _, gv = self._residual(warm.x, warm.pressure, warm.target)
+                a, b = self._rigid_free(self._lu(np.column_stack([rx, gv])), warm.x).T
+        finally:
+            self.free = base
         self._border = (gv, b, float(np.dot(gv, b)))
         self._warm = warm
         self.last_inertia = self._reduced_positive(self._lu, self._border[2])
@@ -357,7 +365,8 @@ class VolumeSolver:
                     eps = self._raise(eps, target, iteration)
                     continue
                 self._lu, self._border = factor, (gv, b, gb)
-                self._warm = Warm(x, p, eps, target)
+                pinned_more = not np.array_equal(self.free, self._base_free)
+                self._warm = Warm(x, p, eps, target, self.free.copy() if pinned_more else None)
                 self.last_inertia = self._reduced_positive(factor, gb)
             else:
                 a = self._rigid_free(self._lu(rx), x)
@@ -480,7 +489,7 @@ class VolumeSolver:
         return eps
 
     def press(self, state: Equilibrium, before: tuple[Finger, ...], fingers: tuple[Finger, ...],
-              volume: float) -> Equilibrium:
+              volume: float, keep: bool = False) -> Equilibrium:
         """Equilibrium with ``fingers`` pressed into the skin and the gas at ``volume``, from
         ``state`` (solved with the fingers at ``before``, paired one to one; ``state.held`` says
         which vertices they hold, None: none yet).
@@ -490,7 +499,9 @@ class VolumeSolver:
         The fingers move in continuation steps of at most CONTACT_STEP mesh spacings, the
         volume along with them (geometrically); at each step the held vertices move with
         their finger, then the active-set rounds of the module docstring settle the contact.
-        The result's vertices are on or outside every finger.
+        The result's vertices are on or outside every finger.  ``keep``: go on from the
+        factorisation at hand (the caller has made it the one ``state`` was solved with,
+        :meth:`resume`); otherwise the press starts afresh.
         """
         if len(before) != len(fingers):
             raise ValueError("press: before and fingers must pair one to one")
@@ -499,7 +510,8 @@ class VolumeSolver:
                     int(np.ceil(abs(np.log(volume / state.volume)) / np.log1p(MAX_VOLUME_STEP))))
         held = np.full(len(state.x), -1) if state.held is None else state.held.copy()
         x, p, iterations = state.x, state.pressure, 0
-        self._lu = None                  # each press starts afresh: a frame's press is a pure function
+        if not keep:
+            self._lu = None              # afresh: a frame's press is a pure function of its arguments
         start_volume = state.volume
         t, h = 0.0, 1.0 / steps
         with threadpool_limits(limits=1, user_api="blas"):

@@ -123,24 +123,33 @@ def _eq_decode(data: dict, prefix: str = "") -> Equilibrium:
                        int(data[prefix + "iterations"]), data.get(prefix + "tangent"), past, data.get(prefix + "held"))
 
 
-def _membrane_encode(state: MembraneState) -> dict:
-    out = _eq_encode(state.eq)
-    if state.warm is not None:
-        w = state.warm
-        out.update(warm_x=w.x, warm_pressure=np.float64(w.pressure), warm_eps=np.float64(w.eps),
-                   warm_target=np.float64(w.target))
+def _warm_encode(w: Warm | None) -> dict:
+    if w is None:
+        return {}
+    out = dict(warm_x=w.x, warm_pressure=np.float64(w.pressure), warm_eps=np.float64(w.eps),
+               warm_target=np.float64(w.target))
+    if w.free is not None:
+        out["warm_free"] = w.free
     return out
 
 
+def _warm_decode(data: dict) -> Warm | None:
+    if "warm_x" not in data:
+        return None
+    return Warm(data["warm_x"], float(data["warm_pressure"]), float(data["warm_eps"]), float(data["warm_target"]),
+                data.get("warm_free"))
+
+
+def _membrane_encode(state: MembraneState) -> dict:
+    return {**_eq_encode(state.eq), **_warm_encode(state.warm)}
+
+
 def _membrane_decode(data: dict) -> MembraneState:
-    warm = None
-    if "warm_x" in data:
-        warm = Warm(data["warm_x"], float(data["warm_pressure"]), float(data["warm_eps"]), float(data["warm_target"]))
-    return MembraneState(_eq_decode(data), warm)
+    return MembraneState(_eq_decode(data), _warm_decode(data))
 
 
 def _press_encode(state: PressState) -> dict:
-    out = _eq_encode(state.eq)
+    out = {**_eq_encode(state.eq), **_warm_encode(state.warm)}
     out["finger_centres"] = np.array([f.centre for f in state.fingers], dtype=np.float64).reshape(-1, 3)
     out["finger_radii"] = np.array([f.radius for f in state.fingers], dtype=np.float64)
     return out
@@ -148,7 +157,7 @@ def _press_encode(state: PressState) -> dict:
 
 def _press_decode(data: dict) -> PressState:
     fingers = tuple(Finger(c, float(r)) for c, r in zip(data["finger_centres"], data["finger_radii"]))
-    return PressState(_eq_decode(data), fingers)
+    return PressState(_eq_decode(data), fingers, _warm_decode(data))
 
 
 def _flow_encode(flow: Flow) -> dict:
