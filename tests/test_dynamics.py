@@ -343,3 +343,35 @@ def test_the_frame_draws_a_tethers_string_from_its_anchor_to_the_neck_and_none_w
     assert points[len(points) // 2][1] < 0.5 * (0.2 + neck[1]) - 0.05    # sagging below its chord
     assert FrameBuilder(tied).frame_pov(1) == pov              # the same bytes again
     assert "sphere_sweep" not in FrameBuilder(board()).frame_pov(1)
+
+
+# --- a burst under dynamics ------------------------------------------------------------------
+
+def test_a_burst_balloons_shreds_fly_on_with_the_momentum_its_skin_had():
+    """Let go at frame 3, burst at frame 5 while it falls: every shred is where the kinematic
+    pop puts it plus the skin's own motion carried on (its velocity at the burst, the shred's
+    mean, times the air's drag-limited travel), so the cloud of shreds is lower than a pop of
+    the same skin standing still, by the distance the fall carries it."""
+    from test_motion import board
+
+    from povballoon.deform.burst import T_DRAG, carried, cut_pieces, shreds_at
+    from povballoon.deform import seed_for
+    from povballoon.scene.build import FrameBuilder
+    sb = board(tracks="  - {balloon: b, action: release, frame: 3}\n  - {balloon: b, action: burst, frame: 5}")
+    builder = FrameBuilder(sb)
+    balloon = sb.balloons[0]
+    shreds = builder.shreds(balloon, 5)
+    skin = builder.intact_skin(balloon, 5)
+    system = builder.motion_system()
+    v = builder.motion_at(5).state.v / system.unit                     # storyboard units / s
+    assert v[:, 1].mean() < -0.1                                        # it was falling
+    still = cut_pieces(skin, seed_for(balloon.id), skin.vertices[builder.burst(balloon).vertex])
+    age = 1.0 / sb.output.fps
+    at_rest = shreds_at(skin, still, age)
+    assert shreds.vertices.shape == at_rest.vertices.shape
+    travel = T_DRAG * (1.0 - np.exp(-np.maximum(0.0, age - still.delay) / T_DRAG))
+    moved = carried(skin, still, v).velocity - still.velocity            # each piece's share of the skin's
+    assert np.allclose(moved.mean(axis=0), v.mean(axis=0), atol=0.1 * np.linalg.norm(v.mean(axis=0)))  # the skin's
+    drop = at_rest.vertices[:, 1].mean() - shreds.vertices[:, 1].mean()
+    expected = -float(np.average(moved[:, 1] * travel))
+    assert drop > 0 and drop == pytest.approx(expected, rel=0.5), (drop, expected)

@@ -32,7 +32,7 @@ any balloon pops alike.  Every random number comes from
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -154,6 +154,21 @@ def cut_pieces(surface: Surface, seed: int, rupture: np.ndarray | None = None) -
     start = surface.poles[1] if rupture is None else np.asarray(rupture, dtype=np.float64)
     delay = np.linalg.norm(centres - start, axis=1) / (TEAR_SPEED * size)
     return Pieces(labels, centres, velocity, spin, life, delay, size)
+
+
+def carried(surface: Surface, pieces: Pieces, velocities: np.ndarray) -> Pieces:
+    """The pieces launched from a skin that was moving: each piece's launch velocity plus the
+    area-weighted mean velocity of its triangles (``velocities``: (n, 3), the skin's vertices',
+    scene units / s), so the shreds fly on with the momentum the skin had (the air then takes
+    it as it takes their launch, over T_DRAG)."""
+    x = surface.vertices
+    faces = faces_of(surface)
+    area = triangle_areas(x, faces)
+    face_velocity = np.asarray(velocities, dtype=np.float64)[faces].mean(axis=1)         # (m, 3)
+    k = len(pieces.centres)
+    weight = np.bincount(pieces.labels, area, k)
+    mean = np.stack([np.bincount(pieces.labels, area * face_velocity[:, c], k) for c in range(3)], axis=1)
+    return replace(pieces, velocity=pieces.velocity + mean / np.maximum(weight, 1e-300)[:, None])
 
 
 def _rotations(rotvec: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ from typing import Mapping
 import numpy as np
 
 from ..deform import Dent, seed_for, shreds_at
-from ..deform.burst import Shreds
+from ..deform.burst import Shreds, carried
 from ..deform.scan import Burst
 from ..errors import BurstError, Diagnostic, SolveError, StoryboardError
 from ..geometry.surface import Surface, TriMesh, triangulate
@@ -496,6 +496,11 @@ class FrameBuilder:
             return None
         at_burst, pieces = self.cache.ref(self._stages["pieces"], self._intact(balloon, burst.frame), seed_for(balloon.id),
                                           burst.vertex).value
+        if self.moves(balloon):                  # under scene.dynamics the shreds keep the skin's momentum
+            system = self.motion_system()
+            state = self.motion_at(burst.frame).state
+            velocities = state.v[system.dynamics.body_slice(system.index(balloon.id))] / system.unit
+            pieces = carried(at_burst, pieces, velocities)
         age = (frame - burst.frame + 1) / self.storyboard.output.fps
         return shreds_at(at_burst, pieces, age)
 
