@@ -90,9 +90,9 @@ PENALTY = 10
 #: the substeps' local error (of the bodies' motion as a whole) stays below this share of the system's size
 ACCURACY = 1e-3
 #: the same share where a skin touches something (the floor, a prop, another skin): a contact's
-#: force jumps as it is made, and resolving that jump to ACCURACY took a bounce of specs/drop.yaml
-#: to steps of a 64th of a frame for no visible gain (its height, its time, its rest are the same
-#: to a pixel; docs/dynamics.md 'Cost')
+#: force jumps as it is made, and resolving that jump to ACCURACY took the bounce of
+#: specs/drop.yaml to steps of a 64th of a frame; at this share a quarter to an eighth (the drop
+#: test's bounce and its rest on the floor pass as before; docs/dynamics.md 'Cost')
 CONTACT_ACCURACY = 1e-2
 #: the weight of the shape's error estimate (module docstring) beside the motion's as a whole
 SHAPE_WEIGHT = 0.5
