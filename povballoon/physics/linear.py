@@ -84,15 +84,18 @@ class Factoriser:
         False: in the membrane's nested-dissection solve order (SuperLU keeps it)."""
         return self.backend == "cholmod"
 
-    def factor(self, matrix: sp.csc_matrix, order: np.ndarray | None = None) -> Factorisation | None:
+    def factor(self, matrix: sp.csc_matrix, order: np.ndarray | None = None,
+               definite_only: bool = False) -> Factorisation | None:
         """``matrix``: K in the natural dof order (cholmod) or in ``order`` (superlu: row k is
         dof order[k]); the result solves in the natural dof order either way.  None: K has a
-        zero pivot (singular to working precision; the solver shifts it and tries again)."""
+        zero pivot (singular to working precision; the solver shifts it and tries again).
+        ``definite_only``: None too where CHOLMOD's L L^T fails and K is not known to be past
+        the pressure peak (no L D L^T tried: the solver tries another start first)."""
         if self.backend == "superlu":
             return self._superlu(matrix, order)
         if not self._indefinite:
             factor = self._cholmod(matrix, "supernodal")
-            if factor is not None:
+            if factor is not None or definite_only:
                 return factor
         factor = self._cholmod(matrix, "simplicial")
         # one negative eigenvalue is the blowing mode past the peak, there to stay for a while;

@@ -93,6 +93,10 @@ SHORT_STEP = 0.2
 RESTORE_SHARE = 1e-3
 
 
+class NotDefinite(SolveError):
+    """A probed warm start's Newton matrix is not positive definite (``VolumeSolver.solve``)."""
+
+
 def _stalled(message: str, x: np.ndarray, p: float, residual: np.ndarray) -> SolveError:
     """A SolveError that keeps where it stopped: ``state`` (x, p) and ``residual`` ((n, 3), the
     force left on each vertex), for the diagnosis (``diagnose.py``)."""
@@ -272,7 +276,7 @@ class VolumeSolver:
         across = a - along
         return centre + along + c * across + s_ * np.cross(axis, across)
 
-    def _factor(self, x: np.ndarray, p: float, eps: float) -> Factorisation | None:
+    def _factor(self, x: np.ndarray, p: float, eps: float, definite_only: bool = False) -> Factorisation | None:
         """K factorised (pinned dofs as identity, Levenberg shift eps*D): its ``solve`` takes rhs
         (3n[, k]) in the natural dof order (``linear.py``; SuperLU gets the nested-dissection
         order, CHOLMOD orders it itself); None if K is singular."""
@@ -282,7 +286,8 @@ class VolumeSolver:
         self.factorisations += 1
         # (the nested-dissection order is SuperLU's alone: CHOLMOD orders K itself, and the
         # order costs as much as a factorisation to make)
-        return self.factoriser.factor(matrix, None if self.factoriser.natural_order else m.solve_order)
+        return self.factoriser.factor(matrix, None if self.factoriser.natural_order else m.solve_order,
+                                      definite_only)
 
     @staticmethod
     def _reduced_positive(factor: Factorisation, gb: float) -> bool | None:
@@ -323,7 +328,7 @@ class VolumeSolver:
             return None
         return x + s * direction
 
-    def solve(self, x: np.ndarray, p: float, target: float) -> Equilibrium:
+    def solve(self, x: np.ndarray, p: float, target: float, probe: bool = False) -> Equilibrium:
         """Equilibrium at volume ``target`` starting from (x, p): the minimum of E on the
         surface V(x) = target, by Newton's method on (x, p) (module docstring).
 
@@ -335,7 +340,11 @@ class VolumeSolver:
         kept (across calls) and reused while each step it gives still shrinks the residual by
         CHORD_RATE; when it does not, K is assembled and factorised afresh at the current
         state.  The test for convergence is always on the exact residual, so the result meets
-        the same tolerances as full Newton."""
+        the same tolerances as full Newton.
+
+        ``probe``: a warm start that another may replace -- where its first Newton matrix is
+        not positive definite (and not known to be past the pressure peak), raise
+        :class:`NotDefinite` rather than pay for L D L^T there (``_substep``)."""
         m = self.membrane
         x = np.array(x, dtype=np.float64)
         rx, rp, gv = self._residual(x, p, target)
@@ -355,7 +364,10 @@ class VolumeSolver:
             fresh = self._lu is None
             if fresh:
                 # K and the volume gradient at this state: the Jacobian of (r_x, r_p)
-                factor = self._factor(x, p, eps)
+                factor = self._factor(x, p, eps, definite_only=probe)
+                if factor is None and probe and self.factoriser.backend == "cholmod":
+                    raise NotDefinite(f"no L L^T at the warm start for volume {target:.6g}")
+                probe = False
                 if factor is None:
                     eps = self._raise(eps, target, iteration)
                     continue
@@ -658,13 +670,28 @@ class VolumeSolver:
                 starts.append((self._merit(rx, rp, target), len(starts), guess, p))
         starts.append((np.inf, len(starts), state.x, state.pressure))
         starts.sort(key=lambda start: start[:2])
-        for k, (_, _, guess, p) in enumerate(starts[:MAX_STARTS]):
+        tried = starts[:MAX_STARTS]
+        refused = []                 # probed starts whose K was not positive definite
+        for k, (_, _, guess, p) in enumerate(tried):
+            last = k == len(tried) - 1
+            try:
+                # all but the last start are probed: a warm start extrapolated into a state whose
+                # K is not positive definite (several negative eigenvalues, before the peak) costs
+                # an L D L^T three times an L L^T; the next start usually does not
+                return self.solve(guess, p, target, probe=not last)
+            except NotDefinite:
+                refused.append((guess, p))
+            except SolveError:
+                if last and not refused:
+                    raise
+            self._lu = None                      # and try the next warm start afresh
+        for k, (guess, p) in enumerate(refused):  # ... then the refused ones, L D L^T and all
             try:
                 return self.solve(guess, p, target)
             except SolveError:
-                if k == min(len(starts), MAX_STARTS) - 1:
+                if k == len(refused) - 1:
                     raise
-                self._lu = None                  # and try the next warm start afresh
+                self._lu = None
 
     def _predictors(self, state: Equilibrium, target: float):
         """Warm starts (x, p) for ``target``: the polynomial in volume through this state and
