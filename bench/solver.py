@@ -24,7 +24,9 @@ machine changes them little.
    in two (``scene/parallel.py``); wall seconds (the figure that parallelism changes), with
    the states of both runs compared bit for bit.
 
-Newton iterations and sparse factorisations per frame are printed beside the seconds.
+Newton iterations and sparse factorisations per frame are printed beside the seconds (the
+iterations are the render mesh's; the factorisations of the first frame include those of the
+coarse twin it starts from, ``physics/balloon.py``).
 """
 
 from __future__ import annotations
