@@ -90,10 +90,11 @@ PENALTY = 10
 #: the substeps' local error (of the bodies' motion as a whole) stays below this share of the system's size
 ACCURACY = 1e-3
 #: the same share where a skin touches something (the floor, a prop, another skin): a contact's
-#: force jumps as it is made, and resolving that jump to ACCURACY took the bounce of
-#: specs/drop.yaml to steps of a 64th of a frame; at this share a quarter to an eighth (the drop
-#: test's bounce and its rest on the floor pass as before; docs/dynamics.md 'Cost')
-CONTACT_ACCURACY = 1e-2
+#: force jumps as it is made, and resolving that jump to ACCURACY takes a bounce to steps of a
+#: 64th of a frame.  Measured on specs/drop.yaml, frames 22-40 (docs/dynamics.md 'Cost'): at
+#: 1e-3 the bounce rises 166.9 mm in 49.7 CPU s; at 3e-3 163.3 mm (2% lower) in 39.3 s; at 1e-2
+#: 141.9 mm (15% lower, visibly: the L-stable steps damp the impact) in 25.0 s
+CONTACT_ACCURACY = 3e-3
 #: the weight of the shape's error estimate (module docstring) beside the motion's as a whole
 SHAPE_WEIGHT = 0.5
 #: substeps are T / 2^k for k up to this
