@@ -52,7 +52,9 @@ def bench(spec: Path, frames: int, folder: Path) -> dict:
         t0 = clock()
         state = builder.motion_at(f).state
         cpu = clock() - t0
-        contact = d.contact.active(state.x) > 0
+        # a frame with contact: a skin within d_hat of something at its start or its end (its
+        # end alone misses the frame a bounce leaves the floor in)
+        contact = d.contact.active(previous.x) > 0 or d.contact.active(state.x) > 0
         rows.append((f, cpu, state.substeps - previous.substeps, state.newton - previous.newton, contact))
         previous = state
     touching = [r for r in rows if r[4]] or rows
