@@ -1,8 +1,8 @@
 """Twisting benchmark (``make bench``): the CPU to make a modelling balloon, per frame.
 
-Solves every frame of a storyboard of twists (default specs/bubble_chain.yaml: a short
-modelling balloon blown and twisted into three bubbles; the twisted dog is this figure's
-aim, once its locks are quick enough to be a spec) in order, as a render does, and prints each
+Solves every frame of a storyboard of twists (default specs/balloon_dog_twisted.yaml: one
+260 blown with a tail left empty, twisted into nine bubbles and locked three times into a
+dog; specs/bubble_chain.yaml is the quick one) in order, as a render does, and prints each
 frame's CPU seconds by what happens at it (inflating, twisting, winding, locking), the
 Newton factorisations and the contact pairs active, then the totals.  Usage:
 python bench/twisting.py [SPEC.yaml]
@@ -35,7 +35,7 @@ def phase(tracks, frame: int) -> str:
 
 
 def main(argv: list[str]) -> int:
-    spec = Path(argv[0]) if argv else ROOT / "specs" / "bubble_chain.yaml"
+    spec = Path(argv[0]) if argv else ROOT / "specs" / "balloon_dog_twisted.yaml"
     board = load(spec)
     builder = FrameBuilder(board)
     balloon = next(b for b in board.balloons if b.modelling is not None)

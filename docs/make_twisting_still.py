@@ -1,11 +1,12 @@
-"""The README's twisting pictures: specs/bubble_chain.yaml made (its last frame) and a contact
-sheet of the making (every fourth frame, numbered).
+"""The README's twisting pictures: a storyboard of twists made (its last frame) and a contact
+sheet of the making (every few frames, numbered).
 
-    .venv/bin/python docs/make_twisting_still.py
+    .venv/bin/python docs/make_twisting_still.py [dog|chain]
 
-Renders the storyboard's frames into out/twisting_still/ (its states persist there, so a
-second run reuses the solves) and writes docs/twisting_made.png (the last frame) and
-docs/twisting_sheet.png (frames 4, 8, ..., and the last, in rows of five, at half size).
+dog (the default): specs/balloon_dog_twisted.yaml into out/twisting_dog/, docs/twisting_dog.png
+and docs/twisting_dog_sheet.png (every sixth frame); chain: specs/bubble_chain.yaml into
+out/twisting_still/, docs/twisting_made.png and docs/twisting_sheet.png (every fourth).  The
+states persist in the output folder, so a second run reuses the solves.
 """
 
 from __future__ import annotations
@@ -21,17 +22,22 @@ sys.path.insert(0, str(ROOT))
 from povballoon.cli import main as povballoon  # noqa: E402
 from povballoon.storyboard import load  # noqa: E402
 
-SPEC = ROOT / "specs" / "bubble_chain.yaml"
+#: name: (storyboard, output folder, the still, the sheet, every how many frames the sheet shows)
+PICTURES = {
+    "dog": ("balloon_dog_twisted.yaml", "twisting_dog", "twisting_dog.png", "twisting_dog_sheet.png", 6),
+    "chain": ("bubble_chain.yaml", "twisting_still", "twisting_made.png", "twisting_sheet.png", 4),
+}
 COLUMNS = 5
 
 
-def main() -> int:
-    out = ROOT / "out" / "twisting_still"
-    frames = load(SPEC).output.frames
-    shown = sorted(set(range(4, frames + 1, 4)) | {frames})
-    assert povballoon(["render", str(SPEC), "-o", str(out), "--frames", ",".join(map(str, shown)), "--quiet"]) == 0
-    Image.open(out / f"frame_{frames:04d}.png").convert("RGB").quantize(128).save(ROOT / "docs" / "twisting_made.png",
-                                                                                 optimize=True)
+def main(argv: list[str]) -> int:
+    spec_name, folder, still, sheet_name, every = PICTURES[argv[0] if argv else "dog"]
+    spec = ROOT / "specs" / spec_name
+    out = ROOT / "out" / folder
+    frames = load(spec).output.frames
+    shown = sorted(set(range(every, frames + 1, every)) | {frames})
+    assert povballoon(["render", str(spec), "-o", str(out), "--frames", ",".join(map(str, shown)), "--quiet"]) == 0
+    Image.open(out / f"frame_{frames:04d}.png").convert("RGB").quantize(128).save(ROOT / "docs" / still, optimize=True)
     cells = [Image.open(out / f"frame_{f:04d}.png").convert("RGB") for f in shown]
     w, h = cells[0].size[0] // 2, cells[0].size[1] // 2
     rows = (len(cells) + COLUMNS - 1) // COLUMNS
@@ -41,9 +47,9 @@ def main() -> int:
         x, y = (i % COLUMNS) * w, (i // COLUMNS) * h
         sheet.paste(cell.resize((w, h), Image.LANCZOS), (x, y))
         draw.text((x + 6, y + 4), f"frame {f}", fill=(40, 40, 40))
-    sheet.quantize(128).save(ROOT / "docs" / "twisting_sheet.png", optimize=True)
+    sheet.quantize(128).save(ROOT / "docs" / sheet_name, optimize=True)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

@@ -135,49 +135,52 @@ def test_bubbles_are_for_modelling_balloons_and_loose_twists_warn():
     assert any("timeline[0].turns: warning: a twist of 1 turns does not hold" in w for w in warnings)
 
 
-# --- bubbles: a short tube blown and twisted twice (a module-wide solve, ~20 CPU-s) ----------------
+# --- bubbles: a short tube blown, twisted three times and locked (a module-wide solve, ~60 CPU-s) ------
 
 TWISTED = """\
   - {balloon: b, action: inflate, frames: [1, 6], volume: [1, 20]}
   - {balloon: b, action: bubble, frames: [8, 11], at: 0.06}
   - {balloon: b, action: bubble, frames: [12, 15], at: 0.12, turns: 3}
+  - {balloon: b, action: bubble, frames: [16, 17], at: 0.18}
+  - {balloon: b, action: lock, frames: [18, 21], joints: [1, 3]}
 """
+LAST = 22
 
 
 @pytest.fixture(scope="module")
 def twisted():
     """(storyboard, builder, {frame: twisting state}) of the tube above, every frame solved."""
-    b = board(TWISTED, 17)
+    b = board(TWISTED, LAST)
     builder = FrameBuilder(b)
     balloon = b.balloons[0]
-    return b, builder, {f: builder.twisted_frame(balloon, f) for f in range(1, 18)}
+    return b, builder, {f: builder.twisted_frame(balloon, f) for f in range(1, LAST + 1)}
 
 
 def test_each_twist_seals_its_bubbles_gas_and_keeps_it_through_the_later_twists(twisted):
     b, builder, frames = twisted
     balloon = b.balloons[0]
     rest = builder.twisted(balloon).rest_volume
-    assert [len(frames[f].gas) for f in (7, 8, 11, 12, 17)] == [1, 2, 2, 3, 3]
+    assert [len(frames[f].gas) for f in (7, 8, 11, 12, 16, LAST)] == [1, 2, 2, 3, 4, 4]
     # at a twist's first frame the gas either side is sealed as it stands: all of it is still there
     assert sum(frames[8].gas) == pytest.approx(20.0 * rest, rel=1e-12)
     assert sum(frames[12].gas) == pytest.approx(20.0 * rest, rel=1e-12)
-    sealed = {0: (8, 0), 1: (12, 1)}               # bubble: (frame it is sealed, its chamber from the neck)
+    sealed = {0: (8, 0), 1: (12, 1), 2: (16, 2)}   # bubble: (frame it is sealed, its chamber from the neck)
     for bubble, (first, k) in sealed.items():
         gas = frames[first].gas[k]
-        for f in range(first, 18):
+        for f in range(first, LAST + 1):           # through the later twists and the lock
             measured = builder.twisted(balloon).collapsed_volumes(frames[f])[k]
             # the chamber's own volume, measured on the skin (not the solver's target), within 0.1%
             assert abs(measured / gas - 1.0) <= 1e-3, (bubble, f, measured / gas)
     # the bubbles are round, with their own pressures, higher than the long tail's
-    p = frames[17].pressures
-    assert p[0] > p[2] and p[1] > p[2]
+    p = frames[LAST].pressures
+    assert min(p[:3]) > p[3]
     print("pressures (mu H / R):", p * rest_size(LENGTH, DIAMETER)[0] / THICKNESS)
 
 
 def test_a_joint_is_twisted_shut_to_within_2_percent_of_the_tubes_radius(twisted):
     b, builder, frames = twisted
     balloon = b.balloons[0]
-    for f in (11, 15, 17):
+    for f in (11, 15, 17, 21, LAST):
         rings = builder.skin_after(balloon, f, "blow").rings
         radii = ring_radii(rings)
         tube = float(np.max(radii))                                  # the blown bubbles' radius
@@ -196,9 +199,20 @@ def test_no_skin_passes_through_itself_in_any_frame(twisted):
     b, builder, frames = twisted
     balloon = b.balloons[0]
     twisted_balloon = builder.twisted(balloon)
+    knotted = 0
     for f, frame in frames.items():
         faces = twisted_balloon.collapsed_faces(frame)
-        assert intersecting_pairs(frame.x, faces, limit=1) == [], f
+        pairs = intersecting_pairs(frame.x, faces)
+        # but at a lock's knot: the rubber within a ring of its two joints is wound into one point,
+        # which the skin does not resolve (docs/twisting.md#contact); everything else never meets
+        full = twisted_balloon.rubber_faces(frame)
+        for a, b in twisted_balloon.knots(frame):
+            at_a, at_b = np.isin(full, a).any(axis=1), np.isin(full, b).any(axis=1)
+            knot = [(i, j) for i, j in pairs if (at_a[i] and at_b[j]) or (at_b[i] and at_a[j])]
+            knotted += len(knot)
+            pairs = [p for p in pairs if p not in knot]
+        assert pairs == [], (f, pairs[:3])
+    print(f"face pairs crossing within a lock's knot, over all frames: {knotted}")
 
 
 def test_report_gives_each_chambers_pressure_and_volume(twisted):
@@ -206,11 +220,11 @@ def test_report_gives_each_chambers_pressure_and_volume(twisted):
     b, builder, frames = twisted
     text = report_csv(report_rows(b, "b", builder)).splitlines()
     assert text[0] == ("frame,volume_ratio,pressure,max_stretch,pressure_1,volume_1,pressure_2,volume_2,"
-                       "pressure_3,volume_3")
+                       "pressure_3,volume_3,pressure_4,volume_4")
     last = text[-1].split(",")
     assert float(last[1]) == pytest.approx(20.0, rel=1e-9)
-    assert [float(v) for v in last[4::2]] == pytest.approx(list(frames[17].pressures), rel=1e-8)
-    assert text[7].split(",")[6:] == ["", "", "", ""]                # one chamber before the first twist
+    assert [float(v) for v in last[4::2]] == pytest.approx(list(frames[LAST].pressures), rel=1e-8)
+    assert text[7].split(",")[6:] == [""] * 6                        # one chamber before the first twist
 
 
 def test_a_twist_off_the_balloon_is_a_located_error():
@@ -222,3 +236,31 @@ def test_a_twist_off_the_balloon_is_a_located_error():
     message = str(info.value)
     assert "timeline[1].at: off balloon 'b': 5 (expected within [" in message, message
     assert "as the balloon stands at frame 4" in message
+
+
+def test_a_lock_brings_its_joints_together_and_folds_the_bubbles_between_into_a_loop(twisted):
+    b, builder, frames = twisted
+    skin = builder.twisted(b.balloons[0])
+
+    def joint(f: int, j: int) -> np.ndarray:                # the joint's point (its ring's first vertex)
+        return frames[f].x[1 + frames[f].joints[j].ring * skin.A]
+
+    def bubble_centre(f: int, a: int, b: int) -> np.ndarray:      # the centre line's mean between two joints
+        centres, _ = skin.centreline(frames[f].x)
+        return centres[frames[f].joints[a].ring:frames[f].joints[b].ring + 1].mean(axis=0)
+
+    gaps = [float(np.linalg.norm(joint(f, 0) - joint(f, 2))) for f in range(17, LAST + 1)]
+    print("joints 1 and 3 apart (m), frames 17..:", np.round(gaps, 4))
+    # the hands bring them together frame by frame from the lock's first (18); at its last they are one
+    # point, and stay so
+    assert gaps[1] == gaps[0] and all(g1 < g0 for g0, g1 in zip(gaps[1:4], gaps[2:5])), gaps
+    assert gaps[4] == 0.0 and gaps[5] == 0.0
+    assert frames[LAST].merged == ((0, 2),)
+    # the two bubbles between them fold into a loop: side by side, their centres nearer each other than
+    # half their distance along the straight chain, the joint between them out at the loop's far end
+    before = np.linalg.norm(bubble_centre(17, 0, 1) - bubble_centre(17, 1, 2))
+    after = np.linalg.norm(bubble_centre(LAST, 0, 1) - bubble_centre(LAST, 1, 2))
+    reach = np.linalg.norm(joint(LAST, 1) - joint(LAST, 0))
+    print(f"bubble centres {before:.4f} -> {after:.4f} m apart, the loop's far joint {reach:.4f} m out")
+    assert after < 0.5 * before
+    assert reach > 0.6 * np.linalg.norm(joint(17, 1) - joint(17, 0))

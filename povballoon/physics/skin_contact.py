@@ -40,9 +40,11 @@ class SkinContact:
     already mapped onto their one vertex) of a skin of ``n`` vertices, as a term of the chamber
     solve: value, gradient (n, 3), Hessian (3n, 3n) and the collision-free share of a step.
 
-    spacing: the rest mesh spacing; force_scale: the skin's (``ChamberSolver.force_scale``)."""
+    spacing: the rest mesh spacing; force_scale: the skin's (``ChamberSolver.force_scale``);
+    apart: groups of vertex sets ((k,) int arrays, full numbering) of which no two sets of one
+    group touch each other (a primitive of one and a primitive of another are no pair)."""
 
-    def __init__(self, x: np.ndarray, faces: np.ndarray, spacing: float, force_scale: float):
+    def __init__(self, x: np.ndarray, faces: np.ndarray, spacing: float, force_scale: float, apart=()):
         self.n = len(x)
         self.used = np.unique(faces)
         local = np.full(self.n, -1, dtype=np.int64)
@@ -56,6 +58,17 @@ class SkinContact:
         # exact Newton direction always decreases (a clamped barrier Hessian slows it to linear)
         self.contact.projection = ipctk.PSDProjectionMethod.NONE
         self._dofs = (3 * self.used[:, None] + np.arange(3)).ravel()
+        if apart:
+            group, member = [0] * len(self.used), [0] * len(self.used)
+            for g, sets in enumerate(apart, start=1):
+                for m, vertices in enumerate(sets, start=1):
+                    for v in local[np.asarray(vertices)]:
+                        if v >= 0:
+                            group[v], member[v] = g, m
+
+            def can_collide(i: int, j: int) -> bool:
+                return group[i] == 0 or group[i] != group[j] or member[i] == member[j]
+            self.contact.mesh.can_collide = can_collide
 
     def value(self, x: np.ndarray) -> float:
         return self.contact.value(x[self.used])

@@ -43,9 +43,10 @@ last frame on, pushed open again by the gas over UNWIND_FRAMES frames, its two
 chambers one again (``povballoon check`` warns).
 
 Locks.  A ``lock`` track brings two joints (counted from the neck among those
-sealed when it starts) together: over its frames they are held on the straight
-path to their midpoint, and at its last frame they become one point, free from
-then on (twisted together).  The bubbles between them fold into a loop.
+sealed when it starts) together: over its frames the one nearer the neck is held
+where it stands (what hangs between it and the neck is not pulled) and the far one
+is brought to it, and at its last frame they become one point, free from then on
+(twisted together).  The bubbles between them fold into a loop.
 
 Pressures and volumes are reported per chamber (``report``), counted from the neck.
 The model and its tests: docs/twisting.md.
@@ -75,8 +76,10 @@ PINCH_SHARE = 0.5
 SHUT = 0.05
 #: largest relative change of a chamber's gas volume in one continuation step
 MAX_VOLUME_STEP = 0.12
-#: farthest a held vertex moves in one continuation step, times the rest mesh spacing
+#: farthest a held vertex moves in one continuation step, times the rest mesh spacing (blowing the
+#: straight tube; a twisted skin's pseudo-time steps, whose Newton steps CCD keeps free, take more)
 MAX_PIN_STEP = 0.25
+SETTLE_PIN_STEP = 1.0
 #: a twisted skin's force tolerance (times the solver's force scale: the nodes sit within about
 #: this many mesh spacings of their equilibrium), looser than a single balloon's: bubbles hang
 #: on their joints as on hinges, which no force holds straight, and wrinkled rubber at a twist
@@ -217,14 +220,17 @@ class Frame:
 @dataclass
 class Hold:
     """What the hands hold: ``pins`` {vertex: position}; ``shapes`` {joint: (A, 3) its ring's
-    vertices' offsets from its first vertex} (the ring moves as one, in the fingers' shape)."""
+    vertices' offsets from its first vertex} (the ring moves as one, in the fingers' shape);
+    ``locking``: the rings of the joints being brought together by locks."""
 
     pins: dict
     shapes: dict
+    locking: tuple = ()
 
-    def without(self, vertices=(), joint: int | None = None) -> "Hold":
+    def without(self, vertices=(), joint: int | None = None, rings=()) -> "Hold":
         return Hold({v: p for v, p in self.pins.items() if v not in set(vertices)},
-                    {j: o for j, o in self.shapes.items() if j != joint})
+                    {j: o for j, o in self.shapes.items() if j != joint},
+                    tuple(k for k in self.locking if k not in set(rings)))
 
 
 def twisting_tracks(storyboard: Storyboard, balloon_id: str) -> tuple:
@@ -345,13 +351,14 @@ class TwistedBalloon:
 
     def contact_faces(self, sealed, shut, merged) -> np.ndarray:
         """(m, 3) int: the faces the bubbles touch each other by, in the collapsed numbering
-        (physics/skin_contact.py): all that carry rubber but those touching a twist's ring and
-        those of the untouched vertices."""
+        (physics/skin_contact.py): all that carry rubber but those of the untouched vertices and
+        the two bands either side of a ring the fingers hold (being pinched).  A twist shut keeps
+        its bands: its bubbles press on each other there (at a loop's fold, a lock's joints)."""
         key = (sealed, shut, merged, ())
         self._body(*key)
         collapse, kept = self._collapse[key]
         faces = self.faces[kept]
-        rings = [self.joints[j].ring for j in sealed]
+        rings = [self.joints[j].ring for j in sealed if j not in shut]
         near = np.isin(self.band[kept], [k + d for k in rings for d in (-1, 0)]) | self.untouched[faces].any(axis=1)
         return collapse[faces[~near]]
 
@@ -359,6 +366,18 @@ class TwistedBalloon:
         """(m, 3) int: the skin's faces at ``frame`` that carry rubber, in the numbering where a
         ring twisted shut (and two locked joints) is one vertex: the skin the bubbles are."""
         return self._collapse[self._frame_body(frame)][0][self.faces[self._collapse[self._frame_body(frame)][1]]]
+
+    def rubber_faces(self, frame: "Frame") -> np.ndarray:
+        """(m, 3) int: the faces of :meth:`collapsed_faces`, in the full numbering of the grid."""
+        return self.faces[self._collapse[self._frame_body(frame)][1]]
+
+    def knots(self, frame: "Frame") -> list[tuple[np.ndarray, np.ndarray]]:
+        """The locks' knots at ``frame``, locked or being locked: for each, the vertices of the
+        knot at either joint (:meth:`knot`), in the full numbering."""
+        self.joints = dict(frame.joints)
+        rings = [tuple(self.joints[j].ring for j in group) for group in frame.merged]
+        rings += [((a - 1) // self.A, (b - 1) // self.A) for (a, _), (b, _), _, _ in frame.nodes.values()]
+        return [(self.knot(ka), self.knot(kb)) for ka, kb in rings]
 
     def collapsed_volumes(self, frame: "Frame") -> np.ndarray:
         """(k,) the chambers' volumes measured on the skin at ``frame``, neck first."""
@@ -444,15 +463,16 @@ class TwistedBalloon:
             if i in nodes and lock.first <= frame:
                 fract = progress(lock, frame)
                 (a, pa), (b, pb), side, between = nodes[i]
-                middle = 0.5 * (pa + pb)
                 for v, start, end in between:          # the fold's far end, drawn out to the side
                     hold.pins[v] = start + fract * (end - start)
-                # the hands bring the two joints together and draw them back from the side the
-                # chain between them is to fold to: the chain bends that way instead of being pushed
-                # straight along its length (a column under end load has no side to buckle to)
+                # one hand holds the joint nearer the neck where it is (what hangs between it and the
+                # neck is not pulled), the other brings the far one to it, drawn back from the side
+                # the chain between them is to fold to: the chain bends that way instead of being
+                # pushed straight along its length (a column under end load has no side to buckle to)
                 back = LOCK_BEND * float(np.linalg.norm(pb - pa)) * np.sin(np.pi * fract) * side
-                hold.pins[a] = pa + fract * (middle - pa) - back
-                hold.pins[b] = pb + fract * (middle - pb) - back
+                hold.pins[a] = pa.copy()
+                hold.locking = hold.locking + tuple(sorted(((a - 1) // self.A, (b - 1) // self.A)))
+                hold.pins[b] = pb + fract * (pa - pb) - back
         return hold
 
     def _fold_tip(self, x: np.ndarray, a: int, b: int, shut: tuple, side: np.ndarray) -> tuple:
@@ -467,7 +487,7 @@ class TwistedBalloon:
         v = self._ring(self.joints[inside[0]].ring)[0]
         pa, pb, pm = x[self._ring(ka)[0]], x[self._ring(kb)[0]], x[v]
         reach = FOLD_REACH * min(np.linalg.norm(pm - pa), np.linalg.norm(pm - pb))
-        return ((v, pm.copy(), 0.5 * (pa + pb) + reach * side),)
+        return ((v, pm.copy(), pa + reach * side),)
 
     def _fold_side(self, x: np.ndarray, ka: int, kb: int) -> np.ndarray:
         """The unit vector a lock's chain between rings ka < kb folds towards: where its middle
@@ -556,7 +576,8 @@ class TwistedBalloon:
                 joined = self._by_ring({a, b}.union(*[g for g in merged if a in g or b in g]))
                 merged = tuple(sorted(groups + [joined]))
                 (na, _), (nb, _), _, between = nodes.pop(i)
-                held = held.without(vertices=(na, nb, *(v for v, _, _ in between)))
+                held = held.without(vertices=(na, nb, *(v for v, _, _ in between)),
+                                    rings=(self.joints[a].ring, self.joints[b].ring))
                 state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
         return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints))
 
@@ -585,19 +606,33 @@ class TwistedBalloon:
 
     # --- continuation ----------------------------------------------------------------
 
-    def contact(self, topology: tuple) -> SkinContact:
-        """The bubbles' contact for the chambers of ``topology`` (sealed, shut, merged)."""
-        if topology not in self._contacts:
-            self._contacts[topology] = SkinContact(self.rest.vertices, self.contact_faces(*topology),
-                                                   self.spacing, self.force_scale)
-        return self._contacts[topology]
+    def knot(self, ring: int) -> np.ndarray:
+        """(3 A,) int: the vertices of a lock's knot at the joint of ``ring``: its ring and the two
+        either side (the rubber of two twists wound into one, not resolved by the skin)."""
+        return np.concatenate([self._ring(ring + d) for d in (-1, 0, 1)])
+
+    def contact(self, topology: tuple, locking: tuple[int, ...] = ()) -> SkinContact:
+        """The bubbles' contact for the chambers of ``topology`` (sealed, shut, merged), the rings
+        of ``locking`` being brought together."""
+        key = (topology, locking)
+        if key not in self._contacts:
+            # the ends of the bubbles at two joints a lock brings together meet at one point: two
+            # twists' rubber wound into one knot, which the skin does not resolve.  The primitives
+            # within a ring of one joint and those within a ring of the other are no contact pairs
+            # (each joint keeps its own two bubbles apart; once twisted into one, the joints stay so)
+            pairs = [tuple(self.joints[j].ring for j in group) for group in topology[2]]
+            pairs += [locking[i:i + 2] for i in range(0, len(locking), 2)]
+            apart = [[self.knot(k) for k in rings] for rings in pairs]
+            self._contacts[key] = SkinContact(self.rest.vertices, self.contact_faces(*topology),
+                                              self.spacing, self.force_scale, apart)
+        return self._contacts[key]
 
     def _solver(self, topology: tuple, held: Hold) -> ChamberSolver:
         pinned = self.neck.copy()
         pinned[list(held.pins)] = True
         body = self._body(*topology, tuple(sorted(held.shapes)))
         # a tube blown straight from the neck touches nothing: the contact joins from the first twist
-        terms = (self.contact(topology),) if topology[0] else ()
+        terms = (self.contact(topology, held.locking),) if topology[0] else ()
         return ChamberSolver(body, pinned, terms, force_tol=FORCE_TOL, max_iterations=STEP_ITERATIONS)
 
     def _offsets(self, shapes: dict) -> np.ndarray | None:
@@ -633,7 +668,7 @@ class TwistedBalloon:
         settling = bool(topology[0])
         moves = max([float(np.max(np.linalg.norm(end - begin, axis=1), initial=0.0))]
                     + [float(np.max(np.linalg.norm(shape1[j] - shape0[j], axis=1))) for j in shapes])
-        steps = max(1, int(np.ceil(moves / solver.length / MAX_PIN_STEP)),
+        steps = max(1, int(np.ceil(moves / solver.length / (SETTLE_PIN_STEP if settling else MAX_PIN_STEP))),
                     int(np.ceil(np.max(np.abs(np.log(g1 / g0))) / np.log1p(MAX_VOLUME_STEP))))
         t, h = 0.0, 1.0 / steps
         state = start
