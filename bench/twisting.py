@@ -18,6 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from povballoon.errors import SolveError                                     # noqa: E402
 from povballoon.scene.build import FrameBuilder                              # noqa: E402
 from povballoon.storyboard import load                                       # noqa: E402
 from povballoon.storyboard.actions import BubbleTrack, InflateTrack, LockTrack, progress   # noqa: E402
@@ -48,7 +49,11 @@ def main(argv: list[str]) -> int:
     total = 0.0
     for f in range(1, board.output.frames + 1):
         factor0, cpu0 = twisted.factorisations, time.process_time()
-        frame = builder.twisted_frame(balloon, f)
+        try:
+            frame = builder.twisted_frame(balloon, f)
+        except SolveError as err:                  # made up to here: the figures so far
+            print(f"{f:>6}  failed after {time.process_time() - cpu0:.1f} CPU-s: {err}")
+            break
         cpu = time.process_time() - cpu0
         total += cpu
         name = phase(tracks, f)
@@ -58,7 +63,8 @@ def main(argv: list[str]) -> int:
               f"{contacts:>10d}", flush=True)
     print("per phase: " + ", ".join(f"{k} {sum(v) / len(v):.2f} CPU-s a frame ({len(v)} frames)"
                                     for k, v in by_phase.items()))
-    print(f"total {total:.1f} CPU-s, {total / board.output.frames:.2f} CPU-s a frame")
+    made = sum(len(v) for v in by_phase.values())
+    print(f"total {total:.1f} CPU-s, {total / max(made, 1):.2f} CPU-s a frame ({made} of {board.output.frames} frames made)")
     return 0
 
 
