@@ -87,8 +87,12 @@ class SkinContact:
         return self.contact.max_step(x[self.used], dx[self.used])
 
     def free(self, x0: np.ndarray, x1: np.ndarray) -> bool:
-        """Is the straight move x0 -> x1 free of collisions?"""
-        return self.max_step(x0, x1 - x0) >= 1.0
+        """Is the straight move x0 -> x1 free of collisions?  (The line search's conservative CCD
+        first; where it stops short, which it may by design, ipctk's exact CCD decides.)"""
+        if self.max_step(x0, x1 - x0) >= 1.0:
+            return True
+        c = self.contact
+        return ipctk.compute_collision_free_stepsize(c.mesh, c.full(x0[self.used]), c.full(x1[self.used])) >= 1.0
 
     def touching(self, x: np.ndarray) -> np.ndarray:
         """(k,) int: the vertices of the primitives within the barrier's reach of another at x."""
