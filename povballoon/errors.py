@@ -13,6 +13,7 @@ once, prints its message (never a traceback) and exits with its
     │   ├── FarmError          exit 2   the Dask cluster cannot be used
     │   └── FolderBusy         exit 1   another run is writing to the output folder
     ├── SolveError             exit 2   the membrane cannot do what the storyboard asks (the cause diagnosed)
+    │   └── NotDefinite        (internal: a warm start the solver gives up for its next one; never escapes)
     ├── EditError              exit 2   an edit the editor cannot apply to the text
     ├── SaveConflict           exit 1   the file changed on disk since the editor read it
     ├── FontNotFound           exit 1   no usable CJK font on this machine
@@ -183,6 +184,11 @@ class SolveError(PovballoonError):
     the solver diagnosed (``physics/diagnose.py``); a storyboard error, so exit 2."""
 
     exit_code = 2
+
+
+class NotDefinite(SolveError):
+    """Inside the membrane solver only: a probed warm start's Newton matrix is not positive
+    definite, so the solver tries its next start instead (``physics/solver.py``)."""
 
 
 class TwistError(PovballoonError):

@@ -50,7 +50,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ..errors import SolveError
+from ..errors import NotDefinite, SolveError
 from .diagnose import LOCK_SHARE, lock_share
 from .linear import Factorisation, Factoriser
 from .membrane import Membrane
@@ -91,10 +91,6 @@ ARMIJO = 1e-4
 SHORT_STEP = 0.2
 #: a warm start this close to its volume (relative) is put on it before the first step
 RESTORE_SHARE = 1e-3
-
-
-class NotDefinite(SolveError):
-    """A probed warm start's Newton matrix is not positive definite (``VolumeSolver.solve``)."""
 
 
 def _stalled(message: str, x: np.ndarray, p: float, residual: np.ndarray) -> SolveError:
