@@ -47,9 +47,8 @@ sys.path.insert(0, str(ROOT))
 
 from povballoon.physics import linear                                                  # noqa: E402
 from povballoon.physics.solver import VolumeSolver                                     # noqa: E402
-from povballoon.pipeline import compile_frames, render_settings                        # noqa: E402
-from povballoon.render.povray import render_frame                                     # noqa: E402
 from povballoon.scene.build import FrameBuilder                                       # noqa: E402
+from dynamics import povray_cpu                        # bench/dynamics.py, beside this file  # noqa: E402
 from povballoon.render.backend import available_cores                                 # noqa: E402
 from povballoon.storyboard import load, loads                                         # noqa: E402
 from povballoon.workspace import Workspace                                            # noqa: E402
@@ -118,14 +117,6 @@ def solve_frames(board, frames: list[int], backend: str, press: bool = False) ->
             out.iterations.append(state.iterations)
             out.factorisations.append(counted.count - before)
     return out
-
-
-def povray_cpu(board, frames: list[int], folder: Path) -> float:
-    """POV-Ray's mean CPU per frame (parse + trace; final quality, one thread)."""
-    povs = compile_frames(board, folder, frames)
-    settings = dataclasses.replace(render_settings(board, "final"), threads=1)
-    stats = [render_frame(p, p.with_suffix(".png"), settings, f) for p, f in zip(povs, frames)]
-    return sum(s.parse_cpu + s.trace_cpu for s in stats) / len(stats)
 
 
 def with_resolution(spec: Path, resolution: str, folder: Path) -> Path:
