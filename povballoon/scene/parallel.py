@@ -27,7 +27,7 @@ from pathlib import Path
 
 from ..errors import SolveError
 from ..memo import StageCache, Store
-from ..storyboard.model import Storyboard
+from ..storyboard.model import JoinTrack, Storyboard
 
 
 def state_at(builder, balloon_id: str, frame: int):
@@ -50,8 +50,8 @@ def groups(storyboard: Storyboard) -> list[tuple[str, ...]]:
         return [tuple(ids)] if ids else []
     group = {i: {i} for i in ids}
     for track in storyboard.timeline:
-        pair = getattr(track, "balloons", None)           # a join: its two balloons
-        if pair and all(i in group for i in pair):
+        if isinstance(track, JoinTrack) and all(i in group for i in track.balloons):
+            pair = track.balloons
             merged = group[pair[0]] | group[pair[1]]
             for i in merged:
                 group[i] = merged
