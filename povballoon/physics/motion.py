@@ -253,6 +253,10 @@ class SceneMotion:
         i = self.index(balloon_id)
         return state.state.x[self.dynamics.body_slice(i)] / self.unit
 
+    def velocities(self, state: "MotionState", balloon_id: str) -> np.ndarray:
+        """(n, 3) the balloon's vertex velocities in storyboard units per second."""
+        return state.state.v[self.dynamics.body_slice(self.index(balloon_id))] / self.unit
+
     def skin(self, state: "MotionState", balloon_id: str) -> Surface:
         return self.membranes[self.index(balloon_id)].rest.with_vertices(self.positions(state, balloon_id))
 

@@ -497,9 +497,7 @@ class FrameBuilder:
         at_burst, pieces = self.cache.ref(self._stages["pieces"], self._intact(balloon, burst.frame), seed_for(balloon.id),
                                           burst.vertex).value
         if self.moves(balloon):                  # under scene.dynamics the shreds keep the skin's momentum
-            system = self.motion_system()
-            state = self.motion_at(burst.frame).state
-            velocities = state.v[system.dynamics.body_slice(system.index(balloon.id))] / system.unit
+            velocities = self.motion_system().velocities(self.motion_at(burst.frame), balloon.id)
             pieces = carried(at_burst, pieces, velocities)
         age = (frame - burst.frame + 1) / self.storyboard.output.fps
         return shreds_at(at_burst, pieces, age)
