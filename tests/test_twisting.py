@@ -184,8 +184,8 @@ def test_a_joint_is_twisted_shut_to_within_2_percent_of_the_tubes_radius(twisted
         rings = builder.skin_after(balloon, f, "blow").rings
         radii = ring_radii(rings)
         tube = float(np.max(radii))                                  # the blown bubbles' radius
-        for joint in frames[f].joints.values():
-            if f >= joint.track.last:
+        for j, joint in frames[f].joints.items():
+            if f >= builder.twisted(balloon).bubbles[j].last:
                 assert radii[joint.ring] <= 0.02 * tube, (f, joint.ring, radii[joint.ring] / tube)
     # while the fingers pinch, the ring closes in steps: half-way through the first twist it is
     # narrower than at its start and not yet shut
@@ -264,3 +264,99 @@ def test_a_lock_brings_its_joints_together_and_folds_the_bubbles_between_into_a_
     print(f"bubble centres {before:.4f} -> {after:.4f} m apart, the loop's far joint {reach:.4f} m out")
     assert after < 0.5 * before
     assert reach > 0.6 * np.linalg.norm(joint(17, 1) - joint(17, 0))
+
+
+# --- the frames persist (the stage store: memo.py) -----------------------------------------------
+
+STORED = """\
+  - {balloon: b, action: inflate, frames: [1, 3], volume: [1, 20]}
+  - {balloon: b, action: bubble, frames: [4, 5], at: 0.06}
+"""
+
+
+def test_solved_frames_are_stored_and_a_second_build_reads_them_with_the_same_bits(tmp_path):
+    """Frames 1..6 solved through a disk store; another build (only the disk) reads them and
+    solves none; with frames 5 and 6 gone from the disk it reads 1..4 and solves 5..6 from the
+    stored frame 4 to the same bits; a changed track reads nothing old."""
+    from povballoon.memo import StageCache, Store
+
+    b = board(STORED, 6)
+    balloon = b.balloons[0]
+    store = Store(tmp_path / "states", salt="test")
+    first = FrameBuilder(b, StageCache((store,)))
+    frames = [first.twisted_frame(balloon, f) for f in range(1, 7)]
+    assert first.cache.made["twisting"] == 6 and frames[5].shut == (0,) and frames[5].wound[0] == 2.0
+
+    again = FrameBuilder(b, StageCache((store,)))                 # another process: only the disk
+    assert again.twisted_frame(balloon, 6) is not None and again.cache.made["twisting"] == 0
+
+    run = first._twisting(balloon)
+    for f in (5, 6):
+        store.path(run.key_at(f)).unlink()
+    resumed = FrameBuilder(b, StageCache((store,)))
+    got = [resumed.twisted_frame(balloon, f) for f in range(1, 7)]
+    assert resumed.cache.made["twisting"] == 2                    # 1..4 read back, 5..6 solved
+    for f, (a, c) in enumerate(zip(frames, got), start=1):
+        assert np.array_equal(a.x, c.x) and np.array_equal(a.pressures, c.pressures), f
+        assert (a.sealed, a.shut, a.merged, a.gas, a.wound) == (c.sealed, c.shut, c.merged, c.gas, c.wound), f
+        assert a.joints.keys() == c.joints.keys() and all(
+            a.joints[j].ring == c.joints[j].ring and np.array_equal(a.joints[j].start, c.joints[j].start)
+            for j in a.joints), f
+
+    edited = FrameBuilder(board(STORED.replace("at: 0.06}", "at: 0.06, turns: 3}"), 6), StageCache((store,)))
+    edited.twisted_frame(edited.storyboard.balloons[0], 1)
+    assert edited.cache.made["twisting"] == 1                     # frame 1 solved again, not read
+
+
+def test_every_frame_goes_to_disk_and_back_to_the_bit(twisted):
+    """The codec on every frame of the twisted and locked tube (a lock under way: its nodes and the
+    fold's tip; locked: merged joints), through the store's own file format."""
+    from povballoon.memo import _pack, _unpack
+    from povballoon.physics.twisting import decode, encode
+
+    b, builder, frames = twisted
+    for f, frame in frames.items():
+        back = decode(_unpack(_pack(encode(frame))))
+        assert np.array_equal(back.x, frame.x) and np.array_equal(back.state.volumes, frame.state.volumes), f
+        assert (back.sealed, back.shut, back.merged, back.gas, back.wound) == \
+            (frame.sealed, frame.shut, frame.merged, frame.gas, frame.wound), f
+        assert back.nodes.keys() == frame.nodes.keys(), f
+        for i, ((va, pa), (vb, pb), side, fold) in frame.nodes.items():
+            (wa, qa), (wb, qb), side_back, fold_back = back.nodes[i]
+            assert (wa, wb) == (va, vb) and np.array_equal(qa, pa) and np.array_equal(qb, pb), f
+            assert np.array_equal(side_back, side) and len(fold_back) == len(fold), f
+            assert all(v == w and np.array_equal(s, t) and np.array_equal(e, g)
+                       for (v, s, e), (w, t, g) in zip(fold, fold_back)), f
+        assert {j: (k.ring, k.radius, k.holds) for j, k in back.joints.items()} == \
+            {j: (k.ring, k.radius, k.holds) for j, k in frame.joints.items()}, f
+    assert any(frame.nodes for frame in frames.values()) and frames[LAST].merged
+
+
+def test_a_solve_that_fails_is_placed_at_the_track_under_way_and_exits_2(tmp_path, capsys, monkeypatch):
+    """The twisting solve's SolveError names the track asking for the frame it cannot make (a lock's
+    frames, as slower tracks are the way on): FILE:LINE:COL, exit 2, no traceback, nothing written."""
+    from povballoon.cli import main
+    from povballoon.errors import SolveError
+    from povballoon.physics.twisting import TwistedBalloon
+
+    solve = TwistedBalloon._solve_frame
+
+    def failing(self, f, before):
+        if f < 2:
+            return solve(self, f, before)
+        raise SolveError("no pseudo-time step settles (stiffness 1.68e+06)")
+    monkeypatch.setattr(TwistedBalloon, "_solve_frame", failing)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    text = ("output: {frames: 3}\n" + BALLOON + "timeline:\n"
+            "  - {balloon: b, action: inflate, frames: [1, 2], volume: [1, 3]}\n"
+            "  - {balloon: b, action: lock, frames: [2, 3], joints: [1, 3]}\n")
+    spec = tmp_path / "b.yaml"
+    spec.write_text(text)
+    assert main(["compile", str(spec), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    line = text.splitlines().index("  - {balloon: b, action: lock, frames: [2, 3], joints: [1, 3]}") + 1
+    column = text.splitlines()[line - 1].index("[2, 3]") + 1             # the value's place
+    assert err == (f"{spec}:{line}:{column}: timeline[1].frames: balloon 'b', frame 2: the membrane solve failed "
+                   "(no pseudo-time step settles (stiffness 1.68e+06)); try slower tracks (more frames) or a finer "
+                   "resolution\n"), err
+    assert not list((tmp_path / "out").glob("*.pov"))

@@ -170,12 +170,11 @@ def modelling_law(balloon: Balloon) -> Law:
 
 @dataclass(frozen=True)
 class Joint:
-    """A bubble twist as the skin holds it.
+    """A bubble twist as the skin holds it (its track: the balloon's bubble track of the same index).
 
     ring: the grid ring twisted; centre (3,), start (A, 3), radius: where the ring stood
     when the twist began; holds: it has turns enough to seal."""
 
-    track: BubbleTrack
     ring: int
     centre: np.ndarray
     start: np.ndarray
@@ -416,7 +415,7 @@ class TwistedBalloon:
         ring = x[self._ring(k)]
         centre = ring.mean(axis=0)
         radius = float(np.mean(np.linalg.norm(ring - centre, axis=1)))
-        return Joint(track, k, centre, ring.copy(), radius, track.turns >= HOLDING_TURNS)
+        return Joint(k, centre, ring.copy(), radius, track.turns >= HOLDING_TURNS)
 
     def _by_ring(self, joints) -> tuple[int, ...]:
         return tuple(sorted(joints, key=lambda j: self.joints[j].ring))
@@ -442,8 +441,20 @@ class TwistedBalloon:
         try:
             return self._solve_frame(f, before)
         except SolveError as err:
+            track = self.track_at(f)
+            key = "volume" if isinstance(track, InflateTrack) else "frames"
             raise SolveError(f"balloon '{self.balloon_id}', frame {f}: the membrane solve failed ({err}); "
-                             "try slower tracks (more frames) or a finer resolution") from None
+                             "try slower tracks (more frames) or a finer resolution",
+                             loc=None if track is None else track.loc_of(key),
+                             path=f"{track.path}.{key}" if track is not None and track.path else key) from None
+
+    def track_at(self, f: int):
+        """The track that asks for what the skin does at frame ``f``: of those under way then, the
+        latest begun (a lock over the twist it follows); else the latest begun before; None before
+        the first."""
+        tracks = [t for t in (*self.inflates, *self.bubbles, *self.locks) if t.first <= f]
+        under_way = [t for t in tracks if f <= t.last]
+        return max(under_way or tracks, key=lambda t: t.first, default=None)
 
     def skin(self, frame: Frame) -> Surface:
         return self.rest.with_vertices(frame.x)
@@ -543,7 +554,7 @@ class TwistedBalloon:
         # twists shut now: the ring becomes one point
         for j in self._by_ring(sealed):
             joint = self.joints[j]
-            if joint.holds and j not in shut and progress(joint.track, f) >= PINCH_SHARE:
+            if joint.holds and j not in shut and progress(self.bubbles[j], f) >= PINCH_SHARE:
                 ring = self._ring(joint.ring)
                 x = state.x.copy()
                 x[ring] = x[ring].mean(axis=0)
@@ -750,3 +761,64 @@ class TwistedBalloon:
             if state.volumes[0] >= target:
                 return self._timed(solver, state.x, state.pressures, (target,))
         raise SolveError(f"no bulged state at volume {target:.6g}")
+
+
+# --- frames on disk (the stage store's codec: scene/graph.py) ---------------------------------
+
+
+def _ints(values) -> np.ndarray:
+    return np.array(list(values), dtype=np.int64)
+
+
+def encode(frame: Frame) -> dict:
+    """A :class:`Frame` as named arrays, exact to the bit (:func:`decode` gives it back): a
+    render, a report or the editor reads a balloon's solved frames from the stage store
+    instead of solving them again (memo.py)."""
+    joints = sorted(frame.joints)
+    nodes = sorted(frame.nodes)
+    between = [(i, *point) for i in nodes for point in frame.nodes[i][3]]
+    around = len(frame.joints[joints[0]].start) if joints else 0          # a ring's vertices
+    return {
+        "x": frame.state.x, "pressures": frame.state.pressures, "volumes": frame.state.volumes,
+        "iterations": np.int64(frame.state.iterations),
+        "sealed": _ints(frame.sealed), "shut": _ints(frame.shut),
+        "merged": _ints(j for group in frame.merged for j in group),
+        "merged_sizes": _ints(len(group) for group in frame.merged),
+        "gas": np.array(frame.gas, dtype=np.float64),
+        "wound_joints": _ints(sorted(frame.wound)),
+        "wound_turns": np.array([frame.wound[j] for j in sorted(frame.wound)], dtype=np.float64),
+        "joints": _ints(joints), "joint_rings": _ints(frame.joints[j].ring for j in joints),
+        "joint_centres": np.array([frame.joints[j].centre for j in joints], dtype=np.float64).reshape(-1, 3),
+        "joint_starts": np.array([frame.joints[j].start for j in joints],
+                                 dtype=np.float64).reshape(len(joints), around, 3),
+        "joint_radii": np.array([frame.joints[j].radius for j in joints], dtype=np.float64),
+        "joint_holds": np.array([frame.joints[j].holds for j in joints], dtype=bool),
+        "locks": _ints(nodes),
+        "lock_vertices": _ints(v for i in nodes for v in (frame.nodes[i][0][0], frame.nodes[i][1][0])).reshape(-1, 2),
+        "lock_starts": np.array([[frame.nodes[i][0][1], frame.nodes[i][1][1]] for i in nodes],
+                                dtype=np.float64).reshape(-1, 2, 3),
+        "lock_sides": np.array([frame.nodes[i][2] for i in nodes], dtype=np.float64).reshape(-1, 3),
+        "fold_locks": _ints(b[0] for b in between), "fold_vertices": _ints(b[1] for b in between),
+        "fold_starts": np.array([b[2] for b in between], dtype=np.float64).reshape(-1, 3),
+        "fold_ends": np.array([b[3] for b in between], dtype=np.float64).reshape(-1, 3),
+    }
+
+
+def decode(data: dict) -> Frame:
+    """The :class:`Frame` :func:`encode` wrote (plain ints and floats where the solve made them)."""
+    state = State(data["x"], data["pressures"], data["volumes"], int(data["iterations"]))
+    groups, at = [], 0
+    for size in data["merged_sizes"]:
+        groups.append(tuple(int(j) for j in data["merged"][at:at + size]))
+        at += int(size)
+    joints = {int(j): Joint(int(ring), centre, start, float(radius), bool(holds)) for j, ring, centre, start, radius, holds
+              in zip(data["joints"], data["joint_rings"], data["joint_centres"], data["joint_starts"],
+                     data["joint_radii"], data["joint_holds"])}
+    nodes = {}
+    for i, (va, vb), (pa, pb), side in zip(data["locks"], data["lock_vertices"], data["lock_starts"], data["lock_sides"]):
+        fold = tuple((int(v), start, end) for k, v, start, end in zip(data["fold_locks"], data["fold_vertices"],
+                                                                        data["fold_starts"], data["fold_ends"]) if k == i)
+        nodes[int(i)] = ((int(va), pa), (int(vb), pb), side, fold)
+    wound = {int(j): float(t) for j, t in zip(data["wound_joints"], data["wound_turns"])}
+    return Frame(state, tuple(int(j) for j in data["sealed"]), tuple(int(j) for j in data["shut"]), tuple(groups),
+                 tuple(float(v) for v in data["gas"]), wound, nodes, joints)

@@ -222,6 +222,16 @@ def _twisting_step(balloon: TwistedBalloon, state, frame: int, index: int, live)
     return balloon.step(state, frame), None
 
 
+def _twisting_encode(frame) -> dict:
+    from ..physics.twisting import encode
+    return encode(frame)
+
+
+def _twisting_decode(data: dict):
+    from ..physics.twisting import decode
+    return decode(data)
+
+
 def _twisted_skin(balloon: TwistedBalloon, state):
     return balloon.skin(state)
 
@@ -337,7 +347,8 @@ DYNAMICS = Chain("dynamics", _dynamics_step, Codec(motion.encode, motion.decode)
 MOVING_SKIN = Stage("moving skin", _moving_skin, per_frame=True, doc="a balloon's skin in a dynamics state")
 PRESSED = Chain("pressed", _pressed_step, PRESS_CODEC, doc="the membrane pressed by fingers, over one run of frames")
 MODELLING = Stage("modelling", TwistedBalloon, doc="a modelling balloon's tube, rubber and twisting tracks")
-TWISTING = Chain("twisting", _twisting_step, doc="a modelling balloon at each frame: blown, twisted, locked")
+TWISTING = Chain("twisting", _twisting_step, Codec(_twisting_encode, _twisting_decode),
+                 doc="a modelling balloon at each frame: blown, twisted, locked")
 TWISTED_SKIN = Stage("twisted skin", _twisted_skin, per_frame=True, doc="a twisting state as a skin")
 LIMP = Stage("limp", _limp, per_frame=True, doc="the fill's limp skin")
 MEMBRANE_SKIN = Stage("membrane skin", _membrane_skin, per_frame=True, doc="a membrane state as a skin")
