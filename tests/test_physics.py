@@ -275,6 +275,95 @@ def test_past_the_peak_the_newton_matrix_has_one_negative_eigenvalue_the_volume_
         assert solver._reduced_positive(factor, float(g @ factor(g)))
 
 
+def _held_sphere(pressure_stretch: float):
+    """A small neo-Hookean sphere held along a ring (no free turn), its solver (CHOLMOD) and the
+    equilibrium at the stretch ``pressure_stretch`` (the pressure peaks at 7^(1/6) = 1.38)."""
+    rest, faces = uv_sphere(8, 16)
+    fixed = np.zeros(len(rest), dtype=bool)
+    fixed[:1 + 16] = True
+    solver = VolumeSolver(Membrane(rest, faces, 0.01, Law("neo-hookean", 1.0)), fixed, linear="cholmod")
+    state = solver.rest_state()
+    return solver, solver.advance(state, state.volume * pressure_stretch ** 3)
+
+
+def test_past_the_peak_the_schur_path_solves_as_l_d_l_t_at_the_cost_of_l_l_t():
+    """An indefinite K (one negative eigenvalue: the blowing mode past the peak) is solved by
+    L L^T of K with a few vertices held and the Schur complement on them (``linear.py``): the
+    same solutions as the simplicial L D L^T, the same count of negative eigenvalues, and
+    the held dofs, carried to a fresh factoriser, give the very same bits.  (Just past the
+    peak, as a balloon blown to three times its volume is: far past it the blowing mode is
+    stiff enough in the negative to swell the skin around four held vertices, and L D L^T
+    stays.)"""
+    if "cholmod" not in linear.available():
+        pytest.skip("scikit-sparse (CHOLMOD) is not installed")
+    solver, state = _held_sphere(1.4)
+    m = solver.membrane
+    K = m.newton_matrix(state.x, state.pressure, solver.free, 1e-9 * solver.diag, natural=True)
+    plain = linear.Factoriser("cholmod").factor(K)
+    assert plain.kind == "cholmod-simplicial" and plain.negative == 1
+    factoriser = linear.Factoriser("cholmod", schur=True)
+    first, again = factoriser.factor(K), factoriser.factor(K)
+    assert first.kind == again.kind == "cholmod-schur" and first.negative == again.negative == 1
+    assert len(first.held) == 3 * linear.SCHUR_VERTICES and np.all(solver.free[first.held] == 1.0)
+    rhs = np.random.default_rng(3).standard_normal((K.shape[0], 2)) * solver.free[:, None]
+    np.testing.assert_allclose(first(rhs), plain(rhs), rtol=0, atol=1e-9 * np.max(np.abs(plain(rhs))))
+    np.testing.assert_allclose(K @ first(rhs), rhs, rtol=0, atol=1e-10 * np.max(np.abs(rhs)))
+    carried = linear.Factoriser("cholmod", schur=True)
+    carried.carry(first.held)
+    assert np.array_equal(carried.factor(K)(rhs), first(rhs))
+    # held where the blowing mode does not move the skin (the held ring), K_FF keeps its
+    # negative eigenvalue: no L L^T, and the path says so rather than solve wrongly
+    assert factoriser._schur(K, np.arange(3, 3 + 3 * linear.SCHUR_VERTICES)) is None
+
+
+def test_a_warm_start_without_l_l_t_gives_way_to_the_next_and_is_tried_last(monkeypatch):
+    """The NotDefinite fallback (``VolumeSolver._substep``): a probed warm start whose Newton
+    matrix has no L L^T (here: the pressure twenty times too high, K = d2E - p d2V with several
+    negative eigenvalues) raises NotDefinite before any L D L^T is paid for; the next start
+    solves; and where every other start fails the refused one is solved in full (L D L^T), to
+    the same equilibrium."""
+    from povballoon.errors import NotDefinite, SolveError
+
+    if "cholmod" not in linear.available():
+        pytest.skip("scikit-sparse (CHOLMOD) is not installed")
+    solver, state = _held_sphere(1.2)                      # before the peak: K definite there
+    target = state.volume * 1.05
+    expected = solver.advance(state, target)
+    bad = (state.x, 20.0 * state.pressure)
+    solver._lu = None
+    with pytest.raises(NotDefinite):
+        solver.solve(*bad, target, probe=True)
+    kinds = []
+    factor = linear.Factoriser.factor
+
+    def counted(self, matrix, order=None, definite_only=False):
+        out = factor(self, matrix, order, definite_only)
+        kinds.append(None if out is None else out.kind)
+        return out
+    monkeypatch.setattr(linear.Factoriser, "factor", counted)
+    # the only warm start is the bad one; the last start tried is the state itself, not probed
+    good = (state.x, state.pressure)
+    monkeypatch.setattr(VolumeSolver, "_predictors", lambda self, s, t: iter([bad]))
+    solver._lu = None
+    given_way = solver._substep(state, target)
+    assert kinds[0] is None and "cholmod-simplicial" not in kinds     # refused, then L L^T only
+    np.testing.assert_allclose(given_way.x, expected.x, atol=1e-6)
+    # the good start fails (a stand-in for a start too far off): the refused one is solved in full
+    solve = VolumeSolver.solve
+
+    def failing(self, x, p, target, probe=False):
+        if p == good[1]:
+            raise SolveError("this start fails")
+        return solve(self, x, p, target, probe)
+    monkeypatch.setattr(VolumeSolver, "solve", failing)
+    kinds.clear()
+    solver._lu = None
+    last_resort = solver._substep(state, target)
+    assert kinds[0] is None and "cholmod-simplicial" in kinds
+    np.testing.assert_allclose(last_resort.x, expected.x, atol=1e-6)
+    np.testing.assert_allclose(last_resort.pressure, expected.pressure, rtol=1e-6)
+
+
 def test_reused_factorisations_reach_the_full_newton_equilibrium(monkeypatch):
     """Modified Newton (an older factorisation reused across iterations and targets, Anderson
     mixing, polynomial warm starts) meets the same exact-residual tolerance as refactorising at

@@ -9,10 +9,21 @@ negative pivots, the inertia the solver reads):
               peak of its pressure curve, K of a balloon blown by volume has one negative
               eigenvalue (the blowing mode: under a prescribed pressure the state would run
               away; the prescribed volume holds it), and L L^T stops at a negative pivot;
-              then a simplicial L D L^T, which has no trouble with it and counts it.  Which
-              one K needs is remembered, so a chain of frames past the peak does not try
-              L L^T every time.  The symbolic analysis (ordering, elimination tree) depends
-              only on the mesh, and is done once per pattern for each kind.
+              then (``schur``, the membrane's statics) a supernodal L L^T of K with a few
+              vertices' dofs S held (their rows and columns as the identity) and the
+              exact Schur complement C = K_SS - K_SF K_FF^-1 K_FS on them (3 |S| solves,
+              a dense 3|S| x 3|S| block): the blowing mode is a swelling of the whole body,
+              and held at a vertex where it moves the skin cannot swell that way, so K_FF
+              is positive definite, and K's inertia is K_FF's (none negative) plus C's
+              (Haynsworth).  The vertices are where the negative curvature lives: the
+              direction P^T L^-T e_j of the negative pivot j of one simplicial L D L^T
+              (d_j = y^T K y < 0), kept while they serve.  Else that L D L^T itself, which
+              has no trouble with an indefinite K and counts its negative pivots, at two to
+              three times the cost of L L^T.  Which path K needs is remembered, so a chain
+              of frames past the peak does not try plain L L^T every time.  The symbolic
+              analysis (ordering, elimination tree) depends only on the mesh, and is done
+              once per pattern for each kind (the held dofs keep the pattern: their entries
+              are zeroed, not dropped).
     superlu   scipy's SuperLU on the nested-dissection order of ``ordering.py`` (NATURAL,
               symmetric mode): LU, no inertia.  Always available; the reference the bench
               measures CHOLMOD against.
@@ -39,6 +50,8 @@ NULL_PIVOT = 1e-9
 
 #: the back ends, best first
 BACKENDS = ("cholmod", "superlu")
+#: vertices held for the Schur path past the pressure peak (their 3 dofs each)
+SCHUR_VERTICES = 4
 
 
 def available() -> tuple[str, ...]:
@@ -53,10 +66,11 @@ class Factorisation:
     """A factorised K: ``solve(rhs)`` for rhs (n,) or (n, k); ``negative``: the number of its
     negative eigenvalues (Sylvester's law of inertia on the pivots), None if unknown."""
 
-    def __init__(self, solve, negative: int | None, kind: str):
+    def __init__(self, solve, negative: int | None, kind: str, held: np.ndarray | None = None):
         self.solve = solve
         self.negative = negative
         self.kind = kind
+        self.held = held                # the Schur path's dofs S (None: a plain factorisation)
 
     def __call__(self, rhs: np.ndarray) -> np.ndarray:
         return self.solve(rhs)
@@ -65,13 +79,15 @@ class Factorisation:
 class Factoriser:
     """Factorises the Newton matrices of one membrane (one sparsity pattern) by one back end."""
 
-    def __init__(self, backend: str | None = None):
+    def __init__(self, backend: str | None = None, schur: bool = False):
         backend = backend or default_backend()
         if backend not in available():
             raise ValueError(f"linear solver {backend!r} is not available here (have {', '.join(available())})")
         self.backend = backend
+        self.schur = schur              # an indefinite K by L L^T of K_FF and a Schur complement
         self._symbolic: dict[str, object] = {}
-        self._indefinite = False        # the last K needed L D L^T (past the pressure peak)
+        self._indefinite = False        # the last K was indefinite (past the pressure peak)
+        self._held: np.ndarray | None = None   # the Schur path's dofs S, while they serve
 
     def forget(self) -> None:
         """Drop the symbolic analyses: the next matrix has another sparsity pattern (the
@@ -93,17 +109,88 @@ class Factoriser:
         the pressure peak (no L D L^T tried: the solver tries another start first)."""
         if self.backend == "superlu":
             return self._superlu(matrix, order)
+        if self._indefinite and self._held is not None:
+            factor = self._schur(matrix, self._held)
+            if factor is not None:
+                self._indefinite = factor.negative == 1
+                return factor
+            self._held = None            # they no longer hold K_FF definite: L L^T, or find others
         if not self._indefinite:
             factor = self._cholmod(matrix, "supernodal")
             if factor is not None or definite_only:
                 return factor
-        factor = self._cholmod(matrix, "simplicial")
+        factor = self._cholmod(matrix, "simplicial", negative_directions=self.schur)
         # one negative eigenvalue is the blowing mode past the peak, there to stay for a while;
         # more are a passing state (a far warm start), after which L L^T is tried again
         self._indefinite = factor is not None and factor.negative == 1
+        if self._indefinite and self.schur:
+            # the Schur path at once, on the dofs this L D L^T found: every K of the chain past
+            # the peak is then solved one way, whichever frame a run started from (``held``)
+            held = self._held_dofs(factor.directions, matrix)
+            schur = self._schur(matrix, held)
+            if schur is not None:
+                self._held = held
+                return schur
         return factor
 
-    def _cholmod(self, matrix: sp.csc_matrix, mode: str) -> Factorisation | None:
+    @property
+    def held(self) -> np.ndarray | None:
+        """The Schur path's dofs the next factorisation starts from (None: plain L L^T first)."""
+        return self._held if self._indefinite else None
+
+    def carry(self, held: np.ndarray | None) -> None:
+        """Start from the Schur path on ``held`` (a kept factorisation's ``held``), as the
+        factoriser that made it did: the same matrix is then factorised the same way."""
+        self._held = None if held is None else np.asarray(held, dtype=np.int64)
+        self._indefinite = held is not None
+
+    @staticmethod
+    def _held_dofs(directions: np.ndarray, matrix: sp.csc_matrix) -> np.ndarray:
+        """The dofs of the SCHUR_VERTICES free vertices (dofs 3i..3i+2: the membrane's
+        layout) that the negative-curvature ``directions`` ((n, k)) move most."""
+        n = matrix.shape[0]
+        amount = np.linalg.norm(directions.reshape(n // 3, 3, -1), axis=(1, 2))
+        held = np.argsort(-amount, kind="stable")[:SCHUR_VERTICES]
+        return np.sort((3 * held[:, None] + np.arange(3)).ravel())
+
+    def _schur(self, matrix: sp.csc_matrix, held: np.ndarray) -> Factorisation | None:
+        """K solved through L L^T of K with the dofs ``held`` (S) as the identity and the
+        Schur complement C on S (module docstring); None where K_FF is not positive definite
+        or C is singular."""
+        n = matrix.shape[0]
+        keep = np.ones(n)
+        keep[held] = 0.0
+        coo = matrix.tocoo()
+        inner = sp.csc_matrix((coo.data * keep[coo.row] * keep[coo.col] + np.where(
+            (coo.row == coo.col) & (keep[coo.row] == 0.0), 1.0, 0.0), (coo.row, coo.col)), shape=matrix.shape)
+        inner.sort_indices()
+        factor = self._cholmod(inner, "supernodal")
+        if factor is None:
+            return None
+        columns = matrix[:, held].toarray()              # (n, s): K_FS over K_SS
+        corner = columns[held].copy()                    # K_SS
+        columns[held] = 0.0                              # K_FS, zero on S
+        z = factor(columns)                              # K_FF^-1 K_FS (zero on S)
+        schur = corner - columns.T @ z
+        schur = 0.5 * (schur + schur.T)
+        w = np.linalg.eigvalsh(schur)
+        scale = max(float(np.max(np.abs(matrix.diagonal()))), 1e-300)
+        if not np.all(np.isfinite(w)) or np.min(np.abs(w)) <= NULL_PIVOT * 1e-3 * scale:
+            return None
+        inverse = np.linalg.inv(schur)
+        negative = int(np.sum(w < -NULL_PIVOT * scale))
+
+        def solve(rhs: np.ndarray) -> np.ndarray:
+            outer = rhs.copy()
+            outer[held] = 0.0
+            u = factor(outer)                           # K_FF^-1 r_F (zero on S)
+            y_s = inverse @ (rhs[held] - columns.T @ u)
+            out = u - z @ y_s
+            out[held] = y_s
+            return out
+        return Factorisation(solve, negative, "cholmod-schur", held)
+
+    def _cholmod(self, matrix: sp.csc_matrix, mode: str, negative_directions: bool = False) -> Factorisation | None:
         if mode not in self._symbolic:
             self._symbolic[mode] = analyze(matrix, mode=mode, ordering_method="metis")
         try:
@@ -121,6 +208,14 @@ class Factoriser:
             # pivots within rounding of zero are null directions (a turn about a pinned point
             # costs nothing), not a negative curvature
             negative = int(np.sum(d < -NULL_PIVOT * np.max(np.abs(d))))
+            if negative_directions and negative:
+                # y = P^T L^-T e_j has y^T K y = d_j: the directions of K's negative curvature
+                pivots = np.flatnonzero(d < -NULL_PIVOT * np.max(np.abs(d)))
+                unit = np.zeros((len(d), len(pivots)))
+                unit[pivots, np.arange(len(pivots))] = 1.0
+                result = Factorisation(factor.solve_A, negative, f"cholmod-{mode}")
+                result.directions = factor.apply_Pt(factor.solve_Lt(unit, use_LDLt_decomposition=True))
+                return result
         return Factorisation(factor.solve_A, negative, f"cholmod-{mode}")
 
     @staticmethod

@@ -139,6 +139,7 @@ class Warm:
     eps: float
     target: float
     free: np.ndarray | None = None      # (3n,) the dofs free then (a press's held vertices pinned); None: all
+    held: np.ndarray | None = None      # the dofs the factorisation's Schur path held (``linear.py``); None: none
 
 
 @dataclass(frozen=True)
@@ -163,7 +164,7 @@ class VolumeSolver:
                  min_volume_step: float = MIN_VOLUME_STEP):
         self.membrane = membrane
         self.min_volume_step = min_volume_step      # the continuation's smallest step (relative volume)
-        self.factoriser = Factoriser(linear)
+        self.factoriser = Factoriser(linear, schur=True)
         self.force_tol, self.max_iterations = force_tol, max_iterations
         n = len(membrane.rest)
         fixed = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
@@ -200,6 +201,7 @@ class VolumeSolver:
             with threadpool_limits(limits=1, user_api="blas"):
                 if warm.free is not None:
                     self.free = warm.free
+                self.factoriser.carry(warm.held)
                 self._lu = self._factor(warm.x, warm.pressure, warm.eps)
                 rx, _, gv = self._residual(warm.x, warm.pressure, warm.target)
                 a, b = self._rigid_free(self._lu(np.column_stack([rx, gv])), warm.x).T
@@ -374,7 +376,7 @@ class VolumeSolver:
                     continue
                 self._lu, self._border = factor, (gv, b, gb)
                 pinned_more = not np.array_equal(self.free, self._base_free)
-                self._warm = Warm(x, p, eps, target, self.free.copy() if pinned_more else None)
+                self._warm = Warm(x, p, eps, target, self.free.copy() if pinned_more else None, factor.held)
                 self.last_inertia = self._reduced_positive(factor, gb)
             else:
                 a = self._rigid_free(self._lu(rx), x)

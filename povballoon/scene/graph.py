@@ -130,6 +130,8 @@ def _warm_encode(w: Warm | None) -> dict:
                warm_target=np.float64(w.target))
     if w.free is not None:
         out["warm_free"] = w.free
+    if w.held is not None:
+        out["warm_held"] = w.held
     return out
 
 
@@ -137,7 +139,7 @@ def _warm_decode(data: dict) -> Warm | None:
     if "warm_x" not in data:
         return None
     return Warm(data["warm_x"], float(data["warm_pressure"]), float(data["warm_eps"]), float(data["warm_target"]),
-                data.get("warm_free"))
+                data.get("warm_free"), data.get("warm_held"))
 
 
 def _membrane_encode(state: MembraneState) -> dict:
