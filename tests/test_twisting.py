@@ -360,3 +360,24 @@ def test_a_solve_that_fails_is_placed_at_the_track_under_way_and_exits_2(tmp_pat
                    "(no pseudo-time step settles (stiffness 1.68e+06)); try slower tracks (more frames) or a finer "
                    "resolution\n"), err
     assert not list((tmp_path / "out").glob("*.pov"))
+
+
+def test_a_start_past_the_rubbers_limit_is_refused_without_evaluating_the_law():
+    """A Newton start past the Gent limit (a continuation's predictor run on too far) is a SolveError
+    the continuation answers with a shorter step, and the law is never evaluated there (its log
+    is undefined: no RuntimeWarning reaches the user)."""
+    import warnings
+
+    from povballoon.errors import SolveError
+    from povballoon.physics.chambers import ChamberSolver
+
+    b = board("  - {balloon: b, action: inflate, frames: [1, 2], volume: [1, 2]}\n", 2)
+    tube = FrameBuilder(b).twisted(b.balloons[0])
+    solver = ChamberSolver(tube._body((), (), ()), tube.neck)
+    x = tube.rest.vertices * np.array([12.0, 1.0, 12.0])             # hoop stretch 12: I1 - 3 > Jm = 50
+    assert not solver.body.membrane.admissible(x)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(SolveError, match="no pseudo-time step settles"):
+            solver.settle(x, np.zeros(1), (40.0 * tube.rest_volume,), steps=1, c=0.1, move_tol=0.01, force_tol=1e-4)
+        assert solver.factorisations == 0

@@ -413,6 +413,10 @@ class ChamberSolver:
         (BRISK_BACKTRACKS halvings find no descent, or two steps running are cut below
         BRISK_STEP), for a caller with a cheaper way on (a stiffer pseudo-time step)."""
         body = self.body
+        if not body.membrane.admissible(x):
+            # a start past a Gent rubber's limit (a predictor run on too far) has no energy to descend:
+            # the caller takes a shorter step (its law is not evaluated there: undefined, not large)
+            raise SolveError("the start is past the rubber's stretch limit")
         rx, _ = self._forces(x, p, anchor, c)
         h, H, scales = self._constraints(x, targets)
         merit = self._merit(rx, h, scales)
