@@ -116,12 +116,18 @@ def invariants(t: np.ndarray, d: np.ndarray):
             (zero, zero, 2.0 * inv2 * inv), (zero, -inv2, 2.0 * t * inv2 * inv))
 
 
-def energy_td(law: Law, t: np.ndarray, d: np.ndarray):
-    """psi and its derivatives in (t, d): psi, (W_t, W_d), (W_tt, W_td, W_dd).
+def energy_td(law: Law, t: np.ndarray, d: np.ndarray, second: bool = True):
+    """psi and its derivatives in (t, d): psi, (W_t, W_d), (W_tt, W_td, W_dd) (None unless
+    ``second``: a residual needs no Hessian).
 
     Chain rule: W_x = psi_1 I1_x + psi_2 I2_x;
     W_xy = sum_ab psi_ab Ia_x Ib_y + psi_1 I1_xy + psi_2 I2_xy.
     """
+    if not second:                     # invariants' first derivatives only, the same numbers
+        inv = 1.0 / d
+        inv2 = inv * inv
+        psi, (p1, p2), _ = law.energy(t + inv, d + t * inv)
+        return psi, (p1 + p2 * inv, p1 * -inv2 + p2 * (1.0 - t * inv2)), None
     (i1, i2), g1, g2, h1, h2 = invariants(t, d)
     psi, (p1, p2), (p11, p12, p22) = law.energy(i1, i2)
     wt = p1 * g1[0] + p2 * g2[0]

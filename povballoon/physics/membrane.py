@@ -230,13 +230,22 @@ class Membrane:
         grad = np.zeros((m, 2, 3))
         hf = np.zeros((m, 6, 6)) if hessian else None
         taut = np.flatnonzero(regime == TAUT)
+        if not hessian and len(taut) == m:
+            # a residual of a skin taut all over (the common case): the first derivatives in the
+            # products already made, no element gathered
+            psi, (wt, wd), _ = energy_td(self.law, t, d, second=False)
+            wd2, wt2 = 2.0 * wd[:, None], 2.0 * wt[:, None]
+            grad[:, 0] = wt2 * f1 + wd2 * (s22[:, None] * f1 - s12[:, None] * f2)
+            grad[:, 1] = wt2 * f2 + wd2 * (s11[:, None] * f2 - s12[:, None] * f1)
+            return psi, grad, None
         if len(taut):
             ft = f[taut]
             gt, gd, dt, hd = self._td_derivatives(ft, hessian)
-            p, (wt, wd), (wtt, wtd, wdd) = energy_td(self.law, t[taut], dt)
+            p, (wt, wd), second = energy_td(self.law, t[taut], dt, second=hessian)
             psi[taut] = p
             grad[taut] = wt[:, None, None] * gt + wd[:, None, None] * gd
             if hessian:
+                wtt, wtd, wdd = second
                 k = len(taut)
                 gt6, gd6 = gt.reshape(k, 6), gd.reshape(k, 6)
                 h = (wtt[:, None, None] * gt6[:, :, None] * gt6[:, None, :]
@@ -319,8 +328,13 @@ class Membrane:
         if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
             return last[1:]
         a, b, c = (x[self.faces[:, k]] for k in range(3))
-        bc = np.cross(b, c)
-        crosses = np.stack([bc, np.cross(c, a), np.cross(a, b)], axis=1)
+        crosses = np.empty((len(a), 3, 3))
+        for k, (p, q) in enumerate(((b, c), (c, a), (a, b))):   # np.cross's products, without its set-up
+            out = crosses[:, k]
+            out[:, 0] = p[:, 1] * q[:, 2] - p[:, 2] * q[:, 1]
+            out[:, 1] = p[:, 2] * q[:, 0] - p[:, 0] * q[:, 2]
+            out[:, 2] = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+        bc = np.ascontiguousarray(crosses[:, 0])     # (contiguous: einsum sums it as np.cross's)
         self._last_faces = (np.array(x, dtype=np.float64), a, bc, crosses)
         return a, bc, crosses
 
