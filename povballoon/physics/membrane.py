@@ -98,6 +98,7 @@ class Membrane:
         # V and dV/dx of one state in turn (x copied, so a caller's later change is seen)
         self._last_energy: tuple | None = None
         self._last_faces: tuple | None = None
+        self._last_gradients: tuple | None = None
 
     @property
     def solve_order(self) -> np.ndarray:
@@ -121,8 +122,15 @@ class Membrane:
     # --- kinematics ---------------------------------------------------------
 
     def gradients(self, x: np.ndarray) -> np.ndarray:
-        """F's columns per element: (m, 2, 3) float, f[:, k] = sum_a G[a, k] x_a."""
-        return (self._S @ x).reshape(-1, 2, 3)
+        """F's columns per element: (m, 2, 3) float, f[:, k] = sum_a G[a, k] x_a (read only:
+        the last state's are kept, a solve asks for them in admissible, E and dE/dx in turn)."""
+        last = self._last_gradients
+        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last[1]
+        f = (self._S @ x).reshape(-1, 2, 3)
+        f.flags.writeable = False
+        self._last_gradients = (np.array(x, dtype=np.float64), f)
+        return f
 
     def invariants(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(t, d) = (tr C, det C) per element."""
@@ -230,15 +238,21 @@ class Membrane:
         grad = np.zeros((m, 2, 3))
         hf = np.zeros((m, 6, 6)) if hessian else None
         taut = np.flatnonzero(regime == TAUT)
-        if not hessian and len(taut) == m:
-            # a residual of a skin taut all over (the common case): the first derivatives in the
-            # products already made, no element gathered
-            psi, (wt, wd), _ = energy_td(self.law, t, d, second=False)
+        if not hessian and len(taut):
+            # a residual: the first derivatives in the products already made (of the taut
+            # elements; a skin taut all over, the common case, gathers none)
+            every = len(taut) == m
+            pick = (lambda a: a) if every else (lambda a: a[taut])     # noqa: E731
+            p, (wt, wd), _ = energy_td(self.law, pick(t), pick(d), second=False)
+            a1, a2, q11, q22, q12 = pick(f1), pick(f2), pick(s11)[:, None], pick(s22)[:, None], pick(s12)[:, None]
             wd2, wt2 = 2.0 * wd[:, None], 2.0 * wt[:, None]
-            grad[:, 0] = wt2 * f1 + wd2 * (s22[:, None] * f1 - s12[:, None] * f2)
-            grad[:, 1] = wt2 * f2 + wd2 * (s11[:, None] * f2 - s12[:, None] * f1)
-            return psi, grad, None
-        if len(taut):
+            g = np.empty((len(taut), 2, 3))
+            g[:, 0] = wt2 * a1 + wd2 * (q22 * a1 - q12 * a2)
+            g[:, 1] = wt2 * a2 + wd2 * (q11 * a2 - q12 * a1)
+            if every:
+                return p, g, None
+            psi[taut], grad[taut] = p, g
+        elif len(taut):
             ft = f[taut]
             gt, gd, dt, hd = self._td_derivatives(ft, hessian)
             p, (wt, wd), second = energy_td(self.law, t[taut], dt, second=hessian)

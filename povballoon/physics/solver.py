@@ -326,7 +326,7 @@ class VolumeSolver:
             return None
         return x + s * direction
 
-    def solve(self, x: np.ndarray, p: float, target: float, probe: bool = False) -> Equilibrium:
+    def solve(self, x: np.ndarray, p: float, target: float, probe: bool = False, polish: bool = True) -> Equilibrium:
         """Equilibrium at volume ``target`` starting from (x, p): the minimum of E on the
         surface V(x) = target, by Newton's method on (x, p) (module docstring).
 
@@ -342,7 +342,9 @@ class VolumeSolver:
 
         ``probe``: a warm start that another may replace -- where its first Newton matrix is
         not positive definite (and not known to be past the pressure peak), raise
-        :class:`NotDefinite` rather than pay for L D L^T there (``_substep``)."""
+        :class:`NotDefinite` rather than pay for L D L^T there (``_substep``).  ``polish``: the
+        converged state gets ``_polish``'s extra step (False: a press's state on the way, which
+        the next step starts from)."""
         m = self.membrane
         x = np.array(x, dtype=np.float64)
         rx, rp, gv = self._residual(x, p, target)
@@ -357,7 +359,8 @@ class VolumeSolver:
         for iteration in range(1, self.max_iterations + 1):
             self.last_iterations = iteration
             if self._converged(rx, rp, target):
-                x, p = self._polish(x, p, rx, rp, merit, target)
+                if polish:
+                    x, p = self._polish(x, p, rx, rp, merit, target)
                 return Equilibrium(self._unturned(x), p, m.volume(x), iteration - 1, tangent)
             fresh = self._lu is None
             if fresh:
@@ -519,6 +522,7 @@ class VolumeSolver:
         steps = max(1, int(np.ceil(max(moves, default=0.0) / (CONTACT_STEP * self.length))),
                     int(np.ceil(abs(np.log(volume / state.volume)) / np.log1p(MAX_VOLUME_STEP))))
         held = np.full(len(state.x), -1) if state.held is None else state.held.copy()
+        peeled = np.zeros(len(state.x), dtype=bool)      # let go by a finger in the last step
         x, p, iterations = state.x, state.pressure, 0
         if not keep:
             self._lu = None              # afresh: a frame's press is a pure function of its arguments
@@ -534,40 +538,54 @@ class VolumeSolver:
                     moved[on] = b.centre + (moved[on] - a.centre) * (b.radius / a.radius)
                 # skin the fingers swept over in this step is caught where the step ends, not
                 # where it met them: halve the step while that misplaces it by more than CATCH_DEPTH
-                free = (held < 0) & ~self.pinned
+                # (skin peeled off a finger in the last step is not swept: it lies on the finger
+                # and is put back on it, not caught, ``_settle``)
+                free = (held < 0) & ~self.pinned & ~peeled
                 swept = max((np.max(f.radius - np.linalg.norm(moved[free] - f.centre, axis=1), initial=0.0)
                              for f in now), default=0.0)
                 if swept > CATCH_DEPTH * self.length and h * steps > 1.0 / 64:
                     h *= 0.5
                     continue
                 target = volume if t + h >= 1.0 else start_volume * (volume / start_volume) ** (t + h)
-                state = self._settle(moved, p, held, now, target)
+                state, peeled = self._settle(moved, p, held, now, target, peeled, final=t + h >= 1.0)
                 x, p, held = state.x, state.pressure, state.held
                 iterations += state.iterations
                 t, h = t + h, min(2.0 * h, 1.0 / steps)
         return replace(state, iterations=iterations)
 
     def _settle(self, x: np.ndarray, p: float, held: np.ndarray, fingers: tuple[Finger, ...],
-                volume: float) -> Equilibrium:
-        """Equilibrium at ``volume`` with the fingers where they are: the active-set rounds."""
+                volume: float, peeled: np.ndarray | None = None,
+                final: bool = True) -> tuple[Equilibrium, np.ndarray]:
+        """Equilibrium at ``volume`` with the fingers where they are: the active-set rounds
+        (``final``: the press's last step, whose state is polished; the others are its way),
+        and the vertices they let go of.
+
+        ``peeled``: the vertices the last step's rounds let go of -- the rim, where the skin
+        leaves the finger.  A finger moving on finds them inside it again; caught, its next
+        round would let them go again (the finger would pull them), so they are put back on
+        its surface free, and caught only if the solve takes them in (a round saved a step)."""
         base = self.free
         iterations = 0
         held = held.copy()
-        x = self._take(x, held, fingers, self.pinned, 0.0)
+        if peeled is not None and peeled.any():
+            x = self._take(x, held.copy(), fingers, self.pinned | ~peeled, 0.0)   # onto the finger, free
+        x = self._take(x, held, fingers, self.pinned | (peeled if peeled is not None else False), 0.0)
+        released = np.zeros(len(x), dtype=bool)
         try:
             for _ in range(MAX_CONTACT_ROUNDS):
                 # the last factorisation stays (modified Newton): held vertices differ from it
                 # in a few rows, the chord steps are masked, and a poor one refactorises
                 self.free = base * np.repeat(held < 0, 3)
-                solved = self.solve(x, p, volume)
+                solved = self.solve(x, p, volume, polish=final)
                 x, p = solved.x, solved.pressure
                 iterations += solved.iterations
                 pulled = self._pulled(x, p, held, fingers)
                 before = held.copy()
                 x = self._take(x, held, fingers, self.pinned, 1e-9)
                 if not pulled.any() and np.array_equal(before, held):
-                    return Equilibrium(x, p, self.membrane.volume(x), iterations, held=held)
+                    return Equilibrium(x, p, self.membrane.volume(x), iterations, held=held), released & (held < 0)
                 held[pulled] = -1
+                released |= pulled
         finally:
             self.free = base
         raise SolveError(f"the finger's contact did not settle in {MAX_CONTACT_ROUNDS} rounds")
