@@ -1,6 +1,8 @@
 """Dynamics benchmark (``make bench``): the CPU one frame of ``scene.dynamics`` takes to
 integrate, beside POV-Ray's CPU for rendering that frame, and the substeps and Newton
-iterations per frame (physics/step.py: TR-BDF2, two Newton solves per substep).
+iterations per frame (physics/step.py: TR-BDF2, two Newton solves per substep): 'Newton' those
+of the substeps kept, 'tried' every iteration done, those of substeps refused and retried
+smaller too.
 
 Storyboards: specs/drop.yaml (one balloon, falling onto the floor: contact from about frame
 24 on) and specs/helium.yaml (a string), at their own mesh and picture resolution.  Frames
@@ -49,13 +51,14 @@ def bench(spec: Path, frames: int, folder: Path) -> dict:
     clock = time.process_time
     previous = builder.motion_at(1).state
     for f in range(2, frames + 1):
-        t0 = clock()
+        t0, work = clock(), d.iterations
         state = builder.motion_at(f).state
         cpu = clock() - t0
         # a frame with contact: a skin within d_hat of something at its start or its end (its
         # end alone misses the frame a bounce leaves the floor in)
         contact = d.contact.active(previous.x) > 0 or d.contact.active(state.x) > 0
-        rows.append((f, cpu, state.substeps - previous.substeps, state.newton - previous.newton, contact))
+        rows.append((f, cpu, state.substeps - previous.substeps, state.newton - previous.newton, contact,
+                     d.iterations - work))
         previous = state
     touching = [r for r in rows if r[4]] or rows
     sample = [touching[len(touching) // 2][0]]
@@ -64,12 +67,12 @@ def bench(spec: Path, frames: int, folder: Path) -> dict:
     balloons = [b for b in board.balloons if b.physics is not None]
     print(f"\n{spec.name}: {len(balloons)} balloon(s), {d.n} vertices, {len(d.faces)} triangles, "
           f"{board.output.width} x {board.output.height} px, frames 2-{frames}")
-    print(f"  {'':18s}{'frames':>7s}{'CPU s/frame':>13s}{'substeps':>10s}{'Newton':>8s}{'max CPU':>9s}")
+    print(f"  {'':18s}{'frames':>7s}{'CPU s/frame':>13s}{'substeps':>10s}{'Newton':>8s}{'tried':>7s}{'max CPU':>9s}")
     for label, rs in (("all", rows), ("with contact", [r for r in rows if r[4]]),
                       ("without contact", [r for r in rows if not r[4]])):
         if rs:
             print(f"  {label:18s}{len(rs):7d}{mean(rs, 1):13.3f}{mean(rs, 2):10.2f}{mean(rs, 3):8.1f}"
-                  f"{max(r[1] for r in rs):9.3f}")
+                  f"{mean(rs, 5):7.1f}{max(r[1] for r in rs):9.3f}")
     ratio = mean(touching, 1) / pov
     print(f"  POV-Ray CPU for frame {sample[0]}: {pov:.3f} s;  dynamics / POV-Ray (with contact): {ratio:.2f}  "
           f"{'ok' if ratio <= TARGET_RATIO else 'SLOW'} (target <= {TARGET_RATIO:g})")

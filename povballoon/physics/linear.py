@@ -190,6 +190,12 @@ class Factoriser:
             return out
         return Factorisation(solve, negative, "cholmod-schur", held)
 
+    def definite(self, matrix: sp.csc_matrix) -> Factorisation | None:
+        """CHOLMOD's L L^T of ``matrix`` (natural dof order), or None where it is not positive
+        definite (a negative or zero pivot): the test of a Newton matrix built without
+        projection (the dynamics' project-on-demand step, ``physics/step.py``)."""
+        return self._cholmod(matrix, "supernodal")
+
     def _cholmod(self, matrix: sp.csc_matrix, mode: str, negative_directions: bool = False) -> Factorisation | None:
         if mode not in self._symbolic:
             self._symbolic[mode] = analyze(matrix, mode=mode, ordering_method="metis")

@@ -36,19 +36,24 @@ BDF2 alone loses 60 times more of the swing's energy.  Both stages put the
 positions where the contact barrier and the CCD see them (no midpoint
 extrapolation past an obstacle), so "never intersecting" holds at every state.
 
-Each stage is Newton's method on Phi (the membrane's projected Hessian, the
-sealed gases' rank-one parts by Sherman-Morrison-Woodbury; a prescribed volume
-by an augmented Lagrangian whose multiplier is the gauge pressure), each Newton
-step cut to the part that continuous collision detection (and the string's own
-limit) proves free of collisions, then backtracked on Phi.  The barrier's
+Each stage is Newton's method on Phi (the sealed gases' rank-one parts by
+Sherman-Morrison-Woodbury; a prescribed volume by an augmented Lagrangian whose
+multiplier is the gauge pressure), each Newton step cut to the part that
+continuous collision detection (and the string's own limit) proves free of
+collisions, then backtracked on Phi.  Its matrix is projected on demand
+(Longva et al. 2023): the exact Hessian wherever CHOLMOD's L L^T finds it
+positive definite, else the projected one (slack membrane elements and barrier
+pairs clamped to their positive parts).  Projecting where it is not needed slows
+Newton to a linear crawl: the sum of clamped element Hessians is stiffer than the
+system, and a skin leaving the floor took twice the iterations with it.  The barrier's
 stiffness starts and adapts as IPC's does.  Converged when the Newton step moves
 no vertex faster than VELOCITY_TOL times the system's size per second and every
 prescribed volume is met.
 
 Substeps.  A frame of length T is walked in substeps T/2^k: k grows when a
 step fails (Newton does not converge, an obstacle's move cannot be made without
-a collision) or its error estimate is over ACCURACY, and shrinks after steps
-well inside it.  The estimate is the jerk of each body's motion as a whole:
+a collision) or its error estimate is over ACCURACY (by as many halvings as an
+estimate falling as h^2 asks), and shrinks after steps well inside it.  The estimate is the jerk of each body's motion as a whole:
 h^2/6 |a - a_prev|, a a body's mean acceleration over a step (its momentum's
 change over its mass), against ACCURACY times the system's size — a contact,
 a string snapping taut, the hand letting go refine the steps around them.
@@ -253,6 +258,9 @@ class Dynamics:
         self.contact = Contact(rest_all, self.faces, self.n, obstacles, (), d_hat=d_hat)
         self.linear = _Linear(self)
         self._started = False                       # the first advance checks its start (_check_start)
+        #: Newton iterations done by this object, those of steps refused and retried smaller too
+        #: (State.newton counts the kept steps' only): what the bench reports as the work done
+        self.iterations = 0
         self._kappa_max = None
 
     # --- the state ------------------------------------------------------------------
@@ -451,8 +459,15 @@ class Dynamics:
                 start[self.body_slice(i)][body.held] = controls.hands[i]
         obstacles1 = self.obstacles(controls)
         guess = np.where(freev[:, None], start_x + h * (v0 if trapezoidal else velocity(start_x)), start)
-        if all(t.slack(guess) > 0 for t in ties) and contact.obstacle_move_is_free(start_x, guess, obstacles0,
-                                                                                     obstacles1):
+        if not pinned.any() and np.array_equal(obstacles0, obstacles1):
+            # nothing moved by the scene: Newton starts as far along the guess as the line search's
+            # CCD lets a step go (a skin falling onto the floor starts at it, not a step above it;
+            # the exact CCD, ~40 times dearer, is not needed to start from a free state)
+            move = guess - start_x
+            start = start_x + min([1.0, contact.max_step(start_x, move)] + [t.max_step(start_x, move) for t in ties]) \
+                * move
+        elif all(t.slack(guess) > 0 for t in ties) and contact.obstacle_move_is_free(start_x, guess, obstacles0,
+                                                                                       obstacles1):
             start = guess
         elif not contact.obstacle_move_is_free(start_x, start, obstacles0, obstacles1):
             raise _StepFailed("an obstacle's move would pass through a skin")
@@ -538,7 +553,10 @@ class Dynamics:
             if self.contact.active(after.x) or self.contact.active(state.x):
                 allowed = CONTACT_ACCURACY * self.size
             if error > allowed and level < MAX_LEVEL:
-                level += 1
+                # the estimates fall at least as h^2: halve as often as that asks at once (a
+                # contact made within a full frame's step asks for a quarter or an eighth of it,
+                # and each step tried on the way is a whole Newton solve)
+                level = min(MAX_LEVEL, level + max(1, math.ceil(0.5 * math.log2(error / allowed))))
                 continue
             state = replace(after, t=t0 + duration * (done + size) / whole, accelerations=accelerations)
             done += size
@@ -584,6 +602,7 @@ class _Problem:
         previous_distance = contact.min_distance(x)
         shift = 0.0
         for iteration in range(1, MAX_NEWTON + 1):
+            self.d.iterations += 1
             grad = self.gradient(x) * freev
             dx, curvature = self._direction(x, grad, shift)
             if float(np.max(np.abs(dx), initial=0.0)) <= VELOCITY_TOL * self.d.size * h:
@@ -627,16 +646,18 @@ class _Problem:
         (:class:`_Linear`), its rank-one parts c g g^T by Woodbury."""
         free = self.free
         n3 = len(free)
-        fixed: list = []
-        varying: list = []
         low_rank: list[tuple[float, np.ndarray]] = []
         for w, t in self.terms():
-            m = t.hessian(x)
-            if m.nnz:
-                (varying if isinstance(t, VARYING) else fixed).append((w, m))
             low_rank.extend((w * c, g.ravel() * free) for c, g in t.rank_one(x))
-        A = self.d.linear.matrix(fixed, varying, free, shift * self.inertia.mass.repeat(3))
-        solve = self.d.linear.factor(A)
+        # project on demand (Longva et al. 2023): the exact Hessian where it is positive definite
+        # (then Newton converges as Newton does), the projected one where it is not
+        solve = None
+        if shift == 0.0 and self.d.linear.factoriser.backend == "cholmod":
+            A = self._matrix(x, free, shift, project=False)
+            solve = self.d.linear.factor(A, definite_only=True)
+        if solve is None:
+            A = self._matrix(x, free, shift, project=True)
+            solve = self.d.linear.factor(A)
 
         g = grad.ravel()
         if low_rank:
@@ -651,6 +672,20 @@ class _Problem:
             U, C = np.zeros((n3, 0)), np.zeros(0)
         curvature = float(dx @ (A @ dx)) + float(np.sum(C * (U.T @ dx) ** 2))
         return dx.reshape(-1, 3) * free.reshape(-1, 3), curvature
+
+    def _matrix(self, x, free, shift, project: bool) -> sp.csc_matrix:
+        """H's sparse part (:meth:`_Linear.matrix`); ``project``: the membranes' slack elements
+        and the barrier's pairs clamped to their positive parts (projected Newton), else exact."""
+        fixed: list = []
+        varying: list = []
+        for w, t in self.terms():
+            if isinstance(t, (Elastic, Contact)):
+                m = t.hessian(x, project)
+            else:
+                m = t.hessian(x)
+            if m.nnz:
+                (varying if isinstance(t, VARYING) else fixed).append((w, m))
+        return self.d.linear.matrix(fixed, varying, free, shift * self.inertia.mass.repeat(3))
 
 
 #: the terms whose Hessian's pattern changes from one Newton iteration to the next (the contacts
@@ -704,8 +739,9 @@ class _Linear:
             A.sort_indices()
         return A
 
-    def factor(self, A: sp.csc_matrix):
-        """A solve(rhs) in the natural dof order."""
+    def factor(self, A: sp.csc_matrix, definite_only: bool = False):
+        """A solve(rhs) in the natural dof order; ``definite_only`` (CHOLMOD): L L^T, None where
+        A is not positive definite."""
         if self.factoriser.backend == "superlu":
             permuted = A[self.order][:, self.order].tocsc()
             factor = self.factoriser.factor(permuted, self.order)
@@ -717,8 +753,10 @@ class _Linear:
                 self.factoriser.forget()
                 self._pattern = (pattern[0].copy(), pattern[1].copy())
                 self.analyses += 1
-            factor = self.factoriser.factor(A)
+            factor = self.factoriser.definite(A) if definite_only else self.factoriser.factor(A)
         if factor is None:
+            if definite_only:
+                return None
             raise _StepFailed("the Newton matrix is singular")
         return factor
 

@@ -143,8 +143,9 @@ class Contact(Energy):
         g = self.potential().gradient(self.collisions(x), self.mesh, self.full(x))
         return g[:3 * self.n_dynamic].reshape(-1, 3)
 
-    def hessian(self, x):
-        h = self.potential().hessian(self.collisions(x), self.mesh, self.full(x), self.projection)
+    def hessian(self, x, project: bool | None = None):
+        method = self.projection if project is None or project else ipctk.PSDProjectionMethod.NONE
+        h = self.potential().hessian(self.collisions(x), self.mesh, self.full(x), method)
         n = 3 * self.n_dynamic
         return sp.csr_matrix(h)[:n, :n] if h.shape[0] > n else sp.csr_matrix(h)
 

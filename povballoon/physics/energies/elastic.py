@@ -32,8 +32,9 @@ class Elastic(Energy):
         g[self.start:self.stop] = self.membrane.energy_gradient(x[self.start:self.stop])
         return g
 
-    def hessian(self, x):
-        return block_matrix(self.element_hessians(x, self.project), self._dofs, 3 * self.n_total)
+    def hessian(self, x, project: bool | None = None):
+        return block_matrix(self.element_hessians(x, self.project if project is None else project), self._dofs,
+                            3 * self.n_total)
 
     def element_hessians(self, x: np.ndarray, project: bool = True) -> np.ndarray:
         """(m, 9, 9) float; with ``project``, slack elements' clamped to their positive part."""
