@@ -25,7 +25,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "povballoon"
 #: their inputs) serves every stage; the workspace sits between the render
 #: pipeline and the commands (cli.py, the editor).
 STAGES: list[tuple[str, ...]] = [
-    ("errors", "atomic", "progress", "digests", "memo"),
+    ("errors", "atomic", "progress", "digests", "lazy", "memo"),
     ("geometry",),
     ("storyboard",),
     ("deform",),
@@ -112,6 +112,40 @@ def test_readme_tree_names_every_stage():
     missing = [name for name in RANK if (PACKAGE / name).is_dir() and f"{name}/" not in tree]
     assert not missing, f"README's layout tree lacks {missing}"
 
+
+
+def _imported_by(code: str) -> list[str]:
+    """Which of the costly modules a fresh interpreter has imported after ``code``."""
+    import subprocess
+    import sys
+
+    costly = ("scipy.sparse", "ipctk", "jinja2", "povballoon.physics.motion", "povballoon.physics.twisting",
+              "povballoon.physics.step")
+    probe = f"import sys\n{code}\nprint(' '.join(m for m in {costly!r} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
+                         cwd=PACKAGE.parent)
+    return out.stdout.split()
+
+
+def test_reading_stored_states_imports_no_solver():
+    """A command that reads what is stored (``report`` after a ``render``) imports the stages but
+    not the integrator, ipctk, scipy.sparse or Jinja: they cost it ~0.4 s of its ~1 s (issue 18's
+    second command, bench/run.py section 7).  Where a storyboard needs them, they are imported."""
+    assert _imported_by("import povballoon.output.report, povballoon.workspace") == []
+    assert _imported_by("from povballoon.physics.membrane import Membrane") == []
+    from_dynamics = _imported_by("from povballoon.storyboard import load\n"
+                                 "from povballoon.scene.build import FrameBuilder\n"
+                                 "b = FrameBuilder(load('specs/helium.yaml'))\n"
+                                 "b.moves(b.storyboard.balloons[0]) and b.motion_system()")
+    assert {"ipctk", "povballoon.physics.motion", "scipy.sparse"} <= set(from_dynamics)
+
+
+def test_a_lazy_module_is_imported_at_its_first_attribute():
+    out = _imported_by("from povballoon.lazy import lazy_module\n"
+                       "sp = lazy_module('scipy.sparse')\n"
+                       "assert 'scipy.sparse' not in sys.modules\n"
+                       "assert sp.csr_matrix is __import__('scipy.sparse').sparse.csr_matrix")
+    assert "scipy.sparse" in out
 
 
 def _exception_classes(path: Path, known: set[str] = frozenset()) -> list[tuple[int, str]]:

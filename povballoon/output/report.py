@@ -99,7 +99,7 @@ def report_row(builder: FrameBuilder, balloon: Balloon, frame: int) -> Row:
     if balloon.physics is not None and builder.state(balloon, frame).fill >= 1.0:
         physics = builder.physics(balloon)
         eq = builder.membrane_state(balloon, frame)
-        return Row(frame, eq.volume / physics.rest_volume, eq.pressure, physics.max_stretch(eq))
+        return Row(frame, eq.volume / physics.rest_volume, eq.pressure, builder.max_stretch(balloon, frame))
     rest = builder.rest_surface(balloon)
     skin = builder.intact_skin(balloon, frame)
     pressure = builder.state(balloon, frame).pressure

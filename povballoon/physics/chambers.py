@@ -49,13 +49,15 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..geometry.surface import cross3
 from .laws import Law
 from .membrane import Membrane
 from .ordering import dof_order, nested_dissection
 from .solver import FORCE_TOL, VOLUME_TOL, SolveError
+from ..lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 MAX_ITERATIONS = 80
 #: elements whose smaller principal stretch is below this are slack (their Hessian projected)

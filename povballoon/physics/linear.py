@@ -35,15 +35,26 @@ gradient and eliminates the border through solves with K (a Schur complement, in
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
-import scipy.sparse as sp
 
-try:                                   # CHOLMOD: scikit-sparse over Debian's libsuitesparse-dev
-    from sksparse.cholmod import CholmodNotPositiveDefiniteError, CholmodWarning, analyze
-except ImportError:                    # pragma: no cover - the Makefile installs it
-    analyze = None
+from ..lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
+
+
+@functools.cache
+def _cholmod_module():
+    """scikit-sparse's CHOLMOD (over Debian's libsuitesparse-dev), or None; imported at the first
+    factorisation (it imports scipy.sparse: a command that only reads states does not)."""
+    try:
+        from sksparse import cholmod
+    except ImportError:                # pragma: no cover - the Makefile installs it
+        return None
+    return cholmod
+
 
 #: a pivot this small against the largest counts as zero in the inertia
 NULL_PIVOT = 1e-9
@@ -55,7 +66,7 @@ SCHUR_VERTICES = 4
 
 
 def available() -> tuple[str, ...]:
-    return BACKENDS if analyze is not None else ("superlu",)
+    return BACKENDS if _cholmod_module() is not None else ("superlu",)
 
 
 def default_backend() -> str:
@@ -80,14 +91,20 @@ class Factoriser:
     """Factorises the Newton matrices of one membrane (one sparsity pattern) by one back end."""
 
     def __init__(self, backend: str | None = None, schur: bool = False):
-        backend = backend or default_backend()
-        if backend not in available():
-            raise ValueError(f"linear solver {backend!r} is not available here (have {', '.join(available())})")
-        self.backend = backend
+        self._asked = backend
         self.schur = schur              # an indefinite K by L L^T of K_FF and a Schur complement
         self._symbolic: dict[str, object] = {}
         self._indefinite = False        # the last K was indefinite (past the pressure peak)
         self._held: np.ndarray | None = None   # the Schur path's dofs S, while they serve
+
+    @functools.cached_property
+    def backend(self) -> str:
+        """The back end asked for, else the best one here; settled at the first use (looking
+        for CHOLMOD imports scipy.sparse, which a membrane that only reads states never needs)."""
+        backend = self._asked or default_backend()
+        if backend not in available():
+            raise ValueError(f"linear solver {backend!r} is not available here (have {', '.join(available())})")
+        return backend
 
     def forget(self) -> None:
         """Drop the symbolic analyses: the next matrix has another sparsity pattern (the
@@ -197,13 +214,14 @@ class Factoriser:
         return self._cholmod(matrix, "supernodal")
 
     def _cholmod(self, matrix: sp.csc_matrix, mode: str, negative_directions: bool = False) -> Factorisation | None:
+        cholmod = _cholmod_module()
         if mode not in self._symbolic:
-            self._symbolic[mode] = analyze(matrix, mode=mode, ordering_method="metis")
+            self._symbolic[mode] = cholmod.analyze(matrix, mode=mode, ordering_method="metis")
         try:
             with warnings.catch_warnings():
-                warnings.simplefilter("error", CholmodWarning)
+                warnings.simplefilter("error", cholmod.CholmodWarning)
                 factor = self._symbolic[mode].cholesky(matrix)
-        except (CholmodNotPositiveDefiniteError, CholmodWarning):
+        except (cholmod.CholmodNotPositiveDefiniteError, cholmod.CholmodWarning):
             return None
         if mode == "supernodal":
             negative = 0

@@ -24,11 +24,15 @@ d2V/dadb = -[c]x / 6 (cyclic in a, b, c; [c]x the cross-product matrix).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
-import scipy.sparse as sp
 
 from .laws import Law, energy_td, uniaxial
 from .ordering import dof_order, nested_dissection
+from ..lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 
 #: an element's regime under the relaxed (tension-field) energy, ``laws.py``
@@ -83,15 +87,6 @@ class Membrane:
                                                        (len(self.faces),))
         self.n_dofs = 3 * len(self.rest)
         self._dofs = (3 * self.faces[:, :, None] + np.arange(3)).reshape(-1, 9)      # (m, 9)
-        # F's columns as one sparse product: row 2e + k of S x is f_k of element e
-        m = len(self.faces)
-        self._S = sp.csr_matrix((np.transpose(self.G, (0, 2, 1)).ravel(),
-                                 (np.repeat(np.arange(2 * m), 3), np.repeat(self.faces, 2, axis=0).ravel())),
-                                shape=(2 * m, len(self.rest)))
-        self._St = self._S.T.tocsr()
-        # corner -> vertex sums as one sparse product
-        self._corners = sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.arange(3 * m))),
-                                      shape=(len(self.rest), 3 * m))
         self._ordered: _Pattern | None = None
         self._natural_pattern: _Pattern | None = None
         # the last state's element energies and face cross products: a solve asks for E, dE/dx,
@@ -99,6 +94,25 @@ class Membrane:
         self._last_energy: tuple | None = None
         self._last_faces: tuple | None = None
         self._last_gradients: tuple | None = None
+
+    @functools.cached_property
+    def _S(self) -> sp.csr_matrix:
+        """F's columns as one sparse product: row 2e + k of S x is f_k of element e (made at the
+        first use: building a membrane to read its solved states needs no sparse matrix)."""
+        m = len(self.faces)
+        return sp.csr_matrix((np.transpose(self.G, (0, 2, 1)).ravel(),
+                              (np.repeat(np.arange(2 * m), 3), np.repeat(self.faces, 2, axis=0).ravel())),
+                             shape=(2 * m, len(self.rest)))
+
+    @functools.cached_property
+    def _St(self) -> sp.csr_matrix:
+        return self._S.T.tocsr()
+
+    @functools.cached_property
+    def _corners(self) -> sp.csr_matrix:
+        """Corner -> vertex sums as one sparse product."""
+        m = len(self.faces)
+        return sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.arange(3 * m))), shape=(len(self.rest), 3 * m))
 
     @property
     def solve_order(self) -> np.ndarray:

@@ -13,7 +13,10 @@ separator last.  Computed once per mesh on vertices, then expanded to the
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
+
+from ..lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 #: sets this small are ordered as they come (dissecting them gains nothing)
 LEAF = 48

@@ -24,9 +24,11 @@ from __future__ import annotations
 
 import ipctk
 import numpy as np
-import scipy.sparse as sp
 
 from .energies.contact import Contact
+from ..lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 #: the barrier's reach, times the rest mesh spacing (faces of one smooth skin that share no
 #: vertex are about a spacing apart: a reach of a spacing would hold the skin against itself)

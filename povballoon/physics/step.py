@@ -70,7 +70,6 @@ from dataclasses import dataclass, field, replace
 
 import ipctk
 import numpy as np
-import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
 from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
@@ -81,6 +80,9 @@ from .energies.tether import stiffness_for
 from .linear import Factoriser
 from .membrane import Membrane
 from .solver import SolveError
+from ..lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 #: Newton has converged when its step moves no vertex faster than this share of the system's size
 #: per second (0.6 mm/s in a 30 cm scene: 0.03 mm a frame).  A step dx = H^-1 g with H ~ M/h^2

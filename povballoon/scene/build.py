@@ -17,7 +17,7 @@ the twist); elsewhere the squash is the thesis' kinematic dent, after the twist.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 
@@ -30,15 +30,20 @@ from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, t
 from ..look.decal import PrintPlacement
 from ..memo import At, Chain, ChainRun, Ref, Stage, StageCache, key_of
 from ..physics.balloon import BalloonPhysics, PressState
-from ..physics import motion
 from ..physics.join import Flow, gas_tracks, gas_volume
 from ..physics.solver import Equilibrium, Finger
-from ..physics.twisting import Frame as TwistedFrame, TwistedBalloon, twisting_tracks
 from ..storyboard.actions import TetherTrack
 from ..storyboard.model import Balloon, InflateTrack, JoinTrack, Storyboard
 from ..storyboard.timeline import BalloonState, balloon_state, camera_at
 from . import graph
 from .emit import BalloonView, balloon_view, finger_view, frame_text, scene_include, string_view
+
+if TYPE_CHECKING:
+    # physics.motion (the integrator, ipctk, scipy.sparse) and physics.twisting are imported where
+    # a storyboard has dynamics or a modelling balloon: a command that reads stored states of any
+    # other storyboard does without them (issue 18's second command, bench/run.py section 7)
+    from ..physics import motion
+    from ..physics.twisting import Frame as TwistedFrame, TwistedBalloon
 
 
 class FrameBuilder:
@@ -142,6 +147,8 @@ class FrameBuilder:
     # --- a modelling balloon ------------------------------------------------------------------
 
     def _modelling(self, balloon: Balloon) -> Ref:
+        from ..physics.twisting import twisting_tracks
+
         return self._handle("modelling", balloon, lambda: self.cache.ref(
             self._stages["modelling"], graph.membrane_of(balloon), twisting_tracks(self.storyboard, balloon.id),
             self._rest(balloon)))
@@ -187,9 +194,15 @@ class FrameBuilder:
     def moves(self, balloon: Balloon) -> bool:
         """The balloon is moved by the scene's dynamics (a membrane balloon; a modelling one is
         twisted by its own solve)."""
-        return motion.moving(balloon) and self.storyboard.scene.dynamics is not None
+        if self.storyboard.scene.dynamics is None:
+            return False
+        from ..physics import motion
+
+        return motion.moving(balloon)
 
     def _system(self) -> Ref:
+        from ..physics import motion
+
         def make():
             physical = [b for b in self.storyboard.balloons if self.moves(b)]
             return self.cache.ref(self._stages["dynamics system"], motion.scene_of(self.storyboard),
@@ -197,6 +210,8 @@ class FrameBuilder:
         return self._handle("dynamics system", self.storyboard.balloons[0], make)
 
     def _frame_input(self, frame: int) -> motion.FrameInput:
+        from ..physics import motion
+
         return self._handle("dynamics input", self.storyboard.balloons[0], lambda: motion.frame_input(
             self.storyboard, frame, lambda i, f: self.gas_volume(self.storyboard.balloon(i), f)), frame)
 
@@ -213,6 +228,8 @@ class FrameBuilder:
     def _motion_start(self, system: motion.SceneMotion, first: motion.FrameInput) -> motion.MotionState:
         """Frame 1 of the dynamics; balloons that pass through each other there are a located
         error (at the later balloon's axis): no contact can part skins that already cross."""
+        from ..physics import motion
+
         state = system.start(first)
         moving = [b for b in self.storyboard.balloons if self.moves(b)]
         skins = [(system.positions(state, b.id), system.dynamics.bodies[i].membrane.faces)
@@ -292,14 +309,29 @@ class FrameBuilder:
     def membrane_state(self, balloon: Balloon, frame: int) -> Equilibrium:
         """The membrane's equilibrium as ``frame`` shows it: pressed by the squash's fingers
         while they press it, else :meth:`equilibrium`."""
-        if not self._presses_membrane(balloon, self.state(balloon, frame)):
+        if balloon.modelling is not None:
             return self.equilibrium(balloon, frame)
+        return self._membrane_at(balloon, frame).value.eq
+
+    def max_stretch(self, balloon: Balloon, frame: int) -> float:
+        """The largest principal stretch of the membrane as ``frame`` shows it (stored beside
+        its state: a report after a render reads it, as it reads the state)."""
+        return self.cache.ref(self._stages["membrane stretch"], self._membrane(balloon),
+                              self._membrane_at(balloon, frame)).value
+
+    def _membrane_at(self, balloon: Balloon, frame: int) -> At:
+        """The chain state :meth:`membrane_state` reads, solved (errors located at their track)."""
         try:
-            for f in range(self._run_start(balloon, frame), frame + 1):
-                through = self._through(balloon, f)
-                if through is not None:          # a finger through the skin: no solve can help
-                    raise through
-            return self._pressed_at(balloon, frame).value.eq
+            if not self._presses_membrane(balloon, self.state(balloon, frame)):
+                at = At(self._equilibria(balloon), frame)
+            else:
+                for f in range(self._run_start(balloon, frame), frame + 1):
+                    through = self._through(balloon, f)
+                    if through is not None:          # a finger through the skin: no solve can help
+                        raise through
+                at = self._pressed_at(balloon, frame)
+            at.value                                 # solved here, so its error is located here
+            return at
         except SolveError as err:
             raise self._located(balloon, err) from None
 

@@ -40,6 +40,7 @@ dents                  the skin before the squeeze, the squeeze, axis           
 squashed               twisted skin, dents, conserve_volume                        deform.squash.squash
 peak                   intact skin, rest (the atan law's grid-line stretch)        deform.scan.peak_stretch
 membrane peak          intact skin, membrane (its elements' principal stretch)     Membrane.principal_stretches
+membrane stretch       membrane, a chain state (the report's max_stretch)           BalloonPhysics.max_stretch
 burst scan (chain)     stretch limit, burst track's frame; step f: peak at f       deform.scan.Burst
 pieces                 intact skin at the burst, seed, rupture vertex              deform.burst.cut_pieces
 print placement        rest, decal, the camera at frame 1, default font            look.decal.place_print
@@ -48,7 +49,8 @@ textures               background, output, camera, inflate tracks, each balloon'
 =====================  ==========================================================  ==============================
 
 (chains: sequential stages, state f from state f-1; see :class:`povballoon.memo.Chain`.)
-Results of the two membrane chains, the flows, the rest skins and the rest thickness are also
+Results of the two membrane chains, the flows, the rest skins, the rest thickness and the
+membrane stretch are also
 stored on disk by a workspace (povballoon/workspace.py); the rest are kept in
 memory.
 
@@ -63,6 +65,7 @@ with exactly the inputs its function takes (docs/stages.md).
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -75,11 +78,13 @@ from ..look.appearance import skin_areas
 from ..memo import Chain, Codec, Stage
 from ..physics.balloon import BalloonPhysics, MembraneState, PressState, rest_thickness
 from ..physics.join import Flow, solve_flow
-from ..physics import motion
 from ..errors import SolveError
 from ..physics.solver import Equilibrium, Finger, Warm
-from ..physics.twisting import TwistedBalloon
 from ..storyboard.model import Balloon, Storyboard
+
+if TYPE_CHECKING:     # imported by the stages that use them (see scene/build.py)
+    from ..physics import motion
+    from ..physics.twisting import TwistedBalloon
 
 
 # --- what a stage reads of a balloon ------------------------------------------------------
@@ -194,6 +199,7 @@ MEMBRANE_CODEC = Codec(_membrane_encode, _membrane_decode)
 PRESS_CODEC = Codec(_press_encode, _press_decode)
 FLOW_CODEC = Codec(_flow_encode, _flow_decode)
 ARRAY_CODEC = Codec(lambda array: {"array": array}, lambda data: data["array"])
+NUMBER_CODEC = Codec(lambda number: {"number": np.float64(number)}, lambda data: float(data["number"]))
 
 
 # --- the stage functions (data in, data out) ------------------------------------------------
@@ -220,6 +226,12 @@ def _flow(a: BalloonPhysics, b: BalloonPhysics, start_a: MembraneState, start_b:
         raise SolveError(f"a membrane solve of the flow failed ({err})") from None
 
 
+def _modelling(balloon: Balloon, tracks: tuple, rest: Surface) -> TwistedBalloon:
+    from ..physics.twisting import TwistedBalloon
+
+    return TwistedBalloon(balloon, tracks, rest)
+
+
 def _twisting_step(balloon: TwistedBalloon, state, frame: int, index: int, live):
     return balloon.step(state, frame), None
 
@@ -236,6 +248,24 @@ def _twisting_decode(data: dict):
 
 def _twisted_skin(balloon: TwistedBalloon, state):
     return balloon.skin(state)
+
+
+def _scene_motion(scene, membranes: tuple) -> motion.SceneMotion:
+    from ..physics import motion
+
+    return motion.SceneMotion(scene, membranes)
+
+
+def _motion_encode(state: motion.MotionState) -> dict:
+    from ..physics import motion
+
+    return motion.encode(state)
+
+
+def _motion_decode(arrays: dict) -> motion.MotionState:
+    from ..physics import motion
+
+    return motion.decode(arrays)
 
 
 def _dynamics_step(system: motion.SceneMotion, state: motion.MotionState, frame_input: motion.FrameInput,
@@ -267,6 +297,12 @@ def _dents(skin, indenter, depth: float, mirror: bool, axis):
 
 def _squashed(skin, dent_list, conserve_volume: bool):
     return squash(skin, dent_list, conserve_volume=conserve_volume)
+
+
+def _membrane_stretch(physics: BalloonPhysics, state) -> float:
+    """The largest principal stretch of a membrane chain's state (unpressed or pressed: both
+    hold their equilibrium as ``eq``)."""
+    return physics.max_stretch(state.eq)
 
 
 def _vertex_peak(rest, skin) -> tuple[float, int]:
@@ -342,13 +378,13 @@ MEMBRANE = Stage("membrane", _membrane, doc="the membrane of a physics balloon, 
 EQUILIBRIA = Chain("equilibria", _equilibria_step, MEMBRANE_CODEC,
                    doc="the unpressed membrane at each frame, by volume continuation")
 FLOW = Stage("flow", _flow, codec=FLOW_CODEC, doc="the gas flow of a join")
-DYNAMICS_SYSTEM = Stage("dynamics system", motion.SceneMotion,
+DYNAMICS_SYSTEM = Stage("dynamics system", _scene_motion,
                         doc="every physics balloon of a scene under dynamics, as one moving system")
-DYNAMICS = Chain("dynamics", _dynamics_step, Codec(motion.encode, motion.decode),
+DYNAMICS = Chain("dynamics", _dynamics_step, Codec(_motion_encode, _motion_decode),
                  doc="the scene's moving balloons, frame after frame (state k: frame k + 1)")
 MOVING_SKIN = Stage("moving skin", _moving_skin, per_frame=True, doc="a balloon's skin in a dynamics state")
 PRESSED = Chain("pressed", _pressed_step, PRESS_CODEC, doc="the membrane pressed by fingers, over one run of frames")
-MODELLING = Stage("modelling", TwistedBalloon, doc="a modelling balloon's tube, rubber and twisting tracks")
+MODELLING = Stage("modelling", _modelling, doc="a modelling balloon's tube, rubber and twisting tracks")
 TWISTING = Chain("twisting", _twisting_step, Codec(_twisting_encode, _twisting_decode),
                  doc="a modelling balloon at each frame: blown, twisted, locked")
 TWISTED_SKIN = Stage("twisted skin", _twisted_skin, per_frame=True, doc="a twisting state as a skin")
@@ -360,6 +396,8 @@ DENTS = Stage("dents", _dents, per_frame=True, doc="where a squash's fingers pre
 SQUASHED = Stage("squashed", _squashed, per_frame=True, doc="the kinematic dent")
 VERTEX_PEAK = Stage("peak", _vertex_peak, doc="largest vertex stretch over the rest skin")
 MEMBRANE_PEAK = Stage("membrane peak", _membrane_peak, doc="largest principal stretch of any membrane element")
+MEMBRANE_STRETCH = Stage("membrane stretch", _membrane_stretch, per_frame=True, codec=NUMBER_CODEC,
+                         doc="the largest principal stretch of a membrane state (report's max_stretch)")
 BURST_SCAN = Chain("burst scan", _burst_step, doc="the balloon's burst, if it has come by frame f")
 PIECES = Stage("pieces", _pieces, doc="the pieces a burst skin tears into")
 PLACEMENT = Stage("print placement", _placement, doc="where a facing decal lies on the rest skin")
@@ -377,4 +415,4 @@ DEFORMERS = ("fill", "blow", "twist", "squash", "burst")
 #: every stage, in the order a frame needs them
 STAGES = (REST, REST_AREAS, REST_THICKNESS, MEMBRANE, EQUILIBRIA, FLOW, DYNAMICS_SYSTEM, DYNAMICS, PRESSED, MODELLING,
           TWISTING, TWISTED_SKIN, LIMP, MEMBRANE_SKIN, MOVING_SKIN, PUFFED, TWISTED, DENTS, SQUASHED, VERTEX_PEAK,
-          MEMBRANE_PEAK, BURST_SCAN, PIECES, PLACEMENT, TEXTURES)
+          MEMBRANE_PEAK, MEMBRANE_STRETCH, BURST_SCAN, PIECES, PLACEMENT, TEXTURES)

@@ -5,7 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
+
+from ...lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 
 class Energy:

@@ -35,9 +35,11 @@ from dataclasses import dataclass
 
 import ipctk
 import numpy as np
-import scipy.sparse as sp
 
 from .base import Dissipation, Energy, Velocity
+from ...lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 #: ipctk's own log (its CCD reports an interval overflow it then handles conservatively, as an
 #: 'error' on stderr, which a user would take for ours): off

@@ -19,10 +19,12 @@ k g . Q for any density k (buoyancy: k = rho_air).
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..membrane import _skew
 from .base import Energy, block_matrix, corner_dofs
+from ...lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 
 class Gravity(Energy):

@@ -11,9 +11,11 @@ different rules.)
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from .base import Energy
+from ...lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 
 class Inertia(Energy):

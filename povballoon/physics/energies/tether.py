@@ -15,10 +15,12 @@ loaded string settles (:func:`stiffness_for`).
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 import ipctk
 
 from .base import Energy
+from ...lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 
 def stiffness_for(load: float, s_hat: float, share: float = 0.1) -> float:
