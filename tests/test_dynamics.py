@@ -150,6 +150,12 @@ def test_a_dropped_balloon_never_goes_below_the_floor_bounces_and_comes_to_rest_
     assert abs(speeds[-1]) < 0.01 and np.abs(state.v).max() < 0.05
 
 
+def _degrees_from(up: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The angle (degrees) of each row of v from the unit direction ``up``."""
+    v = np.atleast_2d(v)
+    return np.degrees(np.arccos(np.clip(v @ up / np.linalg.norm(v, axis=1), -1.0, 1.0)))
+
+
 def test_a_string_never_lets_the_neck_past_its_length_and_a_helium_balloon_stands_above_its_anchor():
     body = balloon_body(gas="helium", thickness=0.0004, damping=2e-3)
     d = Dynamics((body,), World(gravity=G, air_density=1.2))
@@ -157,25 +163,33 @@ def test_a_string_never_lets_the_neck_past_its_length_and_a_helium_balloon_stand
     anchor = neck + np.array([0.08, -0.05, 0.0])         # off to one side and below: it swings
     length = float(np.linalg.norm(neck - anchor)) + 0.02
     script = Script(d, ratio=4.0, inflate=0.2, release=0.3, ties=(Tie(anchor, length),))
-    reach, centres, speeds = [], [], []
+    reach, centres, necks, speeds = [], [], [], []
 
     def each(f, s):
         reach.append(float(np.linalg.norm(s.x[body.neck] - anchor)))
         c, v = mass_centre(d, s, script)
         centres.append(c - anchor)
+        necks.append(s.x[body.neck] - anchor)
         speeds.append(float(np.linalg.norm(v)))
     run(d, script, 3.0, each)
     assert max(reach) < length                               # never farther than the string
     assert max(reach) > length - 1e-3                        # and the string did go taut
-    # it swings about the vertical through the anchor, the swing dying down (the air's drag):
-    # over the last second the centre's sideways swing is centred on the anchor within 3% of
-    # its height, and the motion is a fraction of what it was when the string caught it
-    last = np.array(centres[-int(FPS):])
-    sideways = np.hypot(last[:, 0], last[:, 2])
-    middle = 0.5 * (last[:, 0].max() + last[:, 0].min()), 0.5 * (last[:, 2].max() + last[:, 2].min())
-    assert np.all(last[:, 1] > 0) and np.hypot(*middle) < 0.03 * last[:, 1].mean(), (middle, last[:, 1].mean())
+    # Tied off to one side (the string starts 58 degrees from the vertical), it rises, the string
+    # catches it, and it swings about the vertical through the anchor, and only the air damps the swing (drag ~ v^2: slowly).  Where it
+    # comes to rest is the swing's centre: over the last second (two swings) the mean of the
+    # centre of mass, of the neck and of the balloon's axis (neck -> centre of mass) each stand
+    # within 2 degrees of straight above the anchor (measured: 0.6, 0.6, 0.7), above it, on a
+    # taut string; and the swing dies down (the largest angle of the last second against the
+    # first second after the catch: measured 6.3 against 11.7 degrees).
+    up = -G / np.linalg.norm(G)
+    centres, necks, last, caught = np.array(centres), np.array(necks), slice(-int(FPS), None), slice(12, 36)
+    assert _degrees_from(up, centres[last].mean(axis=0))[0] < 2.0
+    assert _degrees_from(up, necks[last].mean(axis=0))[0] < 2.0
+    assert _degrees_from(up, (centres - necks)[last].mean(axis=0))[0] < 2.0
+    assert np.all(centres[last] @ up > 0.0) and min(reach[-int(FPS):]) > length - 1e-3
+    swing = _degrees_from(up, centres)
+    assert swing[last].max() < 0.75 * swing[caught].max(), (swing[last].max(), swing[caught].max())
     assert max(speeds[-int(FPS):]) < 0.5 * max(speeds), (max(speeds[-int(FPS):]), max(speeds))
-    assert sideways.max() < 0.5 * last[:, 1].mean()
 
 
 def energy_drift(seconds=2.0):
