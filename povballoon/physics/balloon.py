@@ -117,20 +117,25 @@ def carried(coarse: Surface, displacement: np.ndarray, fine: Surface) -> np.ndar
 class MembraneState:
     """One frame of a membrane's unpressed chain: its equilibrium (with the tangent and the
     substep states the next frame's warm start reads) and the solver's :class:`Warm` data,
-    so the chain goes on from here with the same bits in any process."""
+    so the chain goes on from here with the same bits in any process.  ``stretch``: the
+    largest principal stretch of any element (``report``'s max_stretch), made with the
+    solve so a command that reads the stored state reads it too (None at rest)."""
 
     eq: Equilibrium
     warm: Warm | None = None
+    stretch: float | None = None
 
 
 @dataclass(frozen=True)
 class PressState:
     """One frame of a press: the pressed equilibrium (``held``: the vertices each finger
-    holds) and the fingers it was solved with (the next frame's press starts from them)."""
+    holds) and the fingers it was solved with (the next frame's press starts from them);
+    ``stretch`` as :class:`MembraneState`'s."""
 
     eq: Equilibrium
     fingers: tuple[Finger, ...]
     warm: Warm | None = None
+    stretch: float | None = None
 
 
 class BalloonPhysics:
@@ -194,7 +199,7 @@ class BalloonPhysics:
             eq = solver.advance(state.eq, target, start)
         except SolveError as err:
             raise self._failure(frame, self._cause(err, state.eq, target)) from None
-        return MembraneState(eq, solver.warm()), solver
+        return MembraneState(eq, solver.warm(), self.max_stretch(eq)), solver
 
     def _at_rest(self, eq: Equilibrium) -> bool:
         return eq.pressure == 0.0 and np.array_equal(eq.x, self.membrane.rest)
@@ -282,7 +287,7 @@ class BalloonPhysics:
         except SolveError as err:
             raise self._failure(frame, f"the finger's press on the membrane found no equilibrium ({err})",
                                 "depth") from None
-        return PressState(eq, fingers, solver.warm())
+        return PressState(eq, fingers, solver.warm(), self.max_stretch(eq))
 
     def through(self, unpressed: Equilibrium, fingers: tuple[Finger, ...], touching: tuple[Finger, ...],
                 frame: int) -> SolveError | None:

@@ -314,10 +314,10 @@ class FrameBuilder:
         return self._membrane_at(balloon, frame).value.eq
 
     def max_stretch(self, balloon: Balloon, frame: int) -> float:
-        """The largest principal stretch of the membrane as ``frame`` shows it (stored beside
-        its state: a report after a render reads it, as it reads the state)."""
-        return self.cache.ref(self._stages["membrane stretch"], self._membrane(balloon),
-                              self._membrane_at(balloon, frame)).value
+        """The largest principal stretch of the membrane as ``frame`` shows it (made with the
+        solve and stored in its state: a report after a render reads it as it reads the state)."""
+        state = self._membrane_at(balloon, frame).value
+        return state.stretch if state.stretch is not None else self.physics(balloon).max_stretch(state.eq)
 
     def _membrane_at(self, balloon: Balloon, frame: int) -> At:
         """The chain state :meth:`membrane_state` reads, solved (errors located at their track)."""

@@ -40,7 +40,6 @@ dents                  the skin before the squeeze, the squeeze, axis           
 squashed               twisted skin, dents, conserve_volume                        deform.squash.squash
 peak                   intact skin, rest (the atan law's grid-line stretch)        deform.scan.peak_stretch
 membrane peak          intact skin, membrane (its elements' principal stretch)     Membrane.principal_stretches
-membrane stretch       membrane, a chain state (the report's max_stretch)           BalloonPhysics.max_stretch
 burst scan (chain)     stretch limit, burst track's frame; step f: peak at f       deform.scan.Burst
 pieces                 intact skin at the burst, seed, rupture vertex              deform.burst.cut_pieces
 print placement        rest, decal, the camera at frame 1, default font            look.decal.place_print
@@ -49,8 +48,7 @@ textures               background, output, camera, inflate tracks, each balloon'
 =====================  ==========================================================  ==============================
 
 (chains: sequential stages, state f from state f-1; see :class:`povballoon.memo.Chain`.)
-Results of the two membrane chains, the flows, the rest skins, the rest thickness and the
-membrane stretch are also
+Results of the two membrane chains, the flows, the rest skins and the rest thickness are also
 stored on disk by a workspace (povballoon/workspace.py); the rest are kept in
 memory.
 
@@ -147,16 +145,24 @@ def _warm_decode(data: dict) -> Warm | None:
                 data.get("warm_free"), data.get("warm_held"))
 
 
+def _stretch_encode(stretch: float | None) -> dict:
+    return {} if stretch is None else {"stretch": np.float64(stretch)}
+
+
+def _stretch_decode(data: dict) -> float | None:
+    return float(data["stretch"]) if "stretch" in data else None
+
+
 def _membrane_encode(state: MembraneState) -> dict:
-    return {**_eq_encode(state.eq), **_warm_encode(state.warm)}
+    return {**_eq_encode(state.eq), **_warm_encode(state.warm), **_stretch_encode(state.stretch)}
 
 
 def _membrane_decode(data: dict) -> MembraneState:
-    return MembraneState(_eq_decode(data), _warm_decode(data))
+    return MembraneState(_eq_decode(data), _warm_decode(data), _stretch_decode(data))
 
 
 def _press_encode(state: PressState) -> dict:
-    out = {**_eq_encode(state.eq), **_warm_encode(state.warm)}
+    out = {**_eq_encode(state.eq), **_warm_encode(state.warm), **_stretch_encode(state.stretch)}
     out["finger_centres"] = np.array([f.centre for f in state.fingers], dtype=np.float64).reshape(-1, 3)
     out["finger_radii"] = np.array([f.radius for f in state.fingers], dtype=np.float64)
     return out
@@ -164,7 +170,7 @@ def _press_encode(state: PressState) -> dict:
 
 def _press_decode(data: dict) -> PressState:
     fingers = tuple(Finger(c, float(r)) for c, r in zip(data["finger_centres"], data["finger_radii"]))
-    return PressState(_eq_decode(data), fingers, _warm_decode(data))
+    return PressState(_eq_decode(data), fingers, _warm_decode(data), _stretch_decode(data))
 
 
 def _flow_encode(flow: Flow) -> dict:
@@ -199,7 +205,6 @@ MEMBRANE_CODEC = Codec(_membrane_encode, _membrane_decode)
 PRESS_CODEC = Codec(_press_encode, _press_decode)
 FLOW_CODEC = Codec(_flow_encode, _flow_decode)
 ARRAY_CODEC = Codec(lambda array: {"array": array}, lambda data: data["array"])
-NUMBER_CODEC = Codec(lambda number: {"number": np.float64(number)}, lambda data: float(data["number"]))
 
 
 # --- the stage functions (data in, data out) ------------------------------------------------
@@ -299,12 +304,6 @@ def _squashed(skin, dent_list, conserve_volume: bool):
     return squash(skin, dent_list, conserve_volume=conserve_volume)
 
 
-def _membrane_stretch(physics: BalloonPhysics, state) -> float:
-    """The largest principal stretch of a membrane chain's state (unpressed or pressed: both
-    hold their equilibrium as ``eq``)."""
-    return physics.max_stretch(state.eq)
-
-
 def _vertex_peak(rest, skin) -> tuple[float, int]:
     return peak_stretch(rest, skin)
 
@@ -396,8 +395,6 @@ DENTS = Stage("dents", _dents, per_frame=True, doc="where a squash's fingers pre
 SQUASHED = Stage("squashed", _squashed, per_frame=True, doc="the kinematic dent")
 VERTEX_PEAK = Stage("peak", _vertex_peak, doc="largest vertex stretch over the rest skin")
 MEMBRANE_PEAK = Stage("membrane peak", _membrane_peak, doc="largest principal stretch of any membrane element")
-MEMBRANE_STRETCH = Stage("membrane stretch", _membrane_stretch, per_frame=True, codec=NUMBER_CODEC,
-                         doc="the largest principal stretch of a membrane state (report's max_stretch)")
 BURST_SCAN = Chain("burst scan", _burst_step, doc="the balloon's burst, if it has come by frame f")
 PIECES = Stage("pieces", _pieces, doc="the pieces a burst skin tears into")
 PLACEMENT = Stage("print placement", _placement, doc="where a facing decal lies on the rest skin")
@@ -415,4 +412,4 @@ DEFORMERS = ("fill", "blow", "twist", "squash", "burst")
 #: every stage, in the order a frame needs them
 STAGES = (REST, REST_AREAS, REST_THICKNESS, MEMBRANE, EQUILIBRIA, FLOW, DYNAMICS_SYSTEM, DYNAMICS, PRESSED, MODELLING,
           TWISTING, TWISTED_SKIN, LIMP, MEMBRANE_SKIN, MOVING_SKIN, PUFFED, TWISTED, DENTS, SQUASHED, VERTEX_PEAK,
-          MEMBRANE_PEAK, MEMBRANE_STRETCH, BURST_SCAN, PIECES, PLACEMENT, TEXTURES)
+          MEMBRANE_PEAK, BURST_SCAN, PIECES, PLACEMENT, TEXTURES)
