@@ -76,6 +76,8 @@ ANDERSON_DEPTH = 8
 MAX_CONTACT_ROUNDS = 20
 #: the farthest a finger moves in one continuation step of a press, times the mesh spacing
 CONTACT_STEP = 0.5
+#: Equilibrium.held of a free vertex a finger let go of in the press's last step (the rim)
+PEELED = -2
 #: the deepest a finger may sweep into free skin in one step (it is caught at the step's end),
 #: times the mesh spacing; deeper, the step is halved
 CATCH_DEPTH = 0.05
@@ -112,7 +114,8 @@ class Equilibrium:
     tangent:    (n, 3) float — dx/dV* at x (for the next warm start)
     past:       ((volume, x, pressure), ...) — up to two solved states before this one, newest
                 first (the next warm start extrapolates through them)
-    held:       (n,) int — for a pressed state, the finger holding each vertex (-1: none)
+    held:       (n,) int — for a pressed state, the finger holding each vertex (-1: none;
+                PEELED: none, let go of in the press's last step)
     """
 
     x: np.ndarray
@@ -522,7 +525,8 @@ class VolumeSolver:
         steps = max(1, int(np.ceil(max(moves, default=0.0) / (CONTACT_STEP * self.length))),
                     int(np.ceil(abs(np.log(volume / state.volume)) / np.log1p(MAX_VOLUME_STEP))))
         held = np.full(len(state.x), -1) if state.held is None else state.held.copy()
-        peeled = np.zeros(len(state.x), dtype=bool)      # let go by a finger in the last step
+        peeled = held == PEELED                          # let go by a finger in the last step
+        held[peeled] = -1
         x, p, iterations = state.x, state.pressure, 0
         if not keep:
             self._lu = None              # afresh: a frame's press is a pure function of its arguments
@@ -551,7 +555,9 @@ class VolumeSolver:
                 x, p, held = state.x, state.pressure, state.held
                 iterations += state.iterations
                 t, h = t + h, min(2.0 * h, 1.0 / steps)
-        return replace(state, iterations=iterations)
+        held = state.held.copy()
+        held[peeled] = PEELED                            # (the next frame's press reads it)
+        return replace(state, iterations=iterations, held=held)
 
     def _settle(self, x: np.ndarray, p: float, held: np.ndarray, fingers: tuple[Finger, ...],
                 volume: float, peeled: np.ndarray | None = None,
