@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import os
 import sys
 import tempfile
 import time
@@ -143,8 +144,6 @@ def two_balloons(frames: int) -> str:
 
 def rehearsal_wall(text: str, frames: int, workers: int, folder: Path) -> tuple[float, list]:
     """Wall seconds of solving both balloons through ``frames`` (fresh stores), and the states."""
-    import os
-
     os.environ["XDG_CACHE_HOME"] = str(folder / "cache")
     ws = Workspace(out_dir=folder / "out")
     ws.use(loads(text))
@@ -163,10 +162,15 @@ def line(name: str, f: Frames, start: int = 0) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer frames, and no 4x-vertices run")
+    parser.add_argument("--backends", default="superlu,cholmod",
+                        help="the linear back ends to measure, comma-separated (default: both)")
     args = parser.parse_args(argv)
-    backends = [b for b in ("superlu", "cholmod") if b in linear.available()]
+    backends = [b for b in args.backends.split(",") if b in linear.available()]
     print("\n== issue 20: the membrane solve beside the render (CPU seconds; "
-          + " vs ".join(backends) + (", scikit-sparse absent" if "cholmod" not in backends else "") + ")")
+          + " vs ".join(backends) + (", scikit-sparse absent" if "cholmod" not in linear.available() else "") + ")")
+    # the figures are ratios to POV-Ray's CPU measured in this run, but a loaded machine (shared
+    # caches, memory) slows both, and not always alike: the load is part of the figure
+    print("  load average at the start: {:.1f} {:.1f} {:.1f} ({} cores)".format(*os.getloadavg(), available_cores()))
     frames = 8 if args.quick else 16
     board = load(MEMBRANE_SPEC)
     press_board = load(PRESS_SPEC)
@@ -221,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{available_cores()} cores here)")
         print(f"     1 process {serial:6.1f} s, 2 processes {parallel:6.1f} s: {serial / parallel:.2f}x; "
               f"states {'bit-identical' if same else 'DIFFER'}")
+    print("  load average at the end: {:.1f} {:.1f} {:.1f}".format(*os.getloadavg()))
     return 0
 
 
