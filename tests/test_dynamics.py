@@ -4,11 +4,15 @@ intersects (an exact test), and the energy of a swinging, wobbling balloon."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from povballoon.geometry.sweep import sweep
 from povballoon.physics.balloon import BalloonPhysics
+from povballoon.physics.energies import Contact
+from povballoon.physics.motion import sphere_mesh
 from povballoon.physics.step import GAS_DENSITY, Body, Controls, Dynamics, Tie, World
 from povballoon.storyboard import loads
 
@@ -389,3 +393,50 @@ def test_a_burst_balloons_shreds_fly_on_with_the_momentum_its_skin_had():
     drop = at_rest.vertices[:, 1].mean() - shreds.vertices[:, 1].mean()
     expected = -float(np.average(moved[:, 1] * travel))
     assert drop > 0 and drop == pytest.approx(expected, rel=0.5), (drop, expected)
+
+
+def test_a_finger_moving_on_its_track_pushes_a_free_balloon_away_and_dents_a_held_one_never_through_it():
+    """A finger (a sphere, a moving obstacle of the contact) comes at 0.5 m/s along -x into a
+    balloon blown up in the hand at the height of its middle, in vacuum without gravity: let go,
+    the balloon is pushed away and flies off; held at its neck, it is pushed aside about the
+    neck and the neck stays where the hand holds it.  In every frame no triangle of the skin
+    passes through the finger's (an exact test)."""
+    body = balloon_body(around=8, along=6)
+    finger, points = sphere_mesh((0.0, 0.0, 0.0), 0.02, subdivisions=1)
+    speed, travel, height = 0.5, 0.06, 0.07
+    start, arrive = 0.11, 0.125 + 1.0 / FPS          # clear of the blown skin (x <= 0.08 m) till then
+
+    def track(t):
+        return points + [start - speed * min(max(t - arrive, 0.0), travel / speed), height, 0.0]
+
+    class Finger(Script):
+        def __call__(self, t):
+            return dataclasses.replace(super().__call__(t), obstacles=track(t))
+
+    results = {}
+    for held in (False, True):
+        d = Dynamics((body,), World(gravity=np.zeros(3), air_density=0.0, obstacles=(finger,)))
+        script = Finger(d, ratio=2.5, inflate=0.1, release=10.0 if held else 0.125)
+        probe = Contact(np.vstack([d.rest, points]), d.faces, d.n, (finger,))
+        frames = []
+
+        def each(f, s):
+            probe.place_obstacles(track(s.t))
+            c, v = mass_centre(d, s, script)
+            frames.append((probe.intersects(s.x), c, v, s.x[:, 0].max(), track(s.t)[:, 0].min(), s.x[body.held]))
+        run(d, script, 0.5 if not held else 0.35, each)
+        assert not any(f[0] for f in frames), [i + 1 for i, f in enumerate(frames) if f[0]]
+        results[held] = frames
+    free, kept = results[False], results[True]
+    # let go: pushed off at the finger's speed or more (a light body off a moving wall), within
+    # 30 degrees of the push (the round, faceted finger meets the skin below its centre of mass
+    # and not quite on its meridian: measured 0.86 m/s, 22 degrees), and gone from the finger
+    # once it stops (t = 0.29 s)
+    v_end = free[-1][2]
+    assert v_end[0] < -speed and np.degrees(np.arctan2(np.hypot(v_end[1], v_end[2]), -v_end[0])) < 30.0
+    assert free[-1][3] < free[-1][4] - 0.1                 # the skin 10 cm clear of the finger
+    # held: the hand's vertices never move, the balloon is pushed aside less than the free one
+    rest_held = body.membrane.rest[body.held]
+    assert all(np.array_equal(f[5], rest_held) for f in kept)
+    assert kept[-1][1][0] > free[len(kept) - 1][1][0] + 0.02
+    assert kept[7][1][0] < -0.03                             # but it is pushed: by 3 cm or more

@@ -101,13 +101,8 @@ def prop_mesh(prop, unit: float) -> tuple[Obstacle, np.ndarray]:
                           [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]])
         return Obstacle(faces, 8), corners * unit
     if prop.sphere is not None:
-        vertices, faces = _icosphere(SPHERE_SUBDIVISIONS)
-        # the inscribed sphere of the polyhedron: its faces' nearest distance from the centre
-        a, b, c = (vertices[faces[:, k]] for k in range(3))
-        normal = np.cross(b - a, c - a)
-        inner = float(np.min(np.abs(np.einsum("ij,ij->i", normal, a)) / np.linalg.norm(normal, axis=1)))
-        points = np.asarray(prop.sphere.center) + vertices * (prop.sphere.radius / inner)
-        return Obstacle(faces, len(vertices)), points * unit
+        obstacle, points = sphere_mesh(prop.sphere.center, prop.sphere.radius)
+        return obstacle, points * unit
     cyl = prop.cylinder
     base, cap = np.asarray(cyl.base, dtype=np.float64), np.asarray(cyl.cap, dtype=np.float64)
     axis = (cap - base) / np.linalg.norm(cap - base)
@@ -123,6 +118,18 @@ def prop_mesh(prop, unit: float) -> tuple[Obstacle, np.ndarray]:
     faces = np.concatenate([np.stack([i, j, k + j], 1), np.stack([i, k + j, k + i], 1),
                             np.stack([np.full(k, 2 * k), j, i], 1), np.stack([np.full(k, 2 * k + 1), k + i, k + j], 1)])
     return Obstacle(faces, len(vertices)), vertices * unit
+
+
+def sphere_mesh(center, radius: float, subdivisions: int = SPHERE_SUBDIVISIONS) -> tuple[Obstacle, np.ndarray]:
+    """A sphere as a closed polyhedron that circumscribes it (its faces' planes touch the sphere,
+    so a skin kept off the mesh is off the sphere): (obstacle, vertices), in the units given.
+    A sphere prop's, and a finger's under dynamics."""
+    vertices, faces = _icosphere(subdivisions)
+    # the inscribed sphere of the polyhedron: its faces' nearest distance from the centre
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    normal = np.cross(b - a, c - a)
+    inner = float(np.min(np.abs(np.einsum("ij,ij->i", normal, a)) / np.linalg.norm(normal, axis=1)))
+    return Obstacle(faces, len(vertices)), np.asarray(center, dtype=np.float64) + vertices * (radius / inner)
 
 
 def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:

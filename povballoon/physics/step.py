@@ -460,6 +460,7 @@ class Dynamics:
             if controls.held[i] and len(body.held) and controls.hands[i] is not None:
                 start[self.body_slice(i)][body.held] = controls.hands[i]
         obstacles1 = self.obstacles(controls)
+        moving = None
         guess = np.where(freev[:, None], start_x + h * (v0 if trapezoidal else velocity(start_x)), start)
         if not pinned.any() and np.array_equal(obstacles0, obstacles1):
             # nothing moved by the scene: Newton starts as far along the guess as the line search's
@@ -472,8 +473,11 @@ class Dynamics:
                                                                                        obstacles1):
             start = guess
         elif not contact.obstacle_move_is_free(start_x, start, obstacles0, obstacles1):
-            raise _StepFailed("an obstacle's move would pass through a skin")
-        contact.place_obstacles(obstacles1)
+            if np.array_equal(obstacles0, obstacles1) or not contact.obstacle_move_is_free(start_x, start, obstacles0,
+                                                                                            obstacles0):
+                raise _StepFailed("the hand's move would pass a skin through something")
+            moving = (obstacles0, obstacles1)       # a finger pressing a skin: moved within Newton
+        contact.place_obstacles(obstacles1 if moving is None else obstacles0)
 
         # the dissipations at the stage's end, lagged at its start
         drag_faces = [(b, s) for b, s in zip(self.bodies, self.starts) if b.drag > 0.0]
@@ -489,7 +493,7 @@ class Dynamics:
                                               dissipation_weight))
 
         problem = _Problem(self, inertia, conservative + ties + [contact], dissipations, constraints, free, weight)
-        x, iterations = problem.minimise(start, h, kappa_max)
+        x, iterations = problem.minimise(start, h, kappa_max, moving)
         pressure = list(pressure0)
         for i, c in zip(constrained, constraints):
             pressure[i] = float(c.mu)
@@ -596,9 +600,16 @@ class _Problem:
     def admissible(self, x: np.ndarray) -> bool:
         return all(b.membrane.admissible(x[self.d.body_slice(i)]) for i, b in enumerate(self.d.bodies))
 
-    def minimise(self, x: np.ndarray, h: float, kappa_max: float):
+    def minimise(self, x: np.ndarray, h: float, kappa_max: float, moving: tuple | None = None):
         """Newton with the CCD-filtered line search, the prescribed volumes' multipliers updated
-        whenever Newton has converged for them (augmented Lagrangian); (x, iterations)."""
+        whenever Newton has converged for them (augmented Lagrangian); (x, iterations).
+
+        ``moving``: (from, to) of obstacles (fingers) whose move cannot be made before Newton
+        with the skins standing still (they touch): their move is then part of Newton's steps,
+        as IPC moves its kinematic boundaries.  While the obstacles are short of ``to``, each
+        step prescribes the rest of their move, the skins' part answers it through the barrier's
+        coupling (H_so, the skins' rows of the obstacles' columns: dx = -H^-1 (g + H_so dx_o)),
+        and CCD cuts both together; once they are there, Newton goes on as usual."""
         freev = self.free.reshape(-1, 3)
         contact = self.contact
         previous_distance = contact.min_distance(x)
@@ -606,6 +617,10 @@ class _Problem:
         for iteration in range(1, MAX_NEWTON + 1):
             self.d.iterations += 1
             grad = self.gradient(x) * freev
+            if moving is not None:
+                x, moving, shift = self._move_obstacles(x, grad, moving, shift)
+                previous_distance = contact.min_distance(x)
+                continue
             dx, curvature = self._direction(x, grad, shift)
             if float(np.max(np.abs(dx), initial=0.0)) <= VELOCITY_TOL * self.d.size * h:
                 unmet = [c for c in self.constraints if abs(c.residual(x)) > VOLUME_TOL * c.target]
@@ -642,6 +657,36 @@ class _Problem:
                                                     self.d.size))
             previous_distance = distance
         raise _StepFailed(f"Newton did not converge in {MAX_NEWTON} iterations")
+
+    def _move_obstacles(self, x: np.ndarray, grad: np.ndarray, moving: tuple, shift: float):
+        """One Newton step that carries the obstacles on from ``moving`` = (where, target)
+        (:meth:`minimise`): (x, the rest of the move or None once made, shift)."""
+        contact, freev = self.contact, self.free.reshape(-1, 3)
+        where, target = moving
+        rest = target - where
+        dx, curvature = self._direction(x, grad + contact.coupling(x, rest) * freev, shift)
+        alpha = min([1.0, contact.max_step(x, dx, where, target)] + [t.max_step(x, dx) for t in self.tethers])
+        if alpha <= 0.0:
+            raise _StepFailed("the collision-free step of an obstacle's move is empty")
+        # no energy to backtrack on while the obstacles move (Phi changes with them): the step is
+        # cut instead until the closest gap keeps at least half of itself (or of CLOSE d_hat), so
+        # that CCD's cuts do not close it by nine tenths at each step, down to rounding
+        gap = contact.min_distance(x)
+        floor = 0.5 * min(gap, CLOSE * contact.d_hat)
+        for _ in range(40):
+            trial = x + alpha * dx
+            contact.place_obstacles(target if alpha >= 1.0 else where + alpha * rest)
+            if self.admissible(trial) and contact.min_distance(trial) >= floor:
+                break
+            alpha *= 0.5
+        else:
+            contact.place_obstacles(where)
+            raise _StepFailed("an obstacle's move finds no step that keeps the skins off it")
+        if alpha >= 1.0:
+            return trial, None, shift
+        if contact.min_distance(trial) < CLOSE * contact.d_hat:
+            contact.kappa *= 2.0                      # the finger closes the gap: stiffer
+        return trial, (where + alpha * rest, target), shift
 
     def _direction(self, x, grad, shift):
         """The Newton step dx (N, 3) and its curvature dx^T H dx: H's sparse part factorised

@@ -161,11 +161,20 @@ class Contact(Energy):
 
     # --- what the step needs besides ---------------------------------------------------
 
-    def max_step(self, x: np.ndarray, dx: np.ndarray) -> float:
-        """The largest fraction of the step x -> x + dx that no collision interrupts (CCD): the
-        candidates are the pairs whose boxes swept along the step come within d_hat (one broad
-        phase), each tested by additive CCD (:data:`NARROW_PHASE`)."""
-        v0, v1 = self.full(x), self.full(x + dx)
+    def coupling(self, x: np.ndarray, obstacle_step: np.ndarray) -> np.ndarray:
+        """(N, 3): the barrier's Hessian's skin rows of the obstacles' columns times a step of the
+        obstacles ((K, 3)): how the barrier's gradient on the skins changes as they move."""
+        full = self.potential().hessian(self.collisions(x), self.mesh, self.full(x), self.projection)
+        n = 3 * self.n_dynamic
+        return (sp.csr_matrix(full)[:n, n:] @ np.asarray(obstacle_step, dtype=np.float64).ravel()).reshape(-1, 3)
+
+    def max_step(self, x: np.ndarray, dx: np.ndarray, obstacles_from: np.ndarray | None = None,
+                 obstacles_to: np.ndarray | None = None) -> float:
+        """The largest fraction of the step x -> x + dx (and of the obstacles' move from
+        ``obstacles_from`` to ``obstacles_to``, if given; else they stand) that no collision
+        interrupts (CCD): the candidates are the pairs whose boxes swept along the step come
+        within d_hat (one broad phase), each tested by additive CCD (:data:`NARROW_PHASE`)."""
+        v0, v1 = self.full(x, obstacles_from), self.full(x + dx, obstacles_to)
         candidates = ipctk.Candidates()
         candidates.build(self.mesh, v0, v1, self.d_hat)
         return float(candidates.compute_collision_free_stepsize(self.mesh, v0, v1, 0.0, NARROW_PHASE))
