@@ -129,7 +129,9 @@ class Factoriser:
         if self._indefinite and self._held is not None:
             factor = self._schur(matrix, self._held)
             if factor is not None:
-                self._indefinite = factor.negative == 1
+                # kept while it holds, through a K made definite for a step (a raised Levenberg
+                # shift) too: plain L L^T would save only the 12 solves, and fail again after
+                self._indefinite = factor.negative <= 1
                 return factor
             self._held = None            # they no longer hold K_FF definite: L L^T, or find others
         if not self._indefinite:
