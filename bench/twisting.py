@@ -4,8 +4,10 @@ Solves every frame of a storyboard of twists (default specs/balloon_dog_twisted.
 260 blown with a tail left empty, twisted into nine bubbles and locked three times into a
 dog; specs/bubble_chain.yaml is the quick one) in order, as a render does, and prints each
 frame's CPU seconds by what happens at it (inflating, twisting, winding, locking), the
-Newton factorisations and the contact pairs active, then the totals.  Usage:
-python bench/twisting.py [SPEC.yaml]
+Newton factorisations and the contact pairs active, then the totals.  ``--keep`` solves through
+the user's state cache, as a command does, so a render after it reads the frames instead of
+solving them again (docs/make_twisting_still.py).  Usage:
+python bench/twisting.py [--keep] [SPEC.yaml]
 """
 
 from __future__ import annotations
@@ -36,9 +38,17 @@ def phase(tracks, frame: int) -> str:
 
 
 def main(argv: list[str]) -> int:
+    keep = "--keep" in argv
+    argv = [a for a in argv if a != "--keep"]
     spec = Path(argv[0]) if argv else ROOT / "specs" / "balloon_dog_twisted.yaml"
     board = load(spec)
-    builder = FrameBuilder(board)
+    if keep:
+        from povballoon.memo import USER_CACHE_BUDGET, StageCache, Store, user_cache_dir
+        from povballoon.render.cache import code_fingerprint
+        builder = FrameBuilder(board, StageCache((Store(user_cache_dir() / "states", code_fingerprint(),
+                                                        USER_CACHE_BUDGET),)))
+    else:
+        builder = FrameBuilder(board)
     balloon = next(b for b in board.balloons if b.modelling is not None)
     twisted = builder.twisted(balloon)
     tracks = [t for t in board.tracks_for(balloon.id)]

@@ -318,8 +318,8 @@ def test_every_frame_goes_to_disk_and_back_to_the_bit(twisted):
     for f, frame in frames.items():
         back = decode(_unpack(_pack(encode(frame))))
         assert np.array_equal(back.x, frame.x) and np.array_equal(back.state.volumes, frame.state.volumes), f
-        assert (back.sealed, back.shut, back.merged, back.gas, back.wound) == \
-            (frame.sealed, frame.shut, frame.merged, frame.gas, frame.wound), f
+        assert (back.sealed, back.shut, back.merged, back.gas, back.wound, back.eased) == \
+            (frame.sealed, frame.shut, frame.merged, frame.gas, frame.wound, frame.eased), f
         assert back.nodes.keys() == frame.nodes.keys(), f
         for i, ((va, pa), (vb, pb), side, fold) in frame.nodes.items():
             (wa, qa), (wb, qb), side_back, fold_back = back.nodes[i]
@@ -330,6 +330,8 @@ def test_every_frame_goes_to_disk_and_back_to_the_bit(twisted):
         assert {j: (k.ring, k.radius, k.holds) for j, k in back.joints.items()} == \
             {j: (k.ring, k.radius, k.holds) for j, k in frame.joints.items()}, f
     assert any(frame.nodes for frame in frames.values()) and frames[LAST].merged
+    from dataclasses import replace
+    assert decode(_unpack(_pack(encode(replace(frames[19], eased=(0,)))))).eased == (0,)   # a lock's hands eased
 
 
 def test_a_solve_that_fails_is_placed_at_the_track_under_way_and_exits_2(tmp_path, capsys, monkeypatch):
@@ -381,3 +383,18 @@ def test_a_start_past_the_rubbers_limit_is_refused_without_evaluating_the_law():
         with pytest.raises(SolveError, match="no pseudo-time step settles"):
             solver.settle(x, np.zeros(1), (40.0 * tube.rest_volume,), steps=1, c=0.1, move_tol=0.01, force_tol=1e-4)
         assert solver.factorisations == 0
+
+
+def test_eased_hands_draw_a_locks_far_joint_back_no_farther_than_its_bubble_reaches():
+    """The lock's hands, eased (after a frame whose path stretched a fold's bubble past its rubber's
+    limit): the far joint drawn back from the fold side as far as the hands would, unless that
+    takes it farther from the fold's tip than the bubble between them is long; then exactly that far."""
+    from povballoon.physics.twisting import TwistedBalloon
+
+    side = np.array([-1.0, 0.0, 0.0])
+    tip, straight = np.array([-0.01, 0.34, 0.0]), np.array([0.02, 0.38, 0.0])
+    beta = TwistedBalloon._eased_back(straight, tip, 0.074, side, 0.084)
+    assert 0.0 < beta < 0.084
+    assert np.linalg.norm(straight - beta * side - tip) == pytest.approx(0.074, rel=1e-12)
+    assert TwistedBalloon._eased_back(straight, tip, 0.2, side, 0.084) == 0.084     # within reach: as drawn
+    assert TwistedBalloon._eased_back(straight, tip, 0.01, side, 0.084) == 0.0      # out of reach undrawn

@@ -196,6 +196,8 @@ class Frame:
     nodes:   the locks' joints, by lock index (held while locking): (vertex, start position) of
              each, and the side the chain between them folds to
     joints:  every bubble's joint begun by this frame, by bubble index
+    eased:   the locks whose hands have eased (their far joint drawn back no farther than the
+             bubble between it and the fold's tip reaches: :meth:`TwistedBalloon._held`)
     """
 
     state: State
@@ -206,6 +208,7 @@ class Frame:
     wound: dict = field(default_factory=dict)
     nodes: dict = field(default_factory=dict)
     joints: dict = field(default_factory=dict)
+    eased: tuple[int, ...] = ()
 
     @property
     def x(self) -> np.ndarray:
@@ -459,9 +462,10 @@ class TwistedBalloon:
     def skin(self, frame: Frame) -> Surface:
         return self.rest.with_vertices(frame.x)
 
-    def _held(self, frame: int, sealed, shut, nodes: dict) -> Hold:
+    def _held(self, frame: int, sealed, shut, nodes: dict, eased: tuple[int, ...] = ()) -> Hold:
         """What the hands hold at ``frame`` besides the neck: the rings being pinched (or pushed
-        open) in the shape of the fingers, and the joints being locked where they are brought."""
+        open) in the shape of the fingers, and the joints being locked where they are brought
+        (the ``eased`` locks' far joint drawn back no farther than its bubble reaches)."""
         hold = Hold({}, {})
         for j in sealed:
             if j in shut:
@@ -480,11 +484,27 @@ class TwistedBalloon:
                 # neck is not pulled), the other brings the far one to it, drawn back from the side
                 # the chain between them is to fold to: the chain bends that way instead of being
                 # pushed straight along its length (a column under end load has no side to buckle to)
-                back = LOCK_BEND * float(np.linalg.norm(pb - pa)) * np.sin(np.pi * fract) * side
+                back = LOCK_BEND * float(np.linalg.norm(pb - pa)) * np.sin(np.pi * fract)
+                if i in eased and between:
+                    back = self._eased_back(pb + fract * (pa - pb), hold.pins[between[0][0]],
+                                            float(np.linalg.norm(between[0][1] - pb)), side, back)
                 hold.pins[a] = pa.copy()
                 hold.locking = hold.locking + tuple(sorted(((a - 1) // self.A, (b - 1) // self.A)))
-                hold.pins[b] = pb + fract * (pa - pb) - back
+                hold.pins[b] = pb + fract * (pa - pb) - back * side
         return hold
+
+    @staticmethod
+    def _eased_back(straight: np.ndarray, tip: np.ndarray, length: float, side: np.ndarray, back: float) -> float:
+        """How far eased hands draw a lock's far joint back from ``side``, at most ``back``: no
+        farther than keeps it within ``length`` (the bubble between it and the fold's ``tip``, as
+        long as when the lock began) of the tip, from ``straight`` (where it would be undrawn)."""
+        d = straight - tip
+        # |d - beta side| = length: beta^2 - 2 beta (d . side) + |d|^2 - length^2 = 0, the larger root
+        along = float(np.dot(d, side))
+        disc = along * along - float(np.dot(d, d)) + length * length
+        if disc < 0.0:
+            return 0.0
+        return float(np.clip(along + np.sqrt(disc), 0.0, back))
 
     def _fold_tip(self, x: np.ndarray, a: int, b: int, shut: tuple, side: np.ndarray) -> tuple:
         """The joint between a lock's two when there is one (a loop of two bubbles: ears, legs):
@@ -548,9 +568,23 @@ class TwistedBalloon:
                             self._fold_tip(state.x, a, b, shut, side))
         start_gas = tuple(gas)
         gas[0] += self.gas_volume(f) - self.gas_volume(f - 1)
-        held = self._held(f, sealed, shut, nodes)
-        state = self._continue(state, self._held(f - 1, sealed, shut, nodes), held, start_gas, tuple(gas),
-                               (sealed, shut, merged))
+        eased = before.eased
+        held0, held = self._held(f - 1, sealed, shut, nodes, eased), self._held(f, sealed, shut, nodes, eased)
+        try:
+            state_f = self._continue(state, held0, held, start_gas, tuple(gas), (sealed, shut, merged))
+        except SolveError:
+            # the hands' path stretches a bubble of a lock's fold past what its rubber takes (the far
+            # joint drawn back from the fold side, the tip drawn out to it: a short bubble reaches the
+            # Gent limit at its joints): from this frame on the hands ease, drawing the far joint back
+            # no farther than its bubble reaches (docs/twisting.md#locks)
+            easing = tuple(i for i, lock in enumerate(self.locks)
+                           if i in nodes and nodes[i][3] and lock.first < f <= lock.last and i not in eased)
+            if not easing:
+                raise
+            eased = tuple(sorted(eased + easing))
+            held = self._held(f, sealed, shut, nodes, eased)
+            state_f = self._continue(state, held0, held, start_gas, tuple(gas), (sealed, shut, merged))
+        state = state_f
         # twists shut now: the ring becomes one point
         for j in self._by_ring(sealed):
             joint = self.joints[j]
@@ -590,7 +624,8 @@ class TwistedBalloon:
                 held = held.without(vertices=(na, nb, *(v for v, _, _ in between)),
                                     rings=(self.joints[a].ring, self.joints[b].ring))
                 state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
-        return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints))
+        eased = tuple(i for i in eased if i in nodes)
+        return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints), eased)
 
     def _wind(self, x: np.ndarray, j: int, turns: float, topology: tuple, held: Hold) -> np.ndarray:
         """x with the far side of joint j (every ring past it) turned ``turns`` times about the axis
@@ -801,6 +836,7 @@ def encode(frame: Frame) -> dict:
         "fold_locks": _ints(b[0] for b in between), "fold_vertices": _ints(b[1] for b in between),
         "fold_starts": np.array([b[2] for b in between], dtype=np.float64).reshape(-1, 3),
         "fold_ends": np.array([b[3] for b in between], dtype=np.float64).reshape(-1, 3),
+        "eased": _ints(frame.eased),
     }
 
 
@@ -821,4 +857,4 @@ def decode(data: dict) -> Frame:
         nodes[int(i)] = ((int(va), pa), (int(vb), pb), side, fold)
     wound = {int(j): float(t) for j, t in zip(data["wound_joints"], data["wound_turns"])}
     return Frame(state, tuple(int(j) for j in data["sealed"]), tuple(int(j) for j in data["shut"]), tuple(groups),
-                 tuple(float(v) for v in data["gas"]), wound, nodes, joints)
+                 tuple(float(v) for v in data["gas"]), wound, nodes, joints, tuple(int(i) for i in data["eased"]))
