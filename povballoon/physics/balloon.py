@@ -119,7 +119,7 @@ class MembraneState:
     substep states the next frame's warm start reads) and the solver's :class:`Warm` data,
     so the chain goes on from here with the same bits in any process.  ``stretch``: the
     largest principal stretch of any element (``report``'s max_stretch), made with the
-    solve so a command that reads the stored state reads it too (None at rest)."""
+    solve so a command that reads the stored state reads it too (None only at rest, frame 0)."""
 
     eq: Equilibrium
     warm: Warm | None = None

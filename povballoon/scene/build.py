@@ -29,7 +29,7 @@ from ..geometry.surface import Surface, TriMesh, triangulate
 from ..look.appearance import SkinAppearance, skin_appearance, skin_thickness, thinning_of
 from ..look.decal import PrintPlacement
 from ..memo import At, Chain, ChainRun, Ref, Stage, StageCache, key_of
-from ..physics.balloon import BalloonPhysics, PressState
+from ..physics.balloon import BalloonPhysics, MembraneState, PressState
 from ..physics.join import Flow, gas_tracks, gas_volume
 from ..physics.solver import Equilibrium, Finger
 from ..storyboard.actions import TetherTrack
@@ -311,27 +311,23 @@ class FrameBuilder:
         while they press it, else :meth:`equilibrium`."""
         if balloon.modelling is not None:
             return self.equilibrium(balloon, frame)
-        return self._membrane_at(balloon, frame).value.eq
+        return self._solved(balloon, frame).eq
 
     def max_stretch(self, balloon: Balloon, frame: int) -> float:
         """The largest principal stretch of the membrane as ``frame`` shows it (made with the
         solve and stored in its state: a report after a render reads it as it reads the state)."""
-        state = self._membrane_at(balloon, frame).value
-        return state.stretch if state.stretch is not None else self.physics(balloon).max_stretch(state.eq)
+        return self._solved(balloon, frame).stretch
 
-    def _membrane_at(self, balloon: Balloon, frame: int) -> At:
-        """The chain state :meth:`membrane_state` reads, solved (errors located at their track)."""
+    def _solved(self, balloon: Balloon, frame: int) -> MembraneState | PressState:
+        """The chain state :meth:`membrane_state` reads (errors located at their track)."""
         try:
             if not self._presses_membrane(balloon, self.state(balloon, frame)):
-                at = At(self._equilibria(balloon), frame)
-            else:
-                for f in range(self._run_start(balloon, frame), frame + 1):
-                    through = self._through(balloon, f)
-                    if through is not None:          # a finger through the skin: no solve can help
-                        raise through
-                at = self._pressed_at(balloon, frame)
-            at.value                                 # solved here, so its error is located here
-            return at
+                return self._equilibria(balloon).state(frame)
+            for f in range(self._run_start(balloon, frame), frame + 1):
+                through = self._through(balloon, f)
+                if through is not None:          # a finger through the skin: no solve can help
+                    raise through
+            return self._pressed_at(balloon, frame).value
         except SolveError as err:
             raise self._located(balloon, err) from None
 
