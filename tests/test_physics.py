@@ -316,6 +316,39 @@ def test_past_the_peak_the_schur_path_solves_as_l_d_l_t_at_the_cost_of_l_l_t():
     assert factoriser._schur(K, np.arange(3, 3 + 3 * linear.SCHUR_VERTICES)) is None
 
 
+def test_a_solve_started_from_past_the_peak_factorises_once_on_the_schur_path(monkeypatch):
+    """``VolumeSolver.start_from`` (a press's first frame, from the unpressed chain's state): an
+    equilibrium past the pressure peak (its pressure fell as its volume grew) tells the next
+    solver that K has the blowing mode, and the path's tangent where it moves the skin, so the
+    first factorisation is the Schur path at once -- one supernodal L L^T, where a cold start
+    paid an L L^T failed at the negative pivot and an L D L^T to find the held vertices -- with
+    the same inertia; before the peak, plain L L^T."""
+    if "cholmod" not in linear.available():
+        pytest.skip("scikit-sparse (CHOLMOD) is not installed")
+    modes = []
+    cholmod = linear.Factoriser._cholmod
+
+    def counted(self, matrix, mode, negative_directions=False):
+        modes.append(mode)
+        return cholmod(self, matrix, mode, negative_directions)
+    monkeypatch.setattr(linear.Factoriser, "_cholmod", counted)
+    for stretch, kinds, kind in ((1.42, ["supernodal"], "cholmod-schur"),
+                                 (1.2, ["supernodal"], "cholmod-supernodal")):
+        solver, state = _held_sphere(stretch - 0.02)
+        state = solver.advance(state, state.volume * (stretch / (stretch - 0.02)) ** 3)
+        for start_from in (False, True):
+            fresh = VolumeSolver(solver.membrane, solver.pinned, linear="cholmod")
+            if start_from:
+                fresh.start_from(state)
+            modes.clear()
+            factor = fresh._factor(state.x, state.pressure, 1e-9)
+            assert factor.negative == (1 if kind == "cholmod-schur" else 0)
+            if start_from or kind == "cholmod-supernodal":
+                assert (factor.kind, modes) == (kind, kinds)
+            else:                            # cold: L L^T failed, L D L^T, then the Schur path
+                assert modes == ["supernodal", "simplicial", "supernodal"]
+
+
 def test_a_warm_start_without_l_l_t_gives_way_to_the_next_and_is_tried_last(monkeypatch):
     """The NotDefinite fallback (``VolumeSolver._substep``): a probed warm start whose Newton
     matrix has no L L^T (here: the pressure twenty times too high, K = d2E - p d2V with several

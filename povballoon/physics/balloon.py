@@ -280,7 +280,11 @@ class BalloonPhysics:
         # modified Newton across the frames of a press, as across unpressed frames: the
         # factorisation the last frame's press ended with goes on, rebuilt from ``state.warm``
         # unless the solver holds it still (a run resumed from the disk, or another run between)
-        if state.warm is None or solver.warm() is not state.warm:
+        if state.eq.held is None:
+            # a run's first press, from the unpressed chain's equilibrium: afresh, on the path
+            # K takes there (past the pressure peak: the Schur path, ``VolumeSolver.start_from``)
+            solver.start_from(state.eq)
+        elif state.warm is None or solver.warm() is not state.warm:
             solver.resume(state.warm)
         try:
             eq = solver.press(state.eq, state.fingers, fingers, volume, keep=True)

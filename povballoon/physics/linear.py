@@ -145,7 +145,7 @@ class Factoriser:
         if self._indefinite and self.schur:
             # the Schur path at once, on the dofs this L D L^T found: every K of the chain past
             # the peak is then solved one way, whichever frame a run started from (``held``)
-            held = self._held_dofs(factor.directions, matrix)
+            held = self._held_dofs(factor.directions)
             schur = self._schur(matrix, held)
             if schur is not None:
                 self._held = held
@@ -163,11 +163,19 @@ class Factoriser:
         self._held = None if held is None else np.asarray(held, dtype=np.int64)
         self._indefinite = held is not None
 
+    def expect_indefinite(self, direction: np.ndarray) -> None:
+        """The next K is past the pressure peak, its negative curvature about along ``direction``
+        ((n,), zero on pinned dofs): start on the Schur path, held at the vertices it moves most
+        (no L L^T tried and failed, no L D L^T to find them).  Where they do not hold K_FF
+        definite, ``factor`` goes on to L D L^T as it would have."""
+        self._held = self._held_dofs(np.asarray(direction, dtype=np.float64)[:, None])
+        self._indefinite = True
+
     @staticmethod
-    def _held_dofs(directions: np.ndarray, matrix: sp.csc_matrix) -> np.ndarray:
+    def _held_dofs(directions: np.ndarray) -> np.ndarray:
         """The dofs of the SCHUR_VERTICES free vertices (dofs 3i..3i+2: the membrane's
         layout) that the negative-curvature ``directions`` ((n, k)) move most."""
-        n = matrix.shape[0]
+        n = directions.shape[0]
         amount = np.linalg.norm(directions.reshape(n // 3, 3, -1), axis=(1, 2))
         held = np.argsort(-amount, kind="stable")[:SCHUR_VERTICES]
         return np.sort((3 * held[:, None] + np.arange(3)).ravel())

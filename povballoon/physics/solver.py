@@ -214,6 +214,23 @@ class VolumeSolver:
         self._warm = warm
         self.last_inertia = self._reduced_positive(self._lu, self._border[2])
 
+    def start_from(self, state: Equilibrium) -> None:
+        """Solve next from ``state``, an equilibrium of another solver (a press's start: the
+        unpressed chain's), with no factorisation kept.  Past the pressure peak (the pressure
+        falls as the volume grows, the newest of ``state.past`` to ``state``) K has one negative
+        eigenvalue, the blowing mode, and the path's tangent dx/dV* = K^-1 g / (g . K^-1 g) is
+        about along it (g . K^-1 g is dominated by that small eigenvalue): the factoriser starts
+        on the Schur path held where the tangent moves most (``linear.py``; the secant from
+        that past state where the solve kept no tangent, one that needed no step)."""
+        self._lu = None
+        self.factoriser.carry(None)
+        if self.factoriser.backend != "cholmod":
+            return
+        before = next((past for past in state.past if past[0] != state.volume), None)
+        if before is not None and (state.pressure - before[2]) / (state.volume - before[0]) < 0.0:
+            tangent = state.tangent if state.tangent is not None else (state.x - before[1]) / (state.volume - before[0])
+            self.factoriser.expect_indefinite(tangent.ravel() * self.free)
+
     def _residual(self, x: np.ndarray, p: float, target: float):
         m = self.membrane
         gv = m.volume_gradient(x).ravel() * self.free
