@@ -555,6 +555,64 @@ def test_the_3d_view_draws_the_fingers_and_the_floor_and_tells_the_gas(session, 
         s.close()
 
 
+TWIST = Path(__file__).resolve().parent / "fixtures" / "good" / "editor_twist.yaml"
+#: the tube strip's joints: their bubble track, screen x and state
+JOINTS = """() => [...document.querySelectorAll('#tube line.joint')].map((l) => ({
+    track: +l.dataset.track, x: l.getBoundingClientRect().left + l.getBoundingClientRect().width / 2,
+    state: l.getAttribute('class').split(' ')[1]}))"""
+#: the screen point a share WHERE along the lock's arc
+ARC_AT = """() => { const p = document.querySelector('#tube path.lock'), m = p.getScreenCTM();
+    const q = p.getPointAtLength(p.getTotalLength() * WHERE);
+    return [m.a * q.x + m.c * q.y + m.e, m.b * q.x + m.d * q.y + m.f]; }"""
+
+
+def test_the_tube_strip_shows_a_modelling_balloons_joints_bubbles_and_locks(session, tmp_path):
+    """A modelling balloon's twists on the timeline (issue 23 item 5): its joints along the tube
+    from the neck, dashed before their twist, numbered once shut (the numbers its locks count), a
+    lock an arc between the two joints it means, each bubble's pressure the served chambers';
+    click a lock to select it, drag a joint to move its twist along the tube (one undo step)."""
+    spec = tmp_path / "twist.yaml"
+    shutil.copy(TWIST, spec)
+    s = EditorSession(spec, beside=session)
+    try:
+        s.open()
+        s.settle()
+        assert s.page.is_visible("#tube")
+        joints = s.page.evaluate(JOINTS)
+        assert [j["track"] for j in joints] == [1, 2, 3]                # bubbles at 0.06, 0.12, 0.18
+        assert [j["state"] for j in joints] == ["ahead"] * 3           # frame 1: nothing twisted yet
+        xs = [j["x"] for j in joints]
+        assert xs[0] < xs[1] < xs[2] and xs[1] - xs[0] == pytest.approx(xs[2] - xs[1], abs=1.0)
+        ends = s.page.evaluate(ARC_AT.replace("WHERE", "0")), s.page.evaluate(ARC_AT.replace("WHERE", "1"))
+        assert [e[0] for e in ends] == pytest.approx([xs[0], xs[2]], abs=1.5)          # joints 1 and 3
+        s.page.mouse.click(*s.page.evaluate(ARC_AT.replace("WHERE", "0.5")))
+        s.page.wait_for_function("() => window.editorUI.track === 4")              # the lock's track
+        grip = centre(s, "#tube rect.grip[data-track='2']")
+        s.drag(grip, (grip[0] + 40, grip[1]))
+        s.settle()
+        moved = s.state()["values"]["timeline"][2]["at"]
+        step = (xs[2] - xs[1]) / 0.06                                  # pixels per storyboard unit
+        assert moved == pytest.approx(0.12 + 40 / step, abs=1.5e-3)
+        assert s.page.evaluate(JOINTS)[1]["x"] == pytest.approx(grip[0] + 40, abs=2.5)
+        assert s.page.evaluate("() => window.editorUI.track") == 2
+        s.page.click("#undo")                                          # the whole drag is one step
+        s.settle()
+        assert s.state()["values"]["timeline"][2]["at"] == 0.12
+        # frame 13: the first twist shut (numbered 1), the second being pinched, the third ahead; the
+        # gas parted in three bubbles, their pressures the frame's chambers, from the neck
+        show_frame(s, 13)
+        assert [j["state"] for j in s.page.evaluate(JOINTS)] == ["shut", "pinching", "ahead"]
+        assert s.page.evaluate("() => [...document.querySelectorAll('#tube text.number')].map((t) => t.textContent)") == ["1"]
+        served = s.page.evaluate("async () => (await call('GET', '/api/mesh?frame=13')).data")
+        chambers = served["balloons"][0]["gas"]["chambers"]
+        shown = s.page.evaluate("() => [...document.querySelectorAll('#tube text.pressure')].map((t) => +t.textContent)")
+        assert len(chambers) == len(shown) == 3
+        assert shown == pytest.approx([c["pressure"] for c in chambers], rel=5e-3)
+        assert s.errors == []
+    finally:
+        s.close()
+
+
 COUNT_DRAWN = """() => {
     const c = document.getElementById('view3d'), d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
     const columns = new Array(c.width).fill(false);

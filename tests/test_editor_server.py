@@ -498,6 +498,37 @@ def test_the_mesh_has_the_frames_fingers_floor_props_and_a_membranes_gas():
     assert api.mesh(FrameBuilder(load(SPECS / "puff.yaml")), 1)["balloons"][0]["gas"] is None   # no membrane
 
 
+def test_the_tube_strip_has_the_dogs_joints_and_the_pairs_each_lock_brings_together():
+    """The timeline's schedule of a modelling balloon's twists (no solve): the joints from the neck,
+    when each is shut, and the two each lock means by its numbers (counted among those shut when it
+    starts: tests/test_twisting.py checks the rule against the solve)."""
+    board = load(SPECS / "balloon_dog_twisted.yaml")
+    (dog,) = api.twists(board)
+    assert dog["balloon"] == "dog" and (dog["length"], dog["diameter"]) == (1.5, 0.05)
+    ats = [j["at"] for j in dog["joints"]]
+    assert ats == sorted(ats) and len(ats) == 9
+    for j in dog["joints"]:
+        track = board.timeline[j["track"]]
+        assert (track.action, track.at, track.first, track.last) == ("bubble", j["at"], j["first"], j["last"])
+        assert j["first"] < j["shut"] <= j["last"] and j["open"] is None          # two turns: it holds
+    # the ears are the loop between the nose's joint and the second ear's; then the legs' pairs
+    assert [[ats[k] for k in lock["pair"]] for lock in dog["locks"]] == [[0.07, 0.21], [0.32, 0.48], [0.63, 0.79]]
+    assert [lock["shut"] for lock in dog["locks"]] == [3, 6, 9]
+    assert api.timeline(board, FrameBuilder(board))["modelling"] == [dog]
+    # a lock that counts past the twists shut when it starts has no pair (the solve's located error);
+    # a twist of one turn never shuts (pushed open UNWIND_FRAMES after its frames)
+    text = (SPECS / "balloon_dog_twisted.yaml").read_text()
+    early = text.replace("frames: [20, 24], joints: [1, 3]", "frames: [20, 24], joints: [1, 4]")
+    loose = text.replace("frames: [14, 16], at: 0.14}", "frames: [14, 16], at: 0.14, turns: 1}")
+    from povballoon.storyboard import loads
+    (dog,) = api.twists(loads(early))
+    assert dog["locks"][0]["pair"] is None and dog["locks"][0]["shut"] == 3
+    (dog,) = api.twists(loads(loose))
+    assert (dog["joints"][1]["shut"], dog["joints"][1]["open"]) == (None, 20)
+    assert [lock["shut"] for lock in dog["locks"]] == [2, 5, 8]                  # one fewer at each lock
+    assert dog["locks"][0]["pair"] is None                                       # [1, 3] of two shut
+
+
 # --- inverse design: the target beside the designed balloon ---------------------------------
 
 

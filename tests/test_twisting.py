@@ -266,6 +266,23 @@ def test_a_lock_brings_its_joints_together_and_folds_the_bubbles_between_into_a_
     assert reach > 0.6 * np.linalg.norm(joint(17, 1) - joint(17, 0))
 
 
+def test_the_schedule_says_which_twists_are_shut_and_which_joints_a_lock_means_as_the_solve_does(twisted):
+    """What the editor's tube strip draws without solving (storyboard/actions: shut_frame,
+    shut_before) is what the solve did: the twists shut after each frame, and a lock's two joints."""
+    from povballoon.storyboard.actions import BubbleTrack, LockTrack
+    from povballoon.storyboard.actions.bubble import shut_frame
+    from povballoon.storyboard.actions.lock import shut_before
+    b, builder, frames = twisted
+    bubbles = [t for t in b.timeline if isinstance(t, BubbleTrack)]        # the solve's joint indices
+    for f, frame in frames.items():
+        scheduled = sorted(j for j, t in enumerate(bubbles) if shut_frame(t) is not None and shut_frame(t) <= f)
+        assert tuple(scheduled) == tuple(sorted(frame.shut)), f
+    (lock,) = (t for t in b.timeline if isinstance(t, LockTrack))
+    shut = shut_before(lock, bubbles)
+    pair = tuple(shut[i - 1] for i in lock.joints)
+    assert frames[LAST].merged == (pair,) == ((0, 2),)
+
+
 # --- the frames persist (the stage store: memo.py) -----------------------------------------------
 
 STORED = """\

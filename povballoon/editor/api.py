@@ -23,7 +23,7 @@ from ..geometry.splines import closed_section
 from ..errors import EditError
 from ..storyboard.model import Storyboard
 
-__all__ = ["SAMPLES_PER_SPAN", "actions", "section_curve", "sections", "timeline",
+__all__ = ["SAMPLES_PER_SPAN", "actions", "section_curve", "sections", "timeline", "twists",
            "mesh", "design_origin", "find_target", "design_target", "render_preview"]
 
 #: points of the drawn curve per span between two control points
@@ -91,7 +91,45 @@ def timeline(storyboard: Storyboard, builder: FrameBuilder) -> dict:
         bursts[balloon.id] = None if burst is None else burst.frame
         scanned[balloon.id] = known if burst is None else burst.frame
     return {"frames": storyboard.output.frames, "fps": storyboard.output.fps,
-            "tracks": tracks, "bursts": bursts, "scanned": scanned}
+            "tracks": tracks, "bursts": bursts, "scanned": scanned, "modelling": twists(storyboard)}
+
+
+def twists(storyboard: Storyboard) -> list[dict]:
+    """Every modelling balloon's joints and locks as its timeline schedules them (no solve: what
+    the editor's tube strip draws at any frame).
+
+    One entry per modelling balloon: {"balloon", "length", "diameter", "joints": [{"track" (its
+    index in ``timeline``), "at", "first", "last", "turns", "shut" (the frame its twist is shut
+    at, None: too few turns to hold), "open" (the frame the gas has pushed such a twist open
+    by, else None)}] from the neck (by ``at``), "locks": [{"track", "first", "last", "joints"
+    (as written), "pair" (the two joints it brings together, indices into "joints"; None
+    where fewer twists are shut when it starts: the solve's located error), "shut" (how many
+    are)}]}.  The rule is the solve's (physics/twisting.py): a lock's joints count from the
+    neck among the twists shut before its first frame.
+    """
+    from ..storyboard.actions import BubbleTrack, LockTrack
+    from ..storyboard.actions.bubble import UNWIND_FRAMES, shut_frame
+    from ..storyboard.actions.lock import shut_before
+
+    out = []
+    for balloon in storyboard.balloons:
+        if balloon.modelling is None:
+            continue
+        mine = [t for t in storyboard.timeline if getattr(t, "balloon", None) == balloon.id]
+        bubbles = sorted((t for t in mine if isinstance(t, BubbleTrack)), key=lambda t: t.at)
+        joints = [{"track": storyboard.timeline.index(t), "at": t.at, "first": t.first, "last": t.last,
+                   "turns": t.turns, "shut": shut_frame(t),
+                   "open": None if shut_frame(t) is not None else t.last + UNWIND_FRAMES} for t in bubbles]
+        locks = []
+        for lock in (t for t in mine if isinstance(t, LockTrack)):
+            shut = shut_before(lock, bubbles)
+            i, j = lock.joints
+            locks.append({"track": storyboard.timeline.index(lock), "first": lock.first, "last": lock.last,
+                          "joints": [i, j], "pair": [shut[i - 1], shut[j - 1]] if j <= len(shut) else None,
+                          "shut": len(shut)})
+        out.append({"balloon": balloon.id, "length": balloon.modelling.length,
+                    "diameter": balloon.modelling.diameter, "joints": joints, "locks": locks})
+    return out
 
 
 def actions(storyboard: Storyboard | None = None) -> list[dict]:
@@ -133,7 +171,8 @@ def mesh(builder: FrameBuilder, frame: int) -> dict:
     mesh; empty once they are all gone).  ``gas``: a membrane balloon's {"volume" (storyboard
     units³), "volume_ratio" (over the rest shape's), "pressure" (gauge, the units of
     ``shear_modulus``)} at the frame, as ``povballoon report`` gives them (None: not a
-    membrane, not blown yet, or burst).  ``fingers``: the squash fingers the frame draws
+    membrane, not blown yet, or burst); a modelling balloon's also has "chambers": [{"pressure",
+    "volume_ratio"}] of each sealed chamber from the neck.  ``fingers``: the squash fingers the frame draws
     (the builder's own list, as the .pov has them): [{"balloon", "centre", "radius",
     "color"}].  ``scene``: :func:`scene_shapes`.
     """
@@ -156,6 +195,9 @@ def mesh(builder: FrameBuilder, frame: int) -> dict:
                                else builder.physics(balloon)).rest_volume
                 entry["gas"] = {"volume": row.volume_ratio * rest_volume,
                                 "volume_ratio": float(row.volume_ratio), "pressure": float(row.pressure)}
+                if row.chambers is not None:
+                    entry["gas"]["chambers"] = [{"pressure": float(p), "volume_ratio": float(v)}
+                                                for p, v in row.chambers]
         entry["vertices"] = np.round(vertices, MESH_DECIMALS).ravel().tolist()
         entry["faces"] = faces.astype(np.int64).ravel().tolist()
         out.append(entry)

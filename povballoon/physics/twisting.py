@@ -62,7 +62,7 @@ from ..errors import SolveError, TwistError
 from ..geometry.surface import Surface, grid_faces
 from ..geometry.sweep import NECK_CAP_RINGS
 from ..storyboard.actions import BubbleTrack, InflateTrack, LockTrack, lerp, progress
-from ..storyboard.actions.bubble import HOLDING_TURNS, UNWIND_FRAMES
+from ..storyboard.actions.bubble import HOLDING_TURNS, PINCH_SHARE, UNWIND_FRAMES
 from ..storyboard.model import Balloon, Storyboard
 from .balloon import rest_thickness
 from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
@@ -70,8 +70,6 @@ from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology,
 from .laws import Law, closed_tube_curve, maxwell_pressure
 from .skin_contact import SkinContact
 
-#: share of a bubble's frames the fingers spend pinching the ring (the rest: winding it)
-PINCH_SHARE = 0.5
 #: radius the pinch brings the ring to before it is twisted shut, times its radius at the start
 SHUT = 0.05
 #: largest relative change of a chamber's gas volume in one continuation step

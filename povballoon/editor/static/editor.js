@@ -12,6 +12,7 @@ const ui = {
   track: null,            // the timeline's selected track (its index in `timeline`)
   selected: null,         // "point" or "track": what Delete removes
   frame: 1,
+  chambers: null,         // the shown frame's modelling balloons' chambers (showGas)
   stats: { edits: [], meshes: [] },   // latencies (ms), read by the tests and the README numbers
 };
 window.editorUI = ui;
@@ -637,6 +638,9 @@ async function requestMesh() {
 const sig = (x, n = 4) => (Math.abs(x) >= 1e5 || (Math.abs(x) < 1e-3 && x !== 0) ? x.toExponential(n - 1) : +x.toPrecision(n));
 function showGas(answer) {
   const lines = [];
+  ui.chambers = { frame: answer.frame, by: {} };       // a modelling balloon's, for its tube strip
+  for (const b of answer.balloons) if (b.gas && b.gas.chambers) ui.chambers.by[b.id] = b.gas.chambers;
+  renderTube();
   for (const b of answer.balloons) {
     if (b.burst) { if (b.gas === null && (ui.state.values.balloons.find((v) => v.id === b.id) || {}).physics) lines.push(`${b.id}: burst`); continue; }
     if (!b.gas) continue;

@@ -108,11 +108,13 @@ function renderTracks() {
   }
   el("rect", { id: "cursor", x: g.x(ui.frame) - 1, y: 0, width: 2, height: H, fill: "#1565c0" }, svg);
   renderTrackForm();
+  renderTube();
 }
 
 function moveCursor() {
   const c = $("cursor");
   if (c && ui.state) c.setAttribute("x", geometry().x(ui.frame) - 1);
+  if (ui.state) renderTube();
 }
 
 // the ruler and the rows' background: press and drag to move the frame
@@ -124,8 +126,17 @@ function scrub(e) {
     if (f !== ui.frame) setFrame(f);
   };
   to(e);
-  const up = () => { window.removeEventListener("pointermove", to); window.removeEventListener("pointerup", up); };
-  window.addEventListener("pointermove", to);
+  follow(to);
+}
+
+// follow a press until it is let go: move(ev) at every move, then done()
+function follow(move, done) {
+  const up = () => {
+    window.removeEventListener("pointermove", move);
+    window.removeEventListener("pointerup", up);
+    if (done) done();
+  };
+  window.addEventListener("pointermove", move);
   window.addEventListener("pointerup", up);
 }
 
@@ -163,14 +174,7 @@ function startTrackDrag(e, i, mode) {
     const what = mode === "move" || mode === "frame" ? "move" : `drag the ${mode} frame of`;
     edit([{ op: "set", path, value }], `${what} track ${i} (${t.action})`, { key: JSON.stringify(path), group });
   };
-  const up = () => {
-    window.removeEventListener("pointermove", move);
-    window.removeEventListener("pointerup", up);
-    ui.trackDrag = null;
-    renderTracks();
-  };
-  window.addEventListener("pointermove", move);
-  window.addEventListener("pointerup", up);
+  follow(move, () => { ui.trackDrag = null; renderTracks(); });
 }
 
 // --- the selected track's form, made from its action's schema ---------------------------
@@ -355,3 +359,116 @@ function deleteTrack() {
 }
 $("track-del").onclick = deleteTrack;
 window.addEventListener("resize", () => renderTracks());
+
+// --- a modelling balloon's tube: its joints, bubbles and locks at the frame ------------------
+// One band per modelling balloon, the tube laid out from the neck (left) to its end, as the
+// server schedules its twists (api.twists: the solve's own rule for which joints a lock's
+// numbers mean): a joint is a tick (dashed before its twist, orange while pinched, numbered
+// from the neck once shut), a lock an arc between the two joints it brings together, each
+// bubble's pressure under it when the frame's chambers are at hand. Click a joint or a lock
+// to select its track; drag a joint to move its twist along the tube (its `at`).
+const TUBE = { bandH: 58, drag: null };
+
+function tubeGeometry(m) {
+  const svg = $("tube"), W = Math.max(200, svg.clientWidth || 800);
+  const far = Math.max(m.length, ...m.joints.map((j) => j.at * 1.05));
+  const span = W - TL.pad - TL.labelW;
+  return { W, far, x: (a) => TL.labelW + (a / far) * span, at: (px) => ((px - TL.labelW) / span) * far };
+}
+
+// the joint's state at frame f, and whether it parts the gas (sealed) then
+function jointState(j, f) {
+  if (f < j.first) return { cls: "ahead", sealed: false };
+  if (j.open !== null && f >= j.open) return { cls: "open", sealed: false };
+  if (j.shut === null || f < j.shut) return { cls: "pinching", sealed: true };
+  return { cls: "shut", sealed: true };
+}
+
+function renderTube() {
+  const svg = $("tube"), tl = ui.state && ui.state.timeline;
+  const models = (tl && tl.modelling) || [];
+  $("tube-box").hidden = models.length === 0;
+  if (!models.length) { svg.innerHTML = ""; return; }
+  const H = models.length * TUBE.bandH;
+  const W = Math.max(200, svg.clientWidth || 800);
+  svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
+  svg.setAttribute("height", H);
+  svg.innerHTML = "";
+  const f = ui.frame;
+  models.forEach((m, b) => {
+    const y0 = b * TUBE.bandH, g = tubeGeometry(m), mid = y0 + 35, half = 5;
+    const joints = m.joints.map((j) => ({ ...j, at: TUBE.drag && TUBE.drag.track === j.track ? TUBE.drag.at : j.at }));
+    const states = joints.map((j) => jointState(j, f));
+    const values = ((ui.state.values || {}).balloons || []).find((v) => v.id === m.balloon) || {};
+    const rgb = (((values.material || {}).color) || [0.8, 0.2, 0.2]).map((c) => Math.round(255 * Math.min(1, Math.max(0, c))));
+    el("text", { x: 6, y: y0 + 16, class: "name" }, svg).textContent = `${m.balloon} · tube`;
+    const shut = joints.filter((j, k) => states[k].cls === "shut").sort((p, q) => p.at - q.at);
+    el("text", { x: 6, y: y0 + 30 }, svg).textContent = `frame ${f}: ${shut.length} twist${shut.length === 1 ? "" : "s"} shut`;
+    // the bubbles: the gas parted at the sealed joints, each chamber's pressure under it
+    const cuts = joints.filter((j, k) => states[k].sealed).map((j) => j.at).sort((p, q) => p - q);
+    const ends = [0, ...cuts, g.far];
+    const chambers = ui.chambers && ui.chambers.frame === f ? ui.chambers.by[m.balloon] : null;
+    const known = Array.isArray(chambers) && chambers.length === ends.length - 1;
+    for (let k = 0; k + 1 < ends.length; k++) {
+      const a = g.x(ends[k]), z = g.x(ends[k + 1]);
+      const alpha = cuts.length ? 0.35 + 0.4 * ((k + 1) % 2) : 0.35;
+      el("rect", { x: a, y: mid - half, width: Math.max(1, z - a), height: 2 * half, rx: half,
+                   fill: `rgba(${rgb.join(",")},${alpha})`, class: "skin" }, svg);
+      if (known && z - a > 30) {
+        el("text", { x: (a + z) / 2, y: mid + half + 12, "text-anchor": "middle", class: "pressure" }, svg).textContent =
+          `${sig(chambers[k].pressure, 3)}`;
+      }
+    }
+    if (known) el("text", { x: 6, y: y0 + 52 }, svg).textContent = "pressure per bubble";
+    el("text", { x: g.x(0), y: mid - half - 3 }, svg).textContent = "neck";
+    el("text", { x: g.x(g.far), y: mid - half - 3, "text-anchor": "end" }, svg).textContent = `${sig(m.length, 3)} (tip)`;
+    // the locks: an arc over the tube between the joints each brings together
+    for (const lock of m.locks) {
+      const sel = lock.track === ui.track ? " sel" : "";
+      if (!lock.pair) {
+        el("text", { x: 6, y: y0 + 52, class: "bad" }, svg).textContent =
+          `lock [${lock.joints.join(", ")}]: ${lock.shut} shut`;
+        continue;
+      }
+      const [a, z] = lock.pair.map((k) => g.x(joints[k].at));
+      const cls = f < lock.first ? " ahead" : f < lock.last ? " locking" : "";
+      const colour = (TL.catalogue.lock || {}).colour || "#9fa8da";
+      const arc = el("path", { d: `M${a} ${mid - half} C${a} ${y0 + 6} ${z} ${y0 + 6} ${z} ${mid - half}`,
+                               stroke: colour, class: "lock" + cls + sel, "data-track": lock.track }, svg);
+      arc.addEventListener("pointerdown", (e) => { e.preventDefault(); selectTrack(lock.track); });
+      el("title", {}, arc).textContent = `lock [${lock.joints.join(", ")}], frames ${lock.first}–${lock.last}`;
+    }
+    // the joints: numbered from the neck among those shut
+    joints.forEach((j, k) => {
+      const x = g.x(j.at), st = states[k], sel = j.track === ui.track ? " sel" : "";
+      el("line", { x1: x, x2: x, y1: mid - half - 4, y2: mid + half + 2, class: `joint ${st.cls}${sel}`,
+                   "data-track": j.track }, svg);
+      const n = shut.indexOf(j);
+      if (n >= 0) el("text", { x: x + 3, y: mid - half - 3, class: "number" }, svg).textContent = String(n + 1);
+      const grip = el("rect", { x: x - 5, y: mid - half - 8, width: 10, height: 2 * half + 12, class: "grip",
+                                "data-track": j.track }, svg);
+      el("title", {}, grip).textContent = `bubble at ${j.at} (track ${j.track}, frames ${j.first}–${j.last}, `
+        + `${j.turns} turns${j.shut === null ? ": too few to hold" : ""}); drag to move it along the tube`;
+      grip.addEventListener("pointerdown", (e) => startJointDrag(e, m, j.track, j.at));
+    });
+  });
+}
+
+// drag a joint along the tube: every move is an edit of its bubble's `at` (one undoable step)
+function startJointDrag(e, m, track, at) {
+  e.preventDefault(); e.stopPropagation();
+  selectTrack(track);
+  const svg = $("tube"), group = newGroup(), x0 = e.clientX;
+  TUBE.drag = { track, at };
+  const move = (ev) => {
+    const r = svg.getBoundingClientRect(), g = tubeGeometry(m);
+    const px = g.x(at) + (ev.clientX - x0) * (g.W / r.width);
+    const next = Math.round(Math.min(g.far, Math.max(1e-3, g.at(px))) * 1000) / 1000;
+    if (next === TUBE.drag.at) return;
+    TUBE.drag.at = next;
+    renderTube();
+    const path = [...trackPath(track), "at"];
+    edit([{ op: "set", path, value: next }], `move the twist of track ${track}`, { key: JSON.stringify(path), group });
+  };
+  follow(move, () => { TUBE.drag = null; renderTube(); });
+}

@@ -6,12 +6,14 @@ from dataclasses import dataclass
 
 from ..fields import Number, fmt
 from ..model import Track
-from .base import Action, RangedTrackKeys, tracks_of, warn
+from .base import Action, RangedTrackKeys, progress, tracks_of, warn
 
 #: a twist of at least this many turns holds (balloon artists' rule; docs/twisting.md)
 HOLDING_TURNS = 2.0
 #: frames in which the gas pushes a twist of too few turns open again
 UNWIND_FRAMES = 4
+#: share of a bubble's frames the fingers spend pinching the ring (the rest: winding it)
+PINCH_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -34,6 +36,14 @@ class BubbleKeys(RangedTrackKeys, model=BubbleTrack):
     at = Number("Where the twist goes: the arc length from the neck along the balloon's centre line "
                 "(storyboard units), as the balloon stands at the track's first frame.", gt=0)
     turns = Number("Times the bubble is wound round (2 or more holds).", gt=0, le=20)
+
+
+def shut_frame(track: BubbleTrack) -> int | None:
+    """The frame whose solve twists the bubble's ring shut (its pinch done: physics/twisting.py),
+    None for a twist of too few turns to hold (pinched, then pushed open)."""
+    if track.turns < HOLDING_TURNS:
+        return None
+    return next(f for f in range(track.first, track.last + 1) if progress(track, f) >= PINCH_SHARE)
 
 
 def loose_twists(lint) -> list:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from ..fields import Integer, Pair
 from ..model import Track
 from .base import Action, RangedTrackKeys
+from .bubble import BubbleTrack, shut_frame
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,13 @@ class LockKeys(RangedTrackKeys, model=LockTrack):
 
     joints = Pair("The two joints, counted from the neck (1 the twist nearest the neck), among the "
                   "twists shut when the lock starts.", item=Integer(ge=1), names=("i", "j"), order="<")
+
+
+def shut_before(lock: LockTrack, bubbles: list[BubbleTrack]) -> list[int]:
+    """The bubbles (indices into ``bubbles``, the balloon's bubble tracks) whose twists are shut
+    when the lock starts, from the neck: the joints its `joints` count among."""
+    shut = [i for i, b in enumerate(bubbles) if (f := shut_frame(b)) is not None and f < lock.first]
+    return sorted(shut, key=lambda i: bubbles[i].at)
 
 
 def starter(storyboard, balloon) -> dict | None:
