@@ -148,11 +148,12 @@ function renderKeyframes() {
     li.onclick = () => { ui.keyframe = i; ui.point = null; render(); };
     ol.appendChild(li);
   });
+  for (const id of ["kf-add", "kf-del", "kf-at", "kf-pole"]) $(id).disabled = !!balloonValues().modelling;
   const k = kf();
   show("kf-at", k.at ?? "");
   $("kf-pole").checked = !!k.pole;
   const last = keyframes().length - 1;
-  $("kf-pole").disabled = !(ui.keyframe === 0 || ui.keyframe === last);
+  $("kf-pole").disabled = !!balloonValues().modelling || !(ui.keyframe === 0 || ui.keyframe === last);
   show("kf-mod", Array.isArray(k.moduli) ? "" : (k.moduli ?? ""));
   $("kf-mod").placeholder = Array.isArray(k.moduli) ? "per point" : "";
   // only a membrane reads a rest thickness (the loader warns about one elsewhere)
@@ -292,6 +293,9 @@ function renderSection() {
   if (typeof k.moduli === "number") shared.push(`moduli ${k.moduli}`);
   if (typeof k.thickness === "number") shared.push(`thickness ${k.thickness}`);
   $("section-info").textContent = `at ${k.at ?? "?"}` + (shared.length ? ` · ${shared.join(" · ")} (all points)` : "");
+  const tube = balloonValues().modelling;           // a modelling balloon has no sections to draw
+  if (tube) $("section-info").textContent = `${balloonValues().id}: a modelling balloon, a round tube `
+    + `${tube.diameter} across and ${tube.length} long (modelling:), no keyframes; its twists: the tube above the timeline`;
   drawPoints();
 }
 
