@@ -23,7 +23,7 @@ import gzip
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterable, Iterator
 
 from .atomic import FolderBusy, folder_lock, write_atomic, write_if_changed
 from .errors import RenderError
@@ -144,7 +144,7 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
                   progress: Progress | str = "quiet", scheduler: str | None = None,
                   plan: RenderPlan | None = None, backend: Backend | None = None,
                   assemble: bool = True, onion: int | None = None, pov_files: str = "keep",
-                  builder: FrameBuilder | None = None) -> RenderReport:
+                  builder: FrameBuilder | None = None, ready: Callable[[int], None] | None = None) -> RenderReport:
     """Compile then render ``frames`` (default: all) into ``out_dir/frame_NNNN.png``.
 
     jobs: cores to use (default all); plan: override the measured default plan;
@@ -155,7 +155,10 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
     rendered (with a ``frames`` subset they are skipped: a GIF made of some new
     and some stale frames would mislead); onion: also an onion-skin still of
     that many stages; pov_files: what to keep of each frame's scene once it is rendered
-    (:data:`POV_FILES`); builder: the storyboard's frame builder, if one is at hand.
+    (:data:`POV_FILES`); builder: the storyboard's frame builder, if one is at hand;
+    ready: called with a frame before its scene is made -- a streamed render's wait for the
+    frame's physics states, still being solved in another thread (``workspace.py``): it
+    returns once they are, or raises where the solve failed.
     """
     if pov_files not in POV_FILES:
         raise ValueError(f"pov_files: one of {', '.join(POV_FILES)} (got {pov_files!r})")
@@ -175,7 +178,7 @@ def render_frames(storyboard: Storyboard, out_dir: Path, frames: list[int] | Non
         with _exclusive(out_dir):
             return _render(storyboard, out_dir, frames, backend, quality=quality, force=force,
                            progress=progress, assemble=assemble, onion=onion, start=start,
-                           pov_files=pov_files, builder=builder)
+                           pov_files=pov_files, builder=builder, ready=ready)
     finally:
         if own_backend and hasattr(backend, "close"):
             backend.close()
@@ -255,7 +258,8 @@ def _store_pov(pov: Path, expected: str, pov_files: str, manifest: Manifest) -> 
 
 def _render(storyboard: Storyboard, out_dir: Path, frames: list[int], backend: Backend, *,
             quality: str, force: bool, progress: Progress | str, assemble: bool, onion: int | None,
-            start: float, pov_files: str = "keep", builder: FrameBuilder | None = None) -> RenderReport:
+            start: float, pov_files: str = "keep", builder: FrameBuilder | None = None,
+            ready: Callable[[int], None] | None = None) -> RenderReport:
     total = storyboard.output.frames
     settings = replace(render_settings(storyboard, quality), threads=backend.threads)
     options = settings.image_options()
@@ -274,6 +278,8 @@ def _render(storyboard: Storyboard, out_dir: Path, frames: list[int], backend: B
     last_save = [time.monotonic()]
 
     def generate(frame: int, pov: Path, source: str) -> bytes:
+        if ready is not None:
+            ready(frame)
         text = builder.frame_pov(frame).encode("utf-8")
         write_if_changed(pov, text)
         _gzipped(pov).unlink(missing_ok=True)          # a stale compressed copy

@@ -28,6 +28,7 @@ the stages:
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import threading
 from pathlib import Path
@@ -166,7 +167,8 @@ class Workspace:
         return out
 
     # --- what the commands do ---------------------------------------------------------------
-    def rehearse(self, frames: list[int], budget: float | None = None, workers: int | None = None):
+    def rehearse(self, frames: list[int], budget: float | None = None, workers: int | None = None,
+                 builder: FrameBuilder | None = None, on_frame: Callable[[int], None] | None = None):
         """Solve the membranes of the physics balloons through the last of ``frames``, in order,
         before anything is written (``physics.diagnose.rehearse``): a frame one cannot reach
         raises its located SolveError here (exit 2).  ``budget``: CPU seconds to stop after
@@ -175,14 +177,16 @@ class Workspace:
 
         Without a budget, balloons whose chains do not depend on each other are solved first
         in up to ``workers`` processes (default: the cores this process may use;
-        ``scene/parallel.py``), into the stores this pass then reads them from."""
+        ``scene/parallel.py``), into the stores this pass then reads them from.  ``builder``: the
+        one to solve through (default: the workspace's; a thread of its own gets another);
+        ``on_frame(f)``: told as every balloon's states through frame f exist."""
         balloons = [b for b in self.storyboard.balloons if b.physics is not None]
         if not balloons:
             return None
         from .physics.diagnose import rehearse
         from .scene.parallel import solve_chains, state_at
 
-        builder = self.builder
+        builder = builder or self.builder
         if budget is None and len(balloons) > 1:
             from .render.backend import available_cores
 
@@ -190,7 +194,14 @@ class Workspace:
             last = max(frames, default=0)
             if known < last:
                 solve_chains(self.storyboard, self.cache.stores, last, workers or available_cores())
-        return rehearse([b.id for b in balloons], lambda i, f: state_at(builder, i, f), frames, budget)
+        last_id = balloons[-1].id
+
+        def at(balloon_id: str, frame: int):
+            state = state_at(builder, balloon_id, frame)
+            if on_frame is not None and balloon_id == last_id:
+                on_frame(frame)
+            return state
+        return rehearse([b.id for b in balloons], at, frames, budget)
 
     def _solve_first(self, frames: list[int], workers: int | None = None) -> None:
         """:meth:`rehearse` before a command writes frames: a membrane that cannot do what the
@@ -212,12 +223,68 @@ class Workspace:
         return compile_frames(self.storyboard, out_dir or self.out_dir, frames, self.builder)
 
     def render(self, frames: list[int] | None = None, out_dir: Path | None = None, **options) -> RenderReport:
-        """``pipeline.render_frames`` with this workspace's builder (options: its keywords)."""
+        """``pipeline.render_frames`` with this workspace's builder (options: its keywords).
+
+        Where membranes (or the scene's motion) still have states to solve, the render streams:
+        the states are solved in a thread of their own, frame by frame, and each frame is made
+        and rendered as soon as its states exist (on this machine's POV-Ray or on the farm),
+        while the next ones are solved.  A solve can still fail after frames are rendered, so
+        the frames go to a staging folder (``atomic.Staging``), committed into the output
+        folder once every state is solved and every frame rendered: a solve's failure leaves
+        the output folder as it was (the located SolveError, exit 2, nothing written).  An
+        interrupted render, or one POV-Ray failed, keeps the frames it finished, as before."""
         from .pipeline import render_frames
 
-        self._solve_first(list(range(1, self.storyboard.output.frames + 1)) if frames is None else frames,
-                          options.get("jobs"))
-        return render_frames(self.storyboard, out_dir or self.out_dir, frames, builder=self.builder, **options)
+        asked = list(range(1, self.storyboard.output.frames + 1)) if frames is None else frames
+        out = Path(out_dir or self.out_dir)
+        if self._to_solve(asked):
+            return self._render_streamed(asked, out, frames, options)
+        self._solve_first(asked, options.get("jobs"))
+        return render_frames(self.storyboard, out, frames, builder=self.builder, **options)
+
+    def _to_solve(self, frames: list[int]) -> bool:
+        """Some physics balloon's states for ``frames`` are not at hand yet (nothing is solved to tell)."""
+        last = max(frames, default=0)
+        return any(b.physics is not None and self.builder.known_frames(b) < last for b in self.storyboard.balloons)
+
+    def _render_streamed(self, asked: list[int], out: Path, frames: list[int] | None, options: dict) -> RenderReport:
+        from .atomic import Staging
+        from .pipeline import _exclusive, render_frames
+        from .render.cache import MANIFEST_NAME
+
+        existed = out.exists()
+        states = out / STATES_DIR
+        fresh = not states.exists()
+        solving = _Solving(self, asked, options.get("jobs"))
+        try:
+            with _exclusive(out):
+                staging = Staging(out, skip=(STATES_DIR,))
+                solving.start()
+                try:
+                    report = render_frames(self.storyboard, staging.path, frames, builder=self.builder,
+                                           ready=solving.wait, **options)
+                    solving.finish()
+                except BaseException as exc:
+                    solving.stop(interrupted=isinstance(exc, KeyboardInterrupt))
+                    failed = solving.error
+                    if failed is not None and not isinstance(failed, _Stopped):
+                        # the solve's own error (located: exit 2), whatever the render was doing:
+                        # nothing written, and the states it stored beside the frames go too,
+                        # where their folder is new
+                        staging.discard()
+                        if fresh:
+                            shutil.rmtree(states, ignore_errors=True)
+                        raise failed from None
+                    # interrupted, or POV-Ray failed: the frames rendered so far are good (their
+                    # states solved, the manifest saved with them) and kept, as a render that
+                    # solved first keeps them, for the next run to go on from
+                    staging.commit(last=(MANIFEST_NAME,))
+                    raise
+                staging.commit(last=(MANIFEST_NAME,))
+        finally:
+            if not existed and out.is_dir() and not any(out.iterdir()):
+                out.rmdir()                     # made for this run, which wrote nothing
+        return _moved(report, staging.path, out)
 
     def report_rows(self, balloon_id: str):
         from .output.report import report_rows
@@ -238,3 +305,75 @@ class Workspace:
         from .output.gltf import export_glb
 
         return export_glb(self.storyboard, balloon_id, frame, path, self.builder)
+
+
+class _Solved(Exception):
+    """The render thread's word that the solve thread stopped short of a frame (its error is
+    ``_Solving.error``)."""
+
+
+class _Stopped(BaseException):
+    """Raised in the solve thread at its next frame once the render has stopped."""
+
+
+class _Solving(threading.Thread):
+    """A streamed render's solve: :meth:`Workspace.rehearse` through the last frame asked, in a
+    thread of its own with a builder of its own (over the workspace's stage cache, which is
+    thread-safe and steps one chain at a time); :meth:`wait` holds the render thread back
+    until a frame's states exist."""
+
+    def __init__(self, workspace: Workspace, frames: list[int], workers: int | None):
+        super().__init__(name="povballoon-solve", daemon=True)
+        self._workspace, self._frames, self._workers = workspace, frames, workers
+        self._builder = workspace.fresh_builder()
+        self._changed = threading.Condition()
+        self.solved = 0                         # every balloon's states exist through this frame
+        self.done = False
+        self.error: BaseException | None = None
+        self._stopping = False
+
+    def run(self) -> None:
+        try:
+            self._workspace.rehearse(self._frames, workers=self._workers, builder=self._builder,
+                                     on_frame=self._on_frame)
+            last = max(self._frames, default=0)
+            self._on_frame(last)
+        except BaseException as exc:            # handed to the render thread
+            self.error = exc
+        finally:
+            with self._changed:
+                self.done = True
+                self._changed.notify_all()
+
+    def _on_frame(self, frame: int) -> None:
+        if self._stopping:
+            raise _Stopped()
+        with self._changed:
+            self.solved = max(self.solved, frame)
+            self._changed.notify_all()
+
+    def wait(self, frame: int) -> None:
+        """Return once every balloon's states through ``frame`` exist; raise where the solve stopped before."""
+        with self._changed:
+            self._changed.wait_for(lambda: self.solved >= frame or self.done)
+            if self.solved < frame:
+                raise _Solved(f"the physics solve stopped before frame {frame}")
+
+    def finish(self) -> None:
+        """Wait for the solve to end; raise its error, if it had one."""
+        self.join()
+        if self.error is not None:
+            raise _Solved("the physics solve failed")
+
+    def stop(self, interrupted: bool = False) -> None:
+        """Stop at the next frame and wait for it (an interrupted user waits at most a few seconds)."""
+        self._stopping = True
+        self.join(timeout=5.0 if interrupted else None)
+
+
+def _moved(report: RenderReport, staging: Path, out: Path) -> RenderReport:
+    """``report`` with its paths in ``staging`` made the same paths in ``out``."""
+    def there(path: Path) -> Path:
+        return out / Path(path).relative_to(staging)
+    return dataclasses.replace(report, pngs=[there(p) for p in report.pngs], outputs=[there(p) for p in report.outputs],
+                               outputs_cached=[there(p) for p in report.outputs_cached])

@@ -74,3 +74,29 @@ def test_a_membrane_balloon_renders_the_same_bytes_on_the_farm(cluster, tmp_path
             name = f"frame_{f:04d}{suffix}"
             assert (farm_dir / name).read_bytes() == (local_dir / name).read_bytes(), name
     assert (local_dir / "frame_0004.png").read_bytes() != (local_dir / "frame_0001.png").read_bytes()
+
+
+@pytest.mark.povray
+def test_a_streamed_render_on_the_farm_gives_the_local_bytes(cluster, tmp_path, monkeypatch):
+    """Through the workspace the client solves the membrane frame by frame and sends each
+    frame's scene as soon as its state exists (workspace.py: the render streams, into a
+    staging folder committed at the end): the same scenes and PNGs as a local render that
+    solved every frame first."""
+    from povballoon.storyboard import loads
+    from povballoon.workspace import Workspace
+    from test_physics_downstream import spec
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    board = loads(spec(volume=6))
+    local_dir, farm_dir = tmp_path / "local", tmp_path / "farm"
+    render_frames(board, local_dir, backend=LocalBackend(RenderPlan(cores=1, processes=2)))
+    ws = Workspace(out_dir=farm_dir)
+    ws.use(board)
+    assert ws._to_solve([1, 2, 3, 4])                       # nothing solved yet: it streams
+    farm = ws.render(scheduler=cluster.scheduler_address)
+    assert farm.rendered == [1, 2, 3, 4] and farm.pngs[0] == farm_dir / "frame_0001.png"
+    for f in range(1, 5):
+        for suffix in (".pov", ".png"):
+            name = f"frame_{f:04d}{suffix}"
+            assert (farm_dir / name).read_bytes() == (local_dir / name).read_bytes(), name
+    assert (farm_dir / "animation.gif").read_bytes() == (local_dir / "animation.gif").read_bytes()
