@@ -250,13 +250,18 @@ class ChainRun:
     input_of: input_of(i) -> the input of step i (data, or a :class:`Ref` / :class:`At` the step
               takes the value of if it needs it; its canonical form enters the key)
     label:    names the run in events (a balloon id); frame_of(i) the frame step i makes
+    context_key: what the root key digests in place of ``context``, for a context that holds
+              more than the first steps read, when each step's input says the rest it reads
+              (a modelling balloon's later tracks): an edit of those keeps the states before
     """
 
     def __init__(self, cache: "StageCache", chain: Chain, context, start: Callable[[], Any], start_key: str,
-                 input_of: Callable[[int], Any], label: str = "", frame_of: Callable[[int], int] = lambda i: i):
+                 input_of: Callable[[int], Any], label: str = "", frame_of: Callable[[int], int] = lambda i: i,
+                 context_key=None):
         self.cache, self.chain, self.context = cache, chain, context
         self.start, self.input_of, self.label, self.frame_of = start, input_of, label, frame_of
-        self.key = key_of(chain.name, chain.version, context, start_key)    # the root: state 0
+        self.key = key_of(chain.name, chain.version, context if context_key is None else context_key,
+                          start_key)                                            # the root: state 0
         self._keys = [self.key]
 
     def key_at(self, i: int) -> str:
@@ -347,8 +352,8 @@ class StageCache:
 
     def chain(self, chain: Chain, context, start: Callable[[], Any], start_key: str,
               input_of: Callable[[int], Any], label: str = "",
-              frame_of: Callable[[int], int] = lambda i: i) -> ChainRun:
-        return ChainRun(self, chain, context, start, start_key, input_of, label, frame_of)
+              frame_of: Callable[[int], int] = lambda i: i, context_key=None) -> ChainRun:
+        return ChainRun(self, chain, context, start, start_key, input_of, label, frame_of, context_key)
 
     def value(self, ref: Ref):
         stage = ref.stage

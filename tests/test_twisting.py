@@ -273,7 +273,7 @@ def test_the_schedule_says_which_twists_are_shut_and_which_joints_a_lock_means_a
     from povballoon.storyboard.actions.bubble import shut_frame
     from povballoon.storyboard.actions.lock import shut_before
     b, builder, frames = twisted
-    bubbles = [t for t in b.timeline if isinstance(t, BubbleTrack)]        # the solve's joint indices
+    bubbles = sorted((t for t in b.timeline if isinstance(t, BubbleTrack)), key=lambda t: t.first)   # the solve's j
     for f, frame in frames.items():
         scheduled = sorted(j for j, t in enumerate(bubbles) if shut_frame(t) is not None and shut_frame(t) <= f)
         assert tuple(scheduled) == tuple(sorted(frame.shut)), f
@@ -320,9 +320,20 @@ def test_solved_frames_are_stored_and_a_second_build_reads_them_with_the_same_bi
             a.joints[j].ring == c.joints[j].ring and np.array_equal(a.joints[j].start, c.joints[j].start)
             for j in a.joints), f
 
-    edited = FrameBuilder(board(STORED.replace("at: 0.06}", "at: 0.06, turns: 3}"), 6), StageCache((store,)))
-    edited.twisted_frame(edited.storyboard.balloons[0], 1)
-    assert edited.cache.made["twisting"] == 1                     # frame 1 solved again, not read
+    # an edit of the twist (frames 4-5) keeps the frames before it and solves from it on, to the bits
+    # of a solve of the edited storyboard from nothing; an edit of the inflate (frames 1-3) keeps none
+    twist = STORED.replace("at: 0.06}", "at: 0.06, turns: 3}")
+    edited = FrameBuilder(board(twist, 6), StageCache((store,)))
+    e_balloon = edited.storyboard.balloons[0]
+    assert np.array_equal(edited.twisted_frame(e_balloon, 3).x, frames[2].x)
+    assert edited.cache.made["twisting"] == 0                     # frames 1..3 read back
+    last = edited.twisted_frame(e_balloon, 6)
+    assert edited.cache.made["twisting"] == 3 and last.wound[0] == 3.0
+    fresh = FrameBuilder(board(twist, 6)).twisted_frame(e_balloon, 6)
+    assert np.array_equal(fresh.x, last.x) and fresh.gas == last.gas and fresh.wound == last.wound
+    blown = FrameBuilder(board(STORED.replace("volume: [1, 20]", "volume: [1, 19]"), 6), StageCache((store,)))
+    blown.twisted_frame(blown.storyboard.balloons[0], 1)
+    assert blown.cache.made["twisting"] == 1                      # frame 1 solved again, not read
 
 
 def test_every_frame_goes_to_disk_and_back_to_the_bit(twisted):

@@ -238,6 +238,15 @@ def twisting_tracks(storyboard: Storyboard, balloon_id: str) -> tuple:
     return tuple(t for t in storyboard.tracks_for(balloon_id) if isinstance(t, (InflateTrack, BubbleTrack, LockTrack)))
 
 
+def tracks_by(tracks: tuple, frame: int) -> tuple:
+    """What the step to ``frame`` reads of a modelling balloon's ``tracks``: those begun by then,
+    and the first inflate (the frames before it hold its start volume).  A track that begins later
+    is read by no earlier step, so an edit of it keeps the frames before it (scene/build.py)."""
+    inflates = [t for t in tracks if isinstance(t, InflateTrack)]
+    first = min(inflates, key=lambda t: t.first, default=None)
+    return tuple(t for t in tracks if t.first <= frame or t is first)
+
+
 class TwistedBalloon:
     """The skin of one modelling balloon and its memoised frames (module docstring)."""
 

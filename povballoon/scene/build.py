@@ -158,10 +158,15 @@ class FrameBuilder:
         return self._modelling(balloon).value
 
     def _twisting(self, balloon: Balloon) -> ChainRun:
+        # each frame's key digests the tracks its step reads (those begun by then): an edit of a
+        # later twist or lock keeps every frame before it
         def make():
-            modelling = self._modelling(balloon)
+            from ..physics.twisting import tracks_by, twisting_tracks
+
+            modelling, tracks = self._modelling(balloon), twisting_tracks(self.storyboard, balloon.id)
             return self.cache.chain(self._stages["twisting"], modelling, lambda: modelling.value.start(), "start",
-                                    lambda f: f, label=balloon.id)
+                                    lambda f: (f, tracks_by(tracks, f)), label=balloon.id,
+                                    context_key=(graph.membrane_of(balloon), self._rest(balloon)))
         return self._handle("twisting", balloon, make)
 
     def twisted_frame(self, balloon: Balloon, frame: int) -> TwistedFrame:

@@ -237,7 +237,8 @@ def _modelling(balloon: Balloon, tracks: tuple, rest: Surface) -> TwistedBalloon
     return TwistedBalloon(balloon, tracks, rest)
 
 
-def _twisting_step(balloon: TwistedBalloon, state, frame: int, index: int, live):
+def _twisting_step(balloon: TwistedBalloon, state, step_input: tuple, index: int, live):
+    frame, _ = step_input            # (the tracks it reads are in the key; the balloon holds them all)
     return balloon.step(state, frame), None
 
 
