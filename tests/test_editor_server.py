@@ -512,14 +512,16 @@ def test_the_tube_strip_has_the_dogs_joints_and_the_pairs_each_lock_brings_toget
         assert (track.action, track.at, track.first, track.last) == ("bubble", j["at"], j["first"], j["last"])
         assert j["first"] < j["shut"] <= j["last"] and j["open"] is None          # two turns: it holds
     # the ears are the loop between the nose's joint and the second ear's; then the legs' pairs
-    assert [[ats[k] for k in lock["pair"]] for lock in dog["locks"]] == [[0.07, 0.21], [0.32, 0.48], [0.63, 0.79]]
+    assert [lock["pair"] for lock in dog["locks"]] == [[0, 2], [3, 5], [6, 8]]
     assert [lock["shut"] for lock in dog["locks"]] == [3, 6, 9]
     assert api.timeline(board, FrameBuilder(board))["modelling"] == [dog]
     # a lock that counts past the twists shut when it starts has no pair (the solve's located error);
     # a twist of one turn never shuts (pushed open UNWIND_FRAMES after its frames)
     text = (SPECS / "balloon_dog_twisted.yaml").read_text()
     early = text.replace("frames: [20, 24], joints: [1, 3]", "frames: [20, 24], joints: [1, 4]")
-    loose = text.replace("frames: [14, 16], at: 0.14}", "frames: [14, 16], at: 0.14, turns: 1}")
+    assert early != text
+    loose = re.sub(r"(frames: \[14, 16\], at: [0-9.]+)\}", r"\1, turns: 1}", text)
+    assert loose != text
     from povballoon.storyboard import loads
     (dog,) = api.twists(loads(early))
     assert dog["locks"][0]["pair"] is None and dog["locks"][0]["shut"] == 3
