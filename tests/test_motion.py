@@ -145,3 +145,93 @@ def test_a_balloon_that_falls_out_of_the_view_for_good_is_a_warning():
     for f in range(1, 6):
         wide.motion_at(f)
     assert not [w for w in storyboard_warnings(wide) if "leaves" in w.message]
+
+
+# --- a squash's fingers under dynamics ------------------------------------------------------------
+
+VACUUM = "  dynamics: {gravity: [0, 0, 0], unit: 0.1, air_density: 0}"
+SQUASH = """  - {{balloon: b, action: squash, frames: [4, 9], depth: [0, {depth}], mirror: {mirror},
+     indenter: {{radius: 0.2, direction: [1, 0, 0], at: 0.7}}}}"""
+
+
+def poke(frames=12, release=True, mirror=False, depth=0.6) -> FrameBuilder:
+    """The balloon of BOARD blown up to 2.5 times its volume in the hand over frames 1-3, in
+    vacuum without gravity or floor, a finger of radius 2 cm pushing 6 cm into its middle from +x
+    over frames 4-9 (0.29 m/s); let go at frame 4, or held."""
+    tracks = ("  - {balloon: b, action: release, frame: 4}\n" if release else "") + \
+        SQUASH.format(depth=depth, mirror="true" if mirror else "false")
+    text = BOARD.format(dynamics=VACUUM, tracks=tracks).replace("  floor: {height: 0}\n", "")
+    text = text.replace("frames: 5,", f"frames: {frames},").replace("frames: [1, 2], volume: [1, 2]",
+                                                                     "frames: [1, 3], volume: [1, 2.5]")
+    return FrameBuilder(loads(text))
+
+
+def poked(builder: FrameBuilder):
+    """Per frame: (the skin, the finger's centre as drawn or None, the finger's polyhedron's
+    centre in the state, whether any skin triangle passes through it or the skin: exact)."""
+    import numpy as np
+
+    system, balloon = builder.motion_system(), builder.storyboard.balloons[0]
+    d, points = system.dynamics, system.finger_points[0]
+    out = []
+    for f in range(1, builder.storyboard.output.frames + 1):
+        state = builder.motion_at(f).state
+        skin = builder.intact_skin(balloon, f).vertices
+        assert np.array_equal(skin, system.positions(builder.motion_at(f), "b"))   # no kinematic dent
+        drawn = builder.fingers(f)
+        finger = state.obstacles[len(d.still):len(d.still) + len(points)]
+        d.contact.place_obstacles(state.obstacles)
+        out.append((skin, drawn[0][1].centre if drawn else None, (finger - points).mean(axis=0) / system.unit,
+                    d.contact.intersects(state.x)))
+    return out
+
+
+def test_a_squash_finger_under_dynamics_pushes_a_let_go_balloon_away_and_is_drawn_where_it_is():
+    """The track's finger is placed at frame 4 on the press line a hair off the skin, moves
+    0.6 along -x by frame 9 and stands there after; the balloon is not dented kinematically but
+    pushed: it flies off along -x faster than the finger came, and no triangle of its skin ever
+    passes through the finger's polyhedron (an exact test)."""
+    import numpy as np
+
+    builder = poke()
+    frames = poked(builder)
+    assert not any(f[3] for f in frames), [i + 1 for i, f in enumerate(frames) if f[3]]
+    assert all(f[1] is None for f in frames[:3])                  # not drawn before its track
+    for skin, drawn, centre, _ in frames[3:]:
+        assert np.allclose(drawn, centre, atol=1e-9)              # drawn where the obstacle is
+    skin4, at4 = frames[3][0], frames[3][1]
+    assert at4[1] == pytest.approx(1.2 + 0.7, abs=0.15) and abs(at4[2]) < 1e-9   # on the press line
+    clearance = float(np.min(np.linalg.norm(skin4 - at4, axis=1))) - 0.2
+    assert 0.0 < clearance < 0.1                                   # touching, just off the skin
+    assert at4[0] - frames[8][1][0] == pytest.approx(0.6, abs=1e-9)        # its track's travel
+    assert all(np.array_equal(f[1], frames[8][1]) for f in frames[9:])      # then it stands
+    system = builder.motion_system()
+    _, v = system.centroid(builder.motion_at(12), "b")
+    assert v[0] < -2.88 and abs(v[2]) < 0.5 * abs(v[0])          # off faster than the finger's 2.88 /s
+    assert frames[-1][0][:, 0].max() < frames[-1][1][0] - 0.2 - 0.5      # well clear of it
+
+
+def test_a_squash_finger_under_dynamics_swings_a_held_balloon_aside_about_its_neck():
+    import numpy as np
+
+    builder = poke(frames=9, release=False)
+    frames = poked(builder)
+    assert not any(f[3] for f in frames), [i + 1 for i, f in enumerate(frames) if f[3]]
+    held = builder.motion_system().dynamics.bodies[0].held
+    assert all(np.array_equal(f[0][held], frames[0][0][held]) for f in frames)   # the hand holds the neck
+    shift = [f[0].mean(axis=0)[0] - frames[2][0].mean(axis=0)[0] for f in frames]
+    assert shift[-1] < -0.1                                        # pushed aside along -x
+    free = poked(poke(frames=9))
+    assert free[-1][0].mean(axis=0)[0] < frames[-1][0].mean(axis=0)[0] - 0.3   # less than a free one
+
+
+def test_a_mirrored_squash_under_dynamics_places_two_fingers_from_both_sides():
+    import numpy as np
+
+    builder = poke(frames=9, mirror=True, depth=0.4)
+    (a, da), (b, db) = builder.fingers(4)
+    assert np.allclose(da.direction, [1, 0, 0]) and np.allclose(db.direction, [-1, 0, 0])
+    assert da.centre[0] > 0.2 and db.centre[0] < -0.2 and da.centre[1] == pytest.approx(db.centre[1])
+    skin = builder.intact_skin(builder.storyboard.balloons[0], 4).vertices
+    for dent in (da, db):
+        assert 0.0 < float(np.min(np.linalg.norm(skin - dent.centre, axis=1))) - 0.2 < 0.1

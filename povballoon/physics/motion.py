@@ -11,6 +11,13 @@ from the storyboard's start, t = (f - 1) / fps seconds:
   between frames; from frame r on (t > (r - 1)/fps) the neck is free, the gas
   sealed at the pressure and volume it has then;
 * a ``tether`` ties the neck to its anchor from its first frame to its last;
+* a ``squash`` track's finger (two with ``mirror``) is an obstacle moving on its track
+  (:class:`FingerSpec`): at the track's first frame the chain places it from its own state,
+  a hair off the skin where the press line -- the balloon's axis point at ``at`` and the
+  side ``direction``, carried with the balloon as its neck and top have moved since rest --
+  meets the skin; then it moves along that line in the world by the track's depth since its
+  first frame, pushing whatever is there, and after the track's last frame stands where it
+  ended, until the balloon's next squash track takes over;
 * the floor and plane props are planes; box, sphere and cylinder props still
   triangle meshes (:func:`prop_mesh`: a box exactly, a sphere and a cylinder by
   polyhedra a little outside them, so that a skin touching one never dips into the
@@ -25,16 +32,20 @@ the same bits anywhere.  Lengths are storyboard units outside, metres inside
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
+import ipctk
 import numpy as np
 
+from ..deform.squash import press_direction, press_hit, press_line
 from ..errors import SolveError
 from ..geometry.surface import Surface, grid_faces
-from ..storyboard.actions import ReleaseTrack, TetherTrack
+from ..geometry.sweep import spine_of
+from ..storyboard.actions import ReleaseTrack, SquashTrack, TetherTrack, lerp, progress
 from ..storyboard.model import Dynamics as DynamicsKeys, Storyboard
 from .balloon import BalloonPhysics
 from .energies import Contact, Obstacle
+from .energies.contact import PARKED
 from .step import GAS_DENSITY, Body, Controls, Dynamics, State, Tie, World
 
 #: the exponent of a sealed gas where ``physics.gamma`` is null (adiabatic, diatomic / monatomic)
@@ -56,17 +67,38 @@ class Scene:
     solids: tuple                    # the box, sphere and cylinder props (storyboard Props)
     ids: tuple[str, ...]
     physics: tuple                   # the balloons' Physics
+    fingers: tuple = ()              # the squash tracks' fingers (FingerSpec)
+
+
+@dataclass(frozen=True)
+class FingerSpec:
+    """A squash track's finger under dynamics (with ``mirror`` one of two, the second from the
+    other side): the balloon it presses (its index among the moving ones), its radius, its press
+    line on the balloon as it was swept (storyboard units: the axis point at ``indenter.at`` and
+    the unit direction the finger comes from, across the axis), and the frames it is in play:
+    from its track's first frame to ``until`` (the frame before the balloon's next squash track
+    speaks; None: to the end)."""
+
+    body: int
+    radius: float
+    point: tuple
+    direction: tuple
+    first: int
+    until: int | None
 
 
 @dataclass(frozen=True)
 class FrameInput:
     """The storyboard's say over one frame interval, per balloon: gas volume ratio at its end
     (None: released, sealed), held at its end, its string at its end ((anchor, length) in
-    storyboard units, or None)."""
+    storyboard units, or None); per finger (:class:`FingerSpec`) how far it has travelled along
+    its line at the interval's end since its track's first frame (storyboard units; None: not in
+    play)."""
 
     volumes: tuple
     held: tuple
     ties: tuple
+    travels: tuple = ()
 
 
 def moving(balloon) -> bool:
@@ -81,7 +113,36 @@ def scene_of(storyboard: Storyboard) -> Scene:
     planes = tuple((p.plane.normal, p.plane.distance) for p in sc.props if p.plane is not None)
     solids = tuple(replace(p, material=None) for p in sc.props if p.plane is None)
     return Scene(sc.dynamics, storyboard.output.fps, None if sc.floor is None else sc.floor.height, planes,
-                 solids, tuple(b.id for b in balloons), tuple(b.physics for b in balloons))
+                 solids, tuple(b.id for b in balloons), tuple(b.physics for b in balloons),
+                 tuple(spec for spec, _ in finger_tracks(storyboard)))
+
+
+def finger_tracks(storyboard: Storyboard) -> list[tuple[FingerSpec, SquashTrack]]:
+    """Every finger of the moving balloons' squash tracks with its track, balloon after
+    balloon, each balloon's tracks by their first frame: (spec, track).  A track speaks until
+    the balloon's next squash track starts (storyboard/actions/base.py ``speaking``), so its
+    fingers are in play until the frame before."""
+    out = []
+    for i, balloon in enumerate(b for b in storyboard.balloons if moving(b)):
+        tracks = sorted((t for t in storyboard.tracks_for(balloon.id) if isinstance(t, SquashTrack)
+                         and t.indenter is not None), key=lambda t: t.first)
+        for k, track in enumerate(tracks):
+            until = tracks[k + 1].first - 1 if k + 1 < len(tracks) else None
+            ind = track.indenter
+            base, tangent = press_line(ind.at, balloon.axis.base, balloon.axis.direction, spine_of(balloon.axis))
+            point = base + float(ind.at) * tangent
+            u = press_direction(ind.direction, tangent)
+            for side in ((u, -u) if track.mirror else (u,)):
+                out.append((FingerSpec(i, float(ind.radius), tuple(float(c) for c in point),
+                                       tuple(float(c) for c in side), track.first, until), track))
+    return out
+
+
+def travel(track: SquashTrack, frame: int) -> float:
+    """How far a squash's finger has moved along its line at ``frame`` since its track's
+    first frame (storyboard units): the depth then less the depth at the first frame -- a
+    finger under dynamics starts off the skin as it stands, whatever ``depth`` starts at."""
+    return lerp(track.depth, progress(track, frame)) - lerp(track.depth, progress(track, track.first))
 
 
 #: a sphere or cylinder prop's polyhedron: this many segments around (and a sphere's subdivisions)
@@ -171,7 +232,9 @@ def frame_input(storyboard: Storyboard, frame: int, volume_of) -> FrameInput:
         tie = next((t for t in storyboard.tracks_for(b.id) if isinstance(t, TetherTrack)
                     and t.first <= frame <= t.last), None)
         ties.append(None if tie is None else (tuple(tie.anchor), float(tie.length)))
-    return FrameInput(tuple(volumes), tuple(held), tuple(ties))
+    travels = tuple(travel(track, frame) if spec.first <= frame and (spec.until is None or frame <= spec.until)
+                    else None for spec, track in finger_tracks(storyboard))
+    return FrameInput(tuple(volumes), tuple(held), tuple(ties), travels)
 
 
 class SceneMotion:
@@ -194,23 +257,35 @@ class SceneMotion:
             n = np.asarray(normal, dtype=np.float64)
             n = n / np.linalg.norm(n)
             planes.append((n, n * distance * dyn.unit))
+        # each finger a polyhedron about the origin (metres), moved by its centre
+        fingers = [sphere_mesh((0.0, 0.0, 0.0), spec.radius * dyn.unit) for spec in scene.fingers]
+        self.finger_points = tuple(points for _, points in fingers)
         world = World(gravity=np.asarray(dyn.gravity, dtype=np.float64), air_density=dyn.air_density,
                       air_pressure=dyn.air_pressure, planes=tuple(planes),
-                      meshes=tuple(prop_mesh(p, dyn.unit) for p in scene.solids))
+                      meshes=tuple(prop_mesh(p, dyn.unit) for p in scene.solids),
+                      obstacles=tuple(obstacle for obstacle, _ in fingers))
         self.dynamics = Dynamics(tuple(bodies), world)
+        # each body's top: the rest vertex farthest from its neck (the press line is carried with
+        # the chord from the neck to it)
+        self.tops = tuple(int(np.argmax(np.linalg.norm(b.membrane.rest - b.membrane.rest[b.neck], axis=1)))
+                          for b in self.dynamics.bodies)
 
     @property
     def fps(self) -> float:
         return self.scene.fps
 
-    def controls(self, start: FrameInput, end: FrameInput, t0: float):
+    def controls(self, start: FrameInput, end: FrameInput, t0: float, placed: np.ndarray | None = None):
         """controls_at(t) over one frame interval from ``t0``: volumes linear between the
-        frames' (metres^3), the hand and the strings as at the interval's end."""
+        frames' (metres^3), the hand and the strings as at the interval's end, the fingers
+        placed (``placed``, :meth:`place`) moved along their lines linearly between the
+        frames' travels."""
         d = self.dynamics
         h = 1.0 / self.fps
         rests = [b.membrane.volume(b.membrane.rest) for b in d.bodies]
         ties = tuple(None if tie is None else Tie(np.asarray(tie[0], dtype=np.float64) * self.unit,
                                                   tie[1] * self.unit) for tie in end.ties)
+        if placed is None:
+            placed = self.unplaced()
 
         def at(t: float) -> Controls:
             s = min(max((t - t0) / h, 0.0), 1.0)
@@ -221,11 +296,91 @@ class SceneMotion:
                 else:
                     v0 = start.volumes[i] if start.volumes[i] is not None else end.volumes[i]
                     volumes.append(rest * (v0 + (end.volumes[i] - v0) * s))
-            return Controls(tuple(volumes), end.held, tuple(None for _ in rests), ties, np.zeros((0, 3)))
+            return Controls(tuple(volumes), end.held, tuple(None for _ in rests), ties,
+                            self.finger_positions(placed, start, end, s))
         return at
 
+    # --- the fingers ---------------------------------------------------------------------
+
+    def unplaced(self) -> np.ndarray:
+        """(F, 6): no finger placed (NaN rows; a placed one is its centre, m, and unit direction)."""
+        return np.full((len(self.scene.fingers), 6), np.nan)
+
+    def finger_positions(self, placed: np.ndarray, start: FrameInput, end: FrameInput, s: float) -> np.ndarray:
+        """(K, 3) m: every finger's vertices at share ``s`` of the interval from ``start`` to
+        ``end``: a placed one at its centre less its travel (linear between the frames') along
+        its direction, one not placed where no skin is (PARKED)."""
+        out = []
+        for k, points in enumerate(self.finger_points):
+            if np.isnan(placed[k, 0]):
+                out.append(points + PARKED)
+                continue
+            a = start.travels[k] if start.travels and start.travels[k] is not None else 0.0
+            b = end.travels[k] if end.travels[k] is not None else a          # out of play: it stands
+            out.append(points + placed[k, :3] - (a + (b - a) * s) * self.unit * placed[k, 3:])
+        return np.vstack(out) if out else np.zeros((0, 3))
+
+    def place(self, x: np.ndarray, k: int) -> np.ndarray:
+        """(6,): finger k's centre (m) and unit direction placed on the skins at x (N, 3) m, or
+        NaN where its press line misses its balloon's skin.
+
+        The press line is the spec's, carried as the balloon has moved: by the neck's move and
+        the turn of the chord from the neck to the top since rest (the identity for a balloon
+        held still, so the line is the storyboard's own).  The finger goes on it where it
+        meets the skin, its centre a radius out and farther till no skin is within twice
+        d_hat of it (the barrier holds nothing yet; a skin curving away under it is not
+        caught inside the polyhedron)."""
+        spec, d = self.scene.fingers[k], self.dynamics
+        body, sl = d.bodies[spec.body], d.body_slice(spec.body)
+        rest, skin = body.membrane.rest, x[sl]
+        neck, top = body.neck, self.tops[spec.body]
+        turn = _turn(rest[top] - rest[neck], skin[top] - skin[neck])
+        point = skin[neck] + turn @ (np.asarray(spec.point) * self.unit - rest[neck])
+        u = turn @ np.asarray(spec.direction)
+        hit = press_hit(skin, body.membrane.faces, point, u)
+        if hit is None:
+            return np.full(6, np.nan)
+        gap = 2.0 * d.contact.d_hat
+        probe = _FingerProbe(x, d.faces, self.finger_points[k], d.world.obstacles[k], gap)
+        reach, step = spec.radius * self.unit + gap, gap
+        for _ in range(64):
+            centre = point + (hit + reach) * u
+            if probe.clear(centre):
+                return np.concatenate([centre, u])
+            reach, step = reach + step, 1.5 * step
+        return np.full(6, np.nan)
+
+    def _placed_after(self, state: State, placed: np.ndarray, frame: int, end: FrameInput) -> tuple[State, np.ndarray]:
+        """The state of ``frame`` with the fingers out of play from it parked and those whose
+        track starts at it placed on the skins as they stand; (state, placed)."""
+        placed = placed.copy()
+        changed = False
+        for k, spec in enumerate(self.scene.fingers):
+            if spec.until is not None and spec.until < frame and not np.isnan(placed[k, 0]):
+                placed[k], changed = np.nan, True
+            if spec.first == frame:
+                placed[k], changed = self.place(state.x, k), True
+        if not changed:
+            return state, placed
+        obstacles = np.vstack([self.dynamics.still, self.finger_positions(placed, end, end, 1.0)])
+        return replace(state, obstacles=obstacles), placed
+
+    def fingers(self, state: "MotionState") -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """The fingers in play at this state: (finger index, centre, unit direction), the
+        centre in storyboard units."""
+        out = []
+        for k, row in enumerate(state.fingers):
+            travel_now = state.input.travels[k] if state.input.travels else None
+            if np.isnan(row[0]):
+                continue
+            if travel_now is None:               # out of play this frame (parked at the next state)
+                continue
+            out.append((k, (row[:3] - travel_now * self.unit * row[3:]) / self.unit, row[3:].copy()))
+        return out
+
     def start(self, first: FrameInput) -> "MotionState":
-        """Frame 1: each balloon at its frame-1 volume, quasi-statically, still."""
+        """Frame 1: each balloon at its frame-1 volume, quasi-statically, still; the fingers of
+        squash tracks starting at frame 1 placed on it."""
         xs = []
         pressures = []
         for physics, ratio in zip(self.membranes, first.volumes):
@@ -237,18 +392,20 @@ class SceneMotion:
         x = np.concatenate(xs) if xs else np.zeros((0, 3))
         d = self.dynamics
         controls = self.controls(first, first, 0.0)(0.0)
-        s = d.rest_state(controls)
-        return MotionState(replace(s, x=x, pressure=tuple(pressures)), first)
+        s = replace(d.rest_state(controls), x=x, pressure=tuple(pressures))
+        s, placed = self._placed_after(s, self.unplaced(), 1, first)
+        return MotionState(s, first, placed)
 
     def step(self, state: "MotionState", end: FrameInput, frame: int) -> "MotionState":
         """Frame ``frame`` from frame - 1's state."""
         t0 = (frame - 2) / self.fps
-        controls_at = self.controls(state.input, end, t0)
+        controls_at = self.controls(state.input, end, t0, state.fingers)
         try:
             moved = self.dynamics.advance(replace(state.state, t=t0), 1.0 / self.fps, controls_at)
         except SolveError as err:
             raise SolveError(f"scene dynamics, frame {frame}: {err}") from None
-        return MotionState(moved, end)
+        moved, placed = self._placed_after(moved, state.fingers, frame, end)
+        return MotionState(moved, end, placed)
 
     # --- reading a state -------------------------------------------------------------------
 
@@ -332,11 +489,48 @@ def string_curve(anchor: np.ndarray, neck: np.ndarray, length: float, down: np.n
 
 @dataclass(frozen=True)
 class MotionState:
-    """One frame of the scene: the system's state and what the storyboard said at that frame
-    (the next interval starts from its volumes)."""
+    """One frame of the scene: the system's state, what the storyboard said at that frame
+    (the next interval starts from its volumes), and where the fingers were placed ((F, 6):
+    centre in m and unit direction, NaN rows for those not placed: :meth:`SceneMotion.place`)."""
 
     state: State
     input: FrameInput
+    fingers: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+
+
+def _turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, 3): the smallest rotation taking the direction of ``a`` to that of ``b`` (Rodrigues)."""
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    sin, cos = float(np.linalg.norm(axis)), float(np.dot(a, b))
+    if sin < 1e-12:
+        if cos > 0.0:
+            return np.eye(3)
+        other = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        axis, sin, cos = other / np.linalg.norm(other), 0.0, -1.0
+    else:
+        axis = axis / sin
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + sin * k + (1.0 - cos) * (k @ k)
+
+
+class _FingerProbe:
+    """Is a finger clear of every skin by ``gap``?  The skins and one finger's polyhedron in one
+    collision mesh whose only pairs are the finger's with a skin's (ipctk's ``can_collide``), so
+    the skins' own close primitives (a neck's lip) and the finger's do not count."""
+
+    def __init__(self, x: np.ndarray, faces: np.ndarray, points: np.ndarray, obstacle: Obstacle, gap: float):
+        self.x, self.points, self.gap, n = x, points, gap, len(x)
+        all_faces = np.ascontiguousarray(np.vstack([faces, obstacle.faces + n]), dtype=np.int32)
+        vertices = np.asfortranarray(np.vstack([x, points]))
+        self.mesh = ipctk.CollisionMesh(vertices, np.asfortranarray(ipctk.edges(all_faces)), np.asfortranarray(all_faces))
+        self.mesh.can_collide = lambda i, j: (i < n) != (j < n)
+
+    def clear(self, centre: np.ndarray) -> bool:
+        vertices = np.asfortranarray(np.vstack([self.x, self.points + centre]))
+        found = ipctk.NormalCollisions()
+        found.build(self.mesh, vertices, self.gap)
+        return len(found) == 0 and not ipctk.has_intersections(self.mesh, vertices)
 
 
 # --- the chain's codec: a state to arrays and back, exact -----------------------------------------
@@ -350,7 +544,8 @@ def encode(m: MotionState) -> dict:
            "sealed": sealed, "obstacles": s.obstacles, "level": np.int64(s.level),
            "substeps": np.int64(s.substeps), "newton": np.int64(s.newton),
            "volumes": np.array([np.nan if v is None else v for v in m.input.volumes], dtype=np.float64),
-           "held": np.array(m.input.held, dtype=bool)}
+           "held": np.array(m.input.held, dtype=bool), "fingers": np.asarray(m.fingers, dtype=np.float64),
+           "travels": np.array([np.nan if t is None else t for t in m.input.travels], dtype=np.float64)}
     if s.accelerations is not None:
         out["accelerations"] = np.array(s.accelerations, dtype=np.float64).reshape(n, 3)
     ties = np.array([[np.nan] * 4 if t is None else [*t[0], t[1]] for t in m.input.ties], dtype=np.float64)
@@ -367,8 +562,9 @@ def decode(data: dict) -> MotionState:
     ties = tuple(None if np.isnan(row[0]) else ((float(row[0]), float(row[1]), float(row[2])), float(row[3]))
                  for row in data["ties"])
     fi = FrameInput(tuple(None if np.isnan(v) else float(v) for v in data["volumes"]),
-                    tuple(bool(h) for h in data["held"]), ties)
-    return MotionState(state, fi)
+                    tuple(bool(h) for h in data["held"]), ties,
+                    tuple(None if np.isnan(t) else float(t) for t in data.get("travels", ())))
+    return MotionState(state, fi, data.get("fingers", np.zeros((0, 6))))
 
 
 # --- skins through each other -----------------------------------------------------------------

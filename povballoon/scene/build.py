@@ -11,7 +11,9 @@ storyboards have in common, and nothing else.
 The order of a balloon's deformations: timeline → sweep → fill → puff (or the
 membrane's equilibrium) → twist → squash, then burst.  Under membrane physics
 the squash's fingers press the membrane itself (a contact in the solve, before
-the twist); elsewhere the squash is the thesis' kinematic dent, after the twist.
+the twist); under ``scene.dynamics`` they are obstacles the integration moves on
+their tracks (physics/motion.py); elsewhere the squash is the thesis' kinematic
+dent, after the twist.
 """
 
 from __future__ import annotations
@@ -374,8 +376,9 @@ class FrameBuilder:
 
     def _squash(self, balloon: Balloon, frame: int, state: BalloonState, skin: Ref, pressed: bool) -> Ref:
         """The thesis' kinematic dent, pressed into the skin as it stands (after the twist);
-        a membrane's fingers pressed it in its solve already (``pressed``)."""
-        if state.squeeze is None or pressed:
+        a membrane's fingers pressed it in its solve already (``pressed``), a moving balloon's
+        push it as obstacles of the dynamics (:meth:`_moving_dents`)."""
+        if state.squeeze is None or pressed or self.moves(balloon):
             return skin
         return self.cache.ref(self._stages["squashed"], skin, self._dents_on(balloon, state, skin),
                               state.squeeze.track.conserve_volume)
@@ -434,7 +437,23 @@ class FrameBuilder:
         state = self.state(balloon, frame)
         if state.squeeze is None:
             return []
+        if self.moves(balloon):
+            return self._moving_dents(balloon, frame)
         return self._dents(balloon, frame, state).value
+
+    def _moving_dents(self, balloon: Balloon, frame: int) -> list[Dent]:
+        """Under ``scene.dynamics`` the squash's fingers are obstacles the dynamics moves on their
+        tracks (physics/motion.py): where they stand at ``frame`` (frames 1..frame integrated),
+        each as a dent whose contact is the finger's nearest point and depth its travel."""
+        system = self.motion_system()
+        state = self.motion_at(frame)
+        body = system.index(balloon.id)
+        out = []
+        for k, centre, u in system.fingers(state):
+            spec = system.scene.fingers[k]
+            if spec.body == body:
+                out.append(Dent(centre, spec.radius, u, centre - spec.radius * u, float(state.input.travels[k])))
+        return out
 
     def fingers(self, frame: int) -> list[tuple[str, Dent]]:
         """The fingers to draw at ``frame``, as (balloon id, dent): shown from their

@@ -54,6 +54,11 @@ ipctk.set_num_threads(1)
 #: 0.1 s against 2.4 ms a call), and the line search's CCD was a third of the whole step's time.
 NARROW_PHASE = ipctk.AdditiveCCD()
 
+#: where an obstacle out of play stands (a finger before its squash track, or after the next one
+#: takes over): this far from any skin (m), found by no broad phase, and left out of the scene's
+#: extent that scales the barrier's stiffness
+PARKED = np.array([0.0, -1.0e6, 0.0])
+
 
 @dataclass(frozen=True)
 class Obstacle:
@@ -163,8 +168,12 @@ class Contact(Energy):
 
     def coupling(self, x: np.ndarray, obstacle_step: np.ndarray) -> np.ndarray:
         """(N, 3): the barrier's Hessian's skin rows of the obstacles' columns times a step of the
-        obstacles ((K, 3)): how the barrier's gradient on the skins changes as they move."""
-        full = self.potential().hessian(self.collisions(x), self.mesh, self.full(x), self.projection)
+        obstacles ((K, 3)): how the barrier's gradient on the skins changes as they move.  The
+        exact Hessian's: a pair's projection onto its positive part changes its off-diagonal
+        blocks, and with the projected coupling a skin held at its neck did not answer a finger's
+        edge meeting one of its own (the gap halved at each step, the step falling below 1e-11
+        of the move: a squash track's finger on a held balloon, tests/test_motion.py)."""
+        full = self.potential().hessian(self.collisions(x), self.mesh, self.full(x), ipctk.PSDProjectionMethod.NONE)
         n = 3 * self.n_dynamic
         return (sp.csr_matrix(full)[:n, n:] @ np.asarray(obstacle_step, dtype=np.float64).ravel()).reshape(-1, 3)
 
@@ -196,7 +205,8 @@ class Contact(Energy):
         """IPC's starting kappa (and its cap) for the state x: one that balances the other
         forces' gradient against the barrier's (``ipctk.initial_barrier_stiffness``)."""
         full = self.full(x)
-        diagonal = float(np.linalg.norm(full.max(axis=0) - full.min(axis=0)))
+        here = full[np.abs(full[:, 1] - PARKED[1]) > 0.5 * abs(PARKED[1])]   # not the parked obstacles
+        diagonal = float(np.linalg.norm(here.max(axis=0) - here.min(axis=0)))
         c = self.collisions(x)
         barrier_gradient = ipctk.BarrierPotential(self.d_hat, 1.0).gradient(c, self.mesh, full)
         grad = np.concatenate([energy_gradient.ravel(), np.zeros(3 * (len(full) - self.n_dynamic))])

@@ -1,7 +1,9 @@
 """squash: a finger (a sphere) presses the balloon — the thesis' "inverse dynamics" (3.2.2).
 
 Kinematic on the atan law (deform/squash.py); on a balloon with membrane physics the finger
-presses the membrane itself (physics/solver.py: it grips the rubber, the gas keeps its amount).
+presses the membrane itself (physics/solver.py: it grips the rubber, the gas keeps its amount);
+under ``scene.dynamics`` it is an obstacle moving on its track (physics/motion.py): it pushes
+the balloon away unless the hand holds it (docs/dynamics.md).
 """
 
 from __future__ import annotations
@@ -46,7 +48,9 @@ class IndenterKeys(Keys, model=Indenter):
 class SquashKeys(RangedTrackKeys, model=SquashTrack):
     """A finger presses the balloon; the dent spreads and, with `mirror`, is matched opposite.
     On a balloon with `physics` the finger presses the membrane itself (it grips the rubber;
-    the gas keeps its amount and the pressure rises)."""
+    the gas keeps its amount and the pressure rises); under `scene.dynamics` it moves on its
+    track from where it meets the skin at the first frame and pushes the balloon away, unless
+    the hand holds it (docs/dynamics.md)."""
 
     indenter = Section(IndenterKeys, "The finger.", required=True)
     depth = Pair("How far the finger has pushed past the undeformed skin, at the first and "
@@ -83,6 +87,8 @@ def press_misses(lint) -> list:
         builder = lint.builder
         if builder.burst_by(balloon, track.first) is not None:
             continue                                # the burst warning says it already
+        if builder.moves(balloon) and builder.known_frames(balloon) < track.first:
+            continue                                # under dynamics: told from frames integrated, never integrated to tell
         if builder.dents_at(balloon, track.first):
             continue
         ind = track.indenter
