@@ -744,47 +744,90 @@ class _Linear:
     """The Newton matrices of one system: assembled and factorised, their sparsity remembered.
 
     Every term but the contacts and strings has the pattern of its skins' triangles, the same
-    at every iteration of every step: its COO parts are summed into CSC by a scatter map found
-    once (a sort) and reused (a ``bincount``) while the parts' indices stay the same.  The
-    contacts' and strings' small matrices are added to it.  The sum is factorised by CHOLMOD
-    (``physics/linear.py``: supernodal Cholesky; L D^T L where the matrix is indefinite), whose
-    symbolic analysis is redone only when the sum's pattern changes -- a contact made or
-    lost -- or by SuperLU where CHOLMOD is not installed."""
+    at every iteration of every step: its COO parts over the same index arrays are summed as
+    arrays, then into CSC by a scatter map found once (a sort) and reused (one ``bincount`` per
+    skin) while the parts' indices stay the same.  (It summed every part's entries by one
+    ``bincount`` over their concatenation, weighted by the free dofs' mask each time: 17.8 ms an
+    assembly of specs/drop.yaml's 354 vertices, now 3.5 ms.)  The contacts' and strings' small
+    matrices are added to it.  The sum is factorised by CHOLMOD (``physics/linear.py``:
+    supernodal Cholesky; L D^T L where the matrix is indefinite), whose symbolic analysis is
+    redone only when the sum's pattern changes -- a contact made or lost -- or by SuperLU where
+    CHOLMOD is not installed.  (Factorising every matrix on the union of the patterns seen, so
+    that the analysis is redone only for entries never seen before, was tried: frames 2-30 of
+    specs/drop.yaml took 15 analyses instead of 59 but 6% more CPU, the union's fill costing
+    more at each factorisation than the analyses it saved.)"""
 
     def __init__(self, dynamics: "Dynamics"):
         self.n3 = 3 * dynamics.n
         self.order, self.position = dynamics.order, dynamics.position
         self.factoriser = Factoriser()
         self._map: tuple | None = None
+        self._keep: tuple | None = None
         self._pattern: tuple | None = None
         self.analyses = 0
 
     def matrix(self, fixed: list, varying: list, free: np.ndarray, shift: np.ndarray) -> sp.csc_matrix:
         """The sum of w H over the terms (natural dof order), the pinned dofs' rows and columns
-        replaced by the identity, ``shift`` (n3,) added to the free diagonal."""
+        replaced by the identity, ``shift`` (n3,) added to the free diagonal.
+
+        The fixed terms over the same index arrays (the membrane's, the buoyancy's, the
+        viscosity's and the drag's: one pair per skin, energies/base.py ``block_matrix``) are
+        summed as arrays first, each group scattered once by its map."""
         n3 = self.n3
-        parts = [m.tocoo() if not isinstance(m, sp.coo_matrix) else m for _, m in fixed]
-        diagonal = np.arange(n3)
-        rows = np.concatenate([m.row for m in parts] + [diagonal])
-        cols = np.concatenate([m.col for m in parts] + [diagonal])
-        data = np.concatenate([w * m.data for (w, _), m in zip(fixed, parts)] + [np.zeros(n3)])
-        data *= free[rows] * free[cols]
-        data[-n3:] += (1.0 - free) + shift * free
-        if self._map is None or not (len(rows) == len(self._map[0]) and np.array_equal(rows, self._map[0])
-                                     and np.array_equal(cols, self._map[1])):
-            keys = cols.astype(np.int64) * n3 + rows
-            unique, inverse = np.unique(keys, return_inverse=True)
-            indptr = np.searchsorted(unique // n3, np.arange(n3 + 1)).astype(np.int32)
-            self._map = (rows.copy(), cols.copy(), inverse.ravel(), (unique % n3).astype(np.int32), indptr)
-        _, _, inverse, indices, indptr = self._map
-        A = sp.csc_matrix((np.bincount(inverse, weights=data, minlength=len(indices)), indices, indptr),
-                          shape=(n3, n3))
+        parts = [(w, m if isinstance(m, sp.coo_matrix) else m.tocoo()) for w, m in fixed]
+        if self._map is None or not self._fits(parts):
+            self._map = self._scatter_map(parts)
+            self._keep = None
+        groups, belongs, inverses, diagonal, indices, indptr = self._map
+        if self._keep is None or not np.array_equal(self._keep[0], free):
+            # the pinned dofs' rows and columns out: each group's entries weighted by free x free
+            self._keep = (free.copy(), [free[r] * free[c] for r, c in groups])
+        sums: list = [None] * len(groups)
+        for (w, m), g in zip(parts, belongs):
+            sums[g] = w * m.data if sums[g] is None else sums[g] + w * m.data
+        data = np.zeros(len(indices))
+        for g, total in enumerate(sums):
+            if total is not None:
+                data += np.bincount(inverses[g], weights=total * self._keep[1][g], minlength=len(indices))
+        data[diagonal] += (1.0 - free) + shift * free
+        A = sp.csc_matrix((data, indices, indptr), shape=(n3, n3))
         if varying:
             mask = sp.diags(free)
             extra = sum(w * m for w, m in varying)
             A = A + (mask @ extra @ mask).tocsc()
             A.sort_indices()
         return A
+
+    def _fits(self, parts: list) -> bool:
+        """Do the parts have the index arrays the scatter map was made for (the same objects, or
+        equal ones)?"""
+        groups, belongs = self._map[0], self._map[1]
+        if len(parts) != len(belongs):
+            return False
+        return all(_same_indices(m, *groups[g]) for (_, m), g in zip(parts, belongs))
+
+    def _scatter_map(self, parts: list) -> tuple:
+        """(groups: the distinct (row, col) pairs, belongs: each part's group, inverses: each
+        group's entries' places in the CSC data, the diagonal's places, indices, indptr)."""
+        n3 = self.n3
+        groups: list = []
+        belongs = []
+        for _, m in parts:
+            for g, (rows, cols) in enumerate(groups):
+                if _same_indices(m, rows, cols):
+                    belongs.append(g)
+                    break
+            else:
+                groups.append((m.row, m.col))
+                belongs.append(len(groups) - 1)
+        diagonal = np.arange(n3)
+        keys = np.concatenate([c.astype(np.int64) * n3 + r for r, c in groups] + [diagonal * (n3 + 1)])
+        unique, inverse = np.unique(keys, return_inverse=True)
+        inverse = inverse.ravel()
+        bounds = np.cumsum([0] + [len(r) for r, _ in groups])
+        inverses = [inverse[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
+        indptr = np.searchsorted(unique // n3, np.arange(n3 + 1)).astype(np.int32)
+        return groups, belongs, inverses, inverse[bounds[-1]:], (unique % n3).astype(np.int32), indptr
 
     def factor(self, A: sp.csc_matrix, definite_only: bool = False):
         """A solve(rhs) in the natural dof order; ``definite_only`` (CHOLMOD): L L^T, None where
@@ -806,6 +849,12 @@ class _Linear:
                 return None
             raise _StepFailed("the Newton matrix is singular")
         return factor
+
+
+def _same_indices(m: sp.coo_matrix, rows: np.ndarray, cols: np.ndarray) -> bool:
+    """Has the COO matrix these index arrays (the same objects, energies/base.py ``block_matrix``'s
+    shared ones, or equal ones)?"""
+    return (m.row is rows or np.array_equal(m.row, rows)) and (m.col is cols or np.array_equal(m.col, cols))
 
 
 def _update_kappa(previous: float, current: float, kappa_max: float, kappa: float, diagonal: float) -> float:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,8 @@ class Velocity:
     def chain(self, hessian: sp.spmatrix) -> sp.spmatrix:
         """R H R, R = diag(rate): a Hessian in v as one in x."""
         if np.ndim(self.rate) == 0:
+            if isinstance(hessian, sp.coo_matrix):     # the same index arrays (no copy): see block_matrix
+                return sp.coo_matrix(((self.rate ** 2) * hessian.data, (hessian.row, hessian.col)), shape=hessian.shape)
             return (self.rate ** 2) * hessian
         r = sp.diags(np.repeat(np.ravel(self.rate), 3))
         return r @ hessian @ r
@@ -96,11 +99,24 @@ def embed(local: sp.spmatrix, start: int, n_total: int) -> sp.csr_matrix:
 
 def block_matrix(blocks: np.ndarray, dofs: np.ndarray, n_dofs: int) -> sp.coo_matrix:
     """Element blocks (m, k, k) over their dofs (m, k) as an (n_dofs, n_dofs) matrix (COO: the
-    duplicates are summed when the step assembles all its terms at once)."""
-    k = dofs.shape[1]
-    rows = np.repeat(dofs, k, axis=1).ravel()
-    cols = np.tile(dofs, (1, k)).ravel()
+    duplicates are summed when the step assembles all its terms at once).  Terms over the same
+    dofs share one pair of index arrays (:func:`_block_indices`), which the step's assembly
+    knows again by identity."""
+    rows, cols = _block_indices(np.ascontiguousarray(dofs, dtype=np.int64).tobytes(), dofs.shape, n_dofs)
     return sp.coo_matrix((blocks.ravel(), (rows, cols)), shape=(n_dofs, n_dofs))
+
+
+@functools.lru_cache(maxsize=64)
+def _block_indices(key: bytes, shape: tuple, n_dofs: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (row, col) arrays of blocks over the dofs ``key`` (their bytes, (m, k) int64), read
+    only, in the index type scipy keeps as it is (no copy)."""
+    dofs = np.frombuffer(key, dtype=np.int64).reshape(shape)
+    k = shape[1]
+    kind = np.int32 if n_dofs < 2 ** 31 else np.int64
+    rows = np.repeat(dofs, k, axis=1).ravel().astype(kind)
+    cols = np.tile(dofs, (1, k)).ravel().astype(kind)
+    rows.flags.writeable = cols.flags.writeable = False
+    return rows, cols
 
 
 def corner_dofs(faces: np.ndarray) -> np.ndarray:
