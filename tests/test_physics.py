@@ -173,6 +173,27 @@ def test_volume_gradient_and_hessian_match_finite_differences(perturbed):
                                    / (2 * h), atol=1e-8)
 
 
+def test_the_volume_by_area_vectors_holds_on_closed_meshes_and_open_ones_take_the_products(perturbed):
+    """On a closed mesh dV/dx sums each face's area vector to its corners (``Membrane.closed``:
+    one product per face), and V(x + s y) is the cubic of V and dV at x and at y; on an open
+    one (a few faces taken out) the gradient takes b x c per corner, and both agree with
+    finite differences and with V along the line."""
+    rest, faces, x = perturbed
+    y = np.random.default_rng(11).normal(size=x.shape)
+    for kept, closed in ((faces, True), (faces[3:], False)):
+        m = Membrane(rest, kept, 0.01, LAWS[0])
+        assert m.closed == closed
+        g, h = m.volume_gradient(x).ravel(), 1e-6
+        for i in range(0, len(g), 7):
+            e = np.zeros(len(g))
+            e[i] = h
+            fd = (m.volume(x + e.reshape(-1, 3)) - m.volume(x - e.reshape(-1, 3))) / (2 * h)
+            assert g[i] == pytest.approx(fd, abs=1e-8)
+        c0, c1, c2, c3 = m.volume_along(x, y)
+        for t in (-0.7, 0.3, 1.9):
+            assert c0 + t * (c1 + t * (c2 + t * c3)) == pytest.approx(m.volume(x + t * y), rel=1e-12, abs=1e-12)
+
+
 def test_unit_sphere_volume_and_rest_is_stress_free():
     rest, faces = uv_sphere(24, 48)
     m = Membrane(rest, faces, 0.01, LAWS[0])

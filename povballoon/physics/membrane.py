@@ -87,6 +87,7 @@ class Membrane:
                                                        (len(self.faces),))
         self.n_dofs = 3 * len(self.rest)
         self._dofs = (3 * self.faces[:, :, None] + np.arange(3)).reshape(-1, 9)      # (m, 9)
+        self.closed = _is_closed(self.faces)
         self._ordered: _Pattern | None = None
         self._natural_pattern: _Pattern | None = None
         # the last state's element energies and face cross products: a solve asks for E, dE/dx,
@@ -113,6 +114,13 @@ class Membrane:
         """Corner -> vertex sums as one sparse product."""
         m = len(self.faces)
         return sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.arange(3 * m))), shape=(len(self.rest), 3 * m))
+
+    @functools.cached_property
+    def _incidence(self) -> sp.csr_matrix:
+        """Face -> its three corners' vertices as one sparse product ((n, m), ones)."""
+        m = len(self.faces)
+        return sp.csr_matrix((np.ones(3 * m), (self.faces.ravel(), np.repeat(np.arange(m), 3))),
+                             shape=(len(self.rest), m))
 
     @property
     def solve_order(self) -> np.ndarray:
@@ -149,7 +157,11 @@ class Membrane:
     def invariants(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(t, d) = (tr C, det C) per element."""
         f = self.gradients(x)
-        return np.einsum("mki,mki->m", f, f), np.sum(np.cross(f[:, 0], f[:, 1]) ** 2, axis=1)
+        f1, f2 = f[:, 0], f[:, 1]
+        s11, s22 = np.einsum("mi,mi->m", f1, f1), np.einsum("mi,mi->m", f2, f2)
+        s12 = np.einsum("mi,mi->m", f1, f2)
+        # d = |f1 x f2|^2 = s11 s22 - s12^2 (Lagrange's identity, as ``_response`` takes it)
+        return s11 + s22, s11 * s22 - s12 * s12
 
     def principal_stretches(self, x: np.ndarray) -> np.ndarray:
         """(m, 2) float: l1 >= l2 of every element (eigenvalues of C, square-rooted)."""
@@ -349,30 +361,41 @@ class Membrane:
 
     # --- gas ------------------------------------------------------------------
 
-    def _face_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Each face's first corner a (m, 3), b x c (m, 3) and the cross products (b x c,
-        c x a, a x b) (m, 3, 3) at x (the last state's kept)."""
+    def _face_terms(self, x: np.ndarray, keep: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Each face's first corner a (m, 3) and twice its area vector (b - a) x (c - a) =
+        b x c + c x a + a x b (m, 3) at x (the last state's kept, unless ``keep`` is False).
+
+        The area vector comes from F's columns, which the energy has made at x already:
+        [b - a, c - a] = F Dm, Dm upper triangular, so (b - a) x (c - a) = det(Dm) f1 x f2 =
+        2 A0 f1 x f2 (A0 the rest area)."""
         last = self._last_faces
         if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
             return last[1:]
+        f = self.gradients(x) if keep else (self._S @ x).reshape(-1, 2, 3)
+        p, q = f[:, 0], f[:, 1]
+        area2 = np.empty((len(f), 3))                     # np.cross's products, without its set-up
+        area2[:, 0] = p[:, 1] * q[:, 2] - p[:, 2] * q[:, 1]
+        area2[:, 1] = p[:, 2] * q[:, 0] - p[:, 0] * q[:, 2]
+        area2[:, 2] = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+        area2 *= (2.0 * self.rest_area)[:, None]
+        a = x[self.faces[:, 0]]
+        if keep:
+            self._last_faces = (np.array(x, dtype=np.float64), a, area2)
+        return a, area2
+
+    def volume(self, x: np.ndarray, keep: bool = True) -> float:
+        """V = sum_faces a . (b x c) / 6 = sum_faces a . ((b - a) x (c - a)) / 6 (a . (a x .) = 0)."""
+        a, area2 = self._face_terms(x, keep)
+        return float(np.einsum("mi,mi->", a, area2) / 6.0)
+
+    def volume_gradient(self, x: np.ndarray, keep: bool = True) -> np.ndarray:
+        """dV/dx: (n, 3) float.  dV/da = (b x c) / 6 summed over a's faces; on a closed mesh
+        that is the sum of their area vectors (b - a) x (c - a) / 6 (the difference, a x (b - c)
+        summed round a's fan, vanishes: its far edges close a loop), one product per face."""
+        if self.closed:
+            return self._incidence @ (self._face_terms(x, keep)[1] / 6.0)
         a, b, c = (x[self.faces[:, k]] for k in range(3))
-        crosses = np.empty((len(a), 3, 3))
-        for k, (p, q) in enumerate(((b, c), (c, a), (a, b))):   # np.cross's products, without its set-up
-            out = crosses[:, k]
-            out[:, 0] = p[:, 1] * q[:, 2] - p[:, 2] * q[:, 1]
-            out[:, 1] = p[:, 2] * q[:, 0] - p[:, 0] * q[:, 2]
-            out[:, 2] = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
-        bc = np.ascontiguousarray(crosses[:, 0])     # (contiguous: einsum sums it as np.cross's)
-        self._last_faces = (np.array(x, dtype=np.float64), a, bc, crosses)
-        return a, bc, crosses
-
-    def volume(self, x: np.ndarray) -> float:
-        a, bc, _ = self._face_terms(x)
-        return float(np.einsum("mi,mi->", a, bc) / 6.0)
-
-    def volume_gradient(self, x: np.ndarray) -> np.ndarray:
-        """dV/dx: (n, 3) float."""
-        return self._scatter(self._face_terms(x)[2] / 6.0)
+        return self._scatter(np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1) / 6.0)
 
     def element_volume_hessians(self, x: np.ndarray) -> np.ndarray:
         """(m, 9, 9) float: d2V in each face's corner dofs (zero diagonal blocks)."""
@@ -442,15 +465,17 @@ class Membrane:
     def volume_along(self, x: np.ndarray, direction: np.ndarray) -> tuple[float, float, float, float]:
         """The cubic V(x + s direction) = c0 + c1 s + c2 s^2 + c3 s^3: (c0, c1, c2, c3).
 
-        Each face's a . (b x c) / 6 is trilinear in its corners, so with a = a0 + s a1 (and
-        b, c alike) it expands exactly into the four coefficients."""
-        a0, b0, c0 = (x[self.faces[:, k]] for k in range(3))
-        a1, b1, c1 = (direction[self.faces[:, k]] for k in range(3))
-        dot = lambda p, q, r: float(np.einsum("mi,mi->", p, np.cross(q, r)))  # noqa: E731
-        return (dot(a0, b0, c0) / 6.0,
-                (dot(a1, b0, c0) + dot(a0, b1, c0) + dot(a0, b0, c1)) / 6.0,
-                (dot(a0, b1, c1) + dot(a1, b0, c1) + dot(a1, b1, c0)) / 6.0,
-                dot(a1, b1, c1) / 6.0)
+        Each face's a . (b x c) / 6 is trilinear and alternating in its corners, so with
+        a = a0 + s a1 (and b, c alike) it expands exactly, and the sums over the faces are
+        V and dV/dx at x and at the direction y: c0 = V(x), c1 = y . dV/dx(x),
+        c2 = x . dV/dx(y), c3 = V(y)."""
+        y = np.asarray(direction, dtype=np.float64)
+        c0, c1 = self.volume(x), float(np.sum(y * self.volume_gradient(x)))
+        if not self.closed:
+            return c0, c1, float(np.sum(x * self.volume_gradient(y, keep=False))), self.volume(y, keep=False)
+        a, area2 = self._face_terms(y, keep=False)
+        return (c0, c1, float(np.sum(x * (self._incidence @ area2))) / 6.0,
+                float(np.einsum("mi,mi->", a, area2)) / 6.0)
 
 
 class _Pattern:
@@ -481,3 +506,13 @@ class _Pattern:
             data *= free[self.dof_of_row] * free[self.dof_of_col]
             data[self.diagonal] += (1.0 - free[self.order]) + shift[self.order]
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+
+def _is_closed(faces: np.ndarray) -> bool:
+    """Every edge of ``faces`` ((m, 3) int) shared by exactly two faces, once each way (a
+    closed, consistently oriented mesh: the volume gradient's one product per face holds)."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    n = int(faces.max()) + 1 if len(faces) else 0
+    forward = np.sort(edges[:, 0] * n + edges[:, 1])
+    backward = np.sort(edges[:, 1] * n + edges[:, 0])
+    return len(faces) > 0 and bool(np.all(np.diff(forward) > 0)) and np.array_equal(forward, backward)
