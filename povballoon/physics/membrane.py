@@ -399,13 +399,23 @@ class Membrane:
 
     def element_volume_hessians(self, x: np.ndarray) -> np.ndarray:
         """(m, 9, 9) float: d2V in each face's corner dofs (zero diagonal blocks)."""
-        a, b, c = (x[self.faces[:, k]] for k in range(3))
-        h = np.zeros((len(a), 3, 3, 3, 3))
-        for (i, j, opposite) in ((0, 1, c), (1, 2, a), (2, 0, b)):
-            block = -_skew(opposite) / 6.0
-            h[:, i, :, j, :] = block
-            h[:, j, :, i, :] = np.transpose(block, (0, 2, 1))
-        return h.reshape(-1, 9, 9)
+        return self._add_volume_hessians(np.zeros((len(self.faces), 9, 9)), x, 1.0)
+
+    def _add_volume_hessians(self, blocks: np.ndarray, x: np.ndarray, scale: float) -> np.ndarray:
+        """``blocks`` ((m, 9, 9)) plus ``scale`` times d2V, in place: the block of corners (i, j)
+        is -[c]x / 6 for c the third corner (cyclic i, j, c), and its transpose that of (j, i);
+        only their six entries each are written, no temporaries of the whole size."""
+        corners = x[self.faces] * (scale / 6.0)                               # (m, 3, 3)
+        for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+            v = corners[:, k]
+            r, c = 3 * i, 3 * j
+            # -[v]x = [[0, v2, -v1], [-v2, 0, v0], [v1, -v0, 0]]; the (j, i) block is its transpose
+            for (a, b, axis, positive) in ((0, 1, 2, True), (0, 2, 1, False), (1, 0, 2, False),
+                                           (1, 2, 0, True), (2, 0, 1, True), (2, 1, 0, False)):
+                value = v[:, axis] if positive else -v[:, axis]
+                blocks[:, r + a, c + b] += value
+                blocks[:, c + b, r + a] += value
+        return blocks
 
     def volume_hessian(self, x: np.ndarray) -> sp.csr_matrix:
         return self._assemble(self.element_volume_hessians(x))
@@ -459,7 +469,7 @@ class Membrane:
                 if len(slack):
                     w, v = np.linalg.eigh(blocks[slack])
                     blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
-        blocks = blocks - pressure * self.element_volume_hessians(x)
+        blocks = self._add_volume_hessians(blocks, x, -pressure)
         return pattern.matrix(blocks, free, shift).tocsc()
 
     def volume_along(self, x: np.ndarray, direction: np.ndarray) -> tuple[float, float, float, float]:

@@ -703,11 +703,16 @@ class VolumeSolver:
         """One continuation step, from the best of the warm starts (smallest residual)."""
         m = self.membrane
         starts = []
-        for guess, p in self._predictors(state, target):
+        predicted = list(self._predictors(state, target))
+        # the first (the polynomial, usually the best) weighed last: the membrane keeps the last
+        # state's energy terms, so the solve from it does not make them again (same choice: the
+        # order of the predictors still breaks ties)
+        for index in reversed(range(len(predicted))):
+            guess, p = predicted[index]
             if m.admissible(guess):
                 rx, rp, _ = self._residual(guess, p, target)
-                starts.append((self._merit(rx, rp, target), len(starts), guess, p))
-        starts.append((np.inf, len(starts), state.x, state.pressure))
+                starts.append((self._merit(rx, rp, target), index, guess, p))
+        starts.append((np.inf, len(predicted), state.x, state.pressure))
         starts.sort(key=lambda start: start[:2])
         tried = starts[:MAX_STARTS]
         refused = []                 # probed starts whose K was not positive definite
