@@ -346,8 +346,9 @@ def test_every_frame_goes_to_disk_and_back_to_the_bit(twisted):
     for f, frame in frames.items():
         back = decode(_unpack(_pack(encode(frame))))
         assert np.array_equal(back.x, frame.x) and np.array_equal(back.state.volumes, frame.state.volumes), f
-        assert (back.sealed, back.shut, back.merged, back.gas, back.wound, back.eased) == \
-            (frame.sealed, frame.shut, frame.merged, frame.gas, frame.wound, frame.eased), f
+        assert (back.sealed, back.shut, back.merged, back.gas, back.wound) == \
+            (frame.sealed, frame.shut, frame.merged, frame.gas, frame.wound), f
+        assert (back.placed is None) == (frame.placed is None), f
         assert back.nodes.keys() == frame.nodes.keys(), f
         for i, ((va, pa), (vb, pb), side, fold) in frame.nodes.items():
             (wa, qa), (wb, qb), side_back, fold_back = back.nodes[i]
@@ -359,7 +360,8 @@ def test_every_frame_goes_to_disk_and_back_to_the_bit(twisted):
             {j: (k.ring, k.radius, k.holds) for j, k in frame.joints.items()}, f
     assert any(frame.nodes for frame in frames.values()) and frames[LAST].merged
     from dataclasses import replace
-    assert decode(_unpack(_pack(encode(replace(frames[19], eased=(0,)))))).eased == (0,)   # a lock's hands eased
+    placed = np.arange(12.0).reshape(3, 4) / 7.0                    # put down on a floor
+    assert np.array_equal(decode(_unpack(_pack(encode(replace(frames[LAST], placed=placed))))).placed, placed)
 
 
 def test_a_solve_that_fails_is_placed_at_the_track_under_way_and_exits_2(tmp_path, capsys, monkeypatch):
@@ -413,16 +415,70 @@ def test_a_start_past_the_rubbers_limit_is_refused_without_evaluating_the_law():
         assert solver.factorisations == 0
 
 
-def test_eased_hands_draw_a_locks_far_joint_back_no_farther_than_its_bubble_reaches():
-    """The lock's hands, eased (after a frame whose path stretched a fold's bubble past its rubber's
-    limit): the far joint drawn back from the fold side as far as the hands would, unless that
-    takes it farther from the fold's tip than the bubble between them is long; then exactly that far."""
-    from povballoon.physics.twisting import TwistedBalloon
+# --- a head and a pair of legs, put down on the floor --------------------------------------------
 
-    side = np.array([-1.0, 0.0, 0.0])
-    tip, straight = np.array([-0.01, 0.34, 0.0]), np.array([0.02, 0.38, 0.0])
-    beta = TwistedBalloon._eased_back(straight, tip, 0.074, side, 0.084)
-    assert 0.0 < beta < 0.084
-    assert np.linalg.norm(straight - beta * side - tip) == pytest.approx(0.074, rel=1e-12)
-    assert TwistedBalloon._eased_back(straight, tip, 0.2, side, 0.084) == 0.084     # within reach: as drawn
-    assert TwistedBalloon._eased_back(straight, tip, 0.01, side, 0.084) == 0.0      # out of reach undrawn
+STANDING = """\
+  - {balloon: b, action: inflate, frames: [1, 5], volume: [1, 40]}
+  - {balloon: b, action: bubble, frames: [6, 7], at: 0.08}
+  - {balloon: b, action: bubble, frames: [8, 9], at: 0.16}
+  - {balloon: b, action: bubble, frames: [10, 11], at: 0.24}
+  - {balloon: b, action: lock, frames: [12, 14], joints: [1, 3]}
+  - {balloon: b, action: bubble, frames: [15, 16], at: 0.4}
+  - {balloon: b, action: bubble, frames: [17, 18], at: 0.48}
+  - {balloon: b, action: bubble, frames: [19, 20], at: 0.56}
+  - {balloon: b, action: lock, frames: [21, 23], joints: [4, 6]}
+"""
+FLOOR = -0.3
+
+
+def test_the_first_loop_folds_up_the_next_down_and_the_made_balloon_stands_on_its_legs():
+    """Two locks: the loop nearest the neck (a head's ears) folds to one side, the next (a pair of
+    legs) to the other, in one plane; each lock's hands keep its bubbles their length; once made,
+    the balloon is put down on the floor: its legs' tip on it, the ears above the head, resting
+    on a face of its hull under its centre of mass.  Every sealed bubble keeps its gas within 0.1%."""
+    last = 27                                      # the lock ends at 23; put down over 24..27
+    b = loads(f"output: {{frames: {last}}}\nscene: {{floor: {{height: {FLOOR}}}}}\n"
+              + BALLOON.replace("around: 12", "around: 8").replace(f"length: {LENGTH}", "length: 0.9")
+              + "timeline:\n" + STANDING)                  # coarse: 8 around, 0.9 m blown
+    builder = FrameBuilder(b)
+    balloon = b.balloons[0]
+    frames = {f: builder.twisted_frame(balloon, f) for f in range(1, last + 1)}
+    skin = builder.twisted(balloon)
+    for f in range(1, 24):
+        assert frames[f].placed is None, f                        # in the hand while being made
+    ears, legs = frames[12].nodes[0][2], frames[21].nodes[1][2]   # the fold sides
+    print("fold sides: ears", np.round(ears, 3), "legs", np.round(legs, 3))
+    assert np.dot(ears, legs) < -0.9
+    # the hands keep a loop's bubbles their length: half-way through each lock, the solved skin's
+    # joints are as far apart as when it began, but for the shortening as they come side by side
+    for lock, frame in ((0, 13), (1, 22)):
+        (a, pa), (bv, pb), side, ((v, pm, _),) = frames[frame].nodes[lock]
+        x = frames[frame].x
+        first = np.linalg.norm(x[v] - x[a]) / np.linalg.norm(pm - pa)
+        second = np.linalg.norm(x[bv] - x[v]) / np.linalg.norm(pb - pm)
+        print(f"lock {lock}, half-way: its bubbles' joints {first:.3f} and {second:.3f} times as far apart")
+        assert first == pytest.approx(0.9, rel=1e-9) and 0.85 < second <= 1.0
+
+    made = frames[last]
+    shown = made.shown
+    assert float(np.min(shown[:, 1])) == pytest.approx(FLOOR, abs=1e-12)        # on the floor, not in it
+    (ear_point, ear_tip), (leg_point, leg_tip) = skin._loops(made.shut, made.merged)
+    radius = 0.5 * DIAMETER
+    near_tip = np.linalg.norm(shown - shown[leg_tip], axis=1) < 2.0 * radius
+    assert float(np.min(shown[near_tip, 1])) - FLOOR < 0.25 * radius              # the legs' tip touches it
+    assert shown[ear_tip, 1] > shown[ear_point, 1] > shown[leg_tip, 1]             # ears up over the head
+    assert shown[leg_point, 1] > shown[leg_tip, 1] + radius                        # legs down
+    # at rest: the centre of mass over the support (the skin's points within reach of the floor)
+    rotation, centre = skin.resting(made.x, made.sealed, made.shut, made.merged)
+    seen_centre = made.placed[:, :3] @ centre + made.placed[:, 3]
+    support = shown[shown[:, 1] < FLOOR + 1e-9][:, [0, 2]]
+    from scipy.spatial import Delaunay
+    assert len(support) >= 3 and Delaunay(support).find_simplex(seen_centre[[0, 2]]) >= 0, support
+    # put down smoothly: the frames between are between
+    assert frames[24].placed is not None and not np.allclose(frames[24].placed, made.placed)
+    # every sealed bubble's gas through the later twists, the second lock and the putting down
+    for k, first in enumerate((6, 8, 10)):
+        gas = frames[first].gas[k]
+        for f in range(first, last + 1):
+            measured = skin.collapsed_volumes(frames[f])[k]
+            assert abs(measured / gas - 1.0) <= 1e-3, (k, f, measured / gas)

@@ -106,6 +106,8 @@ LOCK_BEND = 0.5
 FOLD_REACH = 0.8
 #: a twist goes no nearer than this many rings to another joint or to the ends of the tube
 JOINT_CLEARANCE = 3
+#: frames the hands take to put the made balloon down on the floor
+PUT_DOWN = 4
 
 
 @dataclass(frozen=True)
@@ -192,10 +194,12 @@ class Frame:
     gas:     the chambers' gas volumes (the constraint targets), neck first
     wound:   turns each shut joint has been wound so far
     nodes:   the locks' joints, by lock index (held while locking): (vertex, start position) of
-             each, and the side the chain between them folds to
+             each, the side the chain between them folds to, and the fold's tip (vertex, where it
+             starts, where the hands bring it), if the loop has one
     joints:  every bubble's joint begun by this frame, by bubble index
-    eased:   the locks whose hands have eased (their far joint drawn back no farther than the
-             bubble between it and the fold's tip reaches: :meth:`TwistedBalloon._held`)
+    placed:  (3, 4) the rigid move [rotation | translation] from the hand's frame (where the skin
+             is solved, ``state.x``) to where the made balloon is put down on the floor
+             (:meth:`TwistedBalloon._placement`); None: in the hand
     """
 
     state: State
@@ -206,11 +210,18 @@ class Frame:
     wound: dict = field(default_factory=dict)
     nodes: dict = field(default_factory=dict)
     joints: dict = field(default_factory=dict)
-    eased: tuple[int, ...] = ()
+    placed: np.ndarray | None = None
 
     @property
     def x(self) -> np.ndarray:
         return self.state.x
+
+    @property
+    def shown(self) -> np.ndarray:
+        """(n, 3) the skin where it is seen: ``x`` moved by ``placed``."""
+        if self.placed is None:
+            return self.state.x
+        return self.state.x @ self.placed[:, :3].T + self.placed[:, 3]
 
     @property
     def pressures(self) -> np.ndarray:
@@ -250,9 +261,11 @@ def tracks_by(tracks: tuple, frame: int) -> tuple:
 class TwistedBalloon:
     """The skin of one modelling balloon and its memoised frames (module docstring)."""
 
-    def __init__(self, balloon: Balloon, tracks: tuple, rest: Surface):
+    def __init__(self, balloon: Balloon, tracks: tuple, rest: Surface, floor: float | None = None):
         """balloon: its shape and physics; tracks: its inflate, bubble and lock tracks
-        (:func:`twisting_tracks`); rest: its rest tube."""
+        (:func:`twisting_tracks`); rest: its rest tube; floor: the scene's floor height (the
+        made balloon is put down on it), None for none."""
+        self.floor = floor
         self.balloon_id = balloon.id
         self.rest = rest
         self.R, self.A = rest.n_rings, rest.n_around
@@ -273,6 +286,8 @@ class TwistedBalloon:
         self.inflates = [t for t in tracks if isinstance(t, InflateTrack)]
         self.bubbles = sorted((t for t in tracks if isinstance(t, BubbleTrack)), key=lambda t: t.first)
         self.locks = sorted((t for t in tracks if isinstance(t, LockTrack)), key=lambda t: t.first)
+        #: the frame the making ends: the last twist's or lock's last
+        self.made = max((t.last for t in (*self.bubbles, *self.locks)), default=None)
         self.joints: dict[int, Joint] = {}    # the frame being solved's (from the frame before)
         self._bodies: dict[tuple, ChamberMembrane] = {}
         self._collapse: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
@@ -402,6 +417,12 @@ class TwistedBalloon:
         self._body(*key)
         return key
 
+    def _body_key(self, sealed: tuple, shut: tuple, merged: tuple) -> tuple:
+        """The cached body's key for the chambers of ``sealed``, ``shut`` and ``merged`` joints."""
+        key = (sealed, shut, merged, ())
+        self._body(*key)
+        return key
+
     def centreline(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(ring centroids (R, 3), arc length of each from the neck section (R,))."""
         centres = x[1:-1].reshape(self.R, self.A, 3).mean(axis=1)
@@ -467,12 +488,12 @@ class TwistedBalloon:
         return max(under_way or tracks, key=lambda t: t.first, default=None)
 
     def skin(self, frame: Frame) -> Surface:
-        return self.rest.with_vertices(frame.x)
+        """The frame's skin where it is seen (put down on the floor once made: ``Frame.placed``)."""
+        return self.rest.with_vertices(frame.shown)
 
-    def _held(self, frame: int, sealed, shut, nodes: dict, eased: tuple[int, ...] = ()) -> Hold:
+    def _held(self, frame: int, sealed, shut, nodes: dict) -> Hold:
         """What the hands hold at ``frame`` besides the neck: the rings being pinched (or pushed
-        open) in the shape of the fingers, and the joints being locked where they are brought
-        (the ``eased`` locks' far joint drawn back no farther than its bubble reaches)."""
+        open) in the shape of the fingers, and the joints being locked where they are brought."""
         hold = Hold({}, {})
         for j in sealed:
             if j in shut:
@@ -485,33 +506,32 @@ class TwistedBalloon:
             if i in nodes and lock.first <= frame:
                 fract = progress(lock, frame)
                 (a, pa), (b, pb), side, between = nodes[i]
-                for v, start, end in between:          # the fold's far end, drawn out to the side
-                    hold.pins[v] = start + fract * (end - start)
+                hold.pins[a] = pa.copy()
+                hold.locking = hold.locking + tuple(sorted(((a - 1) // self.A, (b - 1) // self.A)))
+                if between:
+                    (v, pm, _), = between
+                    hold.pins[v], hold.pins[b] = self._scissor(pa, pm, pb, side, fract)
+                    continue
                 # one hand holds the joint nearer the neck where it is (what hangs between it and the
                 # neck is not pulled), the other brings the far one to it, drawn back from the side
                 # the chain between them is to fold to: the chain bends that way instead of being
                 # pushed straight along its length (a column under end load has no side to buckle to)
                 back = LOCK_BEND * float(np.linalg.norm(pb - pa)) * np.sin(np.pi * fract)
-                if i in eased and between:
-                    back = self._eased_back(pb + fract * (pa - pb), hold.pins[between[0][0]],
-                                            float(np.linalg.norm(between[0][1] - pb)), side, back)
-                hold.pins[a] = pa.copy()
-                hold.locking = hold.locking + tuple(sorted(((a - 1) // self.A, (b - 1) // self.A)))
                 hold.pins[b] = pb + fract * (pa - pb) - back * side
         return hold
 
     @staticmethod
-    def _eased_back(straight: np.ndarray, tip: np.ndarray, length: float, side: np.ndarray, back: float) -> float:
-        """How far eased hands draw a lock's far joint back from ``side``, at most ``back``: no
-        farther than keeps it within ``length`` (the bubble between it and the fold's ``tip``, as
-        long as when the lock began) of the tip, from ``straight`` (where it would be undrawn)."""
-        d = straight - tip
-        # |d - beta side| = length: beta^2 - 2 beta (d . side) + |d|^2 - length^2 = 0, the larger root
-        along = float(np.dot(d, side))
-        disc = along * along - float(np.dot(d, d)) + length * length
-        if disc < 0.0:
-            return 0.0
-        return float(np.clip(along + np.sqrt(disc), 0.0, back))
+    def _scissor(pa: np.ndarray, pm: np.ndarray, pb: np.ndarray, side: np.ndarray, fract: float) -> tuple:
+        """Where the hands hold a loop's tip and far joint ``fract`` of the way through its lock: the
+        two bubbles (from ``pa`` to the tip ``pm``, from the tip to ``pb``) turned like a pair of
+        scissors closing, the first to ``side``, the second back from it to ``pa``, each keeping its
+        length (shortened only as the two come side by side, to FOLD_REACH, where they bow); the
+        small difference of their lengths taken up by the far joint as it comes."""
+        l1, l2 = float(np.linalg.norm(pm - pa)), float(np.linalg.norm(pb - pm))
+        shrink = 1.0 - (1.0 - FOLD_REACH) * fract
+        tip = pa + l1 * shrink * _slerp((pm - pa) / l1, side, fract)
+        far = tip + l2 * shrink * _slerp((pb - pm) / l2, -side, fract) - fract * FOLD_REACH * (l1 - l2) * side
+        return tip, far
 
     def _fold_tip(self, x: np.ndarray, a: int, b: int, shut: tuple, side: np.ndarray) -> tuple:
         """The joint between a lock's two when there is one (a loop of two bubbles: ears, legs):
@@ -524,8 +544,7 @@ class TwistedBalloon:
             return ()
         v = self._ring(self.joints[inside[0]].ring)[0]
         pa, pb, pm = x[self._ring(ka)[0]], x[self._ring(kb)[0]], x[v]
-        reach = FOLD_REACH * min(np.linalg.norm(pm - pa), np.linalg.norm(pm - pb))
-        return ((v, pm.copy(), pa + reach * side),)
+        return ((v, pm.copy(), self._scissor(pa, pm, pb, side, 1.0)[0]),)
 
     def _fold_side(self, x: np.ndarray, ka: int, kb: int) -> np.ndarray:
         """The unit vector a lock's chain between rings ka < kb folds towards: where its middle
@@ -541,6 +560,94 @@ class TwistedBalloon:
         if np.linalg.norm(side) < 1e-6:
             side = np.cross([1.0, 0.0, 0.0], u)
         return side / np.linalg.norm(side)
+
+    def _loops(self, shut: tuple, merged: tuple) -> list[tuple[int, int]]:
+        """The locked loops of two bubbles (ears, a pair of legs), from the neck: (the lock's
+        vertex, the tip's vertex: the joint between the two bubbles) of each."""
+        loops = []
+        for group in merged:
+            rings = sorted(self.joints[j].ring for j in group)
+            inside = [self.joints[j].ring for j in shut if rings[0] < self.joints[j].ring < rings[-1]]
+            if len(rings) == 2 and len(inside) == 1:
+                loops.append((int(self._ring(rings[0])[0]), int(self._ring(inside[0])[0])))
+        return sorted(loops)
+
+    def _lock_side(self, x: np.ndarray, ka: int, kb: int, shut: tuple, merged: tuple) -> np.ndarray:
+        """The side a lock's chain between rings ka < kb folds to.  The first loop from the neck is
+        the head's (a dog's ears, standing up): it folds where the chain bends, else square to it
+        (:meth:`_fold_side`); every later one is a pair of legs and folds the other way, down, in
+        the plane of the body (the first loop's direction, turned back and made square to the chain)."""
+        loops = self._loops(shut, merged)
+        if loops:
+            point, tip = loops[0]
+            up = x[tip] - x[point]
+            u = x[self._ring(kb)[0]] - x[self._ring(ka)[0]]
+            u /= np.linalg.norm(u)
+            down = np.dot(up, u) * u - up
+            if np.linalg.norm(down) > 0.2 * np.linalg.norm(up):
+                return down / np.linalg.norm(down)
+        return self._fold_side(x, ka, kb)
+
+    def _placement(self, f: int, x: np.ndarray, sealed: tuple, shut: tuple, merged: tuple) -> np.ndarray | None:
+        """Where frame ``f``'s skin is seen (``Frame.placed``): in the hand while it is being made
+        (or with no floor, or no loop to stand on); from the making's end the hands put it down on
+        the floor over PUT_DOWN frames (a smooth turn and move), resting as :meth:`resting` gives."""
+        if self.floor is None or self.made is None or f <= self.made:
+            return None
+        rest = self.resting(x, sealed, shut, merged)
+        if rest is None:
+            return None
+        rotation, centre = rest
+        s = min((f - self.made) / PUT_DOWN, 1.0)
+        s = s * s * (3.0 - 2.0 * s)
+        from scipy.spatial.transform import Rotation, Slerp
+        turn = Slerp([0.0, 1.0], Rotation.from_matrix([np.eye(3), rotation]))([s]).as_matrix()[0]
+        lowest = float(np.min((x - centre) @ rotation[1]))
+        goal = np.array([centre[0], self.floor - lowest, centre[2]])       # set straight down
+        at = centre + s * (goal - centre)
+        at[1] = max(at[1], self.floor - float(np.min((x - centre) @ turn[1])))   # never through the floor
+        return np.column_stack([turn, at - turn @ centre])
+
+    def resting(self, x: np.ndarray, sealed: tuple, shut: tuple, merged: tuple) -> tuple[np.ndarray, np.ndarray] | None:
+        """How the made balloon rests on a floor: (rotation (3, 3) about its centre of mass, the
+        centre of mass (3,)), None with no locked loop.  It is set down with its legs down (the
+        loops after the first: :meth:`_lock_side`; with one loop, that loop up) and the body between
+        the first and last legs' locks along x, and comes to rest as a rigid body under gravity
+        does: on the face of its convex hull that has the centre of mass above it (a stable
+        support), the one of those nearest the way it was set down.  The rubber's weight sets the
+        centre of mass (each element's rest area times its thickness, at its centroid now); the
+        gas weighs what the air it displaces does, within its few kPa over the air's pressure."""
+        from scipy.spatial import ConvexHull
+
+        loops = self._loops(shut, merged)
+        if not loops:
+            return None
+        dirs = [x[tip] - x[point] for point, tip in loops]
+        down = np.sum(dirs[1:], axis=0) if len(dirs) > 1 else -dirs[0]
+        down = down / np.linalg.norm(down)
+        axis = x[loops[-1][0]] - x[loops[min(1, len(loops) - 1)][0]]
+        axis = axis - np.dot(axis, down) * down
+        if np.linalg.norm(axis) < 1e-9:
+            axis = np.cross(down, [0.0, 0.0, 1.0]) if abs(down[2]) < 0.9 else np.cross(down, [1.0, 0.0, 0.0])
+        axis = axis / np.linalg.norm(axis)
+        set_down = np.array([axis, -down, np.cross(axis, -down)])
+        key = self._body_key(sealed, shut, merged)
+        kept = self._collapse[key][1]
+        faces = self.faces[kept]
+        rest = self.rest.vertices[faces]
+        mass = 0.5 * np.linalg.norm(np.cross(rest[:, 1] - rest[:, 0], rest[:, 2] - rest[:, 0]), axis=1) \
+            * self.face_thickness[kept]
+        centre = (mass[:, None] * x[faces].mean(axis=1)).sum(axis=0) / mass.sum()
+        points = (x - centre) @ set_down.T
+        hull = ConvexHull(points)
+        best, normal = -np.inf, None
+        for simplex, (nx, ny, nz, d) in zip(hull.simplices, hull.equations):
+            n = np.array([nx, ny, nz])
+            if -ny <= best or not _above(points[simplex], -d * n):
+                continue
+            best, normal = -ny, n
+        settle = _turn(normal, np.array([0.0, -1.0, 0.0]))
+        return settle @ set_down, centre
 
     def _lock_joints(self, lock: LockTrack, shut: tuple[int, ...]) -> tuple[int, int]:
         """The bubble indices of a lock's joints (counted from the neck among the shut)."""
@@ -570,28 +677,13 @@ class TwistedBalloon:
             if lock.first == f:
                 a, b = self._lock_joints(lock, shut)
                 na, nb = self._ring(self.joints[a].ring)[0], self._ring(self.joints[b].ring)[0]
-                side = self._fold_side(state.x, self.joints[a].ring, self.joints[b].ring)
+                side = self._lock_side(state.x, self.joints[a].ring, self.joints[b].ring, shut, merged)
                 nodes[i] = ((na, state.x[na].copy()), (nb, state.x[nb].copy()), side,
                             self._fold_tip(state.x, a, b, shut, side))
         start_gas = tuple(gas)
         gas[0] += self.gas_volume(f) - self.gas_volume(f - 1)
-        eased = before.eased
-        held0, held = self._held(f - 1, sealed, shut, nodes, eased), self._held(f, sealed, shut, nodes, eased)
-        try:
-            state_f = self._continue(state, held0, held, start_gas, tuple(gas), (sealed, shut, merged))
-        except SolveError:
-            # the hands' path stretches a bubble of a lock's fold past what its rubber takes (the far
-            # joint drawn back from the fold side, the tip drawn out to it: a short bubble reaches the
-            # Gent limit at its joints): from this frame on the hands ease, drawing the far joint back
-            # no farther than its bubble reaches (docs/twisting.md#locks)
-            easing = tuple(i for i, lock in enumerate(self.locks)
-                           if i in nodes and nodes[i][3] and lock.first < f <= lock.last and i not in eased)
-            if not easing:
-                raise
-            eased = tuple(sorted(eased + easing))
-            held = self._held(f, sealed, shut, nodes, eased)
-            state_f = self._continue(state, held0, held, start_gas, tuple(gas), (sealed, shut, merged))
-        state = state_f
+        held0, held = self._held(f - 1, sealed, shut, nodes), self._held(f, sealed, shut, nodes)
+        state = self._continue(state, held0, held, start_gas, tuple(gas), (sealed, shut, merged))
         # twists shut now: the ring becomes one point
         for j in self._by_ring(sealed):
             joint = self.joints[j]
@@ -631,8 +723,8 @@ class TwistedBalloon:
                 held = held.without(vertices=(na, nb, *(v for v, _, _ in between)),
                                     rings=(self.joints[a].ring, self.joints[b].ring))
                 state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
-        eased = tuple(i for i in eased if i in nodes)
-        return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints), eased)
+        placement = self._placement(f, state.x, sealed, shut, merged)
+        return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints), placement)
 
     def _wind(self, x: np.ndarray, j: int, turns: float, topology: tuple, held: Hold) -> np.ndarray:
         """x with the far side of joint j (every ring past it) turned ``turns`` times about the axis
@@ -805,6 +897,33 @@ class TwistedBalloon:
         raise SolveError(f"no bulged state at volume {target:.6g}")
 
 
+def _slerp(u: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+    """The unit vector ``t`` of the way from unit ``u`` to unit ``v`` along the great circle."""
+    angle = float(np.arccos(np.clip(np.dot(u, v), -1.0, 1.0)))
+    if angle < 1e-9:
+        return u.copy()
+    return (np.sin((1.0 - t) * angle) * u + np.sin(t * angle) * v) / np.sin(angle)
+
+
+def _turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, 3) the least rotation taking unit ``a`` to unit ``b`` (not opposite)."""
+    v, c = np.cross(a, b), float(np.dot(a, b))
+    if c < -1.0 + 1e-12:                                  # opposite: half a turn about a square axis
+        w = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        w /= np.linalg.norm(w)
+        return 2.0 * np.outer(w, w) - np.eye(3)
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
+
+
+def _above(triangle: np.ndarray, point: np.ndarray) -> bool:
+    """``point`` (in the plane of ``triangle`` (3, 3)) lies within it, its edges included."""
+    a, b, c = triangle
+    n = np.cross(b - a, c - a)
+    return all(np.dot(np.cross(q - p, point - p), n) >= -1e-12 * np.dot(n, n)
+               for p, q in ((a, b), (b, c), (c, a)))
+
+
 # --- frames on disk (the stage store's codec: scene/graph.py) ---------------------------------
 
 
@@ -843,7 +962,7 @@ def encode(frame: Frame) -> dict:
         "fold_locks": _ints(b[0] for b in between), "fold_vertices": _ints(b[1] for b in between),
         "fold_starts": np.array([b[2] for b in between], dtype=np.float64).reshape(-1, 3),
         "fold_ends": np.array([b[3] for b in between], dtype=np.float64).reshape(-1, 3),
-        "eased": _ints(frame.eased),
+        "placed": np.zeros((0, 4)) if frame.placed is None else frame.placed,
     }
 
 
@@ -864,4 +983,5 @@ def decode(data: dict) -> Frame:
         nodes[int(i)] = ((int(va), pa), (int(vb), pb), side, fold)
     wound = {int(j): float(t) for j, t in zip(data["wound_joints"], data["wound_turns"])}
     return Frame(state, tuple(int(j) for j in data["sealed"]), tuple(int(j) for j in data["shut"]), tuple(groups),
-                 tuple(float(v) for v in data["gas"]), wound, nodes, joints, tuple(int(i) for i in data["eased"]))
+                 tuple(float(v) for v in data["gas"]), wound, nodes, joints,
+                 data["placed"] if len(data["placed"]) else None)

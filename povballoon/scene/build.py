@@ -151,9 +151,10 @@ class FrameBuilder:
     def _modelling(self, balloon: Balloon) -> Ref:
         from ..physics.twisting import twisting_tracks
 
+        floor = self.storyboard.scene.floor                  # the made balloon is put down on it
         return self._handle("modelling", balloon, lambda: self.cache.ref(
             self._stages["modelling"], graph.membrane_of(balloon), twisting_tracks(self.storyboard, balloon.id),
-            self._rest(balloon)))
+            self._rest(balloon), None if floor is None else float(floor.height)))
 
     def twisted(self, balloon: Balloon) -> TwistedBalloon:
         """A modelling balloon's tube, rubber and tracks (physics/twisting.py)."""

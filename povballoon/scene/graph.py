@@ -29,7 +29,8 @@ pressed (chain)        membrane; start: equilibria at the run's first frame and 
                        the touching fingers; step f: the fingers and the volume
 limp                   rest, fill amount, seed, creases, axis                      deform.fill.fill
 membrane skin          membrane, a chain state                                     BalloonPhysics.skin
-modelling              shape + physics, its inflate/bubble/lock tracks, rest       physics.twisting.TwistedBalloon
+modelling              shape + physics, its inflate/bubble/lock tracks, rest,      physics.twisting.TwistedBalloon
+                       the floor's height
 twisting (chain)       modelling; step f: the frame number (its tracks are in      TwistedBalloon.step
                        the context), so state f is keyed by the tracks and f
 twisted skin           modelling, a twisting state                                 TwistedBalloon.skin
@@ -231,10 +232,10 @@ def _flow(a: BalloonPhysics, b: BalloonPhysics, start_a: MembraneState, start_b:
         raise SolveError(f"a membrane solve of the flow failed ({err})") from None
 
 
-def _modelling(balloon: Balloon, tracks: tuple, rest: Surface) -> TwistedBalloon:
+def _modelling(balloon: Balloon, tracks: tuple, rest: Surface, floor: float | None = None) -> TwistedBalloon:
     from ..physics.twisting import TwistedBalloon
 
-    return TwistedBalloon(balloon, tracks, rest)
+    return TwistedBalloon(balloon, tracks, rest, floor)
 
 
 def _twisting_step(balloon: TwistedBalloon, state, step_input: tuple, index: int, live):
