@@ -1,7 +1,8 @@
 # The classic balloon dog, made as a balloon artist makes it: one 260 modelling balloon
 # (5 cm x 1.5 m blown) pumped with a tail left empty, twisted into nine bubbles (each twist
 # seals its bubble's air) and locked three times: the ears, the front legs, the back legs
-# (docs/twisting.md). 12 points around: about 33 CPU-minutes to make (bench/twisting.py).
+# (docs/twisting.md), then put down on the floor. 10 points around: about 11 CPU-minutes to make
+# (bench/twisting.py).
 version: 1
 title: a balloon dog, twisted
 output: {width: 480, height: 360, frames: 48, fps: 12, antialias: 0.3}
