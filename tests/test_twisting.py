@@ -482,3 +482,14 @@ def test_the_first_loop_folds_up_the_next_down_and_the_made_balloon_stands_on_it
         for f in range(first, last + 1):
             measured = skin.collapsed_volumes(frames[f])[k]
             assert abs(measured / gas - 1.0) <= 1e-3, (k, f, measured / gas)
+
+
+def test_the_floor_is_in_the_twisting_chains_key():
+    """A floor added or moved makes the frames anew (the put-down frames rest on it): it is in the
+    chain's root key, as the shape and the rubber are."""
+    def key(text: str) -> str:
+        b = loads(text)
+        return FrameBuilder(b)._twisting(b.balloons[0]).key_at(3)
+    base = "output: {frames: 6}\n" + BALLOON + "timeline:\n" + STORED
+    assert key(base) != key("scene: {floor: {height: -0.3}}\n" + base) != key("scene: {floor: {height: -0.2}}\n" + base)
+    assert key(base) == key(base)

@@ -286,8 +286,6 @@ class TwistedBalloon:
         self.inflates = [t for t in tracks if isinstance(t, InflateTrack)]
         self.bubbles = sorted((t for t in tracks if isinstance(t, BubbleTrack)), key=lambda t: t.first)
         self.locks = sorted((t for t in tracks if isinstance(t, LockTrack)), key=lambda t: t.first)
-        #: the frame the making ends: the last twist's or lock's last
-        self.made = max((t.last for t in (*self.bubbles, *self.locks)), default=None)
         self.joints: dict[int, Joint] = {}    # the frame being solved's (from the frame before)
         self._bodies: dict[tuple, ChamberMembrane] = {}
         self._collapse: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
@@ -590,15 +588,18 @@ class TwistedBalloon:
 
     def _placement(self, f: int, x: np.ndarray, sealed: tuple, shut: tuple, merged: tuple) -> np.ndarray | None:
         """Where frame ``f``'s skin is seen (``Frame.placed``): in the hand while it is being made
-        (or with no floor, or no loop to stand on); from the making's end the hands put it down on
-        the floor over PUT_DOWN frames (a smooth turn and move), resting as :meth:`resting` gives."""
-        if self.floor is None or self.made is None or f <= self.made:
+        (or with no floor, or no loop to stand on); from the making's end (the last frame of the
+        twists and locks begun by ``f``: a frame reads no later track, tracks_by) the hands put it
+        down on the floor over PUT_DOWN frames (a smooth turn and move), resting as :meth:`resting`
+        gives.  (A twist begun after a pause takes it back into the hand.)"""
+        made = max((t.last for t in (*self.bubbles, *self.locks) if t.first <= f), default=None)
+        if self.floor is None or made is None or f <= made:
             return None
         rest = self.resting(x, sealed, shut, merged)
         if rest is None:
             return None
         rotation, centre = rest
-        s = min((f - self.made) / PUT_DOWN, 1.0)
+        s = min((f - made) / PUT_DOWN, 1.0)
         s = s * s * (3.0 - 2.0 * s)
         from scipy.spatial.transform import Rotation, Slerp
         turn = Slerp([0.0, 1.0], Rotation.from_matrix([np.eye(3), rotation]))([s]).as_matrix()[0]

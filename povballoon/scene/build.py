@@ -151,10 +151,14 @@ class FrameBuilder:
     def _modelling(self, balloon: Balloon) -> Ref:
         from ..physics.twisting import twisting_tracks
 
-        floor = self.storyboard.scene.floor                  # the made balloon is put down on it
         return self._handle("modelling", balloon, lambda: self.cache.ref(
             self._stages["modelling"], graph.membrane_of(balloon), twisting_tracks(self.storyboard, balloon.id),
-            self._rest(balloon), None if floor is None else float(floor.height)))
+            self._rest(balloon), self._floor_height()))
+
+    def _floor_height(self) -> float | None:
+        """The floor's height, None for none: a made modelling balloon is put down on it."""
+        floor = self.storyboard.scene.floor
+        return None if floor is None else float(floor.height)
 
     def twisted(self, balloon: Balloon) -> TwistedBalloon:
         """A modelling balloon's tube, rubber and tracks (physics/twisting.py)."""
@@ -169,7 +173,8 @@ class FrameBuilder:
             modelling, tracks = self._modelling(balloon), twisting_tracks(self.storyboard, balloon.id)
             return self.cache.chain(self._stages["twisting"], modelling, lambda: modelling.value.start(), "start",
                                     lambda f: (f, tracks_by(tracks, f)), label=balloon.id,
-                                    context_key=(graph.membrane_of(balloon), self._rest(balloon)))
+                                    context_key=(graph.membrane_of(balloon), self._rest(balloon),
+                                                 self._floor_height()))
         return self._handle("twisting", balloon, make)
 
     def twisted_frame(self, balloon: Balloon, frame: int) -> TwistedFrame:
