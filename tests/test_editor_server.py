@@ -517,16 +517,17 @@ def test_the_tube_strip_has_the_dogs_joints_and_the_pairs_each_lock_brings_toget
     assert api.timeline(board, FrameBuilder(board))["modelling"] == [dog]
     # a lock that counts past the twists shut when it starts has no pair (the solve's located error);
     # a twist of one turn never shuts (pushed open UNWIND_FRAMES after its frames)
-    text = (SPECS / "balloon_dog_twisted.yaml").read_text()
-    early = text.replace("frames: [17, 21], joints: [1, 3]", "frames: [17, 21], joints: [1, 4]")
-    assert early != text
-    loose = re.sub(r"(frames: \[13, 14\], at: [0-9.]+)\}", r"\1, turns: 1}", text)
-    assert loose != text
-    from povballoon.storyboard import loads
-    (dog,) = api.twists(loads(early))
+    from dataclasses import replace
+    from povballoon.storyboard.actions import BubbleTrack, LockTrack
+    from povballoon.storyboard.actions.bubble import UNWIND_FRAMES
+    ears = next(t for t in board.timeline if isinstance(t, LockTrack))
+    ear = sorted((t for t in board.timeline if isinstance(t, BubbleTrack)), key=lambda t: t.at)[1]
+    early = replace(board, timeline=tuple(replace(t, joints=(1, 4)) if t is ears else t for t in board.timeline))
+    (dog,) = api.twists(early)
     assert dog["locks"][0]["pair"] is None and dog["locks"][0]["shut"] == 3
-    (dog,) = api.twists(loads(loose))
-    assert (dog["joints"][1]["shut"], dog["joints"][1]["open"]) == (None, 18)
+    loose = replace(board, timeline=tuple(replace(t, turns=1.0) if t is ear else t for t in board.timeline))
+    (dog,) = api.twists(loose)
+    assert (dog["joints"][1]["shut"], dog["joints"][1]["open"]) == (None, ear.last + UNWIND_FRAMES)
     assert [lock["shut"] for lock in dog["locks"]] == [2, 5, 8]                  # one fewer at each lock
     assert dog["locks"][0]["pair"] is None                                       # [1, 3] of two shut
 
