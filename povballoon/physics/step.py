@@ -581,6 +581,7 @@ class _Problem:
         self.dissipations, self.constraints, self.free = dissipations, constraints, free
         self.tethers = [t for t in conservative if isinstance(t, Tether)]
         self.contact = dynamics.contact
+        self._hessians: tuple | None = None          # (x's bytes, {term index: its Hessian at x})
 
     def terms(self):
         yield 1.0, self.inertia
@@ -725,11 +726,19 @@ class _Problem:
         and the barrier's pairs clamped to their positive parts (projected Newton), else exact."""
         fixed: list = []
         varying: list = []
-        for w, t in self.terms():
+        # the terms that have no projection are the same at the same x (and multipliers): the
+        # exact matrix found indefinite, the projected one is made next from them again
+        key = (x.tobytes(), tuple(float(c.mu) for c in self.constraints))
+        if self._hessians is None or self._hessians[0] != key:
+            self._hessians = (key, {})
+        made = self._hessians[1]
+        for k, (w, t) in enumerate(self.terms()):
             if isinstance(t, (Elastic, Contact)):
                 m = t.hessian(x, project)
             else:
-                m = t.hessian(x)
+                if k not in made:
+                    made[k] = t.hessian(x)
+                m = made[k]
             if m.nnz:
                 (varying if isinstance(t, VARYING) else fixed).append((w, m))
         return self.d.linear.matrix(fixed, varying, free, shift * self.inertia.mass.repeat(3))

@@ -23,6 +23,7 @@ class Elastic(Energy):
         self.membrane, self.start, self.n_total, self.project = membrane, start, n_total, project
         self.stop = start + len(membrane.rest)
         self._dofs = corner_dofs(membrane.faces + start)
+        self._last: tuple | None = None              # (x's bytes, the exact element blocks there)
 
     def value(self, x):
         return self.membrane.energy(x[self.start:self.stop])
@@ -37,9 +38,14 @@ class Elastic(Energy):
                             3 * self.n_total)
 
     def element_hessians(self, x: np.ndarray, project: bool = True) -> np.ndarray:
-        """(m, 9, 9) float; with ``project``, slack elements' clamped to their positive part."""
+        """(m, 9, 9) float; with ``project``, slack elements' clamped to their positive part.
+        The exact blocks of the last x are kept: a step that finds the exact matrix indefinite
+        asks for the projected one at the same x next (physics/step.py)."""
         local = x[self.start:self.stop]
-        blocks = self.membrane.element_hessians(local)
+        key = local.tobytes()
+        if self._last is None or self._last[0] != key:
+            self._last = (key, self.membrane.element_hessians(local))
+        blocks = self._last[1].copy()
         if project:
             slack = np.flatnonzero(self.membrane.principal_stretches(local)[:, 1] < SLACK_STRETCH)
             if len(slack):
