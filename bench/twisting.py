@@ -68,7 +68,7 @@ def main(argv: list[str]) -> int:
         total += cpu
         name = phase(tracks, f)
         by_phase[name].append(cpu)
-        contacts = twisted.contact((frame.sealed, frame.shut, frame.merged)).active(frame.x) if frame.sealed else 0
+        contacts = twisted.active_contacts(frame)
         print(f"{f:>6}  {name:<10}{cpu:>8.2f}{twisted.factorisations - factor0:>9d}{len(frame.gas):>10d}"
               f"{contacts:>10d}", flush=True)
     print("per phase: " + ", ".join(f"{k} {sum(v) / len(v):.2f} CPU-s a frame ({len(v)} frames)"

@@ -1,11 +1,12 @@
 """The README's twisting pictures: a storyboard of twists made (its last frame) and a contact
 sheet of the making (every few frames, numbered).
 
-    .venv/bin/python docs/make_twisting_still.py [dog|chain]
+    .venv/bin/python docs/make_twisting_still.py [dog|chain|sword]
 
 dog (the default): specs/balloon_dog_twisted.yaml into out/twisting_dog/, docs/twisting_dog.png
-and docs/twisting_dog_sheet.png (every sixth frame); chain: specs/bubble_chain.yaml into
-out/twisting_still/, docs/twisting_made.png and docs/twisting_sheet.png (every fourth).  The
+and docs/twisting_dog_sheet.png (every sixth frame); sword: specs/sword.yaml into
+out/twisting_sword/, docs/twisting_sword.png and docs/twisting_sword_sheet.png (every fifth);
+chain: specs/bubble_chain.yaml into out/twisting_still/, docs/twisting_made.png and docs/twisting_sheet.png (every fourth).  The
 states persist in the output folder, so a second run reuses the solves.
 """
 
@@ -26,6 +27,7 @@ from povballoon.storyboard import load  # noqa: E402
 PICTURES = {
     "dog": ("balloon_dog_twisted.yaml", "twisting_dog", "twisting_dog.png", "twisting_dog_sheet.png", 6),
     "chain": ("bubble_chain.yaml", "twisting_still", "twisting_made.png", "twisting_sheet.png", 4),
+    "sword": ("sword.yaml", "twisting_sword", "twisting_sword.png", "twisting_sword_sheet.png", 5),
 }
 COLUMNS = 5
 

@@ -560,14 +560,16 @@ class TwistedBalloon:
         return side / np.linalg.norm(side)
 
     def _loops(self, shut: tuple, merged: tuple) -> list[tuple[int, int]]:
-        """The locked loops of two bubbles (ears, a pair of legs), from the neck: (the lock's
-        vertex, the tip's vertex: the joint between the two bubbles) of each."""
+        """The locked loops, from the neck: of two bubbles (ears, a pair of legs) or of one folded
+        back on itself (a sword's guard): (the lock's vertex, the tip's vertex: the joint between
+        the two bubbles, or the one bubble's middle ring) of each."""
         loops = []
         for group in merged:
             rings = sorted(self.joints[j].ring for j in group)
             inside = [self.joints[j].ring for j in shut if rings[0] < self.joints[j].ring < rings[-1]]
-            if len(rings) == 2 and len(inside) == 1:
-                loops.append((int(self._ring(rings[0])[0]), int(self._ring(inside[0])[0])))
+            if len(rings) == 2 and len(inside) <= 1:
+                tip = inside[0] if inside else (rings[0] + rings[1]) // 2
+                loops.append((int(self._ring(rings[0])[0]), int(self._ring(tip)[0])))
         return sorted(loops)
 
     def _lock_side(self, x: np.ndarray, ka: int, kb: int, shut: tuple, merged: tuple) -> np.ndarray:
@@ -586,7 +588,8 @@ class TwistedBalloon:
                 return down / np.linalg.norm(down)
         return self._fold_side(x, ka, kb)
 
-    def _placement(self, f: int, x: np.ndarray, sealed: tuple, shut: tuple, merged: tuple) -> np.ndarray | None:
+    def _placement(self, f: int, x: np.ndarray, sealed: tuple, shut: tuple, merged: tuple,
+                   before: np.ndarray | None = None) -> np.ndarray | None:
         """Where frame ``f``'s skin is seen (``Frame.placed``): in the hand while it is being made
         (or with no floor, or no loop to stand on); from the making's end (the last frame of the
         twists and locks begun by ``f``: a frame reads no later track, tracks_by) the hands put it
@@ -595,6 +598,13 @@ class TwistedBalloon:
         made = max((t.last for t in (*self.bubbles, *self.locks) if t.first <= f), default=None)
         if self.floor is None or made is None or f <= made:
             return None
+        if before is not None and f - made > PUT_DOWN:
+            # put down: it lies as it came to rest (``before``, the last frame's), on the floor as
+            # the skin settles on in the hand's frame -- not set down afresh on whichever face of
+            # its hull the settled skin would pick (it would turn over on the floor)
+            turn, at = before[:, :3], before[:, 3].copy()
+            at[1] += self.floor - float(np.min(x @ turn[1] + at[1]))
+            return np.column_stack([turn, at])
         rest = self.resting(x, sealed, shut, merged)
         if rest is None:
             return None
@@ -724,7 +734,7 @@ class TwistedBalloon:
                 held = held.without(vertices=(na, nb, *(v for v, _, _ in between)),
                                     rings=(self.joints[a].ring, self.joints[b].ring))
                 state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
-        placement = self._placement(f, state.x, sealed, shut, merged)
+        placement = self._placement(f, state.x, sealed, shut, merged, before.placed)
         return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints), placement)
 
     def _wind(self, x: np.ndarray, j: int, turns: float, topology: tuple, held: Hold) -> np.ndarray:
@@ -756,6 +766,14 @@ class TwistedBalloon:
         """(3 A,) int: the vertices of a lock's knot at the joint of ``ring``: its ring and the two
         either side (the rubber of two twists wound into one, not resolved by the skin)."""
         return np.concatenate([self._ring(ring + d) for d in (-1, 0, 1)])
+
+    def active_contacts(self, frame: Frame) -> int:
+        """The contact pairs active in ``frame`` (its own joints: a frame read from the store was
+        made by no step of this balloon)."""
+        if not frame.sealed:
+            return 0
+        self.joints = dict(frame.joints)
+        return self.contact((frame.sealed, frame.shut, frame.merged)).active(frame.x)
 
     def contact(self, topology: tuple, locking: tuple[int, ...] = ()) -> SkinContact:
         """The bubbles' contact for the chambers of ``topology`` (sealed, shut, merged), the rings
