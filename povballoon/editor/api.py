@@ -115,11 +115,13 @@ def twists(storyboard: Storyboard) -> list[dict]:
     for balloon in storyboard.balloons:
         if balloon.modelling is None:
             continue
-        mine = [t for t in storyboard.timeline if getattr(t, "balloon", None) == balloon.id]
+        mine = storyboard.tracks_for(balloon.id)
         bubbles = sorted((t for t in mine if isinstance(t, BubbleTrack)), key=lambda t: t.at)
-        joints = [{"track": storyboard.timeline.index(t), "at": t.at, "first": t.first, "last": t.last,
-                   "turns": t.turns, "shut": shut_frame(t),
-                   "open": None if shut_frame(t) is not None else t.last + UNWIND_FRAMES} for t in bubbles]
+        joints = []
+        for t in bubbles:
+            shut = shut_frame(t)
+            joints.append({"track": storyboard.timeline.index(t), "at": t.at, "first": t.first, "last": t.last,
+                           "turns": t.turns, "shut": shut, "open": None if shut is not None else t.last + UNWIND_FRAMES})
         locks = []
         for lock in (t for t in mine if isinstance(t, LockTrack)):
             shut = shut_before(lock, bubbles)

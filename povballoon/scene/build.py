@@ -152,13 +152,13 @@ class FrameBuilder:
         from ..physics.twisting import twisting_tracks
 
         return self._handle("modelling", balloon, lambda: self.cache.ref(
-            self._stages["modelling"], graph.membrane_of(balloon), twisting_tracks(self.storyboard, balloon.id),
-            self._rest(balloon), self._floor_height()))
+            self._stages["modelling"], *self._tube(balloon), twisting_tracks(self.storyboard, balloon.id)))
 
-    def _floor_height(self) -> float | None:
-        """The floor's height, None for none: a made modelling balloon is put down on it."""
+    def _tube(self, balloon: Balloon) -> tuple:
+        """What a modelling balloon is made of besides its tracks: shape and physics, the rest
+        tube, the floor's height (None for none: a made balloon is put down on it)."""
         floor = self.storyboard.scene.floor
-        return None if floor is None else float(floor.height)
+        return graph.membrane_of(balloon), self._rest(balloon), None if floor is None else float(floor.height)
 
     def twisted(self, balloon: Balloon) -> TwistedBalloon:
         """A modelling balloon's tube, rubber and tracks (physics/twisting.py)."""
@@ -173,8 +173,7 @@ class FrameBuilder:
             modelling, tracks = self._modelling(balloon), twisting_tracks(self.storyboard, balloon.id)
             return self.cache.chain(self._stages["twisting"], modelling, lambda: modelling.value.start(), "start",
                                     lambda f: (f, tracks_by(tracks, f)), label=balloon.id,
-                                    context_key=(graph.membrane_of(balloon), self._rest(balloon),
-                                                 self._floor_height()))
+                                    context_key=self._tube(balloon))
         return self._handle("twisting", balloon, make)
 
     def twisted_frame(self, balloon: Balloon, frame: int) -> TwistedFrame:

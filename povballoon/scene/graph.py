@@ -29,10 +29,11 @@ pressed (chain)        membrane; start: equilibria at the run's first frame and 
                        the touching fingers; step f: the fingers and the volume
 limp                   rest, fill amount, seed, creases, axis                      deform.fill.fill
 membrane skin          membrane, a chain state                                     BalloonPhysics.skin
-modelling              shape + physics, its inflate/bubble/lock tracks, rest,      physics.twisting.TwistedBalloon
-                       the floor's height
-twisting (chain)       modelling; step f: the frame number (its tracks are in      TwistedBalloon.step
-                       the context), so state f is keyed by the tracks and f
+modelling              shape + physics, rest, the floor's height, its              physics.twisting.TwistedBalloon
+                       inflate/bubble/lock tracks
+twisting (chain)       modelling, keyed by all of it but the tracks; step f: f     TwistedBalloon.step
+                       and the tracks it reads (tracks_by: begun by f), so an
+                       edit of a later track keeps the frames before it
 twisted skin           modelling, a twisting state                                 TwistedBalloon.skin
 moving skin            the dynamics system, a dynamics state, the balloon's id      SceneMotion.skin
 puffed                 skin, pressure                                              deform.puff.puff
@@ -232,7 +233,7 @@ def _flow(a: BalloonPhysics, b: BalloonPhysics, start_a: MembraneState, start_b:
         raise SolveError(f"a membrane solve of the flow failed ({err})") from None
 
 
-def _modelling(balloon: Balloon, tracks: tuple, rest: Surface, floor: float | None = None) -> TwistedBalloon:
+def _modelling(balloon: Balloon, rest: Surface, floor: float | None, tracks: tuple) -> TwistedBalloon:
     from ..physics.twisting import TwistedBalloon
 
     return TwistedBalloon(balloon, tracks, rest, floor)
