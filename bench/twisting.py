@@ -3,7 +3,7 @@
 Solves every frame of a storyboard of twists (default specs/balloon_dog_twisted.yaml: one
 260 blown with a tail left empty, twisted into nine bubbles and locked three times into a
 dog; specs/bubble_chain.yaml is the quick one) in order, as a render does, and prints each
-frame's CPU seconds by what happens at it (inflating, twisting, winding, locking), the
+frame's CPU seconds by what happens at it (inflating, twisting, winding, locking, turning), the
 Newton factorisations and the contact pairs active, then the totals.  ``--keep`` solves through
 the user's state cache, as a command does, so a render after it reads the frames instead of
 solving them again (docs/make_twisting_still.py).  Usage:
@@ -23,17 +23,21 @@ sys.path.insert(0, str(ROOT))
 from povballoon.errors import SolveError                                     # noqa: E402
 from povballoon.scene.build import FrameBuilder                              # noqa: E402
 from povballoon.storyboard import load                                       # noqa: E402
+from povballoon.physics.twisting import TURN_FRAMES, TwistedBalloon              # noqa: E402
 from povballoon.storyboard.actions import BubbleTrack, InflateTrack, LockTrack, progress   # noqa: E402
 
 
 def phase(tracks, frame: int) -> str:
-    """What the timeline does at ``frame``: the track that is under way then, by its action."""
+    """What the timeline does at ``frame``: the track that is under way then, by its action (a
+    lock's loop turned across after it: turning)."""
     for track in sorted(tracks, key=lambda t: -t.first):
         if track.first <= frame <= track.last:
             if isinstance(track, BubbleTrack):
                 return "twisting" if progress(track, frame) < 0.5 else "winding"
             return "locking" if isinstance(track, LockTrack) else "inflating" if isinstance(track, InflateTrack) \
                 else track.action
+        if TwistedBalloon.turns_across(track) and track.last < frame <= track.last + TURN_FRAMES:
+            return "turning"
     return "holding"
 
 

@@ -144,7 +144,7 @@ TWISTED = """\
   - {balloon: b, action: bubble, frames: [16, 17], at: 0.18}
   - {balloon: b, action: lock, frames: [18, 21], joints: [1, 3]}
 """
-LAST = 22
+LAST = 24                        # the loop locked at 21 is turned across the chain over 22..24
 
 
 @pytest.fixture(scope="module")
@@ -264,6 +264,39 @@ def test_a_lock_brings_its_joints_together_and_folds_the_bubbles_between_into_a_
     print(f"bubble centres {before:.4f} -> {after:.4f} m apart, the loop's far joint {reach:.4f} m out")
     assert after < 0.5 * before
     assert reach > 0.6 * np.linalg.norm(joint(17, 1) - joint(17, 0))
+
+
+def loop_across(skin, frame, first: int) -> float:
+    """Degrees between the plane of the loop locked from joint ``first`` (counted from the neck
+    among the shut, its tip the next) and the chain's plane there: the one through the loop's axis
+    (knot to tip) and the chain's direction past it (from the bubble before the knot to the one
+    after).  0: the loop lies in the chain's plane, as the lock folds it; 90: across it."""
+    skin.joints = dict(frame.joints)
+    a, m, b = sorted(frame.joints[j].ring for j in frame.shut)[first - 1:first + 2]
+    centres, _ = skin.centreline(frame.x)
+    knot, tip = frame.x[skin._ring(a)[0]], frame.x[skin._ring(m)[0]]
+    loop = np.cross(tip - knot, centres[(a + m) // 2] - centres[(m + b) // 2])
+    chain = np.cross(tip - knot, centres[min(b + 3, skin.R - 1)] - centres[max(a - 3, 0)])
+    cosine = abs(np.dot(loop, chain)) / np.linalg.norm(loop) / np.linalg.norm(chain)
+    return float(np.degrees(np.arccos(min(cosine, 1.0))))
+
+
+def test_a_loop_of_two_bubbles_is_turned_across_the_chain_after_its_lock(twisted):
+    """The lock folds its loop in the chain's plane; over the 3 frames after it the hands turn the
+    loop a quarter turn about its axis (docs/twisting.md#turning-a-loop-across), the skin solved
+    with its contact at every step (no skin passes through another in any frame, the sealed gas
+    kept: the tests above run through these frames too), and let it go: it stays across."""
+    from povballoon.physics.twisting import TURN_FRAMES
+    b, builder, frames = twisted
+    skin = builder.twisted(b.balloons[0])
+    angles = [loop_across(skin, frames[f], 1) for f in range(21, LAST + 1)]
+    print("the loop's plane to the chain's (degrees), frames 21..:", np.round(angles, 1))
+    assert LAST == 21 + TURN_FRAMES
+    assert angles[0] < 25.0                                  # folded in the chain's plane by the lock
+    assert all(a1 > a0 for a0, a1 in zip(angles[:-1], angles[1:])), angles
+    assert angles[-1] >= 70.0                                # across the chain, let go
+    # the hands hold the loop's bubbles by their middle rings only while they turn it
+    assert skin.made_by(skin.locks[0]) == LAST
 
 
 def test_the_schedule_says_which_twists_are_shut_and_which_joints_a_lock_means_as_the_solve_does(twisted):
@@ -433,10 +466,11 @@ FLOOR = -0.3
 
 def test_the_first_loop_folds_up_the_next_down_and_the_made_balloon_stands_on_its_legs():
     """Two locks: the loop nearest the neck (a head's ears) folds to one side, the next (a pair of
-    legs) to the other, in one plane; each lock's hands keep its bubbles their length; once made,
-    the balloon is put down on the floor: its legs' tip on it, the ears above the head, resting
-    on a face of its hull under its centre of mass.  Every sealed bubble keeps its gas within 0.1%."""
-    last = 27                                      # the lock ends at 23; put down over 24..27
+    legs) to the other, in one plane; each lock's hands keep its bubbles their length; each loop
+    is then turned across the chain; once made, the balloon is put down on the floor: its legs'
+    tip on it, the ears above the head, resting on a face of its hull under its centre of mass.
+    Every sealed bubble keeps its gas within 0.1%."""
+    last = 30                              # the lock ends at 23, its loop turned 24..26; put down 27..30
     b = loads(f"output: {{frames: {last}}}\nscene: {{floor: {{height: {FLOOR}}}}}\n"
               + BALLOON.replace("around: 12", "around: 8").replace(f"length: {LENGTH}", "length: 0.9")
               + "timeline:\n" + STANDING)                  # coarse: 8 around, 0.9 m blown
@@ -444,7 +478,7 @@ def test_the_first_loop_folds_up_the_next_down_and_the_made_balloon_stands_on_it
     balloon = b.balloons[0]
     frames = {f: builder.twisted_frame(balloon, f) for f in range(1, last + 1)}
     skin = builder.twisted(balloon)
-    for f in range(1, 24):
+    for f in range(1, 27):
         assert frames[f].placed is None, f                        # in the hand while being made
     ears, legs = frames[12].nodes[0][2], frames[21].nodes[1][2]   # the fold sides
     print("fold sides: ears", np.round(ears, 3), "legs", np.round(legs, 3))
@@ -475,7 +509,12 @@ def test_the_first_loop_folds_up_the_next_down_and_the_made_balloon_stands_on_it
     from scipy.spatial import Delaunay
     assert len(support) >= 3 and Delaunay(support).find_simplex(seen_centre[[0, 2]]) >= 0, support
     # put down smoothly: the frames between are between
-    assert frames[24].placed is not None and not np.allclose(frames[24].placed, made.placed)
+    assert frames[27].placed is not None and not np.allclose(frames[27].placed, made.placed)
+    # both loops turned across the chain after their locks (the ears while the neck is twisted)
+    # and so they stay: the legs stand left and right of the body
+    across = {name: loop_across(skin, made, first) for name, first in (("ears", 1), ("legs", 4))}
+    print("loops to the chain's plane (degrees):", {k: round(v, 1) for k, v in across.items()})
+    assert min(across.values()) >= 70.0, across
     # every sealed bubble's gas through the later twists, the second lock and the putting down
     for k, first in enumerate((6, 8, 10)):
         gas = frames[first].gas[k]

@@ -46,7 +46,11 @@ Locks.  A ``lock`` track brings two joints (counted from the neck among those
 sealed when it starts) together: over its frames the one nearer the neck is held
 where it stands (what hangs between it and the neck is not pulled) and the far one
 is brought to it, and at its last frame they become one point, free from then on
-(twisted together).  The bubbles between them fold into a loop.
+(twisted together).  The bubbles between them fold into a loop.  A loop of two bubbles (ears,
+a pair of legs: one joint between the lock's two) is then turned across the chain: over the
+TURN_FRAMES frames after the lock the hands hold its two bubbles by their middle rings and turn
+them a quarter turn about the axis from the knot to the loop's tip, the skin solved with its
+contact at every step (the bubbles at the knot pushed aside by the barrier), then let it go.
 
 Pressures and volumes are reported per chamber (``report``), counted from the neck.
 The model and its tests: docs/twisting.md.
@@ -63,6 +67,7 @@ from ..geometry.surface import Surface, grid_faces
 from ..geometry.sweep import NECK_CAP_RINGS
 from ..storyboard.actions import BubbleTrack, InflateTrack, LockTrack, lerp, progress
 from ..storyboard.actions.bubble import HOLDING_TURNS, PINCH_SHARE, UNWIND_FRAMES
+from ..storyboard.actions.lock import shut_before
 from ..storyboard.model import Balloon, Storyboard
 from .balloon import rest_thickness
 from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
@@ -108,6 +113,9 @@ FOLD_REACH = 0.8
 JOINT_CLEARANCE = 3
 #: frames the hands take to put the made balloon down on the floor
 PUT_DOWN = 4
+#: frames after a lock of a loop of two bubbles (ears, a pair of legs) over which the hands turn
+#: the loop a quarter turn across the chain (docs/twisting.md#turning-a-loop-across)
+TURN_FRAMES = 3
 
 
 @dataclass(frozen=True)
@@ -588,6 +596,44 @@ class TwistedBalloon:
                 return down / np.linalg.norm(down)
         return self._fold_side(x, ka, kb)
 
+    @staticmethod
+    def turns_across(track) -> bool:
+        """A lock of two joints with one between (a loop of two bubbles: ears, a pair of legs) is
+        turned across the chain after its last frame (:meth:`_turning`)."""
+        return isinstance(track, LockTrack) and track.joints[1] - track.joints[0] == 2
+
+    def made_by(self, track) -> int:
+        """The last frame of what ``track`` does to the skin: a lock whose loop is turned across,
+        the turn's last; any other twist or lock, its own."""
+        return track.last + (TURN_FRAMES if self.turns_across(track) else 0)
+
+    def _turning(self, f: int, x: np.ndarray) -> dict:
+        """The hands' hold of the loops being turned across the chain at frame ``f``, by lock index:
+        {vertex: position}.  Over the TURN_FRAMES frames after a lock of a loop of two bubbles the
+        hands hold each of its two bubbles by its middle ring and turn both (smoothly, a quarter
+        turn in all) about the axis from the knot to the loop's tip, the joint between them: the
+        loop, which the lock folds in the plane of the chain, comes to stand across it (a dog's
+        pair of legs left and right of the body, its ears either side of the head).  Each frame turns the rings
+        from where the frame before left them about the axis as it stands then; the knot, the tip
+        and the rest of the two bubbles follow, pushed by the barrier where they meet the chain's
+        bubbles at the knot."""
+        pins = {}
+        for i, lock in enumerate(self.locks):
+            if not (self.turns_across(lock) and lock.last < f <= lock.last + TURN_FRAMES):
+                continue
+            order = shut_before(lock, self.bubbles)
+            a, m, b = (self.joints[order[k - 1]].ring for k in (lock.joints[0], lock.joints[0] + 1, lock.joints[1]))
+            knot, tip = x[self._ring(a)[0]], x[self._ring(m)[0]]
+            axis = (tip - knot) / np.linalg.norm(tip - knot)
+
+            def eased(k: int) -> float:
+                s = (k - lock.last) / TURN_FRAMES
+                return s * s * (3.0 - 2.0 * s)
+            rotation = _rotation(axis, 0.5 * np.pi * (eased(f) - eased(f - 1)))
+            held = np.concatenate([self._ring((a + m) // 2), self._ring((m + b) // 2)])
+            pins[i] = {int(v): knot + (x[v] - knot) @ rotation.T for v in held}
+        return pins
+
     def _placement(self, f: int, x: np.ndarray, sealed: tuple, shut: tuple, merged: tuple,
                    before: np.ndarray | None = None) -> np.ndarray | None:
         """Where frame ``f``'s skin is seen (``Frame.placed``): in the hand while it is being made
@@ -595,7 +641,7 @@ class TwistedBalloon:
         twists and locks begun by ``f``: a frame reads no later track, tracks_by) the hands put it
         down on the floor over PUT_DOWN frames (a smooth turn and move), resting as :meth:`resting`
         gives.  (A twist begun after a pause takes it back into the hand.)"""
-        made = max((t.last for t in (*self.bubbles, *self.locks) if t.first <= f), default=None)
+        made = max((self.made_by(t) for t in (*self.bubbles, *self.locks) if t.first <= f), default=None)
         if self.floor is None or made is None or f <= made:
             return None
         if before is not None and f - made > PUT_DOWN:
@@ -694,6 +740,9 @@ class TwistedBalloon:
         start_gas = tuple(gas)
         gas[0] += self.gas_volume(f) - self.gas_volume(f - 1)
         held0, held = self._held(f - 1, sealed, shut, nodes), self._held(f, sealed, shut, nodes)
+        turning = self._turning(f, state.x)                   # loops turned across after their lock
+        for pins in turning.values():
+            held.pins.update(pins)
         state = self._continue(state, held0, held, start_gas, tuple(gas), (sealed, shut, merged))
         # twists shut now: the ring becomes one point
         for j in self._by_ring(sealed):
@@ -734,6 +783,10 @@ class TwistedBalloon:
                 held = held.without(vertices=(na, nb, *(v for v, _, _ in between)),
                                     rings=(self.joints[a].ring, self.joints[b].ring))
                 state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
+        done = [v for i, pins in turning.items() if self.made_by(self.locks[i]) == f for v in pins]
+        if done:                                              # a turn done: the hands let the loop go
+            held = held.without(vertices=done)
+            state = self._solve(state, held, tuple(gas), (sealed, shut, merged))
         placement = self._placement(f, state.x, sealed, shut, merged, before.placed)
         return Frame(state, sealed, shut, merged, tuple(gas), wound, nodes, dict(self.joints), placement)
 
@@ -751,10 +804,7 @@ class TwistedBalloon:
         node = x[self._ring(k)[0]]
         axis = x[self._ring(min(k + 2, self.R - 1))].mean(axis=0) - node
         axis /= np.linalg.norm(axis)
-        angle = 2.0 * np.pi * turns
-        c, s = np.cos(angle), np.sin(angle)
-        cross = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-        rotation = c * np.eye(3) + s * cross + (1.0 - c) * np.outer(axis, axis)
+        rotation = _rotation(axis, 2.0 * np.pi * turns)
         out = x.copy()
         far = np.arange(1 + (k + 1) * self.A, self.n)
         out[far] = node + (x[far] - node) @ rotation.T
@@ -922,6 +972,13 @@ def _slerp(u: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
     if angle < 1e-9:
         return u.copy()
     return (np.sin((1.0 - t) * angle) * u + np.sin(t * angle) * v) / np.sin(angle)
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """(3, 3) the turn by ``angle`` about unit ``axis`` (right-handed; Rodrigues)."""
+    c, s = np.cos(angle), np.sin(angle)
+    cross = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return c * np.eye(3) + s * cross + (1.0 - c) * np.outer(axis, axis)
 
 
 def _turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -22,7 +22,9 @@ class LockTrack(Track):
 class LockKeys(RangedTrackKeys, model=LockTrack):
     """Two twist joints of a modelling balloon brought together over the frames and twisted into
     one (a lock twist): the bubbles between them fold into a loop (the ears of a dog, a pair of
-    legs). The bubbles press on each other and never pass through each other."""
+    legs). A loop of two bubbles (joints j = i + 2) is then turned a quarter turn across the chain
+    over the 3 frames after the lock, so a pair of legs stands left and right of the body. The
+    bubbles press on each other and never pass through each other."""
 
     joints = Pair("The two joints, counted from the neck (1 the twist nearest the neck), among the "
                   "twists shut when the lock starts.", item=Integer(ge=1), names=("i", "j"), order="<")
