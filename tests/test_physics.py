@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from povballoon.geometry.surface import grid_faces
 from povballoon.physics import Finger, Law, Membrane, VolumeSolver
 from povballoon.physics import linear
 from povballoon.physics.laws import energy_td, uniaxial
-from povballoon.physics.membrane import SLACK, TAUT, WRINKLED
+from povballoon.physics.membrane import MODEL_MIN_AREA, MODEL_SHARE, SLACK, TAUT, WRINKLED
 
 LAWS = [Law("neo-hookean", 1.3), Law("mooney-rivlin", 1.3, alpha=0.1), Law("gent", 1.3, jm=30.0)]
 
@@ -133,7 +134,7 @@ def test_relaxed_energy_gradient_and_hessian_match_finite_differences(law):
     full = Membrane(rest, faces, np.linspace(0.01, 0.02, len(faces)), law)
     t, d = full.invariants(x)
     psi_law = energy_td(law, t, d)[0]
-    psi_rel, _, _ = m._response(m.gradients(x), hessian=False)
+    psi_rel, _ = m._response(m.gradients(x))
     assert np.all(psi_rel <= psi_law * (1 + 1e-12))
     np.testing.assert_allclose(psi_rel[regime == TAUT], psi_law[regime == TAUT], rtol=1e-12)
 
@@ -156,6 +157,47 @@ def test_the_law_softens_only_where_the_skin_is_compressed(law):
         assert np.all(eig[:, 0] >= -1e-10 * np.abs(eig).max(axis=1))
         seen += int(taut.sum())
     assert seen > 500
+
+
+@pytest.mark.parametrize("relaxed", [False, True], ids=["law", "relaxed"])
+def test_the_newton_matrix_is_the_lagrangian_hessian_with_pinned_dofs_as_the_identity(relaxed):
+    """K = d2(E - p V) + diag(shift), pinned rows and columns the identity's, in both dof orders
+    (CSC, its pattern symmetric), against the Hessians assembled apart; projected, the taut
+    elements are as they were, and the matrix is that of the blocks projected one by one."""
+    law = LAWS[1]
+    rest, faces = uv_sphere(4, 6)
+    m = Membrane(rest, faces, np.linspace(0.01, 0.02, len(faces)), law, relaxed=relaxed)
+    x = _three_regimes(rest)
+    rng = np.random.default_rng(2)
+    free = np.ones(m.n_dofs)
+    free[rng.choice(m.n_dofs, 5, replace=False)] = 0.0
+    shift = rng.uniform(0.0, 1e-3, m.n_dofs)
+    p = 0.37
+    lagrangian = (m.energy_hessian(x) - p * m.volume_hessian(x)).toarray()
+    expected = lagrangian * free[:, None] * free[None, :] + np.diag((1.0 - free) + shift)
+    for natural in (True, False):
+        k = m.newton_matrix(x, p, free, shift, natural=natural)
+        assert isinstance(k, sp.csc_matrix) and k.has_sorted_indices
+        order = np.arange(m.n_dofs) if natural else m.solve_order
+        np.testing.assert_allclose(k.toarray(), expected[np.ix_(order, order)], rtol=0, atol=1e-13 * np.abs(expected).max())
+    # projected: each element's own block, its negative eigenvalues clamped where the skin is
+    # not taut (and, relaxed, a share of it beside the relaxed block), summed
+    blocks = m.element_hessians(x, relaxed=False)
+    t, d = m.invariants(x)
+    loose = m._regimes(t, d, relaxed=True) != TAUT
+    w, v = np.linalg.eigh(blocks)
+    clamped = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+    if relaxed:
+        modelled = loose & (np.sqrt(d) > MODEL_MIN_AREA)
+        own = m.element_hessians(x)
+        own[modelled] += MODEL_SHARE * (clamped[modelled] - own[modelled])
+    else:
+        own = np.where(loose[:, None, None], clamped, blocks)
+    assert loose.any()
+    projected = (m._natural.matrix(own) - p * m.volume_hessian(x)).toarray()
+    expected = projected * free[:, None] * free[None, :] + np.diag((1.0 - free) + shift)
+    k = m.newton_matrix(x, p, free, shift, project=True, natural=True).toarray()
+    np.testing.assert_allclose(k, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
 
 
 def test_volume_gradient_and_hessian_match_finite_differences(perturbed):

@@ -106,6 +106,14 @@ class Membrane:
                              shape=(2 * m, len(self.rest)))
 
     @functools.cached_property
+    def _GG(self) -> np.ndarray:
+        """(m, 3, 3, 3): the products of G's columns g1, g2 per element, g1 g1^T, g2 g2^T and
+        g1 g2^T + g2 g1^T (the taut Hessian's isotropic part is a sum of them)."""
+        g1, g2 = self.G[:, :, 0], self.G[:, :, 1]
+        outer = lambda p, q: p[:, :, None] * q[:, None, :]       # noqa: E731
+        return np.stack([outer(g1, g1), outer(g2, g2), outer(g1, g2) + outer(g2, g1)], axis=1)
+
+    @functools.cached_property
     def _St(self) -> sp.csr_matrix:
         return self._S.T.tocsr()
 
@@ -214,7 +222,7 @@ class Membrane:
         last = self._last_energy
         if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
             return last[1], last[2]
-        psi, dw_df, _ = self._response(self.gradients(x), hessian=False)
+        psi, dw_df = self._response(self.gradients(x))
         self._last_energy = (np.array(x, dtype=np.float64), psi, dw_df)
         return psi, dw_df
 
@@ -234,25 +242,96 @@ class Membrane:
     def element_hessians(self, x: np.ndarray, relaxed: bool | None = None) -> np.ndarray:
         """(m, 9, 9) float: each element's Hessian in its corners' dofs (``relaxed``: of the
         relaxed energy or of the law itself; default: the membrane's own)."""
-        _, _, hf = self._response(self.gradients(x), hessian=True, relaxed=relaxed)
-        m = len(hf)
-        hf *= self.weight[:, None, None]
-        # K[a i, b j] = sum_kl G[a, k] G[b, l] hf[k i, l j], as two batched products
-        left = np.matmul(self.G, hf.reshape(m, 2, 18)).reshape(m, 9, 2, 3)       # (m, a i, l, j)
-        return np.matmul(self.G[:, None], left).reshape(m, 9, 9)                  # (m, a i, b j)
+        return self._hessian_blocks(self.gradients(x), None, relaxed)
 
     def _element_hessians_of(self, x: np.ndarray, which: np.ndarray, relaxed: bool) -> np.ndarray:
         """element_hessians for the elements ``which`` ((m,) bool) only."""
-        f = self.gradients(x)[which]
-        _, _, hf = self._response(f, hessian=True, relaxed=relaxed)
-        hf *= self.weight[which][:, None, None]
-        g = self.G[which]
-        left = np.matmul(g, hf.reshape(len(hf), 2, 18)).reshape(len(hf), 9, 2, 3)
-        return np.matmul(g[:, None], left).reshape(len(hf), 9, 9)
+        which = np.flatnonzero(which)
+        return self._hessian_blocks(self.gradients(x)[which], which, relaxed)
 
-    def _response(self, f: np.ndarray, hessian: bool, relaxed: bool | None = None):
-        """The energy density of every element and its derivatives in f = (f1, f2):
-        psi (m,), dpsi/df (m, 2, 3), d2psi/df2 (m, 6, 6) (None unless ``hessian``), by regime."""
+    def _hessian_blocks(self, f: np.ndarray, which: np.ndarray | None, relaxed: bool | None,
+                        apart: bool = False):
+        """The Hessian blocks (k, 9, 9) of the elements ``which`` (indices; None: all), f their
+        F's columns: taut ones in the corners' dofs directly (``_taut_blocks``), wrinkled ones
+        from their Hessian in f (``_wrinkled``) carried to the corners through G, slack ones zero.
+        ``apart``: (blocks, v) without the taut elements' cyclic skew part -[v]x, v (k, 3)
+        (zero for the others), for the caller to add with the volume's (``newton_matrix``)."""
+        g, gg, weight, area = ((self.G, self._GG, self.weight, self.rest_area) if which is None
+                               else (self.G[which], self._GG[which], self.weight[which], self.rest_area[which]))
+        f1, f2 = f[:, 0], f[:, 1]
+        s11, s22 = np.einsum("mi,mi->m", f1, f1), np.einsum("mi,mi->m", f2, f2)
+        s12 = np.einsum("mi,mi->m", f1, f2)
+        regime = self._regimes(s11 + s22, s11 * s22 - s12 * s12, relaxed)
+        taut = np.flatnonzero(regime == TAUT)
+        if len(taut) == len(f):                     # the common case: no gathers
+            blocks, skew = self._taut_blocks(f, s11, s22, s12, g, gg, weight, area)
+            return (blocks, skew) if apart else _add_cyclic_skew(blocks, _cyclic(skew))
+        blocks, skew = np.zeros((len(f), 9, 9)), np.zeros((len(f), 3))
+        if len(taut):
+            blocks[taut], skew[taut] = self._taut_blocks(f[taut], s11[taut], s22[taut], s12[taut], g[taut],
+                                                         gg[taut], weight[taut], area[taut])
+        wrinkled = np.flatnonzero(regime == WRINKLED)
+        if len(wrinkled):
+            _, _, hf = self._wrinkled(f[wrinkled], s11[wrinkled], s22[wrinkled], s12[wrinkled], True)
+            hf *= weight[wrinkled][:, None, None]
+            # K[a i, b j] = sum_kl G[a, k] G[b, l] hf[k i, l j], as two batched products
+            k, gw = len(wrinkled), g[wrinkled]
+            left = np.matmul(gw, hf.reshape(k, 2, 18)).reshape(k, 9, 2, 3)          # (k, a i, l, j)
+            blocks[wrinkled] = np.matmul(gw[:, None], left).reshape(k, 9, 9)       # (k, a i, b j)
+        return (blocks, skew) if apart else _add_cyclic_skew(blocks, _cyclic(skew))
+
+    def _taut_blocks(self, f, s11, s22, s12, g, gg, weight, area) -> tuple[np.ndarray, np.ndarray]:
+        """(k, 9, 9), (k, 3): the Hessians of taut elements in their corners' dofs, made there (not
+        as the 6 x 6 Hessian in f carried through G by two batched products of tiny matrices).
+        With the 9-vectors T = dt/dx and D = dd/dx (T_a = 2 sum_k G[a, k] f_k, D_a = sum_k
+        G[a, k] dd/df_k), u_a = G[a, 1] f2 - G[a, 2] f1 and n = f1 x f2, the module
+        docstring's d2d/df2 carried to the corners is
+
+            d2d/dx_a dx_b = 2 (G adj(C) G^T)_ab I - 2 u_a u_b^T - 4 c_ab [n]x,
+            adj(C) = [[s22, -s12], [-s12, s11]],   c_ab = G[a, 1] G[b, 2] - G[a, 2] G[b, 1]
+
+        (u u^T takes every outer product but 4 c_ab (f1 f2^T - f2 f1^T) = -4 c_ab [n]x), and
+        c_ab = det B = 1 / (2 A0) for (a, b) cyclic, -1 / (2 A0) the other way, so that
+
+            K / (A0 H) = [T D u] [[W_tt, W_td, 0], [W_td, W_dd, 0], [0, 0, -2 W_d]] [T D u]^T
+                         + (G (2 W_t I + 2 W_d adj(C)) G^T) (x) I  -  (2 W_d / A0) n-blocks,
+
+        the last -[n]x in the cyclic corner pairs' blocks and its transpose in the others
+        (d2t/df2 = 2 I gives 2 W_t G G^T (x) I).  That part is returned as its vector, (2 W_d H) n,
+        not added (``_add_cyclic_skew``)."""
+        k = len(f)
+        f1, f2 = f[:, 0], f[:, 1]
+        _, (wt, wd), (wtt, wtd, wdd) = energy_td(self.law, s11 + s22, s11 * s22 - s12 * s12, second=True)
+        rhs = np.empty((k, 2, 3, 3))                       # (k, G's column, coordinate, [t, d, u])
+        rhs[:, :, :, 0] = 2.0 * f
+        rhs[:, 0, :, 1] = 2.0 * (s22[:, None] * f1 - s12[:, None] * f2)
+        rhs[:, 1, :, 1] = 2.0 * (s11[:, None] * f2 - s12[:, None] * f1)
+        rhs[:, 0, :, 2] = f2
+        rhs[:, 1, :, 2] = -f1
+        tdu = np.matmul(g, rhs.reshape(k, 2, 9)).reshape(k, 9, 3)                  # (k, a i, [T D u])
+        w = np.zeros((k, 3, 3))
+        w[:, 0, 0], w[:, 1, 1], w[:, 2, 2] = wtt * weight, wdd * weight, -2.0 * wd * weight
+        w[:, 0, 1] = w[:, 1, 0] = wtd * weight
+        blocks = np.matmul(np.matmul(tdu, w), tdu.transpose(0, 2, 1))                # (k, a i, b j)
+        a, b = 2.0 * wt * weight, 2.0 * wd * weight
+        # G c G^T for c = 2 W_t I + 2 W_d adj(C), out of the products of G's columns
+        g00, g11, g01 = (gg[:, q] for q in range(3))
+        scalar = (a + b * s22)[:, None, None] * g00
+        scalar += (a + b * s11)[:, None, None] * g11
+        scalar -= (b * s12)[:, None, None] * g01                                  # (k, a, b)
+        grid = blocks.reshape(k, 3, 3, 3, 3)
+        for i in range(3):
+            grid[:, :, i, :, i] += scalar
+        n = np.empty((k, 3))                                # np.cross's products, without its set-up
+        n[:, 0] = f1[:, 1] * f2[:, 2] - f1[:, 2] * f2[:, 1]
+        n[:, 1] = f1[:, 2] * f2[:, 0] - f1[:, 0] * f2[:, 2]
+        n[:, 2] = f1[:, 0] * f2[:, 1] - f1[:, 1] * f2[:, 0]
+        n *= (b / area)[:, None]                            # 2 W_d A0 H / A0 (the weight is A0 H)
+        return blocks, n
+
+    def _response(self, f: np.ndarray, relaxed: bool | None = None):
+        """The energy density of every element and its first derivatives in f = (f1, f2):
+        psi (m,) and dpsi/df (m, 2, 3), by regime (the Hessians: ``_hessian_blocks``)."""
         m = len(f)
         t = np.einsum("mki,mki->m", f, f)
         f1, f2 = f[:, 0], f[:, 1]
@@ -262,11 +341,10 @@ class Membrane:
         regime = self._regimes(t, d, relaxed)
         psi = np.zeros(m)
         grad = np.zeros((m, 2, 3))
-        hf = np.zeros((m, 6, 6)) if hessian else None
         taut = np.flatnonzero(regime == TAUT)
-        if not hessian and len(taut):
-            # a residual: the first derivatives in the products already made (of the taut
-            # elements; a skin taut all over, the common case, gathers none)
+        if len(taut):
+            # the first derivatives in the products already made (of the taut elements; a skin
+            # taut all over, the common case, gathers none)
             every = len(taut) == m
             pick = (lambda a: a) if every else (lambda a: a[taut])     # noqa: E731
             p, (wt, wd), _ = energy_td(self.law, pick(t), pick(d), second=False)
@@ -276,31 +354,13 @@ class Membrane:
             g[:, 0] = wt2 * a1 + wd2 * (q22 * a1 - q12 * a2)
             g[:, 1] = wt2 * a2 + wd2 * (q11 * a2 - q12 * a1)
             if every:
-                return p, g, None
+                return p, g
             psi[taut], grad[taut] = p, g
-        elif len(taut):
-            ft = f[taut]
-            gt, gd, dt, hd = self._td_derivatives(ft, hessian)
-            p, (wt, wd), second = energy_td(self.law, t[taut], dt, second=hessian)
-            psi[taut] = p
-            grad[taut] = wt[:, None, None] * gt + wd[:, None, None] * gd
-            if hessian:
-                wtt, wtd, wdd = second
-                k = len(taut)
-                gt6, gd6 = gt.reshape(k, 6), gd.reshape(k, 6)
-                h = (wtt[:, None, None] * gt6[:, :, None] * gt6[:, None, :]
-                     + wtd[:, None, None] * (gt6[:, :, None] * gd6[:, None, :] + gd6[:, :, None] * gt6[:, None, :])
-                     + wdd[:, None, None] * gd6[:, :, None] * gd6[:, None, :]
-                     + wd[:, None, None] * hd.reshape(k, 6, 6))
-                h += (2.0 * wt)[:, None, None] * np.eye(6)                     # d2t/df2 = 2 I
-                hf[taut] = h
         wrinkled = np.flatnonzero(regime == WRINKLED)
         if len(wrinkled):
-            p, g, h = self._wrinkled(f[wrinkled], s11[wrinkled], s22[wrinkled], s12[wrinkled], hessian)
+            p, g, _ = self._wrinkled(f[wrinkled], s11[wrinkled], s22[wrinkled], s12[wrinkled], False)
             psi[wrinkled], grad[wrinkled] = p, g
-            if hessian:
-                hf[wrinkled] = h
-        return psi, grad, hf
+        return psi, grad
 
     def _wrinkled(self, f: np.ndarray, a: np.ndarray, c: np.ndarray, b: np.ndarray, hessian: bool):
         """psi = w(s1) of wrinkled elements (``laws.uniaxial``), s1 the larger eigenvalue of
@@ -335,29 +395,6 @@ class Membrane:
         h_s1 += (2.0 / (s1 - s2))[:, None, None] * q[:, :, None] * q[:, None, :]
         h = w2[:, None, None] * g[:, :, None] * g[:, None, :] + w1[:, None, None] * h_s1
         return w, grad, h
-
-    @staticmethod
-    def _td_derivatives(f: np.ndarray, hessian: bool = True):
-        """dt/df, dd/df (m, 2, 3), d (m,), d2d/df2 (m, 2, 3, 2, 3) (None unless ``hessian``)."""
-        f1, f2 = f[:, 0], f[:, 1]
-        s11 = np.einsum("mi,mi->m", f1, f1)
-        s22 = np.einsum("mi,mi->m", f2, f2)
-        s12 = np.einsum("mi,mi->m", f1, f2)
-        d = s11 * s22 - s12 * s12
-        gt = 2.0 * f
-        gd = np.stack([2.0 * (s22[:, None] * f1 - s12[:, None] * f2),
-                       2.0 * (s11[:, None] * f2 - s12[:, None] * f1)], axis=1)
-        if not hessian:
-            return gt, gd, d, None
-        eye = np.eye(3)
-        outer = lambda p, q: p[:, :, None] * q[:, None, :]  # noqa: E731
-        h11 = 2.0 * s22[:, None, None] * eye - 2.0 * outer(f2, f2)
-        h22 = 2.0 * s11[:, None, None] * eye - 2.0 * outer(f1, f1)
-        h12 = 4.0 * outer(f1, f2) - 2.0 * outer(f2, f1) - 2.0 * s12[:, None, None] * eye
-        hd = np.empty((len(f), 2, 3, 2, 3))
-        hd[:, 0, :, 0], hd[:, 1, :, 1] = h11, h22
-        hd[:, 0, :, 1], hd[:, 1, :, 0] = h12, np.transpose(h12, (0, 2, 1))
-        return gt, gd, d, hd
 
     # --- gas ------------------------------------------------------------------
 
@@ -403,19 +440,9 @@ class Membrane:
 
     def _add_volume_hessians(self, blocks: np.ndarray, x: np.ndarray, scale: float) -> np.ndarray:
         """``blocks`` ((m, 9, 9)) plus ``scale`` times d2V, in place: the block of corners (i, j)
-        is -[c]x / 6 for c the third corner (cyclic i, j, c), and its transpose that of (j, i);
-        only their six entries each are written, no temporaries of the whole size."""
+        is -[c]x / 6 for c the third corner (cyclic i, j, c), and its transpose that of (j, i)."""
         corners = x[self.faces] * (scale / 6.0)                               # (m, 3, 3)
-        for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-            v = corners[:, k]
-            r, c = 3 * i, 3 * j
-            # -[v]x = [[0, v2, -v1], [-v2, 0, v0], [v1, -v0, 0]]; the (j, i) block is its transpose
-            for (a, b, axis, positive) in ((0, 1, 2, True), (0, 2, 1, False), (1, 0, 2, False),
-                                           (1, 2, 0, True), (2, 0, 1, True), (2, 1, 0, False)):
-                value = v[:, axis] if positive else -v[:, axis]
-                blocks[:, r + a, c + b] += value
-                blocks[:, c + b, r + a] += value
-        return blocks
+        return _add_cyclic_skew(blocks, corners[:, [2, 0, 1]])
 
     def volume_hessian(self, x: np.ndarray) -> sp.csr_matrix:
         return self._assemble(self.element_volume_hessians(x))
@@ -439,9 +466,8 @@ class Membrane:
         columns, in :attr:`solve_order` (row/column k is dof solve_order[k]), or with ``natural``
         in the natural dof order."""
         pattern = self._natural if natural else self.ordered_pattern
-        if not project:
-            blocks = self.element_hessians(x)
-        else:
+        blocks, skew = self._hessian_blocks(self.gradients(x), None, None, apart=True)
+        if project:
             # Projected Newton (Teran et al. 2005): the law's own element Hessians with their
             # negative eigenvalues clamped to zero.  Only elements with a compressive stress can
             # have negative eigenvalues: taut ones (both tensions >= 0, l2 >= l1^-1/2: ``laws.py``)
@@ -455,22 +481,25 @@ class Membrane:
             t, d = self.invariants(x)
             loose = self._regimes(t, d, relaxed=True) != TAUT
             modelled = loose & (np.sqrt(np.maximum(d, 0.0)) > MODEL_MIN_AREA)
-            if self.relaxed:
-                blocks = self.element_hessians(x)
-                slack = np.flatnonzero(modelled)
-                if len(slack):
+            slack = np.flatnonzero(modelled if self.relaxed else loose)
+            if len(slack):
+                # these blocks change as wholes: their skew part in first
+                changed = _add_cyclic_skew(blocks[slack], _cyclic(skew[slack]))
+                skew[slack] = 0.0
+                if self.relaxed:
                     own = self._element_hessians_of(x, modelled, relaxed=False)
                     w, v = np.linalg.eigh(own)
                     own = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
-                    blocks[slack] += MODEL_SHARE * (own - blocks[slack])
-            else:
-                blocks = self.element_hessians(x, relaxed=False)
-                slack = np.flatnonzero(loose)
-                if len(slack):
-                    w, v = np.linalg.eigh(blocks[slack])
-                    blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
-        blocks = self._add_volume_hessians(blocks, x, -pressure)
-        return pattern.matrix(blocks, free, shift).tocsc()
+                    changed += MODEL_SHARE * (own - changed)
+                else:
+                    w, v = np.linalg.eigh(changed)
+                    changed = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+                blocks[slack] = changed
+        # the energy's skew part and the pressure's volume Hessian (-p d2V: the block of corners
+        # (i, j) -[-p c / 6]x, c the third corner) in one pass
+        corners = x[self.faces] * (-pressure / 6.0)
+        _add_cyclic_skew(blocks, corners[:, [2, 0, 1]] + skew[:, None])
+        return pattern.matrix(blocks, free, shift, csc=True)
 
     def volume_along(self, x: np.ndarray, direction: np.ndarray) -> tuple[float, float, float, float]:
         """The cubic V(x + s direction) = c0 + c1 s + c2 s^2 + c3 s^3: (c0, c1, c2, c3).
@@ -488,9 +517,32 @@ class Membrane:
                 float(np.einsum("mi,mi->", a, area2)) / 6.0)
 
 
+def _add_cyclic_skew(blocks: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """``blocks`` ((m, 9, 9)) plus -[v]x in the block of corners (0, 1) for v = vectors[:, 0],
+    of (1, 2) for vectors[:, 1], of (2, 0) for vectors[:, 2], and their transposes in the
+    blocks the other way, in place: only the six entries of each are written, no temporaries
+    of the whole size."""
+    for pair, (i, j) in enumerate(((0, 1), (1, 2), (2, 0))):
+        v = vectors[:, pair]
+        r, c = 3 * i, 3 * j
+        # -[v]x = [[0, v2, -v1], [-v2, 0, v0], [v1, -v0, 0]]; the (j, i) block is its transpose
+        for (a, b, axis, positive) in ((0, 1, 2, True), (0, 2, 1, False), (1, 0, 2, False),
+                                       (1, 2, 0, True), (2, 0, 1, True), (2, 1, 0, False)):
+            value = v[:, axis] if positive else -v[:, axis]
+            blocks[:, r + a, c + b] += value
+            blocks[:, c + b, r + a] += value
+    return blocks
+
+
+def _cyclic(v: np.ndarray) -> np.ndarray:
+    """(k, 3) -> (k, 3, 3): the same vector for the three corner pairs of ``_add_cyclic_skew``."""
+    return np.broadcast_to(v[:, None], (len(v), 3, 3))
+
+
 class _Pattern:
-    """The sparsity of the element matrices in one dof order, computed once:
-    element entry -> slot of the CSR data (duplicates summed by bincount)."""
+    """The sparsity of the element matrices in one dof order, computed once: element entry ->
+    slot of the CSR data (duplicates summed by bincount), and of the CSC data (the pattern is
+    symmetric: the same index arrays, the slots of the transposed entries)."""
 
     def __init__(self, dofs: np.ndarray, order: np.ndarray):
         n = len(order)
@@ -508,14 +560,30 @@ class _Pattern:
         self.diagonal = np.flatnonzero(self.rows == self.indices)                   # every dof has one
         self.dof_of_row = order[self.rows]
         self.dof_of_col = order[self.indices]
+        self._key = key
+        self._pinned: tuple[np.ndarray, np.ndarray] | None = None     # free, and its mask of the entries
+
+    @functools.cached_property
+    def slot_csc(self) -> np.ndarray:
+        """Element entry (row, col) -> the CSC slot of that entry: the CSR slot of (col, row)."""
+        rows, cols = np.divmod(self._key[self.slot], self.n)
+        return np.searchsorted(self._key, cols * self.n + rows)
 
     def matrix(self, blocks: np.ndarray, free: np.ndarray | None = None,
-               shift: np.ndarray | None = None) -> sp.csr_matrix:
-        data = np.bincount(self.slot.ravel(), blocks.ravel(), minlength=len(self.indices))
+               shift: np.ndarray | None = None, csc: bool = False) -> sp.csr_matrix | sp.csc_matrix:
+        """The sum of ``blocks`` ((m, 9, 9)) as CSR (or ``csc``): each entry the same sum, in the
+        same order, either way.  With ``free``: rows and columns of pinned dofs (free == 0) as
+        the identity's, plus ``shift`` on the diagonal."""
+        data = np.bincount((self.slot_csc if csc else self.slot).ravel(), blocks.ravel(),
+                           minlength=len(self.indices))
         if free is not None:
-            data *= free[self.dof_of_row] * free[self.dof_of_col]
+            pinned = self._pinned
+            if pinned is None or not np.array_equal(pinned[0], free):
+                pinned = self._pinned = (np.array(free), free[self.dof_of_row] * free[self.dof_of_col])
+            data *= pinned[1]
             data[self.diagonal] += (1.0 - free[self.order]) + shift[self.order]
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+        kind = sp.csc_matrix if csc else sp.csr_matrix
+        return kind((data, self.indices, self.indptr), shape=(self.n, self.n))
 
 
 def _is_closed(faces: np.ndarray) -> bool:
