@@ -56,6 +56,22 @@ def _cholmod_module():
     return cholmod
 
 
+@functools.cache
+def _blas_controller():
+    """threadpoolctl's view of the BLAS libraries loaded, made once (a scan of the process's
+    libraries costs 4-7 ms; it was made at every frame), after CHOLMOD's is loaded."""
+    from threadpoolctl import ThreadpoolController
+    _cholmod_module()
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A context in which BLAS runs on one thread: SuperLU's, CHOLMOD's and numpy's small BLAS
+    calls gain nothing from threads, and idle threads spinning between them cost as much CPU
+    again (bench: 0.60 -> 0.38 CPU-s per frame)."""
+    return _blas_controller().limit(limits=1, user_api="blas")
+
+
 #: a pivot this small against the largest counts as zero in the inertia
 NULL_PIVOT = 1e-9
 

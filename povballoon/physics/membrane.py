@@ -348,11 +348,15 @@ class Membrane:
             every = len(taut) == m
             pick = (lambda a: a) if every else (lambda a: a[taut])     # noqa: E731
             p, (wt, wd), _ = energy_td(self.law, pick(t), pick(d), second=False)
-            a1, a2, q11, q22, q12 = pick(f1), pick(f2), pick(s11)[:, None], pick(s22)[:, None], pick(s12)[:, None]
-            wd2, wt2 = 2.0 * wd[:, None], 2.0 * wt[:, None]
-            g = np.empty((len(taut), 2, 3))
-            g[:, 0] = wt2 * a1 + wd2 * (q22 * a1 - q12 * a2)
-            g[:, 1] = wt2 * a2 + wd2 * (q11 * a2 - q12 * a1)
+            # coordinates first, (2, 3, k): each product runs along the elements (numpy's loops
+            # over rows of 3 cost ten times as much), the same products in the same order
+            a1, a2 = np.ascontiguousarray(pick(f).transpose(1, 2, 0))
+            q11, q22, q12 = pick(s11), pick(s22), pick(s12)
+            wd2, wt2 = 2.0 * wd, 2.0 * wt
+            g = np.empty((2, 3, len(taut)))
+            g[0] = wt2 * a1 + wd2 * (q22 * a1 - q12 * a2)
+            g[1] = wt2 * a2 + wd2 * (q11 * a2 - q12 * a1)
+            g = np.ascontiguousarray(g.transpose(2, 0, 1))
             if every:
                 return p, g
             psi[taut], grad[taut] = p, g

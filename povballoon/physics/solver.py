@@ -48,11 +48,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..errors import NotDefinite, SolveError
 from .diagnose import LOCK_SHARE, lock_share
-from .linear import Factorisation, Factoriser
+from .linear import Factorisation, Factoriser, one_blas_thread
 from .membrane import Membrane
 
 #: converged when |r_x|_inf <= FORCE_TOL * force scale and |r_p| <= VOLUME_TOL * V*; the force
@@ -201,7 +200,7 @@ class VolumeSolver:
             return
         base = self.free
         try:
-            with threadpool_limits(limits=1, user_api="blas"):
+            with one_blas_thread():
                 if warm.free is not None:
                     self.free = warm.free
                 self.factoriser.carry(warm.held)
@@ -549,7 +548,7 @@ class VolumeSolver:
             self._lu = None              # afresh: a frame's press is a pure function of its arguments
         start_volume = state.volume
         t, h = 0.0, 1.0 / steps
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():
             while t < 1.0:
                 h = min(h, 1.0 - t)
                 last, now = between(before, fingers, t), between(before, fingers, t + h)
@@ -653,9 +652,7 @@ class VolumeSolver:
         """
         if abs(target - state.volume) <= VOLUME_TOL * target:
             return state
-        # SuperLU's and numpy's small BLAS calls gain nothing from threads; idle BLAS threads
-        # spinning between them cost as much CPU again (bench: 0.60 -> 0.38 CPU-s per frame)
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():                    # (linear.py)
             if start is not None and self.membrane.admissible(start[0]):
                 try:
                     solved = self.solve(start[0], start[1], target)
