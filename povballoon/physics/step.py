@@ -111,8 +111,8 @@ MAX_LEVEL = 12
 CONTACT_DISTANCE = 1e-3
 #: the barrier's stiffness doubles whenever a contact comes closer than this share of d_hat
 CLOSE = 1e-2
-#: a plane (the floor) is a still grid of triangles this many times the system's size across (and
-#: at least this many metres)
+#: a plane (the floor) is one still triangle whose inscribed circle's radius is this many times the
+#: system's size (and at least this many metres): its edges and corners far from the scene
 PLANE_SIZE = 20.0
 #: the string's barrier acts on the last this many metres of its slack
 TETHER_SLACK = 1e-3

@@ -14,8 +14,8 @@ The collision mesh holds the N moving skin vertices first, then the K vertices
 of the obstacles (props, fingers: triangle meshes whose positions the scene
 prescribes; they are not unknowns).  Obstacles do not collide with each
 other (``ipctk.make_static_obstacle_filter``).  Planes (the floor) are still
-obstacles too, square grids of triangles much larger than the scene
-(:func:`plane_mesh`).
+obstacles too, each one triangle much larger than the scene, its edges far
+from it (:func:`plane_mesh`).
 
 Friction is IPC's lagged smooth Coulomb friction: the normal forces and the
 tangent bases are taken at the step's start (``ipctk.TangentialCollisions``),
@@ -68,10 +68,17 @@ class Obstacle:
     n_vertices: int
 
 
-def plane_mesh(normal, point, centre, half_size: float, cells: int = 4) -> tuple[Obstacle, np.ndarray]:
-    """A plane as a square grid of triangles (an obstacle and its vertex positions), centred
-    on the foot of ``centre`` in it, ``half_size`` each way.  (ipctk's own plane-vertex
-    contacts are not found by its broad phase in 1.6.1, so a plane is a still mesh.)"""
+def plane_mesh(normal, point, centre, half_size: float) -> tuple[Obstacle, np.ndarray]:
+    """A plane as one triangle (an obstacle and its vertex positions) whose inscribed circle,
+    of radius ``half_size``, is centred on the foot of ``centre`` in it.  (ipctk's own
+    plane-vertex contacts are not found by its broad phase in 1.6.1, so a plane is a still
+    mesh.)  One triangle, not a grid: a grid's edges and vertices lie under the scene (a balloon
+    dropped straight down lands on the centre vertex of a 4 x 4 grid, where eight edges meet),
+    and a skin lying on them meets them in edge-edge and point-edge pairs whose barrier is
+    curved and mollified, where over a face it is the distance to the plane, the Hessian
+    along the normal alone.  Measured on specs/drop.yaml's frame 26, the bottom squashed on the
+    floor (docs/dynamics.md 'Cost'): 74 edge-edge and 12 edge-vertex pairs among 190, and the
+    Newton steps of the exact matrix cut to an eighth by the line search, stage after stage."""
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
     p = np.asarray(point, dtype=np.float64)
@@ -80,13 +87,9 @@ def plane_mesh(normal, point, centre, half_size: float, cells: int = 4) -> tuple
     u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
     w = np.cross(n, u)
-    s = np.linspace(-half_size, half_size, cells + 1)
-    grid = foot + s[:, None, None] * u + s[None, :, None] * w
-    k = np.arange(cells + 1)
-    idx = k[:, None] * (cells + 1) + k[None, :]
-    a, b, c2, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
-    faces = np.concatenate([np.stack([a, b, c2], 1), np.stack([a, c2, d], 1)])
-    return Obstacle(faces, (cells + 1) ** 2), grid.reshape(-1, 3)
+    angles = np.pi / 2.0 + 2.0 * np.pi / 3.0 * np.arange(3)
+    corners = foot + 2.0 * half_size * (np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * w)
+    return Obstacle(np.array([[0, 1, 2]]), 3), corners
 
 
 def _mesh(rest: np.ndarray, faces: np.ndarray, n_dynamic: int, planes) -> ipctk.CollisionMesh:
