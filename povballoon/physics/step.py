@@ -53,7 +53,8 @@ prescribed volume is met.
 Substeps.  A frame of length T is walked in substeps T/2^k: k grows when a
 step fails (Newton does not converge, an obstacle's move cannot be made without
 a collision) or its error estimate is over ACCURACY (by as many halvings as an
-estimate falling as h^2 asks), and shrinks after steps well inside it.  The estimate is the jerk of each body's motion as a whole:
+estimate falling as h^2 asks to come REFINE_MARGIN under it; a step whose first stage alone
+is already over is refused before its second), and shrinks after steps well inside it.  The estimate is the jerk of each body's motion as a whole:
 h^2/6 |a - a_prev|, a a body's mean acceleration over a step (its momentum's
 change over its mass), against ACCURACY times the system's size — a contact,
 a string snapping taut, the hand letting go refine the steps around them.
@@ -104,6 +105,9 @@ ACCURACY = 1e-3
 CONTACT_ACCURACY = 3e-3
 #: the weight of the shape's error estimate (module docstring) beside the motion's as a whole
 SHAPE_WEIGHT = 0.5
+#: a refused substep is refined as far as its estimate falling as h^2 would put this many times
+#: under the allowed (:func:`_refined`)
+REFINE_MARGIN = 2.0
 #: substeps are T / 2^k for k up to this
 MAX_LEVEL = 12
 #: IPC's activation distance d_hat of the contact barrier (m), at most; smaller where the rest
@@ -129,6 +133,11 @@ REFERENCE_PRESSURE = 101325.0
 
 class _StepFailed(Exception):
     """A substep could not be taken at this size (the driver halves it)."""
+
+
+class _TooCoarse(Exception):
+    """A substep's first stage alone is already over the local error allowed: args[0] is by how
+    many times (the driver refines as for a whole step's estimate, without the second stage)."""
 
 
 @dataclass(frozen=True)
@@ -362,16 +371,26 @@ class Dynamics:
 
     # --- one step ---------------------------------------------------------------------
 
-    def step(self, state: State, h: float, controls_at) -> State:
+    def step(self, state: State, h: float, controls_at, early: bool = False) -> State:
         """The state h seconds on by one TR-BDF2 step (module docstring); ``controls_at(t)`` is
         what the scene prescribes at time t.  _StepFailed where this step size cannot make it
-        (the caller halves it)."""
+        (the caller halves it); ``early``: _TooCoarse where the first stage's motion alone is
+        already over the local error allowed (:meth:`allowed_error`), before the second stage."""
         mid, end = controls_at(state.t + GAMMA * h), controls_at(state.t + h)
         sealed = self.sealed_for(state, end)
         mass = self.masses(state, end)
         # stage 1: the trapezoidal rule over gamma h
         x_mid, v_mid, p_mid, n1 = self._stage(state.x, state.v, state.pressure, state.obstacles, GAMMA * h, mid,
                                               sealed, mass, trapezoidal=True)
+        if early and state.accelerations is not None:
+            # the jerk the first stage shows, scaled to the whole step: a skin meeting the floor
+            # within it already shows the impact's (specs/drop.yaml frame 26, a whole frame's step:
+            # 12 times the allowed after the first stage, 14 after both), and the second stage of
+            # a step that will be refused is its dearer half (it presses the skin into the floor)
+            reached = self.mean_accelerations(state, replace(state, t=state.t + GAMMA * h, x=x_mid, v=v_mid), mid)
+            over = self.local_error(state.accelerations, reached, h) / self.allowed_error(state.x, x_mid)
+            if over > 1.0:
+                raise _TooCoarse(over)
         # stage 2: BDF2 through t, t + gamma h, t + h, i.e. backward Euler of a h from (X, W)
         c1, c0 = 1.0 / (GAMMA * (2.0 - GAMMA)), (1.0 - GAMMA) ** 2 / (GAMMA * (2.0 - GAMMA))
         k = (1.0 - GAMMA) / (2.0 - GAMMA) * h
@@ -512,6 +531,12 @@ class Dynamics:
             out.append((m @ after.v[sl] - m @ before.v[sl]) / (float(m.sum()) * h))
         return tuple(out)
 
+    def allowed_error(self, before: np.ndarray, after: np.ndarray) -> float:
+        """The local error (m) a substep from skins ``before`` to ``after`` may make: ACCURACY of
+        the system's size, CONTACT_ACCURACY where a skin touches something at either end."""
+        touching = self.contact.active(after) or self.contact.active(before)
+        return (CONTACT_ACCURACY if touching else ACCURACY) * self.size
+
     def local_error(self, previous: tuple | None, current: tuple, h: float) -> float:
         """The local error of the bodies' motion as a whole (m): h^2/6 |a - a_prev|, the change
         of each body's mean acceleration from the last step to this one (its jerk times h),
@@ -536,7 +561,6 @@ class Dynamics:
         t0, level = state.t, state.level
         done = 0                                   # substeps of size duration/2^MAX_LEVEL walked
         whole = 1 << MAX_LEVEL
-        tolerance = ACCURACY * self.size
         while done < whole:
             size = 1 << (MAX_LEVEL - level)
             if done % size:                        # align with this level's grid (finer steps first)
@@ -545,9 +569,12 @@ class Dynamics:
             h = duration * size / whole
             controls = controls_at(t0 + duration * (done + size) / whole)
             try:
-                after = self.step(state, h, controls_at)
+                after = self.step(state, h, controls_at, early=level < MAX_LEVEL)
                 accelerations = self.mean_accelerations(state, after, controls)
                 error = max(self.local_error(state.accelerations, accelerations, h), SHAPE_WEIGHT * self.last_shape_error)
+            except _TooCoarse as err:
+                level = _refined(level, err.args[0])
+                continue
             except (_StepFailed, SolveError) as err:
                 if level >= MAX_LEVEL:
                     raise SolveError(f"at t = {state.t:.4f} s the dynamics could not take a step of "
@@ -555,14 +582,9 @@ class Dynamics:
                 level += 1
                 continue
             # a contact's jolt asks only for the steps a bounce needs (CONTACT_ACCURACY)
-            allowed = tolerance
-            if self.contact.active(after.x) or self.contact.active(state.x):
-                allowed = CONTACT_ACCURACY * self.size
+            allowed = self.allowed_error(state.x, after.x)
             if error > allowed and level < MAX_LEVEL:
-                # the estimates fall at least as h^2: halve as often as that asks at once (a
-                # contact made within a full frame's step asks for a quarter or an eighth of it,
-                # and each step tried on the way is a whole Newton solve)
-                level = min(MAX_LEVEL, level + max(1, math.ceil(0.5 * math.log2(error / allowed))))
+                level = _refined(level, error / allowed)
                 continue
             state = replace(after, t=t0 + duration * (done + size) / whole, accelerations=accelerations)
             done += size
@@ -864,6 +886,16 @@ def _same_indices(m: sp.coo_matrix, rows: np.ndarray, cols: np.ndarray) -> bool:
     """Has the COO matrix these index arrays (the same objects, energies/base.py ``block_matrix``'s
     shared ones, or equal ones)?"""
     return (m.row is rows or np.array_equal(m.row, rows)) and (m.col is cols or np.array_equal(m.col, cols))
+
+
+def _refined(level: int, over: float) -> int:
+    """The substep level after a step refused with its error ``over`` times the allowed.  The
+    estimates fall at least as h^2: halve as often as that asks at once, aiming at REFINE_MARGIN
+    below the allowed (each step tried on the way is a whole Newton solve; a contact made within a
+    full frame's step asks for an eighth of it, and where its impact lies within the smaller step
+    too the estimate falls slower than h^2: specs/drop.yaml frame 26, 14 times the allowed at a
+    frame, 1.7 times at a quarter, 0.5 at an eighth)."""
+    return min(MAX_LEVEL, level + max(1, math.ceil(0.5 * math.log2(REFINE_MARGIN * over))))
 
 
 def _update_kappa(previous: float, current: float, kappa_max: float, kappa: float, diagonal: float) -> float:
