@@ -175,33 +175,45 @@ class Workspace:
         (the answer says how far it got).  The states solved are the stage cache's, so the
         frames that follow reuse them.  None when no balloon has physics (nothing is built).
 
-        Without a budget, balloons whose chains do not depend on each other are solved first
-        in up to ``workers`` processes (default: the cores this process may use;
-        ``scene/parallel.py``), into the stores this pass then reads them from.  ``builder``: the
-        one to solve through (default: the workspace's; a thread of its own gets another);
-        ``on_frame(f)``: told as every balloon's states through frame f exist."""
+        Without a budget, balloons whose chains do not depend on each other are solved in up to
+        ``workers`` processes (default: the cores this process may use; ``scene/parallel.py``),
+        into the stores this pass reads them from, each frame as soon as every process is
+        past it.  ``builder``: the one to solve through (default: the workspace's; a thread of
+        its own gets another); ``on_frame(f)``: told as every balloon's states through frame f
+        exist (a streamed render then renders frame f)."""
         balloons = [b for b in self.storyboard.balloons if b.physics is not None]
         if not balloons:
             return None
         from .physics.diagnose import rehearse
-        from .scene.parallel import solve_chains, state_at
+        from .scene.parallel import start_chains, state_at
 
         builder = builder or self.builder
+        chains = None
         if budget is None and len(balloons) > 1:
             from .render.backend import available_cores
 
             known = min((builder.known_frames(b) for b in balloons), default=0)
             last = max(frames, default=0)
             if known < last:
-                solve_chains(self.storyboard, self.cache.stores, last, workers or available_cores())
+                chains = start_chains(self.storyboard, self.cache.stores, last, workers or available_cores())
         last_id = balloons[-1].id
 
         def at(balloon_id: str, frame: int):
+            if chains is not None:
+                chains.wait(balloon_id, frame)      # its process has stored it: read, not solved
             state = state_at(builder, balloon_id, frame)
             if on_frame is not None and balloon_id == last_id:
                 on_frame(frame)
             return state
-        return rehearse([b.id for b in balloons], at, frames, budget)
+        try:
+            answer = rehearse([b.id for b in balloons], at, frames, budget)
+        except BaseException:
+            if chains is not None:
+                chains.close(stop=True)
+            raise
+        if chains is not None:
+            chains.close()
+        return answer
 
     def _solve_first(self, frames: list[int], workers: int | None = None) -> None:
         """:meth:`rehearse` before a command writes frames: a membrane that cannot do what the

@@ -3,11 +3,20 @@ are byte-identical to a serial solve's, and the parallel pass is what solved the
 
 from __future__ import annotations
 
+import os
+import sys
+import threading
+import time
+
 import numpy as np
 
+from povballoon.pipeline import compile_frames
 from povballoon.scene import parallel
+from povballoon.scene.build import FrameBuilder
 from povballoon.storyboard import loads
 from povballoon.workspace import Workspace
+
+from test_workspace import Recorder
 
 TWO = """\
 version: 1
@@ -46,7 +55,9 @@ timeline:
 def _frames(tmp_path, name: str, workers: int) -> tuple[list[bytes], Workspace]:
     ws = Workspace(out_dir=tmp_path / name)
     ws.use(loads(TWO))
-    ws.rehearse([1, 2, 3, 4], workers=workers)
+    told = []
+    ws.rehearse([1, 2, 3, 4], workers=workers, on_frame=told.append)
+    assert told == [1, 2, 3, 4]
     paths = ws.compile([1, 2, 3, 4])
     return [p.read_bytes() for p in paths], ws
 
@@ -73,3 +84,53 @@ def test_joined_balloons_are_one_group():
         "frames: [1, 4], volume: [1, 1.8]", "frames: [1, 2], volume: [1, 1.8]")
     joined += "  - {action: join, balloons: [left, right], frames: [3, 4], conductance: 50}\n"
     assert parallel.groups(loads(joined)) == [("left", "right")]
+
+
+def _waited(chains: parallel.Chains, balloon_id: str, frame: int, seconds: float = 20.0) -> bool:
+    """chains.wait(balloon_id, frame) returned within ``seconds``."""
+    waiter = threading.Thread(target=chains.wait, args=(balloon_id, frame), daemon=True)
+    waiter.start()
+    waiter.join(seconds)
+    return not waiter.is_alive()
+
+
+def test_a_group_s_frames_are_read_as_its_process_stores_them_and_a_stop_ends_it():
+    """Chains.wait returns at a process's word that it has stored a frame, while it goes on
+    solving (a streamed render starts on frame 1 then, not after every group's last frame);
+    close(stop=True), after a failure or an interrupt, ends the processes still running and
+    starts none of those waiting for a worker; a group whose process ended is not waited for."""
+    # a process that reads its task, stores frame 1 and is slow to go on
+    slow = [sys.executable, "-c", "import sys, time; sys.stdin.buffer.read(); print(1, flush=True); time.sleep(120)"]
+    chains = parallel.Chains([(("a", "b"), b"task"), (("c",), b"task")], slow, dict(os.environ), workers=1)
+    assert _waited(chains, "b", 1)
+    running = list(chains._running)
+    assert len(running) == 1 and running[0].poll() is None          # still solving; "c" waits its turn
+    assert not _waited(chains, "a", 2, seconds=0.5)
+    start = time.monotonic()
+    chains.close(stop=True)
+    assert time.monotonic() - start < 20.0
+    assert running[0].poll() is not None and len(chains._running) == 1   # "c" never started
+    # a group that ended short of a frame: the caller solves it itself (and fails where it failed)
+    ended = parallel.Chains([(("a",), b"task")], [sys.executable, "-c", "import sys; sys.stdin.buffer.read()"],
+                            dict(os.environ), workers=1)
+    assert _waited(ended, "a", 3)
+    ended.close()
+
+
+def test_a_streamed_render_of_independent_balloons_reads_what_their_processes_stored(tmp_path, monkeypatch):
+    """render streams over the processes: every frame rendered, no state solved in this
+    process, and the scenes the bytes of a compile that solved every frame first."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    ws = Workspace(out_dir=out)
+    ws.use(loads(TWO))
+    assert ws._to_solve([1, 2, 3, 4])
+    log: list = []
+    report = ws.render(backend=Recorder(log, out, threading.Event()), assemble=False, jobs=2)
+    assert report.rendered == [1, 2, 3, 4] and [e[1] for e in log] == [1, 2, 3, 4]
+    assert ws.cache.made["equilibria"] == 0
+    fresh = tmp_path / "fresh"
+    compile_frames(ws.storyboard, fresh, [1, 2, 3, 4], FrameBuilder(ws.storyboard))
+    for f in range(1, 5):
+        name = f"frame_{f:04d}.pov"
+        assert (out / name).read_bytes() == (fresh / name).read_bytes(), name

@@ -179,7 +179,8 @@ def test_the_newton_matrix_is_the_lagrangian_hessian_with_pinned_dofs_as_the_ide
         k = m.newton_matrix(x, p, free, shift, natural=natural)
         assert isinstance(k, sp.csc_matrix) and k.has_sorted_indices
         order = np.arange(m.n_dofs) if natural else m.solve_order
-        np.testing.assert_allclose(k.toarray(), expected[np.ix_(order, order)], rtol=0, atol=1e-13 * np.abs(expected).max())
+        np.testing.assert_allclose(k.toarray(), expected[np.ix_(order, order)], rtol=0,
+                                   atol=1e-13 * np.abs(expected).max())
     # projected: each element's own block, its negative eigenvalues clamped where the skin is
     # not taut (and, relaxed, a share of it beside the relaxed block), summed
     blocks = m.element_hessians(x, relaxed=False)

@@ -6,12 +6,15 @@ states the frame before the valve opens) or the scene's dynamics (one chain move
 balloon together).  So the balloons fall into groups -- joined balloons in one, each other
 balloon alone -- and the groups' chains can be solved at the same time.
 
-:func:`solve_chains` solves each group in a process of its own, with a frame builder of the
+:func:`start_chains` solves each group in a process of its own, with a frame builder of the
 same storyboard over a stage cache on the same stores (the disk folders of the workspace):
 the states it makes are written there under the keys the caller's builder asks for, which
-then reads them instead of solving.  A process runs the same code on the same inputs (one
-BLAS thread: ``physics/solver.py``), so the states are the bits a serial solve makes and
-the frames byte-identical (tests/test_parallel.py).  A group that fails stops where it
+then reads them instead of solving.  Each process says on its stdout every frame it has
+stored, so the caller reads frame f as soon as every group is past it (a streamed render
+starts on frame 1 while the groups solve on), not after the last group's last frame.  A
+process runs the same code on the same inputs (one BLAS thread: ``physics/solver.py``), so
+the states are the bits a serial solve makes and the frames byte-identical
+(tests/test_parallel.py).  A group that fails stops where it
 fails and says nothing: the caller's own pass in storyboard order meets the same failure
 at its place (``physics.diagnose.rehearse``) and reports it as a serial solve would.
 """
@@ -22,6 +25,7 @@ import os
 import pickle
 import subprocess
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -63,10 +67,11 @@ def groups(storyboard: Storyboard) -> list[tuple[str, ...]]:
     return out
 
 
-def solve_chains(storyboard: Storyboard, stores: tuple[Store, ...], last: int, workers: int) -> int:
-    """Solve the physics balloons' chains through frame ``last``, the groups (:func:`groups`)
-    in up to ``workers`` processes, into ``stores``.  Returns the number of processes used
-    (0: nothing to gain -- one group, one worker or no store -- and nothing done).
+def start_chains(storyboard: Storyboard, stores: tuple[Store, ...], last: int, workers: int) -> "Chains | None":
+    """Start solving the physics balloons' chains through frame ``last``, the groups
+    (:func:`groups`) in up to ``workers`` processes at a time, into ``stores``; the answer
+    tells how far each balloon's group has got (:meth:`Chains.wait`).  None: nothing to
+    gain (one group, one worker or no store), and nothing started.
 
     Each process is a fresh interpreter (``python -m povballoon.scene.parallel``, its task
     pickled on its stdin): a forked one would inherit the BLAS thread pool CHOLMOD's
@@ -75,24 +80,77 @@ def solve_chains(storyboard: Storyboard, stores: tuple[Store, ...], last: int, w
     todo = groups(storyboard)
     workers = min(workers, len(todo))
     if workers < 2 or not stores:
-        return 0
+        return None
     root = str(Path(__file__).resolve().parents[2])           # the folder povballoon is in
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+    tasks = [(ids, pickle.dumps((storyboard, stores, ids, last), protocol=pickle.HIGHEST_PROTOCOL)) for ids in todo]
+    return Chains(tasks, [sys.executable, "-m", __name__], env, workers)
 
-    def run(ids: tuple[str, ...]) -> int:
-        task = pickle.dumps((storyboard, stores, ids, last), protocol=pickle.HIGHEST_PROTOCOL)
-        done = subprocess.run([sys.executable, "-m", __name__], input=task, env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        return done.returncode
 
-    with ThreadPoolExecutor(workers, thread_name_prefix="chains") as pool:
-        list(pool.map(run, todo))          # a process that failed left its states so far; the caller goes on
-    return workers
+class Chains:
+    """Groups' chains being solved in processes, ``workers`` at a time: ``tasks`` is (the
+    group's balloon ids, the pickled task its process reads on stdin), ``command`` the
+    process; each writes the number of every frame it has stored on a line of its own."""
+
+    def __init__(self, tasks: list[tuple[tuple[str, ...], bytes]], command: list[str], env: dict, workers: int):
+        self._changed = threading.Condition()
+        self._reached: dict[str, int] = {}          # balloon id -> its group's last frame stored
+        self._ended: set[str] = set()               # balloons whose group's process has ended
+        self._running: list[subprocess.Popen] = []
+        self._stopped = False
+        self._pool = ThreadPoolExecutor(workers, thread_name_prefix="chains")
+        for ids, task in tasks:
+            self._pool.submit(self._run, ids, task, command, env)
+
+    def _run(self, ids: tuple[str, ...], task: bytes, command: list[str], env: dict) -> None:
+        try:
+            with self._changed:
+                if self._stopped:
+                    return
+                process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                           stderr=subprocess.DEVNULL, env=env)
+                self._running.append(process)
+            try:
+                process.stdin.write(task)
+                process.stdin.close()
+            except OSError:                     # it ended before reading its task (stopped)
+                pass
+            for line in process.stdout:
+                if line.strip().isdigit():
+                    with self._changed:
+                        for i in ids:
+                            self._reached[i] = int(line)
+                        self._changed.notify_all()
+            process.wait()
+        finally:
+            # a process that failed left its states so far; the caller goes on from there
+            with self._changed:
+                self._ended.update(ids)
+                self._changed.notify_all()
+
+    def wait(self, balloon_id: str, frame: int) -> None:
+        """Return once ``balloon_id``'s group has stored its states through ``frame``, or has
+        ended (failed short of it: the caller then solves, and fails, where it failed)."""
+        with self._changed:
+            self._changed.wait_for(lambda: self._reached.get(balloon_id, 0) >= frame or balloon_id in self._ended)
+
+    def close(self, stop: bool = False) -> None:
+        """Wait for the processes to end; with ``stop`` (the caller stopped early: a failure,
+        an interrupt) those still solving are ended (a store writes atomically: a killed one
+        leaves no half state) and those not started yet never start."""
+        with self._changed:
+            self._stopped = stop
+            if stop:
+                for process in self._running:
+                    if process.poll() is None:
+                        process.kill()
+        self._pool.shutdown(wait=True)
 
 
 def _solve_group(storyboard: Storyboard, stores: tuple[Store, ...], ids: tuple[str, ...], last: int) -> int:
     """In a worker: the group's states for frames 1..last, in the order a render takes them,
-    written to ``stores``; the last frame solved (a failure stops it quietly)."""
+    written to ``stores``, each frame's number on stdout once they are; the last frame
+    solved (a failure stops it quietly)."""
     from .build import FrameBuilder
 
     builder = FrameBuilder(storyboard, StageCache(stores))
@@ -102,8 +160,9 @@ def _solve_group(storyboard: Storyboard, stores: tuple[Store, ...], ids: tuple[s
                 state_at(builder, balloon_id, frame)
             except SolveError:
                 return frame - 1
+        print(frame, flush=True)                # every state of the frame is in the stores
     return last
 
 
-if __name__ == "__main__":                      # a worker of solve_chains: its task on stdin
+if __name__ == "__main__":                      # a worker of start_chains: its task on stdin
     _solve_group(*pickle.loads(sys.stdin.buffer.read()))
