@@ -121,9 +121,14 @@ PLANE_SIZE = 20.0
 #: the string's barrier acts on the last this many metres of its slack
 TETHER_SLACK = 1e-3
 #: Coulomb friction of rubber on the floor, props, fingers and rubber; the slip speed (m/s) below
-#: which it holds smoothly (IPC's eps_v)
+#: which it holds smoothly (IPC's eps_v: a skin resting under a small tangential load F creeps at
+#: ~STATIC_SPEED F / (2 mu N), at STATIC_SPEED under the full mu N).  It was 1e-3: over a step of h its static
+#: zone is eps_v h of slip (1.5 micrometres at an eighth of a frame), and the Newton steps of a skin
+#: squashed on the floor, ~0.1 mm, went to and fro across it -- the friction's rise over the step
+#: outweighed the rest's fall and the line search cut the step to 1/8-1/32, stage after stage
+#: (specs/drop.yaml frame 26: at 3e-3, 165 -> 137 Newton iterations)
 FRICTION = 0.5
-STATIC_SPEED = 1e-3
+STATIC_SPEED = 3e-3
 #: TR-BDF2's intermediate time (Bank et al. 1985): the trapezoidal stage covers gamma h
 GAMMA = 2.0 - math.sqrt(2.0)
 #: gas densities at 101325 Pa, 20 C (kg/m^3), and the reference pressure
