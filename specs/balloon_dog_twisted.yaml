@@ -1,12 +1,12 @@
 # The classic balloon dog, made as a balloon artist makes it: one 260 modelling balloon
 # (5 cm x 1.5 m blown) pumped with a tail left empty, twisted into nine bubbles (each twist
-# seals its bubble's air) and locked three times: the ears, the front legs, the back legs
-# (docs/twisting.md), then put down on the floor. 10 points around: about 11 CPU-minutes to make
-# (bench/twisting.py).
+# seals its bubble's air) and locked three times: the ears, the front legs, the back legs, each
+# pair then turned across the body (docs/twisting.md), then put down on the floor. 10 points
+# around: about 8 CPU-minutes to make (bench/twisting.py).
 version: 1
 title: a balloon dog, twisted
-output: {width: 480, height: 360, frames: 48, fps: 12, antialias: 0.3}
-camera: {location: [0.35, 0.25, -1.7], look_at: [0, -0.1, 0], angle: 36}
+output: {width: 480, height: 360, frames: 51, fps: 12, antialias: 0.3}
+camera: {location: [-0.55, 0.2, -1.3], look_at: [0.08, -0.12, 0], angle: 36}   # three quarters, the head
 lights:
   - {location: [-4, 7, -6], color: [1, 1, 1], intensity: 1.0}
   - {location: [5, 3, -3], color: [0.8, 0.85, 1.0], intensity: 0.4}
@@ -19,7 +19,7 @@ balloons:
     physics: {model: gent, shear_modulus: 1.0, thickness: 0.0004, jm: 50}
     material: {color: [0.85, 0.1, 0.12], filter: 0.1, phong: 0.9, phong_size: 90, reflection: 0.05}
 timeline:
-  - {balloon: dog, action: inflate, frames: [1, 10], volume: [1, 34]}   # the rest stays a tail
+  - {balloon: dog, action: inflate, frames: [1, 10], volume: [1, 24]}   # the rest stays a tail
   - {balloon: dog, action: bubble, frames: [11, 12], at: 0.08}          # nose
   - {balloon: dog, action: bubble, frames: [13, 14], at: 0.16}          # ear
   - {balloon: dog, action: bubble, frames: [15, 16], at: 0.24}          # ear
