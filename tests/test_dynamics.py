@@ -393,6 +393,52 @@ def test_a_burst_balloons_shreds_fly_on_with_the_momentum_its_skin_had():
     drop = at_rest.vertices[:, 1].mean() - shreds.vertices[:, 1].mean()
     expected = -float(np.average(moved[:, 1] * travel))
     assert drop > 0 and drop == pytest.approx(expected, rel=0.5), (drop, expected)
+    # from the burst on the skin is out of the integration: parked far away, still, and the
+    # state says so (stored and read back)
+    from povballoon.physics.motion import decode, encode
+    later = [builder.motion_at(f) for f in (5, 6, 7)]
+    assert [m.input.gone for m in later] == [(False,), (True,), (True,)]
+    assert later[0].state.x[:, 1].min() > -1.0
+    assert later[1].state.x[:, 1].max() < -1e5 and np.array_equal(later[1].state.x, later[2].state.x)
+    assert decode(encode(later[2])).input.gone == (True,)
+    assert builder.shreds(balloon, 7).vertices.shape == shreds.vertices.shape
+
+
+class Burst(Script):
+    """Body 0 let go at ``release``; body 1 held by its neck throughout, gone (burst) from then."""
+
+    def __call__(self, t: float) -> Controls:
+        c = super().__call__(t)
+        if t <= self.release + 1e-12:
+            return c
+        return dataclasses.replace(c, held=(False, True), gone=(False, True))
+
+
+def test_a_burst_balloons_skin_leaves_the_integration_and_holds_nothing_off():
+    """A balloon let go just above another that bursts at that moment falls through where the
+    other was, as in free fall (in vacuum), and the burst skin stands still far away: it is no
+    longer an obstacle, nor a mass, nor a string's load."""
+    above = balloon_body(around=6, along=5, offset=(0.0, 0.28, 0.0))
+    below = balloon_body(around=6, along=5, offset=(0.0, 0.05, 0.0))
+    d = Dynamics((above, below), World(gravity=G, air_density=0.0))
+    script = Burst(d, inflate=0.2, release=0.25)
+    state = run(d, script, 0.25)
+    a, b = d.body_slice(0), d.body_slice(1)
+    top = float(state.x[b, 1].max())
+    assert float(state.x[a, 1].min()) - top < 0.05                  # just above it
+    c0, v0 = mass_centre(d, state, script)
+    t0, parked = state.t, None
+    for f in range(6):
+        state = d.advance(state, 1.0 / FPS, script)
+        t = state.t - t0
+        c, _ = mass_centre(d, state, script)
+        assert c0[1] + v0[1] * t - c[1] == pytest.approx(0.5 * 9.81 * t * t, rel=0.01), t
+        assert d.contact.active(state.x) == 0
+        if parked is None:
+            parked = state.x[b].copy()
+            assert parked[:, 1].max() < -1e5
+        assert np.array_equal(state.x[b], parked) and not state.v[b].any()
+    assert float(state.x[a, 1].max()) < top                          # wholly below where its top was
 
 
 def test_a_finger_moving_on_its_track_pushes_a_free_balloon_away_and_dents_a_held_one_never_through_it():

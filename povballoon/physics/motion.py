@@ -41,7 +41,7 @@ from ..deform.squash import press_direction, press_hit, press_line
 from ..errors import SolveError
 from ..geometry.surface import Surface, grid_faces
 from ..geometry.sweep import spine_of
-from ..storyboard.actions import ReleaseTrack, SquashTrack, TetherTrack, lerp, progress
+from ..storyboard.actions import BurstTrack, ReleaseTrack, SquashTrack, TetherTrack, lerp, progress
 from ..storyboard.model import Dynamics as DynamicsKeys, Storyboard
 from .balloon import BalloonPhysics
 from .energies import Contact, Obstacle
@@ -93,12 +93,14 @@ class FrameInput:
     (None: released, sealed), held at its end, its string at its end ((anchor, length) in
     storyboard units, or None); per finger (:class:`FingerSpec`) how far it has travelled along
     its line at the interval's end since its track's first frame (storyboard units; None: not in
-    play)."""
+    play); per balloon whether it has burst before the interval (an explicit ``burst`` track's
+    frame: from there its skin is out of the integration, docs/dynamics.md)."""
 
     volumes: tuple
     held: tuple
     ties: tuple
     travels: tuple = ()
+    gone: tuple = ()
 
 
 def moving(balloon) -> bool:
@@ -221,10 +223,12 @@ def _icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
 def frame_input(storyboard: Storyboard, frame: int, volume_of) -> FrameInput:
     """What the storyboard says at ``frame`` (the end of the interval frame-1 -> frame);
     ``volume_of(id, f)``: the gas volume ratio of a balloon at frame f (its inflate tracks)."""
-    volumes, held, ties = [], [], []
+    volumes, held, ties, gone = [], [], [], []
     for b in storyboard.balloons:
         if not moving(b):
             continue
+        burst = min((t.first for t in storyboard.tracks_for(b.id) if isinstance(t, BurstTrack)), default=None)
+        gone.append(burst is not None and burst < frame)
         release = next((t.first for t in storyboard.tracks_for(b.id) if isinstance(t, ReleaseTrack)), None)
         holding = release is None or frame < release
         held.append(holding)
@@ -234,7 +238,7 @@ def frame_input(storyboard: Storyboard, frame: int, volume_of) -> FrameInput:
         ties.append(None if tie is None else (tuple(tie.anchor), float(tie.length)))
     travels = tuple(travel(track, frame) if spec.first <= frame and (spec.until is None or frame <= spec.until)
                     else None for spec, track in finger_tracks(storyboard))
-    return FrameInput(tuple(volumes), tuple(held), tuple(ties), travels)
+    return FrameInput(tuple(volumes), tuple(held), tuple(ties), travels, tuple(gone))
 
 
 class SceneMotion:
@@ -297,7 +301,7 @@ class SceneMotion:
                     v0 = start.volumes[i] if start.volumes[i] is not None else end.volumes[i]
                     volumes.append(rest * (v0 + (end.volumes[i] - v0) * s))
             return Controls(tuple(volumes), end.held, tuple(None for _ in rests), ties,
-                            self.finger_positions(placed, start, end, s))
+                            self.finger_positions(placed, start, end, s), end.gone)
         return at
 
     # --- the fingers ---------------------------------------------------------------------
@@ -432,12 +436,12 @@ class SceneMotion:
     def strings(self, state: "MotionState") -> list[tuple[str, np.ndarray]]:
         """The strings tied at this frame, as (balloon id, (k, 3) points from the anchor to the
         neck, storyboard units): :func:`string_curve` under the scene's gravity, lying on the
-        floor where it would hang below it."""
+        floor where it would hang below it.  A balloon burst has no neck to tie it to: none."""
         g = np.asarray(self.scene.dynamics.gravity, dtype=np.float64)
         down = g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, -1.0, 0.0])
         out = []
         for i, (balloon_id, tie) in enumerate(zip(self.scene.ids, state.input.ties)):
-            if tie is not None:
+            if tie is not None and not (state.input.gone and state.input.gone[i]):
                 neck = self.positions(state, balloon_id)[self.dynamics.bodies[i].neck]
                 points = string_curve(np.asarray(tie[0], dtype=np.float64), neck, tie[1], down)
                 if self.scene.floor is not None:          # what would hang below the floor lies on it
@@ -545,7 +549,8 @@ def encode(m: MotionState) -> dict:
            "substeps": np.int64(s.substeps), "newton": np.int64(s.newton),
            "volumes": np.array([np.nan if v is None else v for v in m.input.volumes], dtype=np.float64),
            "held": np.array(m.input.held, dtype=bool), "fingers": np.asarray(m.fingers, dtype=np.float64),
-           "travels": np.array([np.nan if t is None else t for t in m.input.travels], dtype=np.float64)}
+           "travels": np.array([np.nan if t is None else t for t in m.input.travels], dtype=np.float64),
+           "gone": np.array(m.input.gone, dtype=bool)}
     if s.accelerations is not None:
         out["accelerations"] = np.array(s.accelerations, dtype=np.float64).reshape(n, 3)
     ties = np.array([[np.nan] * 4 if t is None else [*t[0], t[1]] for t in m.input.ties], dtype=np.float64)
@@ -563,7 +568,8 @@ def decode(data: dict) -> MotionState:
                  for row in data["ties"])
     fi = FrameInput(tuple(None if np.isnan(v) else float(v) for v in data["volumes"]),
                     tuple(bool(h) for h in data["held"]), ties,
-                    tuple(None if np.isnan(t) else float(t) for t in data.get("travels", ())))
+                    tuple(None if np.isnan(t) else float(t) for t in data.get("travels", ())),
+                    tuple(bool(g) for g in data.get("gone", ())))
     return MotionState(state, fi, data.get("fingers", np.zeros((0, 6))))
 
 

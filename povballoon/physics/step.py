@@ -75,7 +75,7 @@ from threadpoolctl import threadpool_limits
 
 from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
                        PrescribedVolume, VolumeMoment)
-from .energies.contact import Friction, plane_mesh
+from .energies.contact import PARKED, Friction, plane_mesh
 from .energies.drag import facing_weights
 from .energies.tether import stiffness_for
 from .linear import Factoriser
@@ -118,6 +118,8 @@ CLOSE = 1e-2
 #: a plane (the floor) is one still triangle whose inscribed circle's radius is this many times the
 #: system's size (and at least this many metres): its edges and corners far from the scene
 PLANE_SIZE = 20.0
+#: a body gone (burst) is parked this far (m) from the obstacles out of play and from the next one
+PARK_SPACING = 100.0
 #: the string's barrier acts on the last this many metres of its slack
 TETHER_SLACK = 1e-3
 #: Coulomb friction of rubber on the floor, props, fingers and rubber; the slip speed (m/s) below
@@ -220,13 +222,15 @@ class World:
 class Controls:
     """What the scene prescribes at one instant, per body: the gas volume (m^3, None: sealed),
     whether the hand holds it and where its held vertices are ((h, 3) or None: where they
-    rest), its string (or None); and where the obstacles' vertices are ((K, 3))."""
+    rest), its string (or None); where the obstacles' vertices are ((K, 3)); and per body whether
+    it is gone (burst: out of the integration, :meth:`Dynamics.park`; () none)."""
 
     volumes: tuple
     held: tuple
     hands: tuple
     ties: tuple
     obstacles: np.ndarray
+    gone: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -308,13 +312,40 @@ class Dynamics:
         volume = body.membrane.volume(state.x[self.body_slice(i)])
         return body.gas_density * (self.world.air_pressure + state.pressure[i]) / REFERENCE_PRESSURE * volume
 
-    def pinned(self, controls: Controls) -> np.ndarray:
-        """(N,) bool: the vertices held by a hand."""
+    def pinned(self, controls: Controls, hands_only: bool = False) -> np.ndarray:
+        """(N,) bool: the vertices held by a hand, and (unless ``hands_only``) every vertex of a
+        body gone."""
         out = np.zeros(self.n, dtype=bool)
         for i, body in enumerate(self.bodies):
-            if controls.held[i] and len(body.held):
+            if self.gone(controls, i) and not hands_only:
+                out[self.body_slice(i)] = True
+            elif controls.held[i] and len(body.held):
                 out[self.body_slice(i)] = body.held
         return out
+
+    @staticmethod
+    def gone(controls: Controls, i: int) -> bool:
+        """Is body i out of the integration (burst) at ``controls``?"""
+        return bool(controls.gone) and bool(controls.gone[i])
+
+    def park(self, state: State, controls: Controls) -> State:
+        """``state`` with every body gone at ``controls`` (a burst balloon: its shreds are drawn
+        from its skin's motion at the burst, deform/burst.py) parked: its skin moved as it is,
+        still, PARK_SPACING apart beside the obstacles out of play (energies/contact.py PARKED),
+        where no broad phase finds it; pinned there and without its energies (:meth:`conservative`),
+        it holds nothing off and weighs nothing."""
+        if not any(controls.gone):
+            return state
+        x, v = state.x.copy(), state.v.copy()
+        accelerations = None if state.accelerations is None else list(state.accelerations)
+        for i in range(len(self.bodies)):
+            sl = self.body_slice(i)
+            if self.gone(controls, i) and x[sl, 1].mean() > 0.5 * PARKED[1]:
+                x[sl] = x[sl] - x[sl].mean(axis=0) + PARKED + np.array([(i + 1) * PARK_SPACING, 0.0, 0.0])
+                v[sl] = 0.0
+                if accelerations is not None:
+                    accelerations[i] = np.zeros(3)
+        return replace(state, x=x, v=v, accelerations=None if accelerations is None else tuple(accelerations))
 
     def sealed_for(self, state: State, controls: Controls) -> tuple:
         """Each body's sealed gas for a step to ``controls``: sealed where the volume is no longer
@@ -332,17 +363,27 @@ class Dynamics:
 
     # --- energies ---------------------------------------------------------------------
 
-    def conservative(self, mass: np.ndarray, sealed: tuple) -> list:
-        """The smooth conservative terms E_A: membranes, sealed gases, gravity, buoyancy."""
+    def conservative(self, mass: np.ndarray, sealed: tuple, controls: Controls | None = None) -> list:
+        """The smooth conservative terms E_A: membranes, sealed gases, gravity, buoyancy (of the
+        bodies not gone at ``controls``)."""
         w = self.world
-        terms: list = [Elastic(b.membrane, int(s), self.n) for b, s in zip(self.bodies, self.starts)]
+        here = [controls is None or not self.gone(controls, i) for i in range(len(self.bodies))]
+        terms: list = [Elastic(b.membrane, int(s), self.n) for b, s, k in zip(self.bodies, self.starts, here) if k]
         for i, (body, s) in enumerate(zip(self.bodies, self.starts)):
-            if sealed[i] is not None:
+            if sealed[i] is not None and here[i]:
                 terms.append(SealedGas(body.membrane, int(s), self.n, sealed[i][0], sealed[i][1], body.gamma,
                                        w.air_pressure))
-        terms.append(Gravity(mass, w.gravity))
+        if all(here):
+            terms.append(Gravity(mass, w.gravity))
+            if w.air_density > 0.0:
+                terms.append(VolumeMoment(self.faces, self.n, w.air_density, w.gravity))
+            return terms
+        weighed = np.concatenate([np.full(b.n, float(k)) for b, k in zip(self.bodies, here)])
+        terms.append(Gravity(mass * weighed, w.gravity))
         if w.air_density > 0.0:
-            terms.append(VolumeMoment(self.faces, self.n, w.air_density, w.gravity))
+            faces = [b.membrane.faces + s for b, s, k in zip(self.bodies, self.starts, here) if k]
+            if faces:
+                terms.append(VolumeMoment(np.concatenate(faces), self.n, w.air_density, w.gravity))
         return terms
 
     def strings(self, controls: Controls, mass: np.ndarray) -> list[Tether]:
@@ -353,7 +394,7 @@ class Dynamics:
         out = []
         for i, body in enumerate(self.bodies):
             tie = controls.ties[i]
-            if tie is not None:
+            if tie is not None and not self.gone(controls, i):
                 sl = self.body_slice(i)
                 load = float(mass[sl].sum()) * g + w.air_density * body.membrane.volume(body.membrane.rest) * g
                 out.append(Tether(int(self.starts[i]) + body.neck, tie.anchor, tie.length, TETHER_SLACK,
@@ -368,7 +409,7 @@ class Dynamics:
         sealed = self.sealed_for(state, controls)
         out = {"kinetic": 0.5 * float(np.dot(mass, np.einsum("ni,ni->n", state.v, state.v)))}
         names = {Elastic: "elastic", SealedGas: "gas", Gravity: "gravity", VolumeMoment: "buoyancy", Tether: "string"}
-        for term in self.conservative(mass, sealed) + self.strings(controls, mass):
+        for term in self.conservative(mass, sealed, controls) + self.strings(controls, mass):
             key = names[type(term)]
             out[key] = out.get(key, 0.0) + term.value(state.x)
         out["total"] = sum(out.values())
@@ -432,13 +473,14 @@ class Dynamics:
         free = np.repeat(~pinned, 3).astype(np.float64)
         freev = ~pinned
 
-        conservative = self.conservative(mass, sealed)
+        conservative = self.conservative(mass, sealed, controls)
         ties = self.strings(controls, mass)
         for tether in ties:
             if tether.slack(start_x) <= 0.0:
                 raise SolveError(f"a string of length {tether.length:.4g} m is tied to a neck "
                                  f"{tether.length - tether.slack(start_x):.4g} m from its anchor")
-        constrained = [i for i in range(len(self.bodies)) if controls.volumes[i] is not None]
+        constrained = [i for i in range(len(self.bodies))
+                       if controls.volumes[i] is not None and not self.gone(controls, i)]
         constraints = [PrescribedVolume(self.bodies[i].membrane, int(self.starts[i]), self.n, controls.volumes[i],
                                         pressure0[i], PENALTY * w.air_pressure / controls.volumes[i])
                        for i in constrained]
@@ -486,7 +528,7 @@ class Dynamics:
         obstacles1 = self.obstacles(controls)
         moving = None
         guess = np.where(freev[:, None], start_x + h * (v0 if trapezoidal else velocity(start_x)), start)
-        if not pinned.any() and np.array_equal(obstacles0, obstacles1):
+        if not self.pinned(controls, hands_only=True).any() and np.array_equal(obstacles0, obstacles1):
             # nothing moved by the scene: Newton starts as far along the guess as the line search's
             # CCD lets a step go (a skin falling onto the floor starts at it, not a step above it;
             # the exact CCD, ~40 times dearer, is not needed to start from a free state)
@@ -504,15 +546,16 @@ class Dynamics:
         contact.place_obstacles(obstacles1 if moving is None else obstacles0)
 
         # the dissipations at the stage's end, lagged at its start
-        drag_faces = [(b, s) for b, s in zip(self.bodies, self.starts) if b.drag > 0.0]
+        here = [not self.gone(controls, i) for i in range(len(self.bodies))]
+        drag_faces = [(b, s) for b, s, k in zip(self.bodies, self.starts, here) if b.drag > 0.0 and k]
         v_start = v0 if trapezoidal else velocity(start_x)
         if w.air_density > 0.0 and drag_faces:
             faces = np.concatenate([b.membrane.faces + s for b, s in drag_faces])
             cd = np.concatenate([np.full(len(b.membrane.faces), b.drag) for b, _ in drag_faces])
             weights = facing_weights(start_x, v_start, faces, 0.5 * w.air_density) * cd
             dissipations.append(Drag(faces, self.n, weights, velocity, dissipation_weight))
-        for body, s in zip(self.bodies, self.starts):
-            if body.damping > 0.0:
+        for body, s, k in zip(self.bodies, self.starts, here):
+            if body.damping > 0.0 and k:
                 dissipations.append(Viscosity(body.membrane, int(s), self.n, body.damping, start_x, velocity,
                                               dissipation_weight))
 
@@ -563,6 +606,7 @@ class Dynamics:
         if not self._started:
             _check_start(self, state.x)
             self._started = True
+        state = self.park(state, controls_at(state.t + duration))
         t0, level = state.t, state.level
         done = 0                                   # substeps of size duration/2^MAX_LEVEL walked
         whole = 1 << MAX_LEVEL

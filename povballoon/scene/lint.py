@@ -275,7 +275,8 @@ def balloon_leaves_the_view(lint: Lint) -> list[Diagnostic]:
         if not builder.moves(balloon) or builder.known_frames(balloon) < frames:
             continue
         gone = None
-        for f in range(frames, 0, -1):
+        burst = builder.burst(balloon)           # from its burst on it is shreds, out of the integration
+        for f in range((frames if burst is None else burst.frame - 1), 0, -1):
             x = builder.motion_system().positions(builder.motion_at(f), balloon.id)
             if _in_view(camera_at(sb, f), x, sb.output.width / sb.output.height):
                 break
