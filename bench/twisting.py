@@ -23,8 +23,8 @@ sys.path.insert(0, str(ROOT))
 from povballoon.errors import SolveError                                     # noqa: E402
 from povballoon.scene.build import FrameBuilder                              # noqa: E402
 from povballoon.storyboard import load                                       # noqa: E402
-from povballoon.physics.twisting import TURN_FRAMES, TwistedBalloon              # noqa: E402
 from povballoon.storyboard.actions import BubbleTrack, InflateTrack, LockTrack, progress   # noqa: E402
+from povballoon.storyboard.actions.lock import turned                         # noqa: E402
 
 
 def phase(tracks, frame: int) -> str:
@@ -36,7 +36,7 @@ def phase(tracks, frame: int) -> str:
                 return "twisting" if progress(track, frame) < 0.5 else "winding"
             return "locking" if isinstance(track, LockTrack) else "inflating" if isinstance(track, InflateTrack) \
                 else track.action
-        if TwistedBalloon.turns_across(track) and track.last < frame <= track.last + TURN_FRAMES:
+        if isinstance(track, LockTrack) and (turn := turned(track)) and turn[0] <= frame <= turn[1]:
             return "turning"
     return "holding"
 

@@ -514,6 +514,8 @@ def test_the_tube_strip_has_the_dogs_joints_and_the_pairs_each_lock_brings_toget
     # the ears are the loop between the nose's joint and the second ear's; then the legs' pairs
     assert [lock["pair"] for lock in dog["locks"]] == [[0, 2], [3, 5], [6, 8]]
     assert [lock["shut"] for lock in dog["locks"]] == [3, 6, 9]
+    # each pair (a loop of two bubbles) is turned across the body over the 3 frames after its lock
+    assert [lock["turned"] for lock in dog["locks"]] == [[lock["last"] + 1, lock["last"] + 3] for lock in dog["locks"]]
     assert api.timeline(board, FrameBuilder(board))["modelling"] == [dog]
     # a lock that counts past the twists shut when it starts has no pair (the solve's located error);
     # a twist of one turn never shuts (pushed open UNWIND_FRAMES after its frames)

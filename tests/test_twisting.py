@@ -286,7 +286,7 @@ def test_a_loop_of_two_bubbles_is_turned_across_the_chain_after_its_lock(twisted
     loop a quarter turn about its axis (docs/twisting.md#turning-a-loop-across), the skin solved
     with its contact at every step (no skin passes through another in any frame, the sealed gas
     kept: the tests above run through these frames too), and let it go: it stays across."""
-    from povballoon.physics.twisting import TURN_FRAMES
+    from povballoon.storyboard.actions.lock import TURN_FRAMES, turned
     b, builder, frames = twisted
     skin = builder.twisted(b.balloons[0])
     angles = [loop_across(skin, frames[f], 1) for f in range(21, LAST + 1)]
@@ -295,8 +295,8 @@ def test_a_loop_of_two_bubbles_is_turned_across_the_chain_after_its_lock(twisted
     assert angles[0] < 25.0                                  # folded in the chain's plane by the lock
     assert all(a1 > a0 for a0, a1 in zip(angles[:-1], angles[1:])), angles
     assert angles[-1] >= 70.0                                # across the chain, let go
-    # the hands hold the loop's bubbles by their middle rings only while they turn it
-    assert skin.made_by(skin.locks[0]) == LAST
+    # the schedule (what the editor's tube strip says) is the solve's: the turn's frames 22..24
+    assert turned(skin.locks[0]) == (22, LAST) and skin.made_by(skin.locks[0]) == LAST
 
 
 def test_the_schedule_says_which_twists_are_shut_and_which_joints_a_lock_means_as_the_solve_does(twisted):

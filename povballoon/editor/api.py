@@ -104,12 +104,14 @@ def twists(storyboard: Storyboard) -> list[dict]:
     by, else None)}] from the neck (by ``at``), "locks": [{"track", "first", "last", "joints"
     (as written), "pair" (the two joints it brings together, indices into "joints"; None
     where fewer twists are shut when it starts: the solve's located error), "shut" (how many
-    are)}]}.  The rule is the solve's (physics/twisting.py): a lock's joints count from the
-    neck among the twists shut before its first frame.
+    are), "turned" ([first, last]: the frames its loop is turned across the chain after it, None
+    for a lock whose loop is not of two bubbles)}]}.  The rules are the solve's
+    (physics/twisting.py): a lock's joints count from the neck among the twists shut before its
+    first frame; a loop of two bubbles is turned across after its lock.
     """
     from ..storyboard.actions import BubbleTrack, LockTrack
     from ..storyboard.actions.bubble import UNWIND_FRAMES, shut_frame
-    from ..storyboard.actions.lock import shut_before
+    from ..storyboard.actions.lock import shut_before, turned
 
     out = []
     for balloon in storyboard.balloons:
@@ -126,9 +128,10 @@ def twists(storyboard: Storyboard) -> list[dict]:
         for lock in (t for t in mine if isinstance(t, LockTrack)):
             shut = shut_before(lock, bubbles)
             i, j = lock.joints
+            turn = turned(lock)
             locks.append({"track": storyboard.timeline.index(lock), "first": lock.first, "last": lock.last,
                           "joints": [i, j], "pair": [shut[i - 1], shut[j - 1]] if j <= len(shut) else None,
-                          "shut": len(shut)})
+                          "shut": len(shut), "turned": None if turn is None else list(turn)})
         out.append({"balloon": balloon.id, "length": balloon.modelling.length,
                     "diameter": balloon.modelling.diameter, "joints": joints, "locks": locks})
     return out

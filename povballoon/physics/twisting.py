@@ -67,7 +67,7 @@ from ..geometry.surface import Surface, grid_faces
 from ..geometry.sweep import NECK_CAP_RINGS
 from ..storyboard.actions import BubbleTrack, InflateTrack, LockTrack, lerp, progress
 from ..storyboard.actions.bubble import HOLDING_TURNS, PINCH_SHARE, UNWIND_FRAMES
-from ..storyboard.actions.lock import shut_before
+from ..storyboard.actions.lock import TURN_FRAMES, shut_before, turned
 from ..storyboard.model import Balloon, Storyboard
 from .balloon import rest_thickness
 from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
@@ -113,9 +113,6 @@ FOLD_REACH = 0.8
 JOINT_CLEARANCE = 3
 #: frames the hands take to put the made balloon down on the floor
 PUT_DOWN = 4
-#: frames after a lock of a loop of two bubbles (ears, a pair of legs) over which the hands turn
-#: the loop a quarter turn across the chain (docs/twisting.md#turning-a-loop-across)
-TURN_FRAMES = 3
 
 
 @dataclass(frozen=True)
@@ -597,15 +594,11 @@ class TwistedBalloon:
         return self._fold_side(x, ka, kb)
 
     @staticmethod
-    def turns_across(track) -> bool:
-        """A lock of two joints with one between (a loop of two bubbles: ears, a pair of legs) is
-        turned across the chain after its last frame (:meth:`_turning`)."""
-        return isinstance(track, LockTrack) and track.joints[1] - track.joints[0] == 2
-
-    def made_by(self, track) -> int:
-        """The last frame of what ``track`` does to the skin: a lock whose loop is turned across,
-        the turn's last; any other twist or lock, its own."""
-        return track.last + (TURN_FRAMES if self.turns_across(track) else 0)
+    def made_by(track) -> int:
+        """The last frame of what ``track`` does to the skin: a lock whose loop is turned across
+        (storyboard/actions/lock.py ``turned``), the turn's last; any other twist or lock, its own."""
+        turn = turned(track) if isinstance(track, LockTrack) else None
+        return track.last if turn is None else turn[1]
 
     def _turning(self, f: int, x: np.ndarray) -> dict:
         """The hands' hold of the loops being turned across the chain at frame ``f``, by lock index:
@@ -619,7 +612,8 @@ class TwistedBalloon:
         bubbles at the knot."""
         pins = {}
         for i, lock in enumerate(self.locks):
-            if not (self.turns_across(lock) and lock.last < f <= lock.last + TURN_FRAMES):
+            turn = turned(lock)
+            if turn is None or not turn[0] <= f <= turn[1]:
                 continue
             order = shut_before(lock, self.bubbles)
             a, m, b = (self.joints[order[k - 1]].ring for k in (lock.joints[0], lock.joints[0] + 1, lock.joints[1]))

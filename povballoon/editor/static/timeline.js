@@ -436,7 +436,8 @@ function renderTube() {
       const arc = el("path", { d: `M${a} ${mid - half} C${a} ${y0 + 6} ${z} ${y0 + 6} ${z} ${mid - half}`,
                                stroke: colour, class: "lock" + cls + sel, "data-track": lock.track }, svg);
       arc.addEventListener("pointerdown", (e) => { e.preventDefault(); selectTrack(lock.track); });
-      el("title", {}, arc).textContent = `lock [${lock.joints.join(", ")}], frames ${lock.first}–${lock.last}`;
+      el("title", {}, arc).textContent = `lock [${lock.joints.join(", ")}], frames ${lock.first}–${lock.last}`
+        + (lock.turned ? `; its loop turned across the chain, frames ${lock.turned[0]}–${lock.turned[1]}` : "");
     }
     // the joints: numbered from the neck among those shut
     joints.forEach((j, k) => {

@@ -9,6 +9,9 @@ from ..model import Track
 from .base import Action, RangedTrackKeys
 from .bubble import BubbleTrack, shut_frame
 
+#: frames after a lock of a loop of two bubbles over which the loop is turned across the chain
+TURN_FRAMES = 3
+
 
 @dataclass(frozen=True)
 class LockTrack(Track):
@@ -35,6 +38,15 @@ def shut_before(lock: LockTrack, bubbles: list[BubbleTrack]) -> list[int]:
     when the lock starts, from the neck: the joints its `joints` count among."""
     shut = [i for i, b in enumerate(bubbles) if (f := shut_frame(b)) is not None and f < lock.first]
     return sorted(shut, key=lambda i: bubbles[i].at)
+
+
+def turned(lock: LockTrack) -> tuple[int, int] | None:
+    """The frames (first, last) over which a lock's loop is turned a quarter turn across the chain
+    after it (physics/twisting.py): a loop of two bubbles (joints [i, i + 2]: ears, a pair of legs),
+    over the TURN_FRAMES frames after the lock's last; None for any other (a longer chain, a bubble
+    folded back on itself: a sword's guard)."""
+    i, j = lock.joints
+    return (lock.last + 1, lock.last + TURN_FRAMES) if j - i == 2 else None
 
 
 def starter(storyboard, balloon) -> dict | None:
