@@ -71,14 +71,13 @@ from dataclasses import dataclass, field, replace
 
 import ipctk
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
                        PrescribedVolume, VolumeMoment)
 from .energies.contact import PARKED, Friction, plane_mesh
 from .energies.drag import facing_weights
 from .energies.tether import stiffness_for
-from .linear import Factoriser
+from .linear import Factoriser, one_blas_thread
 from .membrane import Membrane
 from .solver import SolveError
 from ..lazy import lazy_module
@@ -599,7 +598,7 @@ class Dynamics:
     def advance(self, state: State, duration: float, controls_at) -> State:
         """The state ``duration`` seconds on, in substeps duration/2^k (module docstring);
         ``controls_at(t)`` is what the scene prescribes at time t (s)."""
-        with threadpool_limits(limits=1, user_api="blas"):
+        with one_blas_thread():                    # (linear.py)
             return self._advance(state, duration, controls_at)
 
     def _advance(self, state: State, duration: float, controls_at) -> State:
