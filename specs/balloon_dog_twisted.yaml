@@ -17,6 +17,7 @@ balloons:
     modelling: {length: 1.5, diameter: 0.05}       # a 260, held at its neck
     resolution: {around: 10}
     physics: {model: gent, shear_modulus: 1.0, thickness: 0.0004, jm: 50}
+    thinning: {strength: 0.35}                      # its rubber thins 12-fold blown: pale less
     material: {color: [0.85, 0.1, 0.12], filter: 0.1, phong: 0.9, phong_size: 90, reflection: 0.05}
 timeline:
   - {balloon: dog, action: inflate, frames: [1, 10], volume: [1, 24]}   # the rest stays a tail

@@ -15,6 +15,7 @@ balloons:
     modelling: {length: 0.6, diameter: 0.05}       # held at its neck, at the origin
     resolution: {around: 12}
     physics: {model: gent, shear_modulus: 1.0, thickness: 0.0002, jm: 50}
+    thinning: {strength: 0.35}                      # its rubber thins 12-fold blown: pale less
     material: {color: [0.95, 0.55, 0.1], filter: 0.15, phong: 0.9, phong_size: 90, reflection: 0.05}
 timeline:
   - {balloon: b, action: inflate, frames: [1, 6], volume: [1, 20]}      # the rest stays a tail
