@@ -164,3 +164,29 @@ def test_adc_bailout_above_a_reflection_is_a_warning_gh14(tmp_path):
         "for the automatic one)")
     path.write_text(text.replace("adc_bailout: 0.1}", "adc_bailout: 0.03}"))
     assert povballoon("check", "s.yaml", cwd=tmp_path).stderr == ""
+
+
+def test_what_the_dynamics_does_not_move_is_a_warning(tmp_path):
+    """Under scene.dynamics a modelling balloon is made by its own quasi-static solve and a
+    twist or fill track on a moving balloon is not integrated: each says so where it is given
+    (read from the storyboard: nothing is integrated to tell)."""
+    from povballoon.scene.lint import storyboard_warnings
+    from povballoon.storyboard import load
+
+    path = tmp_path / "s.yaml"
+    path.write_text(HEAD.replace("balloons:\n", "scene: {dynamics: {gravity: [0, -9.81, 0]}}\nballoons:\n")
+                    + RUBBER.replace("shear_modulus: 1.0", "shear_modulus: 3.0e5")
+                    + "  - id: tube\n    modelling: {length: 0.6, diameter: 0.05}\n"
+                      "    physics: {model: gent, shear_modulus: 3.0e5, thickness: 0.0002, jm: 50}\n"
+                    + "timeline:\n"
+                      "  - {balloon: rubber, action: twist, frames: [1, 8], angle: [0, 90]}\n"
+                      "  - {balloon: rubber, action: fill, frames: [1, 8]}\n"
+                      "  - {balloon: ball, action: twist, frames: [1, 8], angle: [0, 90]}\n")
+    found = [f"{d.loc.line}:{d.loc.col}: {d.path}: {d.message}" for d in storyboard_warnings(load(path))]
+    assert len(found) == 3, found                    # the drawn balloon's twist is its own
+    assert found[0].startswith("23:16: balloons[2].modelling: warning: scene.dynamics does not move "
+                               "modelling balloon 'tube'"), found
+    assert found[1].startswith("26:31: timeline[0].action: warning: under scene.dynamics the twist track "
+                               "of balloon 'rubber' is not integrated"), found
+    assert found[2].startswith("27:31: timeline[1].action: warning: under scene.dynamics the fill track "
+                               "of balloon 'rubber' is not integrated: it changes nothing"), found

@@ -29,7 +29,9 @@ output: they only read the storyboard and the frames the builder would make.
   bubble of fewer turns than hold (the gas pushes it open again).
 - two membrane balloons through each other at frame 1 without ``scene.dynamics`` (nothing parts
   them; under dynamics it is an error), and under dynamics a balloon that leaves the
-  camera's view for good (read from the frames integrated already).
+  camera's view for good (read from the frames integrated already), a modelling balloon (made
+  by its own quasi-static solve: the dynamics does not move it), a twist or fill track on a
+  balloon the dynamics moves (not integrated).
 """
 
 from __future__ import annotations
@@ -289,6 +291,38 @@ def balloon_leaves_the_view(lint: Lint) -> list[Diagnostic]:
     return out
 
 
+def outside_the_dynamics(lint: Lint) -> list[Diagnostic]:
+    """Under ``scene.dynamics``: what the integration does not move.  A modelling balloon is
+    blown, twisted and locked by its own quasi-static solve (physics/twisting.py), which has no
+    gravity, inertia or contact with other balloons; a ``twist`` or ``fill`` track on a balloon
+    the dynamics moves is not integrated (its skin is the integrator's: docs/dynamics.md)."""
+    sb = lint.storyboard
+    if sb.scene.dynamics is None:
+        return []
+    from ..physics.motion import moving
+
+    out = []
+    for balloon in sb.balloons:
+        if balloon.modelling is not None and balloon.physics is not None:
+            out.append(Diagnostic(balloon.loc_of("modelling"), f"{balloon.path}.modelling",
+                                  WARNING + f"scene.dynamics does not move modelling balloon '{balloon.id}': "
+                                  "it is blown, twisted and locked by its own quasi-static solve, without "
+                                  "gravity, inertia or contact with other balloons (with a floor it is set "
+                                  "down on it once made: docs/twisting.md) (expected no scene.dynamics, or "
+                                  "a balloon without modelling)"))
+    for track, balloon in _tracks(lint, Track):
+        if track.action in ("twist", "fill") and moving(balloon):
+            what = ("turns the moving skin afterwards about the balloon's axis where it stood at rest, "
+                    "with no force of its rubber" if track.action == "twist" else
+                    "changes nothing: the skin of a balloon the dynamics moves is blown from its rest "
+                    "by its inflate tracks")
+            out.append(_warn(track, "action", (
+                f"under scene.dynamics the {track.action} track of balloon '{balloon.id}' is not "
+                f"integrated: it {what} (expected no {track.action} track on a balloon the dynamics "
+                "moves, or no scene.dynamics)")))
+    return out
+
+
 def _in_view(camera, points: np.ndarray, aspect: float) -> bool:
     """Is any of ``points`` inside the camera's view (POV-Ray's perspective camera: ``angle``
     the horizontal field of view, y up)?"""
@@ -312,7 +346,7 @@ def _in_view(camera, points: np.ndarray, aspect: float) -> bool:
 #: the warnings: the storyboard's own, then each action's (storyboard/actions/: ``Action.lint``)
 CHECKS = (track_after_burst, constant_tracks, camera_keys_past_the_end, bailout_hides_reflection,
           unread_keyframe_keys, decal_out_of_sight, modelling_rubber, balloons_through_each_other,
-          balloon_leaves_the_view, *(check for action in ACTIONS for check in action.lint))
+          balloon_leaves_the_view, outside_the_dynamics, *(check for action in ACTIONS for check in action.lint))
 
 
 INFO = "info: "
