@@ -65,7 +65,7 @@ from .digests import digest, file_digest
 from .errors import Uncached
 
 __all__ = ["canonical", "key_of", "Stage", "Chain", "Codec", "Ref", "At", "ChainRun", "StageCache",
-           "Store", "Event", "Uncached", "MEMORY_BUDGET", "user_cache_dir", "nbytes"]
+           "Store", "MemoryStore", "Event", "Uncached", "MEMORY_BUDGET", "user_cache_dir", "nbytes"]
 
 #: bytes of per-frame results (skins, chain states) kept in memory; older ones are dropped
 #: (and read back from the disk store, or made again, when asked for again)
@@ -517,6 +517,11 @@ def _unpack(blob: bytes) -> dict[str, np.ndarray]:
     return out
 
 
+def _entry(key: str, data: dict) -> bytes:
+    """A stored result's bytes: its arrays and its key (checked when read back)."""
+    return _pack({"__key__": np.array(key), **{k: np.asarray(v) for k, v in data.items()}})
+
+
 @dataclass
 class Store:
     """A folder of stored stage results, one file per key (:func:`_pack`'s format).
@@ -551,7 +556,7 @@ class Store:
         return data
 
     def write(self, key: str, data: dict) -> None:
-        blob = _pack({"__key__": np.array(key), **{k: np.asarray(v) for k, v in data.items()}})
+        blob = _entry(key, data)
         try:
             write_atomic(self.path(key), blob)
         except OSError:
@@ -560,6 +565,14 @@ class Store:
         if self.budget is not None and self._written > self.budget // 16:
             self._written = 0
             self.prune()
+
+    def put(self, key: str, blob: bytes) -> None:
+        """Keep ``blob``, the bytes of an entry for ``key`` made elsewhere (a farm's
+        worker's :class:`MemoryStore`); read back, it is checked like any file."""
+        try:
+            write_atomic(self.path(key), blob)
+        except OSError:
+            pass
 
     def adopt(self, key: str, other: "Store") -> None:
         """Make ``other``'s entry for ``key`` one of this store's too (a hard link where the
@@ -590,3 +603,35 @@ class Store:
                 break
             path.unlink(missing_ok=True)
             total -= size
+
+
+class MemoryStore:
+    """A store in memory, as a worker with no shared filesystem has it: ``entries`` (key ->
+    the bytes a :class:`Store` file holds) are what it was given and what it wrote;
+    ``written`` the keys written here.  The bytes go back to a client, whose
+    :meth:`Store.put` makes them entries of its own stores (``scene/parallel.py``)."""
+
+    def __init__(self, entries: dict[str, bytes] | None = None):
+        self.entries = dict(entries or {})
+        self.written: list[str] = []
+
+    def has(self, key: str) -> bool:
+        return key in self.entries
+
+    def read(self, key: str) -> dict | None:
+        blob = self.entries.get(key)
+        if blob is None:
+            return None
+        data = _unpack(blob)
+        return data if str(data.pop("__key__", "")) == key else None
+
+    def write(self, key: str, data: dict) -> None:
+        self.entries[key] = _entry(key, data)
+        self.written.append(key)
+
+    def adopt(self, key: str, other) -> None:
+        if key not in self.entries and isinstance(other, MemoryStore) and key in other.entries:
+            self.entries[key] = other.entries[key]
+
+    def prune(self) -> None:
+        pass

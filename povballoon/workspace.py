@@ -168,7 +168,8 @@ class Workspace:
 
     # --- what the commands do ---------------------------------------------------------------
     def rehearse(self, frames: list[int], budget: float | None = None, workers: int | None = None,
-                 builder: FrameBuilder | None = None, on_frame: Callable[[int], None] | None = None):
+                 builder: FrameBuilder | None = None, on_frame: Callable[[int], None] | None = None,
+                 farm=None):
         """Solve the membranes of the physics balloons through the last of ``frames``, in order,
         before anything is written (``physics.diagnose.rehearse``): a frame one cannot reach
         raises its located SolveError here (exit 2).  ``budget``: CPU seconds to stop after
@@ -180,7 +181,9 @@ class Workspace:
         into the stores this pass reads them from, each frame as soon as every process is
         past it.  ``builder``: the one to solve through (default: the workspace's; a thread of
         its own gets another); ``on_frame(f)``: told as every balloon's states through frame f
-        exist (a streamed render then renders frame f)."""
+        exist (a streamed render then renders frame f).  ``farm`` (a Dask client or scheduler
+        address): the chains are solved there instead, as tasks, and their states come back
+        into the stores (``render/farm_chains.py``)."""
         balloons = [b for b in self.storyboard.balloons if b.physics is not None]
         if not balloons:
             return None
@@ -189,13 +192,19 @@ class Workspace:
 
         builder = builder or self.builder
         chains = None
-        if budget is None and len(balloons) > 1:
+        if budget is None and (len(balloons) > 1 or farm is not None):
             from .render.backend import available_cores
 
-            known = min((builder.known_frames(b) for b in balloons), default=0)
+            known = {b.id: builder.known_frames(b) for b in balloons}
             last = max(frames, default=0)
-            if known < last:
-                chains = start_chains(self.storyboard, self.cache.stores, last, workers or available_cores())
+            if min(known.values()) < last:
+                if farm is not None:            # the farm's tasks solve from frame 1
+                    from .render.farm_chains import start_farm_chains
+
+                    fresh = frozenset(i for i, n in known.items() if n == 0)
+                    chains = start_farm_chains(farm, self.storyboard, self.cache.stores, last, fresh)
+                if chains is None:
+                    chains = start_chains(self.storyboard, self.cache.stores, last, workers or available_cores())
         last_id = balloons[-1].id
 
         def at(balloon_id: str, frame: int):
@@ -267,7 +276,8 @@ class Workspace:
         existed = out.exists()
         states = out / STATES_DIR
         fresh = not states.exists()
-        solving = _Solving(self, asked, options.get("jobs"))
+        farm = options.get("scheduler") or getattr(options.get("backend"), "client", None)
+        solving = _Solving(self, asked, options.get("jobs"), farm)
         try:
             with _exclusive(out):
                 staging = Staging(out, skip=(STATES_DIR,))
@@ -334,9 +344,9 @@ class _Solving(threading.Thread):
     thread-safe and steps one chain at a time); :meth:`wait` holds the render thread back
     until a frame's states exist."""
 
-    def __init__(self, workspace: Workspace, frames: list[int], workers: int | None):
+    def __init__(self, workspace: Workspace, frames: list[int], workers: int | None, farm=None):
         super().__init__(name="povballoon-solve", daemon=True)
-        self._workspace, self._frames, self._workers = workspace, frames, workers
+        self._workspace, self._frames, self._workers, self._farm = workspace, frames, workers, farm
         self._builder = workspace.fresh_builder()
         self._changed = threading.Condition()
         self.solved = 0                         # every balloon's states exist through this frame
@@ -347,7 +357,7 @@ class _Solving(threading.Thread):
     def run(self) -> None:
         try:
             self._workspace.rehearse(self._frames, workers=self._workers, builder=self._builder,
-                                     on_frame=self._on_frame)
+                                     on_frame=self._on_frame, farm=self._farm)
             last = max(self._frames, default=0)
             self._on_frame(last)
         except BaseException as exc:            # handed to the render thread

@@ -9,8 +9,11 @@ import threading
 import time
 
 import numpy as np
+import pytest
 
+from povballoon.errors import SolveError
 from povballoon.pipeline import compile_frames
+from povballoon.render import farm_chains
 from povballoon.scene import parallel
 from povballoon.scene.build import FrameBuilder
 from povballoon.storyboard import loads
@@ -134,3 +137,89 @@ def test_a_streamed_render_of_independent_balloons_reads_what_their_processes_st
     for f in range(1, 5):
         name = f"frame_{f:04d}.pov"
         assert (out / name).read_bytes() == (fresh / name).read_bytes(), name
+
+
+@pytest.fixture(scope="module")
+def farm():
+    """A Dask client of a two-worker local cluster (processes: no memory shared with this one)."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, silence_logs=40) as cluster, \
+            distributed.Client(cluster, set_as_default=False) as client:
+        yield client
+
+
+def _watched(monkeypatch) -> list:
+    """The FarmChains started from now on, each told ``first_let_go``: how many chunks were in
+    when the last wait for frame 1 returned."""
+    made: list = []
+
+    class Watched(farm_chains.FarmChains):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.first_let_go = None
+            made.append(self)
+
+        def wait(self, balloon_id, frame):
+            super().wait(balloon_id, frame)
+            if frame == 1:
+                self.first_let_go = self.collected
+
+    monkeypatch.setattr(farm_chains, "FarmChains", Watched)
+    return made
+
+
+@pytest.mark.povray
+def test_with_a_farm_the_chains_are_solved_there_in_chunks_and_stream_back(farm, tmp_path, monkeypatch):
+    """render on a Dask cluster: the balloons' chains are the farm's tasks (one frame a chunk
+    here), whose states come back as bytes into this process's stores -- nothing solved here,
+    no frame solved twice there, frame 1 let go before the last chunk is in, and the scenes the
+    bytes of a compile that solved every frame in this process."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setattr(farm_chains, "CHUNK", 1)
+    made = _watched(monkeypatch)
+    out = tmp_path / "out"
+    ws = Workspace(out_dir=out)
+    ws.use(loads(TWO))
+    report = ws.render(scheduler=farm.scheduler.address, assemble=False)      # as `render --scheduler`
+    assert report.rendered == [1, 2, 3, 4]
+    (chains,) = made
+    assert ws.cache.made["equilibria"] == 0                     # this process solved nothing
+    assert chains.made["equilibria"] == 8                       # the farm: 2 balloons x 4 frames, once each
+    assert chains.collected == 8 and chains.first_let_go < 8
+    fresh = tmp_path / "fresh"
+    compile_frames(ws.storyboard, fresh, [1, 2, 3, 4], FrameBuilder(ws.storyboard))
+    for f in range(1, 5):
+        name = f"frame_{f:04d}.pov"
+        assert (out / name).read_bytes() == (fresh / name).read_bytes(), name
+
+
+def test_a_chain_that_fails_on_the_farm_fails_here_at_its_place(farm, tmp_path, monkeypatch):
+    """A Gent skin that locks at frame 3: the farm's chunk stops there with frames 1-2 solved
+    (the chunks after it start nothing); this process reads those and meets the failure itself,
+    the located error a serial solve gives."""
+    from test_workspace import LOCKS
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setattr(farm_chains, "CHUNK", 2)
+    made = _watched(monkeypatch)
+    ws = Workspace(out_dir=tmp_path / "out")
+    ws.use(loads(LOCKS))
+    with pytest.raises(SolveError) as failed:
+        ws.rehearse([1, 2, 3, 4, 5, 6], farm=farm)
+    assert failed.value.path == "timeline[0].volume" and "frame 3" in str(failed.value)
+    (chains,) = made
+    assert chains.made["equilibria"] == 2 and ws.cache.made["equilibria"] == 0
+    # frames 1-2 are stored here now: the next pass goes on from them here (a task starts at frame 1)
+    with pytest.raises(SolveError):
+        ws.rehearse([1, 2, 3, 4, 5, 6], farm=farm)
+    assert len(made) == 1 and ws.cache.made["equilibria"] == 0
+
+
+def test_a_farm_whose_workers_would_make_other_bits_does_not_solve(farm, monkeypatch):
+    """Workers with other code or another factorisation than this process's: the chains are
+    solved here (their states would not be the bits this process's stores promise)."""
+    client, own = farm_chains._farm_client(farm)
+    assert client is farm and not own
+    monkeypatch.setattr("povballoon.render.cache.code_fingerprint", lambda: "another povballoon")
+    assert farm_chains._farm_client(farm) == (None, False)

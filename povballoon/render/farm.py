@@ -131,7 +131,7 @@ class DaskBackend:
         client = self.client
         limit = TASKS_PER_THREAD * self._threads()
         shared: dict[tuple[str, str], object] = {}          # (name, digest) -> scattered future
-        pending = distributed.as_completed()
+        pending = distributed.as_completed(loop=client.loop)     # (a client given may not be the default one)
         by_key: dict[str, object] = {}
         exhausted = False
         from .cache import file_digest

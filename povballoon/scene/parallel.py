@@ -17,6 +17,10 @@ the states are the bits a serial solve makes and the frames byte-identical
 (tests/test_parallel.py).  A group that fails stops where it
 fails and says nothing: the caller's own pass in storyboard order meets the same failure
 at its place (``physics.diagnose.rehearse``) and reports it as a serial solve would.
+
+With a Dask farm (``render --scheduler``) the groups' chains are its tasks instead
+(``render/farm_chains.py``, docs/farm.md): no shared filesystem, so a task solves into a store in
+memory and hands its entries back as bytes, which the caller writes into its own stores.
 """
 
 from __future__ import annotations
