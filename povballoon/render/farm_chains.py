@@ -123,7 +123,8 @@ class FarmChains:
         self._solving = {i for ids in todo for i in ids}
         self.made: collections.Counter = collections.Counter()    # results made on the farm, by stage
         board = self.client.scatter(storyboard, broadcast=False, hash=False)
-        self._futures, self._chunks = [], {}
+        self._futures: dict[str, object] = {}      # key -> a chunk's future, until its answer is in
+        self._chunks: dict[str, tuple[tuple[str, ...], int]] = {}      # key -> (its group, its last frame)
         self.collected = 0                  # chunks whose answers are in
         chunk = chunk or CHUNK
         for n, ids in enumerate(todo):
@@ -132,14 +133,14 @@ class FarmChains:
                 end = min(last, first + chunk - 1)
                 before = self.client.submit(solve_chunk, board, ids, first, end, before, pure=False,
                                             key=f"povballoon-chain-{n}-{first:04d}-{uuid.uuid4().hex[:8]}")
-                self._futures.append(before)
+                self._futures[before.key] = before
                 self._chunks[before.key] = (ids, end)
         self._thread = threading.Thread(target=self._collect, args=(distributed,), name="farm-chains", daemon=True)
         self._thread.start()
 
     def _collect(self, distributed) -> None:
         try:
-            for future in distributed.as_completed(self._futures, loop=self.client.loop):
+            for future in distributed.as_completed(list(self._futures.values()), loop=self.client.loop):
                 ids, end = self._chunks[future.key]
                 try:
                     reached, entries, made = future.result()
@@ -151,6 +152,8 @@ class FarmChains:
                     for other in others:
                         other.adopt(key, first)
                 with self._changed:
+                    # let go of the answer (the farm frees it once the next chunk has read it)
+                    self._futures.pop(future.key, None)
                     self.collected += 1
                     self.made.update(made)
                     for i in ids:
@@ -174,8 +177,10 @@ class FarmChains:
     def close(self, stop: bool = False) -> None:
         """Wait for the tasks (``stop``: cancel those not done) and disconnect a client opened here."""
         if stop:
-            self.client.cancel(self._futures)
+            with self._changed:
+                running = list(self._futures.values())
+            self.client.cancel(running)
         self._thread.join(timeout=10.0 if stop else None)
-        self._futures = []
+        self._futures = {}
         if self._own:
             self.client.close()
