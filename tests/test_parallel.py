@@ -223,3 +223,16 @@ def test_a_farm_whose_workers_would_make_other_bits_does_not_solve(farm, monkeyp
     assert client is farm and not own
     monkeypatch.setattr("povballoon.render.cache.code_fingerprint", lambda: "another povballoon")
     assert farm_chains._farm_client(farm) == (None, False)
+
+
+def test_a_chain_cut_into_chunks_stores_the_bytes_of_one_run():
+    """solve_chunk, the farm's task, in this process: frames 1-2 and then 3-4 from the first
+    chunk's answer (its states as bytes, as the farm hands them over) write the very entries
+    one run over 1-4 writes, byte for byte, and the second chunk solves only its own frames."""
+    board = loads(TWO)
+    whole = farm_chains.solve_chunk(board, ("left", "right"), 1, 4, None)
+    first = farm_chains.solve_chunk(board, ("left", "right"), 1, 2, None)
+    second = farm_chains.solve_chunk(board, ("left", "right"), 3, 4, first)
+    assert whole[0] == 4 and first[0] == 2 and second[0] == 4
+    assert second[2]["equilibria"] == 4                         # 2 balloons x frames 3-4
+    assert whole[1] == {**first[1], **second[1]}
