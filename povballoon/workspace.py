@@ -198,11 +198,10 @@ class Workspace:
             known = {b.id: builder.known_frames(b) for b in balloons}
             last = max(frames, default=0)
             if min(known.values()) < last:
-                if farm is not None:            # the farm's tasks solve from frame 1
+                if farm is not None:
                     from .render.farm_chains import start_farm_chains
 
-                    fresh = frozenset(i for i, n in known.items() if n == 0)
-                    chains = start_farm_chains(farm, self.storyboard, self.cache.stores, last, fresh)
+                    chains = start_farm_chains(farm, self.storyboard, self.cache.stores, last, known)
                 if chains is None:
                     chains = start_chains(self.storyboard, self.cache.stores, last, workers or available_cores())
         last_id = balloons[-1].id

@@ -174,7 +174,8 @@ def test_with_a_farm_the_chains_are_solved_there_in_chunks_and_stream_back(farm,
     """render on a Dask cluster: the balloons' chains are the farm's tasks (one frame a chunk
     here), whose states come back as bytes into this process's stores -- nothing solved here,
     no frame solved twice there, frame 1 let go before the last chunk is in, and the scenes the
-    bytes of a compile that solved every frame in this process."""
+    bytes of a compile that solved every frame in this process; after an edit, the farm goes on
+    from the states stored here."""
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     monkeypatch.setattr(farm_chains, "CHUNK", 1)
     made = _watched(monkeypatch)
@@ -188,6 +189,17 @@ def test_with_a_farm_the_chains_are_solved_there_in_chunks_and_stream_back(farm,
     assert chains.made["equilibria"] == 8                       # the farm: 2 balloons x 4 frames, once each
     assert chains.collected == 8 and chains.first_let_go < 8
     fresh = tmp_path / "fresh"
+    compile_frames(ws.storyboard, fresh, [1, 2, 3, 4], FrameBuilder(ws.storyboard))
+    for f in range(1, 5):
+        name = f"frame_{f:04d}.pov"
+        assert (out / name).read_bytes() == (fresh / name).read_bytes(), name
+    # an edit of the right balloon's volume from frame 2 on: the farm goes on from its stored
+    # frame 1 (3 equilibria), the left balloon's states are all at hand (none)
+    edited = TWO.replace("volume: [1, 1.8]", "volume: [1, 2.0]")
+    ws.use(loads(edited))
+    report = ws.render(scheduler=farm.scheduler.address, assemble=False)
+    assert report.rendered == [2, 3, 4] and len(made) == 2          # frame 1 as it was
+    assert ws.cache.made["equilibria"] == 0 and made[1].made["equilibria"] == 3
     compile_frames(ws.storyboard, fresh, [1, 2, 3, 4], FrameBuilder(ws.storyboard))
     for f in range(1, 5):
         name = f"frame_{f:04d}.pov"
@@ -210,10 +222,14 @@ def test_a_chain_that_fails_on_the_farm_fails_here_at_its_place(farm, tmp_path, 
     assert failed.value.path == "timeline[0].volume" and "frame 3" in str(failed.value)
     (chains,) = made
     assert chains.made["equilibria"] == 2 and ws.cache.made["equilibria"] == 0
-    # frames 1-2 are stored here now: the next pass goes on from them here (a task starts at frame 1)
-    with pytest.raises(SolveError):
-        ws.rehearse([1, 2, 3, 4, 5, 6], farm=farm)
-    assert len(made) == 1 and ws.cache.made["equilibria"] == 0
+    # frames 1-2 are stored here now: the next pass's first task goes on from their bytes
+    again = Workspace(out_dir=tmp_path / "out")
+    again.use(loads(LOCKS))
+    with pytest.raises(SolveError) as failed:
+        again.rehearse([1, 2, 3, 4, 5, 6], farm=farm)
+    assert failed.value.path == "timeline[0].volume" and "frame 3" in str(failed.value)
+    assert len(made) == 2 and made[1].made["equilibria"] == 0 and made[1].made["membrane"] == 1
+    assert again.cache.made["equilibria"] == 0
 
 
 def test_a_farm_whose_workers_would_make_other_bits_does_not_solve(farm, monkeypatch):

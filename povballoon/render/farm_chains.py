@@ -22,19 +22,61 @@ from .farm import require_dask
 
 
 def start_farm_chains(farm, storyboard: Storyboard, stores: tuple[Store, ...], last: int,
-                      fresh: frozenset[str] | None = None) -> "FarmChains | None":
+                      known: dict[str, int] | None = None) -> "FarmChains | None":
     """Start solving the groups' chains through frame ``last`` on ``farm`` (a Dask client or
-    a scheduler's address), into ``stores``: the groups whose balloons are all in ``fresh``
-    (no state stored yet; None: all), since a task starts at frame 1 (the others go on from
-    the states at hand, in the caller's pass).  None: nothing for the farm (no such group, no
-    store, or workers that would make other bits: :func:`_farm_client`), nothing started."""
-    todo = [ids for ids in groups(storyboard) if fresh is None or fresh.issuperset(ids)]
-    if not todo or not stores:
+    a scheduler's address), into ``stores``.  ``known``: balloon id -> the last frame of its
+    states already in ``stores`` (``FrameBuilder.known_frames``; None: none); a group goes on
+    from its balloons' least, its first task handed the stored entries that frame's states
+    read (:func:`stored_entries`).  None: nothing for the farm (every state at hand, a scene
+    ``scene.dynamics`` moves -- its one chain is solved by the caller --, no store, or workers
+    that would make other bits: :func:`_farm_client`), nothing started."""
+    known = known or {}
+    starts = {ids: min(known.get(i, 0) for i in ids) for ids in groups(storyboard)}
+    todo = {ids: start for ids, start in starts.items() if start < last}
+    if not todo or not stores or storyboard.scene.dynamics is not None:
         return None
     client, own = _farm_client(farm)
     if client is None:
         return None
     return FarmChains(client, storyboard, stores, todo, last, own=own)
+
+
+class _Reading:
+    """A store over ``stores`` that keeps a copy of every entry read from them (``copies``, a
+    :class:`memo.MemoryStore`) and writes nothing."""
+
+    def __init__(self, stores: tuple[Store, ...]):
+        self.stores, self.copies = stores, MemoryStore()
+
+    def has(self, key: str) -> bool:
+        return any(store.has(key) for store in self.stores)
+
+    def read(self, key: str) -> dict | None:
+        for store in self.stores:
+            data = store.read(key)
+            if data is not None:
+                self.copies.write(key, data)
+                return data
+        return None
+
+    def write(self, key: str, data: dict) -> None:
+        pass
+
+    def adopt(self, key: str, other) -> None:
+        pass
+
+
+def stored_entries(storyboard: Storyboard, stores: tuple[Store, ...], ids: tuple[str, ...], frame: int) -> dict[str, bytes]:
+    """The entries of ``stores`` that the states of ``ids`` at ``frame`` read (their bytes, key
+    -> bytes): what a task going on from ``frame`` is handed.  Read, not solved (the caller
+    knows the states are there; one that is not is solved on the worker, the same bits)."""
+    from ..scene.build import FrameBuilder
+
+    reading = _Reading(stores)
+    builder = FrameBuilder(storyboard, StageCache((reading,)))
+    for balloon_id in ids:
+        state_at(builder, balloon_id, frame)
+    return reading.copies.entries
 
 
 def _solver_identity() -> tuple[str, str]:
@@ -110,9 +152,11 @@ class FarmChains:
     a chain resumed from a stored state steps to the same bits, ``memo.py``), so the frames
     are byte-identical to a serial solve's (tests/test_parallel.py).  A chunk that fails, or
     a task the cluster lost, ends its group there: the caller's own pass solves on from the
-    states it has, and fails where the farm failed, as a serial solve would."""
+    states it has, and fails where the farm failed, as a serial solve would.  ``todo``: each
+    group and the last frame of its states stored here already (0: none), which its first
+    task goes on from."""
 
-    def __init__(self, client, storyboard: Storyboard, stores: tuple[Store, ...], todo: list[tuple[str, ...]],
+    def __init__(self, client, storyboard: Storyboard, stores: tuple[Store, ...], todo: dict[tuple[str, ...], int],
                  last: int, chunk: int | None = None, own: bool = False):
         distributed = require_dask()
         self.client, self._own = client, own        # own: opened for these chains, closed with them
@@ -127,9 +171,13 @@ class FarmChains:
         self._chunks: dict[str, tuple[tuple[str, ...], int]] = {}      # key -> (its group, its last frame)
         self.collected = 0                  # chunks whose answers are in
         chunk = chunk or CHUNK
-        for n, ids in enumerate(todo):
+        for n, (ids, start) in enumerate(todo.items()):      # start: its states through it are stored here
+            self._reached.update((i, start) for i in ids)
             before = None
-            for first in range(1, last + 1, chunk):
+            if start > 0:
+                before = self.client.scatter((start, stored_entries(storyboard, stores, ids, start), {}),
+                                             broadcast=False, hash=False)
+            for first in range(start + 1, last + 1, chunk):
                 end = min(last, first + chunk - 1)
                 before = self.client.submit(solve_chunk, board, ids, first, end, before, pure=False,
                                             key=f"povballoon-chain-{n}-{first:04d}-{uuid.uuid4().hex[:8]}")
