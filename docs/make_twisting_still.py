@@ -48,7 +48,10 @@ def main(argv: list[str]) -> int:
     for i, (f, cell) in enumerate(zip(shown, cells)):
         x, y = (i % COLUMNS) * w, (i // COLUMNS) * h
         sheet.paste(cell.resize((w, h), Image.LANCZOS), (x, y))
-        draw.text((x + 6, y + 4), f"frame {f}", fill=(40, 40, 40))
+        label = f"frame {f}"                    # white on a dark box: readable on backdrop and floor
+        box = draw.textbbox((x + 6, y + 4), label)
+        draw.rectangle((box[0] - 3, box[1] - 2, box[2] + 3, box[3] + 2), fill=(30, 30, 30))
+        draw.text((x + 6, y + 4), label, fill=(255, 255, 255))
     sheet.quantize(128).save(ROOT / "docs" / sheet_name, optimize=True)
     return 0
 
