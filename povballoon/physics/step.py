@@ -948,8 +948,10 @@ def _refined(level: int, over: float) -> int:
 
 def _update_kappa(previous: float, current: float, kappa_max: float, kappa: float, diagonal: float) -> float:
     """IPC's barrier stiffness update: doubled while the closest distance keeps falling below
-    a tiny share of the scene's size (ipctk.update_barrier_stiffness)."""
-    return ipctk.update_barrier_stiffness(previous, current, kappa_max, kappa, diagonal)
+    a tiny share (1e-9) of the scene's size.  ``previous`` and ``current`` are distances (m);
+    ipctk.update_barrier_stiffness takes them squared (it squares its own threshold,
+    ``(1e-9 * diagonal)**2``, and compares: the IPC Toolkit's barrier/adaptive_stiffness.cpp)."""
+    return ipctk.update_barrier_stiffness(previous * previous, current * current, kappa_max, kappa, diagonal)
 
 
 def _closest_rest_distance(dynamics: Dynamics) -> float:
