@@ -404,6 +404,35 @@ def test_a_burst_balloons_shreds_fly_on_with_the_momentum_its_skin_had():
     assert builder.shreds(balloon, 7).vertices.shape == shreds.vertices.shape
 
 
+def test_a_balloon_burst_by_its_stretch_leaves_the_integration_at_the_frame_the_scan_finds():
+    """``burst_stretch`` between the skin's largest stretch at frames 1 and 2 of its inflation:
+    the dynamics chain finds the burst at frame 2 in its own skin, as the build's burst scan
+    does, and from frame 3 on the skin is parked out of the integration (stored and read back)."""
+    from test_motion import BOARD, DYNAMICS, TRACKS, board
+
+    from povballoon.physics.motion import decode, encode
+    from povballoon.scene.build import FrameBuilder
+    sb = board()
+    free = FrameBuilder(sb)
+    balloon = sb.balloons[0]
+    peaks = [free.motion_system().membranes[0].peak(free.intact_skin(balloon, f).vertices)[0] for f in (1, 2)]
+    assert peaks[1] > peaks[0] * 1.05                                    # the inflation stretches it
+    limit = 0.5 * (peaks[0] + peaks[1])
+    sb = loads(BOARD.format(dynamics=DYNAMICS, tracks=TRACKS).replace("    physics:", f"    burst_stretch: {limit!r}\n    physics:"))
+    builder = FrameBuilder(sb)
+    balloon = sb.balloons[0]
+    burst = builder.burst(balloon)
+    assert (burst.frame, burst.cause, burst.stretch) == (2, "stretch", pytest.approx(peaks[1], rel=1e-12))
+    states = [builder.motion_at(f) for f in (1, 2, 3, 4)]
+    assert [m.burst for m in states] == [(0,), (2,), (2,), (2,)]
+    assert np.array_equal(states[1].state.x, free.motion_at(2).state.x)   # intact up to its burst
+    assert states[1].state.x[:, 1].min() > -1.0
+    assert states[2].state.x[:, 1].max() < -1e5 and not states[2].state.v.any()
+    assert np.array_equal(states[2].state.x, states[3].state.x)
+    assert decode(encode(states[3])).burst == (2,)
+    assert builder.shreds(balloon, 4) is not None
+
+
 class Burst(Script):
     """Body 0 let go at ``release``; body 1 held by its neck throughout, gone (burst) from then."""
 

@@ -306,3 +306,10 @@ class BalloonPhysics:
     def max_stretch(self, equilibrium: Equilibrium) -> float:
         """The largest principal stretch of any element."""
         return float(self.membrane.principal_stretches(equilibrium.x)[:, 0].max())
+
+    def peak(self, vertices: np.ndarray) -> tuple[float, int]:
+        """The largest principal stretch of any element of the skin at ``vertices`` and the
+        vertex it tears at (the element's first corner): what a ``burst_stretch`` is held to."""
+        stretch = self.membrane.principal_stretches(vertices)[:, 0]
+        k = int(np.argmax(stretch))
+        return float(stretch[k]), int(self.membrane.faces[k, 0])

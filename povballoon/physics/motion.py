@@ -58,7 +58,8 @@ DAMPING_FREQUENCY = 10.0
 class Scene:
     """What the dynamics reads of a storyboard (a projection: an edit elsewhere keeps its key):
     the dynamics keys, fps, the floor's height, the plane props, and per physics balloon its id,
-    physics and tracks that move it (inflate volumes per frame are inputs, not here)."""
+    physics and tracks that move it (inflate volumes per frame are inputs, not here) and its
+    ``burst_stretch`` (None: none; the chain finds a burst by it in its own skins)."""
 
     dynamics: DynamicsKeys
     fps: float
@@ -68,6 +69,7 @@ class Scene:
     ids: tuple[str, ...]
     physics: tuple                   # the balloons' Physics
     fingers: tuple = ()              # the squash tracks' fingers (FingerSpec)
+    burst_stretch: tuple = ()        # per balloon its stretch limit (None: none)
 
 
 @dataclass(frozen=True)
@@ -116,7 +118,7 @@ def scene_of(storyboard: Storyboard) -> Scene:
     solids = tuple(replace(p, material=None) for p in sc.props if p.plane is None)
     return Scene(sc.dynamics, storyboard.output.fps, None if sc.floor is None else sc.floor.height, planes,
                  solids, tuple(b.id for b in balloons), tuple(b.physics for b in balloons),
-                 tuple(spec for spec, _ in finger_tracks(storyboard)))
+                 tuple(spec for spec, _ in finger_tracks(storyboard)), tuple(b.burst_stretch for b in balloons))
 
 
 def finger_tracks(storyboard: Storyboard) -> list[tuple[FingerSpec, SquashTrack]]:
@@ -398,18 +400,50 @@ class SceneMotion:
         controls = self.controls(first, first, 0.0)(0.0)
         s = replace(d.rest_state(controls), x=x, pressure=tuple(pressures))
         s, placed = self._placed_after(s, self.unplaced(), 1, first)
-        return MotionState(s, first, placed)
+        return MotionState(s, first, placed, self._bursts(s, (), 1, first.gone))
 
     def step(self, state: "MotionState", end: FrameInput, frame: int) -> "MotionState":
         """Frame ``frame`` from frame - 1's state."""
         t0 = (frame - 2) / self.fps
-        controls_at = self.controls(state.input, end, t0, state.fingers)
+        gone = self.gone(state, end)
+        controls_at = self.controls(state.input, replace(end, gone=gone), t0, state.fingers)
         try:
             moved = self.dynamics.advance(replace(state.state, t=t0), 1.0 / self.fps, controls_at)
         except SolveError as err:
             raise SolveError(f"scene dynamics, frame {frame}: {err}") from None
         moved, placed = self._placed_after(moved, state.fingers, frame, end)
-        return MotionState(moved, end, placed)
+        return MotionState(moved, end, placed, self._bursts(moved, state.burst, frame, gone))
+
+    # --- a burst ---------------------------------------------------------------------------
+
+    def gone(self, state: "MotionState", end: FrameInput) -> tuple:
+        """Per balloon: out of the integration over the interval from ``state`` to the frame of
+        ``end`` -- burst by a ``burst`` track before that frame (``end.gone``) or by its own
+        stretch at or before ``state``'s frame (``state.burst``)."""
+        if not any(state.burst):
+            return end.gone
+        track = end.gone or tuple(False for _ in self.scene.ids)
+        return tuple(bool(t) or bool(b) for t, b in zip(track, state.burst))
+
+    def _bursts(self, moved: State, before: tuple, frame: int, gone: tuple) -> tuple:
+        """Per balloon the frame its skin's largest principal stretch first went over its
+        ``burst_stretch`` (0: not by ``frame``): ``before``'s, else ``frame`` where the skin at
+        ``moved`` is over it -- the burst scan's own test on the same skin (scene/graph.py
+        ``_burst_step``, :meth:`BalloonPhysics.peak`), so the build's burst frame is this one."""
+        limits = self.scene.burst_stretch or tuple(None for _ in self.scene.ids)
+        out = []
+        for i, limit in enumerate(limits):
+            was = before[i] if before else 0
+            if was or limit is None or (gone and gone[i]):
+                out.append(was)
+                continue
+            value, _ = self.membranes[i].peak(moved.x[self.dynamics.body_slice(i)] / self.unit)
+            out.append(frame if value > limit else 0)
+        return tuple(out)
+
+    def frame_of(self, state: "MotionState") -> int:
+        """The frame ``state`` is (frame 1 at t = 0)."""
+        return int(round(state.state.t * self.fps)) + 1
 
     # --- reading a state -------------------------------------------------------------------
 
@@ -437,11 +471,13 @@ class SceneMotion:
         """The strings tied at this frame, as (balloon id, (k, 3) points from the anchor to the
         neck, storyboard units): :func:`string_curve` under the scene's gravity, lying on the
         floor where it would hang below it.  A balloon burst has no neck to tie it to: none."""
+        frame = self.frame_of(state)
         g = np.asarray(self.scene.dynamics.gravity, dtype=np.float64)
         down = g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, -1.0, 0.0])
         out = []
         for i, (balloon_id, tie) in enumerate(zip(self.scene.ids, state.input.ties)):
-            if tie is not None and not (state.input.gone and state.input.gone[i]):
+            burst = state.burst[i] if state.burst else 0
+            if tie is not None and not (state.input.gone and state.input.gone[i]) and not 0 < burst < frame:
                 neck = self.positions(state, balloon_id)[self.dynamics.bodies[i].neck]
                 points = string_curve(np.asarray(tie[0], dtype=np.float64), neck, tie[1], down)
                 if self.scene.floor is not None:          # what would hang below the floor lies on it
@@ -500,6 +536,7 @@ class MotionState:
     state: State
     input: FrameInput
     fingers: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    burst: tuple = ()                # per balloon the frame its stretch burst it (0: not by now)
 
 
 def _turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -550,7 +587,7 @@ def encode(m: MotionState) -> dict:
            "volumes": np.array([np.nan if v is None else v for v in m.input.volumes], dtype=np.float64),
            "held": np.array(m.input.held, dtype=bool), "fingers": np.asarray(m.fingers, dtype=np.float64),
            "travels": np.array([np.nan if t is None else t for t in m.input.travels], dtype=np.float64),
-           "gone": np.array(m.input.gone, dtype=bool)}
+           "gone": np.array(m.input.gone, dtype=bool), "burst": np.array(m.burst, dtype=np.int64)}
     if s.accelerations is not None:
         out["accelerations"] = np.array(s.accelerations, dtype=np.float64).reshape(n, 3)
     ties = np.array([[np.nan] * 4 if t is None else [*t[0], t[1]] for t in m.input.ties], dtype=np.float64)
@@ -570,7 +607,7 @@ def decode(data: dict) -> MotionState:
                     tuple(bool(h) for h in data["held"]), ties,
                     tuple(None if np.isnan(t) else float(t) for t in data.get("travels", ())),
                     tuple(bool(g) for g in data.get("gone", ())))
-    return MotionState(state, fi, data.get("fingers", np.zeros((0, 6))))
+    return MotionState(state, fi, data.get("fingers", np.zeros((0, 6))), tuple(int(b) for b in data.get("burst", ())))
 
 
 # --- skins through each other -----------------------------------------------------------------

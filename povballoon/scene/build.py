@@ -492,7 +492,12 @@ class FrameBuilder:
 
     def _peak(self, balloon: Balloon, frame: int) -> Ref:
         """The largest stretch of the intact skin at ``frame`` and where: a membrane's own
-        principal stretch of its elements, else the grid-line vertex stretch over the rest skin."""
+        principal stretch of its elements, else the grid-line vertex stretch over the rest skin.
+        A moving balloon's is its integrated skin's, as the dynamics chain reads it to take a skin
+        burst by its stretch out of the integration (physics/motion.py ``_bursts``)."""
+        if self.moves(balloon):
+            return self.cache.ref(self._stages["membrane peak"], self._membrane(balloon),
+                                  self._deformed(balloon, frame, "blow"))
         if balloon.physics is not None and balloon.modelling is None:
             return self.cache.ref(self._stages["membrane peak"], self._membrane(balloon), self._intact(balloon, frame))
         return self.cache.ref(self._stages["peak"], self._rest(balloon), self._intact(balloon, frame))

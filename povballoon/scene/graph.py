@@ -314,9 +314,7 @@ def _vertex_peak(rest, skin) -> tuple[float, int]:
 def _membrane_peak(physics: BalloonPhysics, skin) -> tuple[float, int]:
     """The largest principal stretch of any element (the material's own stretch, the report's
     max_stretch), torn at that element's first corner."""
-    stretch = physics.membrane.principal_stretches(skin.vertices)[:, 0]
-    k = int(np.argmax(stretch))
-    return float(stretch[k]), int(physics.membrane.faces[k, 0])
+    return physics.peak(skin.vertices)
 
 
 def _burst_step(context: tuple, state: Burst | None, peak, frame: int, live):
