@@ -556,7 +556,11 @@ class Store:
         return data
 
     def write(self, key: str, data: dict) -> None:
-        blob = _entry(key, data)
+        self.put(key, _entry(key, data))
+
+    def put(self, key: str, blob: bytes) -> None:
+        """Keep ``blob``, the bytes of an entry for ``key`` (:meth:`write`'s, or made elsewhere:
+        a farm's worker's :class:`MemoryStore`); read back, it is checked like any file."""
         try:
             write_atomic(self.path(key), blob)
         except OSError:
@@ -565,14 +569,6 @@ class Store:
         if self.budget is not None and self._written > self.budget // 16:
             self._written = 0
             self.prune()
-
-    def put(self, key: str, blob: bytes) -> None:
-        """Keep ``blob``, the bytes of an entry for ``key`` made elsewhere (a farm's
-        worker's :class:`MemoryStore`); read back, it is checked like any file."""
-        try:
-            write_atomic(self.path(key), blob)
-        except OSError:
-            pass
 
     def adopt(self, key: str, other: "Store") -> None:
         """Make ``other``'s entry for ``key`` one of this store's too (a hard link where the

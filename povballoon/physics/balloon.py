@@ -305,7 +305,7 @@ class BalloonPhysics:
 
     def max_stretch(self, equilibrium: Equilibrium) -> float:
         """The largest principal stretch of any element."""
-        return float(self.membrane.principal_stretches(equilibrium.x)[:, 0].max())
+        return self.peak(equilibrium.x)[0]
 
     def peak(self, vertices: np.ndarray) -> tuple[float, int]:
         """The largest principal stretch of any element of the skin at ``vertices`` and the

@@ -16,7 +16,7 @@ import uuid
 
 from ..errors import SolveError
 from ..memo import MemoryStore, StageCache, Store
-from ..scene.parallel import groups, state_at
+from ..scene.parallel import Progress, groups, state_at
 from ..storyboard.model import Storyboard
 from .farm import require_dask
 
@@ -142,7 +142,7 @@ def solve_chunk(storyboard: Storyboard, ids: tuple[str, ...], first: int, last: 
     return reached, {key: store.entries[key] for key in store.written}, dict(cache.made)
 
 
-class FarmChains:
+class FarmChains(Progress):
     """Groups' chains solved on a Dask cluster with no shared filesystem: each group's frames
     in chunks of :data:`CHUNK`, one task each (:func:`solve_chunk`), chunk k+1 depending on
     chunk k (it starts from its last states, handed over worker to worker as bytes).  As a
@@ -160,11 +160,8 @@ class FarmChains:
                  last: int, chunk: int | None = None, own: bool = False):
         distributed = require_dask()
         self.client, self._own = client, own        # own: opened for these chains, closed with them
+        super().__init__(i for ids in todo for i in ids)
         self._stores = stores
-        self._changed = threading.Condition()
-        self._reached: dict[str, int] = {}
-        self._ended: set[str] = set()
-        self._solving = {i for ids in todo for i in ids}
         self.made: collections.Counter = collections.Counter()    # results made on the farm, by stage
         board = self.client.scatter(storyboard, broadcast=False, hash=False)
         self._futures: dict[str, object] = {}      # key -> a chunk's future, until its answer is in
@@ -172,7 +169,7 @@ class FarmChains:
         self.collected = 0                  # chunks whose answers are in
         chunk = chunk or CHUNK
         for n, (ids, start) in enumerate(todo.items()):      # start: its states through it are stored here
-            self._reached.update((i, start) for i in ids)
+            self._reach(ids, start)
             before = None
             if start > 0:
                 before = self.client.scatter((start, stored_entries(storyboard, stores, ids, start), {}),
@@ -204,23 +201,11 @@ class FarmChains:
                     self._futures.pop(future.key, None)
                     self.collected += 1
                     self.made.update(made)
-                    for i in ids:
-                        self._reached[i] = max(self._reached.get(i, 0), reached)
-                        if reached < end:
-                            self._ended.add(i)
-                    self._changed.notify_all()
+                    self._reach(ids, reached)
+                    if reached < end:
+                        self._end(ids)
         finally:
-            with self._changed:
-                self._ended.update(i for ids, _ in self._chunks.values() for i in ids)
-                self._changed.notify_all()
-
-    def wait(self, balloon_id: str, frame: int) -> None:
-        """As :meth:`Chains.wait`: once the group's states through ``frame`` are in the stores,
-        or its chunks have ended short of it (at once for a balloon the farm does not solve)."""
-        if balloon_id not in self._solving:
-            return
-        with self._changed:
-            self._changed.wait_for(lambda: self._reached.get(balloon_id, 0) >= frame or balloon_id in self._ended)
+            self._end(i for ids, _ in self._chunks.values() for i in ids)
 
     def close(self, stop: bool = False) -> None:
         """Wait for the tasks (``stop``: cancel those not done) and disconnect a client opened here."""

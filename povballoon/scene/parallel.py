@@ -91,15 +91,47 @@ def start_chains(storyboard: Storyboard, stores: tuple[Store, ...], last: int, w
     return Chains(tasks, [sys.executable, "-m", __name__], env, workers)
 
 
-class Chains:
+class Progress:
+    """How far the groups solved elsewhere (processes here, a farm's tasks) have got: per
+    balloon the last frame whose states are in the stores, or that its group has ended.
+    :meth:`wait` holds the caller's pass back until a frame's states are there; the solvers
+    report by :meth:`_reach` and :meth:`_end`.  ``solving``: the balloons tracked (another is
+    not waited for)."""
+
+    def __init__(self, solving):
+        self._changed = threading.Condition()       # (an RLock: the reports may nest in it)
+        self._reached: dict[str, int] = {}          # balloon id -> its group's last frame stored
+        self._ended: set[str] = set()               # balloons whose group has ended
+        self._solving = set(solving)
+
+    def _reach(self, ids: tuple[str, ...], frame: int) -> None:
+        with self._changed:
+            for i in ids:
+                self._reached[i] = max(self._reached.get(i, 0), frame)
+            self._changed.notify_all()
+
+    def _end(self, ids) -> None:
+        with self._changed:
+            self._ended.update(ids)
+            self._changed.notify_all()
+
+    def wait(self, balloon_id: str, frame: int) -> None:
+        """Return once ``balloon_id``'s group has stored its states through ``frame``, or has
+        ended (failed short of it: the caller then solves, and fails, where it failed); at once
+        for a balloon not solved elsewhere."""
+        if balloon_id not in self._solving:
+            return
+        with self._changed:
+            self._changed.wait_for(lambda: self._reached.get(balloon_id, 0) >= frame or balloon_id in self._ended)
+
+
+class Chains(Progress):
     """Groups' chains being solved in processes, ``workers`` at a time: ``tasks`` is (the
     group's balloon ids, the pickled task its process reads on stdin), ``command`` the
     process; each writes the number of every frame it has stored on a line of its own."""
 
     def __init__(self, tasks: list[tuple[tuple[str, ...], bytes]], command: list[str], env: dict, workers: int):
-        self._changed = threading.Condition()
-        self._reached: dict[str, int] = {}          # balloon id -> its group's last frame stored
-        self._ended: set[str] = set()               # balloons whose group's process has ended
+        super().__init__(i for ids, _ in tasks for i in ids)
         self._running: list[subprocess.Popen] = []
         self._stopped = False
         self._pool = ThreadPoolExecutor(workers, thread_name_prefix="chains")
@@ -121,22 +153,10 @@ class Chains:
                 pass
             for line in process.stdout:
                 if line.strip().isdigit():
-                    with self._changed:
-                        for i in ids:
-                            self._reached[i] = int(line)
-                        self._changed.notify_all()
+                    self._reach(ids, int(line))
             process.wait()
         finally:
-            # a process that failed left its states so far; the caller goes on from there
-            with self._changed:
-                self._ended.update(ids)
-                self._changed.notify_all()
-
-    def wait(self, balloon_id: str, frame: int) -> None:
-        """Return once ``balloon_id``'s group has stored its states through ``frame``, or has
-        ended (failed short of it: the caller then solves, and fails, where it failed)."""
-        with self._changed:
-            self._changed.wait_for(lambda: self._reached.get(balloon_id, 0) >= frame or balloon_id in self._ended)
+            self._end(ids)          # a process that failed left its states so far; the caller goes on
 
     def close(self, stop: bool = False) -> None:
         """Wait for the processes to end; with ``stop`` (the caller stopped early: a failure,
