@@ -149,6 +149,27 @@ GAS_DENSITY = {"air": 1.204, "helium": 0.1664}
 REFERENCE_PRESSURE = 101325.0
 
 
+@dataclass
+class Work:
+    """What a :class:`Dynamics` has done so far, refused substeps' work included: substeps tried
+    and refused, Newton iterations, matrices factorised (each call of CHOLMOD's numeric
+    factorisation: a positive-definite attempt that fails counts, a chord step does not), the line
+    search's halvings, and the Newton steps CCD cut short (the collision-free share under 1)."""
+
+    substeps: int = 0
+    refused: int = 0
+    iterations: int = 0
+    factorisations: int = 0
+    halvings: int = 0
+    ccd_cuts: int = 0
+
+    def copy(self) -> "Work":
+        return replace(self)
+
+    def since(self, before: "Work") -> "Work":
+        return Work(**{k: getattr(self, k) - getattr(before, k) for k in self.__dataclass_fields__})
+
+
 class _StepFailed(Exception):
     """A substep could not be taken at this size (the driver halves it)."""
 
@@ -289,9 +310,9 @@ class Dynamics:
         self.contact = Contact(rest_all, self.faces, self.n, obstacles, (), d_hat=d_hat)
         self.linear = _Linear(self)
         self._started = False                       # the first advance checks its start (_check_start)
-        #: Newton iterations done by this object, those of steps refused and retried smaller too
-        #: (State.newton counts the kept steps' only): what the bench reports as the work done
-        self.iterations = 0
+        #: the work done by this object, that of steps refused and retried smaller too (State.newton
+        #: counts the kept steps' iterations only): what the bench reports (:class:`Work`)
+        self.work = Work()
         self._kappa_max = None
 
     # --- the state ------------------------------------------------------------------
@@ -628,14 +649,17 @@ class Dynamics:
                 continue
             h = duration * size / whole
             controls = controls_at(t0 + duration * (done + size) / whole)
+            self.work.substeps += 1
             try:
                 after = self.step(state, h, controls_at, early=level < MAX_LEVEL)
                 accelerations = self.mean_accelerations(state, after, controls)
                 error = max(self.local_error(state.accelerations, accelerations, h), SHAPE_WEIGHT * self.last_shape_error)
             except _TooCoarse as err:
+                self.work.refused += 1
                 level = _refined(level, err.args[0])
                 continue
             except (_StepFailed, SolveError) as err:
+                self.work.refused += 1
                 if level >= MAX_LEVEL:
                     raise SolveError(f"at t = {state.t:.4f} s the dynamics could not take a step of "
                                      f"{h:.3g} s ({err})") from None
@@ -644,6 +668,7 @@ class Dynamics:
             # a contact's jolt asks only for the steps a bounce needs (CONTACT_ACCURACY)
             allowed = self.allowed_error(state.x, after.x)
             if error > allowed and level < MAX_LEVEL:
+                self.work.refused += 1
                 level = _refined(level, error / allowed)
                 continue
             state = replace(after, t=t0 + duration * (done + size) / whole, accelerations=accelerations)
@@ -703,7 +728,7 @@ class _Problem:
         lag, lagged = False, 0                           # reuse the last factorisation (chord step)?
         probe = False
         for iteration in range(1, MAX_NEWTON + 1):
-            self.d.iterations += 1
+            self.d.work.iterations += 1
             grad = self.gradient(x) * freev
             if moving is not None:
                 x, moving, shift = self._move_obstacles(x, grad, moving, shift)
@@ -738,7 +763,9 @@ class _Problem:
                 if shift > 1e6:
                     raise _StepFailed("no descent direction")
                 continue
-            alpha = min([1.0, contact.max_step(x, dx)] + [t.max_step(x, dx) for t in self.tethers])
+            free_share = contact.max_step(x, dx)
+            self.d.work.ccd_cuts += free_share < 1.0
+            alpha = min([1.0, free_share] + [t.max_step(x, dx) for t in self.tethers])
             if alpha <= 0.0:
                 raise _StepFailed("the collision-free step is empty")
             phi0 = self.value(x)
@@ -749,6 +776,7 @@ class _Problem:
                 alpha *= 0.5
             else:
                 raise _StepFailed("the line search found no decrease")
+            self.d.work.halvings += halvings
             # a step halved by the line search: from here on in this stage friction's Hessian is
             # the majorising one (Friction.power_hessian), its model no longer aiming a sliding
             # contact past rest (specs/drop.yaml frames 26-27: 99 -> 26 halvings, 203 -> 188
@@ -824,9 +852,11 @@ class _Problem:
         elif shift == 0.0 and self.d.linear.factoriser.backend == "cholmod":
             A = self._matrix(x, free, shift, project=False)
             solve = self.d.linear.factor(A, definite_only=True)
+            self.d.work.factorisations += 1
         if solve is None:
             A = self._matrix(x, free, shift, project=True)
             solve = self.d.linear.factor(A)
+            self.d.work.factorisations += 1
         if not lag:
             self._factored = (solve, A, self.contact.active(x))
 
