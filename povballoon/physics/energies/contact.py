@@ -121,6 +121,9 @@ class Contact(Energy):
         self.projection = ipctk.PSDProjectionMethod.CLAMP
         self.obstacles = np.asarray(rest, dtype=np.float64)[n_dynamic:].copy()   # where they stand now
         self._cache: tuple[bytes, ipctk.NormalCollisions] | None = None
+        #: the last step's swept candidates (lower corners, upper corners, candidates): the pairs
+        #: that can come within d_hat anywhere along it (:meth:`collisions`)
+        self._swept: tuple[np.ndarray, np.ndarray, ipctk.Candidates] | None = None
 
     # --- positions ------------------------------------------------------------------
 
@@ -128,6 +131,7 @@ class Contact(Energy):
         """Move the obstacles' vertices ((K, 3), m) for the coming evaluations."""
         self.obstacles = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         self._cache = None
+        self._swept = None
 
     def full(self, x: np.ndarray, obstacles: np.ndarray | None = None) -> np.ndarray:
         """The collision mesh's vertices: the skins' x, then the obstacles'."""
@@ -137,10 +141,19 @@ class Contact(Energy):
         return ipctk.BarrierPotential(self.d_hat, self.kappa)
 
     def collisions(self, x: np.ndarray) -> ipctk.NormalCollisions:
+        """The pairs within d_hat at x.  Where every vertex of x lies in the box its move over
+        the last :meth:`max_step`'s step swept (the line search's trials along it), from that
+        step's candidates: a pair within d_hat at x has its boxes within d_hat of each other,
+        and the swept ones were inflated by d_hat each (the broad phase, ~1.5 ms, skipped:
+        specs/drop.yaml's 704 triangles, ~0.7 ms from the candidates)."""
         key = x.tobytes()
         if self._cache is None or self._cache[0] != key:
             c = ipctk.NormalCollisions()
-            c.build(self.mesh, self.full(x), self.d_hat)
+            swept = self._swept
+            if swept is not None and np.all(x >= swept[0]) and np.all(x <= swept[1]):
+                c.build(swept[2], self.mesh, self.full(x), self.d_hat)
+            else:
+                c.build(self.mesh, self.full(x), self.d_hat)
             self._cache = (key, c)
         return self._cache[1]
 
@@ -186,9 +199,13 @@ class Contact(Energy):
         ``obstacles_from`` to ``obstacles_to``, if given; else they stand) that no collision
         interrupts (CCD): the candidates are the pairs whose boxes swept along the step come
         within d_hat (one broad phase), each tested by additive CCD (:data:`NARROW_PHASE`)."""
-        v0, v1 = self.full(x, obstacles_from), self.full(x + dx, obstacles_to)
+        end = x + dx
+        v0, v1 = self.full(x, obstacles_from), self.full(end, obstacles_to)
         candidates = ipctk.Candidates()
         candidates.build(self.mesh, v0, v1, self.d_hat)
+        # the obstacles standing where they are, the trials along the step find their pairs here
+        self._swept = (np.minimum(x, end), np.maximum(x, end), candidates) \
+            if obstacles_from is None and obstacles_to is None else None
         return float(candidates.compute_collision_free_stepsize(self.mesh, v0, v1, 0.0, NARROW_PHASE))
 
     def obstacle_move_is_free(self, x0: np.ndarray, x1: np.ndarray, before: np.ndarray, after: np.ndarray) -> bool:

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..membrane import _skew
 from .base import Energy, block_matrix, corner_dofs
 from ...lazy import lazy_module
 
@@ -60,12 +59,13 @@ class VolumeMoment(Energy):
 
     def _parts(self, x):
         a, b, c = (x[self.faces[:, j]] for j in range(3))
-        normals = np.stack([np.cross(b, c), np.cross(c, a), np.cross(a, b)], axis=1)     # (m, 3, 3)
+        normals = np.stack([_cross(b, c), _cross(c, a), _cross(a, b)], axis=1)     # (m, 3, 3)
         return (a, b, c), normals, np.einsum("mi,mi->m", a, normals[:, 0]), (a + b + c) @ self.g
 
     def value(self, x):
-        _, _, u, s = self._parts(x)
-        return self.k * float(np.dot(s, u)) / 24.0
+        a, b, c = (x[self.faces[:, j]] for j in range(3))
+        u = np.einsum("mi,mi->m", a, _cross(b, c))
+        return self.k * float(np.dot((a + b + c) @ self.g, u)) / 24.0
 
     def gradient(self, x):
         _, normals, u, s = self._parts(x)
@@ -76,13 +76,38 @@ class VolumeMoment(Energy):
 
     def hessian(self, x):
         (a, b, c), normals, u, s = self._parts(x)
-        g = self.g
-        h = np.zeros((len(a), 3, 3, 3, 3))
-        for i in range(3):
-            for j in range(3):
-                h[:, i, :, j, :] = g[None, :, None] * normals[:, j, None, :] + normals[:, i, :, None] * g[None, None, :]
-        for (i, j, opposite) in ((0, 1, c), (1, 2, a), (2, 0, b)):
-            block = -_skew(opposite) * s[:, None, None]
-            h[:, i, :, j, :] += block
-            h[:, j, :, i, :] += np.transpose(block, (0, 2, 1))
-        return block_matrix(h.reshape(-1, 9, 9) * (self.k / 24.0), self._dofs, 3 * self.n_total)
+        g9 = np.tile(self.g, 3)
+        flat = normals.reshape(-1, 9)
+        # the (3 x 3 corners) x (3 x 3 coordinates) blocks: g n_j^T + n_i g^T everywhere, as (m, 9, 9)
+        # (n_i g^T is the transpose of g n_i^T; numpy broadcasts the inner axis fast, not the middle one)
+        outer = flat[:, :, None] * g9
+        h = outer + outer.transpose(0, 2, 1)
+        # and s dn_a/db = -s [c]x in block (a, b), its transpose s [c]x in (b, a) (cyclic): linear
+        # in s (a, b, c), one product with a constant (9, 81) map
+        h += (s[:, None] * np.concatenate([a, b, c], axis=1) @ _SKEW_MAP).reshape(-1, 9, 9)
+        return block_matrix(h * (self.k / 24.0), self._dofs, 3 * self.n_total)
+
+
+def _skew_map() -> np.ndarray:
+    """(9, 81): s (a, b, c) -> the blocks -s [c]x at (a, b), -s [a]x at (b, c), -s [b]x at (c, a)
+    and their transposes, a (9, 9) matrix flattened ([v]x w = v x w)."""
+    out = np.zeros((9, 81))
+    entries = ((0, 1, 2, 1.0), (0, 2, 1, -1.0), (1, 0, 2, -1.0), (1, 2, 0, 1.0), (2, 0, 1, 1.0), (2, 1, 0, -1.0))
+    for i, j, opposite in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        for p, q, k, sign in entries:                 # -[v]x's entry (p, q) is sign v_k
+            out[3 * opposite + k, (3 * i + p) * 9 + 3 * j + q] += sign
+            out[3 * opposite + k, (3 * j + q) * 9 + 3 * i + p] += sign
+    return out
+
+
+_SKEW_MAP = _skew_map()
+
+
+def _cross(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Row-wise p x q of (m, 3) arrays: np.cross's sums, without its axis handling (a third of
+    the buoyancy's cost at the dynamics' every evaluation)."""
+    out = np.empty_like(p)
+    out[:, 0] = p[:, 1] * q[:, 2] - p[:, 2] * q[:, 1]
+    out[:, 1] = p[:, 2] * q[:, 0] - p[:, 0] * q[:, 2]
+    out[:, 2] = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
+    return out
