@@ -8,7 +8,7 @@ frames of a storyboard under ``scene.dynamics`` up to the frame before the first
 and pickles the balloon and that frame to FILE; without it, FILE is read and that settling
 frame's steps are run on the current code, printing for each its time step (over h), Newton's
 iterations, its largest move (rest spacings), the kinetic energy, each term's energy change
-from the frame's start (the rubber, the weight, the floor, the springs, the contact: J), the
+from the frame's start (the weight, the floor, the springs, the contact: J; the bubbles are rigid), the
 total's (kinetic included: it must fall, backward Euler's damping) and every joint's turn
 (degrees).  Usage:
 python bench/settling.py --save FILE SPEC.yaml
@@ -27,7 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from povballoon.physics.settling import STEP, Floor, JointSprings, Weight   # noqa: E402
+from povballoon.physics.settling import STEP, Floor, FloorFriction, JointSprings, Weight   # noqa: E402
 
 
 def save(path: Path, spec: Path) -> int:
@@ -55,26 +55,25 @@ def probe(path: Path) -> int:
     twisted, f, before = pickle.loads(path.read_bytes())
     start: dict = {}
 
-    def energies(solver, x: np.ndarray) -> dict:
-        terms = {"rubber": solver.body.membrane.energy(x)}
-        for term in solver.terms:
-            name = {Weight: "weight", Floor: "floor", JointSprings: "springs"}.get(type(term), "contact")
-            terms["hand" if name in terms else name] = term.value(x)     # the second Weight: the hand's pull
+    def energies(bubbles, x: np.ndarray) -> dict:
+        terms = {}
+        for term in bubbles.terms:
+            terms[{Weight: "weight", Floor: "floor", FloorFriction: "friction", JointSprings: "springs"}.get(type(term), "contact")] = term.value(x)
         return terms
 
-    def watch(solver, a: np.ndarray, state, dt: float) -> None:
+    def watch(bubbles, a: np.ndarray, x: np.ndarray, dt: float, iterations: int) -> None:
         if not start:
-            start.update(energies(solver, a), cpu=time.process_time())
-        mass = solver.diag[::3] * STEP ** 2            # the settling's inertia, m / h^2 a coordinate
-        v = (state.x - a) / (dt * STEP)
+            start.update(energies(bubbles, a), cpu=time.process_time())
+        mass = bubbles.inertia * STEP ** 2 * dt ** 2     # the settling's inertia, m / (dt h)^2 a vertex
+        v = (x - a) / (dt * STEP)
         kinetic = 0.5 * float(np.sum(mass[:, None] * v * v))
-        now = energies(solver, state.x)
-        joints = next(t for t in solver.terms if isinstance(t, JointSprings))
-        move = float(np.max(np.linalg.norm(state.x - a, axis=1))) / solver.length
-        print(f"dt {dt:.4f} it {state.iterations:>2} move {move:8.4f} kinetic {kinetic:.3e} "
+        now = energies(bubbles, x)
+        joints = next(t for t in bubbles.terms if isinstance(t, JointSprings))
+        move = float(np.max(np.linalg.norm(x - a, axis=1))) / bubbles.length
+        print(f"dt {dt:.4f} it {iterations:>2} move {move:8.4f} kinetic {kinetic:.3e} "
               + " ".join(f"{k} {now[k] - start[k]:+.3e}" for k in now)
               + f" total {sum(now.values()) - sum(start[k] for k in now) + kinetic:+.3e}"
-              + f" turns {np.round(np.degrees(joints.angles(state.x)), 1).tolist()}"
+              + f" turns {np.round(np.degrees(joints.angles(x)), 1).tolist()}"
               + f" cpu {time.process_time() - start['cpu']:.1f}", flush=True)
 
     frame = twisted._settle_frame(f, before, watch=watch)

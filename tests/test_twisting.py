@@ -614,6 +614,57 @@ def test_under_dynamics_the_made_balloon_settles_on_the_floor_under_gravity(stan
     assert all(back.springs[j][0] == k and np.array_equal(back.springs[j][1], rest) for j, (k, rest) in springs.items())
 
 
+def test_a_bubble_dropped_as_a_rigid_body_falls_freely_then_comes_to_rest_on_the_floor():
+    """The settle's rigid bodies (physics/settling.py): one bubble (an ellipsoid of 0.1 x 0.04 x
+    0.03 m, 120 points) dropped from 1.5 m, tilted 30 degrees, under its weight, on the floor's
+    barrier and friction.  Before it reaches the barrier its centre falls as a free body does,
+    g t^2 / 2 within 1% (backward Euler's own k (k + 1) / 2 steps, exact here, against k^2 / 2);
+    it lands on its end, tips over and comes to rest by the settled rule lying on its flattest
+    side, its lowest point within the barrier's reach of the floor and never below it.  A step of
+    h / 10: the fall's 129 steps keep the integrator's 1 / k within 1%."""
+    from scipy.spatial import ConvexHull
+    from povballoon.physics.settling import (FLOOR_KAPPA, SETTLED_MOVE, SLIP, Floor, FloorFriction, JointSprings,
+                                             RigidBubbles, Weight, settle_rigid)
+
+    k = np.arange(120) + 0.5                                  # a Fibonacci sphere
+    phi, theta = np.arccos(1.0 - 2.0 * k / 120), np.pi * (1.0 + 5.0 ** 0.5) * k
+    unit = np.stack([np.cos(theta) * np.sin(phi), np.cos(phi), np.sin(theta) * np.sin(phi)], axis=1)
+    faces = ConvexHull(unit).simplices
+    tilt = np.radians(30.0)
+    turn = np.array([[np.cos(tilt), -np.sin(tilt), 0.0], [np.sin(tilt), np.cos(tilt), 0.0], [0.0, 0.0, 1.0]])
+    x = (unit * [0.1, 0.04, 0.03]) @ turn.T + [0.0, 1.5, 0.0]
+    n, g, h = len(x), 9.81, 1.0 / 240.0
+    mass = np.full(n, 1e-3 / n)
+    length = float(np.mean(np.linalg.norm(x[faces[:, 1]] - x[faces[:, 0]], axis=1)))
+    d_hat = D_HAT * length
+    floor = Floor(np.array([0.0, 1.0, 0.0]), 0.0, np.arange(n), d_hat, FLOOR_KAPPA * g * mass.sum())
+    terms = (Weight(mass[:, None] * [0.0, -g, 0.0]), floor, FloorFriction(floor, SLIP * length), JointSprings([], n))
+    bubble = RigidBubbles(x, np.arange(n), faces, np.zeros(len(faces), dtype=np.int64), mass, 1.0, terms,
+                          mass / h ** 2, length)
+    centres, lowest = [], []
+
+    def watch(bodies, before, after, dt, iterations):
+        assert dt == 1.0                                      # every step at the full step
+        centres.append(float(mass @ after[:, 1]) / mass.sum())
+        lowest.append(float(np.min(after[:, 1])))
+    y, taken, move = settle_rigid(bubble, d_hat, steps=3000, watch=watch)
+    fall = float(mass @ x[:, 1]) / mass.sum() - np.array(centres)
+    free = next(i for i, low in enumerate(lowest) if low <= d_hat)          # steps before the barrier
+    t = free * h
+    print(f"free fall: {free} steps, {fall[free - 1]:.4f} m against g t^2 / 2 = {0.5 * g * t * t:.4f} m; "
+          f"at rest after {taken} steps, its lowest point {1000 * np.min(y[:, 1]):.2f} mm up (d_hat "
+          f"{1000 * d_hat:.2f}), {1000 * min(lowest):.3f} mm at the least")
+    assert free > 100 and abs(fall[free - 1] / (0.5 * g * t * t) - 1.0) < 0.01
+    assert np.allclose(fall[:free] / (g * h * h), [(i + 1) * (i + 2) / 2 for i in range(free)], rtol=1e-6)
+    assert taken < 3000 and move <= SETTLED_MOVE
+    assert 0.0 < np.min(y[:, 1]) < d_hat and min(lowest) > 0.0
+    # lying on its flattest side: its long axis level, its shortest (0.03) upright
+    centre = mass @ y / mass.sum()
+    assert centres[-1] == pytest.approx(0.03, abs=d_hat)
+    long_axis = y[np.argmax(np.linalg.norm(x - x.mean(axis=0), axis=1))] - centre
+    assert abs(long_axis[1]) < 0.05 * np.linalg.norm(long_axis)
+
+
 def test_the_floor_is_in_the_twisting_chains_key():
     """A floor added or moved makes the frames anew (the put-down frames rest on it): it is in the
     chain's root key, as the shape and the rubber are."""

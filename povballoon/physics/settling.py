@@ -1,23 +1,43 @@
 """A made modelling balloon settling on the floor under its weight (docs/twisting.md#settling-under-gravity).
 
 Under ``scene.dynamics`` a modelling balloon, once made and put down on the floor
-(``physics/twisting.py``), settles under gravity: the hand, still holding the neck, lets the
-made balloon come to rest first (at most REST_ITERATIONS steps of ``ChamberSolver.minimise``: the
-making's frames end with its soft modes still moving), then lets go of the neck gradually (its
-pull at rest eased to nothing over RELEASE_STEPS steps), and the skin moves by backward Euler
-with the rubber's own mass, each step the equilibrium of
+(``physics/twisting.py``), settles under gravity.  What moves it is the bubbles turning on their
+joints, not the rubber giving: each bubble (a chamber between joints) moves as a rigid body
+(:class:`RigidBubbles`), carrying its skin, and the settle is backward Euler in the bodies'
+coordinates (a translation and a rotation vector each, the rotations composed exactly), each step
+the minimum over them of
 
-    E(x) + W(x) + B(x) + S(x) + sum_i m_i |x_i - x_i^*|^2 / (2 h^2),      every chamber's gas kept,
+    W(x) + B(x) + D(x) + C(x) + S(x) + sum_i m_i |x_i - x_i^*|^2 / (2 h^2) + sum_joints ball/2 |copy - mean|^2,
 
-E the rubber's energy (and the bubbles' contact), W the rubber's weight, B the floor's log
-barrier, S the joints' springs, x^* = x^- + h v^- the step's inertial prediction (the pose
-carried on at the last step's velocity; backward Euler's own damping takes the bounces out).
-A frame carries the settling on by up to FRAME_STEPS steps of STEP (a second a frame: the
-settling is shown faster than it happens), from rest at each frame's start.  The steps stop once
-a step moves no vertex SETTLED_MOVE rest mesh spacings (a speed below SETTLED_MOVE L / h, a
-kinetic energy below 1/2 m (SETTLED_MOVE L / h)^2 a vertex): the pose is at rest.  Each step's
-Newton runs to FORCE_TOL of the heaviest vertex's weight (the skin's force scale, mu H L, is
-thousands of times a vertex's weight: a tolerance of it would leave the weight unfelt).
+x the skin the bodies carry, W the rubber's weight, B the floor's log barrier, D its friction
+(:class:`FloorFriction`: the floor's forces are all along its normal, and without it nothing stops
+a body spinning about the vertical), C the bubbles' contact (ipctk's barrier), S the joints'
+springs, x^* the skin carried by the step's inertial
+prediction (every body carried on at its last step's velocity and spin: the lumped vertex masses
+about it are the bodies' masses and inertia tensors), and a joint's vertex (a twisted ring, a
+lock's knot), carried by each body that meets there, held to their mean by a stiff spring (BALL
+times the wound rope's stretch, :func:`rope_stretch`).  Every term is evaluated on the carried skin and pulled back
+through the Jacobian, d x_i / d(t, w) = [I | -[r_i]x] (r_i the vertex's offset from its body's
+centre): with ten bubbles a Newton on sixty unknowns, converging at the full step h where the
+full skin's Newton, its linearisation holding over a small share of a joint's turn, was cut to
+1/512-1/16 of it.  Each Newton step's turn is kept small enough that its chord leaves the arc by
+TURN_CHORD of the contact's reach at most, and its length is bounded by the floor's and the
+contact's collision-free share (CCD) of the carried skin's straight move.
+
+Why rigid.  The rubber's own give under the weight is small against the joints' turning: the
+pressed patch of a bubble on the floor carrying the whole dog's weight (0.072 N at 12 kPa, its
+softest bubble's gauge pressure) is 1.4 mm in radius and flattens the bubble by
+a^2 / (2 rho) = 36 um (0.007 mesh spacings, a thirtieth of the floor barrier's reach), where a turn
+of one degree moves a 5 cm bubble's end 0.9 mm.  A rigid motion keeps each chamber's gas exactly
+but for its joints' vertices, whose copies the ball springs hold within F / ball of each other
+(the bubbles' contact at the joints pushes them apart: on the dog its chambers' volumes end within
+1.4e-4 of their gas); the pressures stay the made balloon's.  No full-skin relaxation follows: it
+would only find that 36 um, and the full skin's Newton is what cannot take the settling's step.
+
+A frame carries the settling on by up to FRAME_STEPS steps of STEP (a second a frame: the settling
+is shown faster than it happens), from rest at each frame's start.  The steps stop once a step
+moves no vertex SETTLED_MOVE rest mesh spacings (a speed below SETTLED_MOVE L / h): the pose is at
+rest, and the frames after hold it.
 
 Units.  Under ``scene.dynamics`` lengths are storyboard units of ``unit`` metres and the
 rubber's shear modulus is in Pa (docs/dynamics.md); the solver's energies are in Pa times cubic
@@ -92,15 +112,21 @@ SPRING_RING = 2
 FLOOR_KAPPA = 1.0
 #: a step may bring a vertex no nearer the floor than this share of its height over it
 FLOOR_KEEP = 0.1
-#: each settling step's forces, times the heaviest vertex's weight (the skin's own force scale,
-#: mu H L, is ~5000 times a vertex's weight: a tolerance of it would leave the weight unfelt)
-FORCE_TOL = 1e-2
-NEWTON_ITERATIONS = 20
-#: before the hand lets go, the made balloon is brought to rest with the neck held: at most this
-#: many energy-descent steps (ChamberSolver.minimise) to the settling's tolerance
-REST_ITERATIONS = 400
-#: the hand's pull on the neck, once the balloon is at rest, eases to nothing over this many steps
-RELEASE_STEPS = 8
+#: a rigid settling step's Newton has converged when its step moves no vertex this many rest spacings
+NEWTON_MOVE = 1e-5
+RIGID_ITERATIONS = 30
+#: a Newton step turns no body so far that its chord leaves the arc by more than this share of the
+#: contact's reach on any vertex (the continuous collision detection checks the chord)
+TURN_CHORD = 0.05
+#: the floor's friction coefficient (rubber on a hard floor: 0.5-1) and the slip, in rest spacings
+#: a step, below which it holds as a drag (FloorFriction; on the dog 1e-4 and 1e-3 cut its steps to
+#: 1/16 h and it did not settle in 24)
+FRICTION = 0.5
+SLIP = 1e-2
+#: a joint's ball spring, times the wound rope's stretch (:func:`rope_stretch`): its copies are
+#: one point, held by a penalty (on the dog the gas a rigid settle leaves off: 5e-4 at the rope's
+#: own stiffness, 1.4e-4 at ten times it, 5.5e-5 at a hundred, whose Newton needs its steps halved)
+BALL = 10.0
 
 
 @dataclass(frozen=True)
@@ -179,6 +205,70 @@ class Floor:
         if not np.any(down):
             return 1.0
         return float(min(1.0, np.min((1.0 - FLOOR_KEEP) * d[down] / -closing[down])))
+
+
+class FloorFriction:
+    """The floor's friction as a term of the settle: IPC's lagged friction (Li et al. 2020) on
+    every vertex the floor's barrier pushes, its normal force lam_v lagged at the step's start
+    (:meth:`lag`), its slip u_v the tangential share of its move over the step:
+
+        D(x) = FRICTION sum_v lam_v f0(|u_v|),   f0(y) = y^2 / eps - y^3 / (3 eps^2) + eps / 3 (y < eps), y after,
+
+    eps = SLIP rest spacings (below it the friction is a drag, growing with the slip to its full
+    FRICTION lam_v at eps), its Hessian
+    the majoriser FRICTION lam_v (f1(y) / y) T (T the tangential projector: the same gradient and
+    minimum, positive).  Without it nothing stops a body spinning or sliding on the floor (its
+    forces are all normal to it)."""
+
+    def __init__(self, floor: Floor, eps: float):
+        self.floor, self.eps = floor, eps
+        self.tangent = np.eye(3) - np.outer(floor.normal, floor.normal)
+        self.start, self.lam = None, np.zeros(0)
+
+    def lag(self, x: np.ndarray) -> None:
+        """The step starts at x: the normal forces and the slip's origin from there."""
+        self.start = x.copy()
+        force = -(self.floor.gradient(x) @ self.floor.normal)
+        self.vertices = np.flatnonzero(force > 0.0)
+        self.lam = FRICTION * force[self.vertices]
+
+    def _slip(self, x: np.ndarray):
+        u = (x[self.vertices] - self.start[self.vertices]) @ self.tangent
+        return u, np.linalg.norm(u, axis=1)
+
+    def value(self, x: np.ndarray) -> float:
+        if self.start is None or not len(self.vertices):
+            return 0.0
+        _, y = self._slip(x)
+        e = self.eps
+        f0 = np.where(y < e, y * y / e - y ** 3 / (3.0 * e * e) + e / 3.0, y)
+        return float(np.sum(self.lam * f0))
+
+    def _weights(self, y: np.ndarray) -> np.ndarray:
+        """f1(y) / y."""
+        e = self.eps
+        return np.where(y < e, 2.0 / e - y / (e * e), 1.0 / np.maximum(y, 1e-300))
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        out = np.zeros_like(x)
+        if self.start is None or not len(self.vertices):
+            return out
+        u, y = self._slip(x)
+        out[self.vertices] = (self.lam * self._weights(y))[:, None] * u
+        return out
+
+    def hessian(self, x: np.ndarray):
+        if self.start is None or not len(self.vertices):
+            return sp.csr_matrix((x.size, x.size))
+        _, y = self._slip(x)
+        w = self.lam * self._weights(y)
+        dofs = 3 * self.vertices[:, None] + np.arange(3)
+        rows = np.repeat(dofs, 3, axis=1).ravel()
+        cols = np.tile(dofs, (1, 3)).ravel()
+        return sp.csr_matrix(((w[:, None, None] * self.tangent).ravel(), (rows, cols)), shape=(x.size, x.size))
+
+    def max_step(self, x: np.ndarray, dx: np.ndarray) -> float:
+        return 1.0
 
 
 @dataclass(frozen=True)
@@ -318,61 +408,245 @@ def joint_stiffness(pressure: float, radii: tuple[float, float], mu: float, rest
     return float(bear), float(rope)
 
 
-def _free(solver, x0: np.ndarray, x1: np.ndarray) -> bool:
-    """Newton may start a step at its inertial prediction ``x1``: the straight move to it from
-    ``x0`` keeps every vertex over the floor (its height is linear along the move) and passes no
-    skin through another (CCD), and it is within the rubber's limit."""
-    if np.array_equal(x0, x1) or not solver.body.membrane.admissible(x1):
-        return False
-    for term in solver.terms:
+def rope_stretch(mu: float, rest_radius: float, thickness: float, gathered: float) -> float:
+    """A twist joint's stiffness against its two bubbles' ends parting, in the solver's units
+    (pressure times length): the wound rope's (cross-section 2 pi R H, gathered from the rest
+    length ``gathered``, Young's modulus 3 mu) pulled along, 3 mu 2 pi R H / ell.  The settle's
+    ball springs are BALL times it."""
+    return float(3.0 * mu * 2.0 * np.pi * rest_radius * thickness / gathered)
+
+
+def _rotations(v: np.ndarray) -> np.ndarray:
+    """(k, 3, 3) the rotations by the rotation vectors ``v`` (k, 3) (Rodrigues)."""
+    theta = np.linalg.norm(v, axis=1)
+    k = np.where(theta[:, None] > 0.0, v / np.where(theta > 0.0, theta, 1.0)[:, None], 0.0)
+    cross = np.zeros((len(v), 3, 3))
+    cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    cross = cross - np.swapaxes(cross, 1, 2)
+    s, c = np.sin(theta)[:, None, None], np.cos(theta)[:, None, None]
+    return np.eye(3) + s * cross + (1.0 - c) * (cross @ cross)
+
+
+def _rotation_vectors(r: np.ndarray) -> np.ndarray:
+    """(k, 3) the rotation vectors of the rotations ``r`` (k, 3, 3) (turns under pi)."""
+    cos = np.clip(0.5 * (np.trace(r, axis1=1, axis2=2) - 1.0), -1.0, 1.0)
+    theta = np.arccos(cos)
+    axial = 0.5 * np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], axis=1)
+    sinc = np.where(theta > 1e-8, np.sin(theta) / np.where(theta > 1e-8, theta, 1.0), 1.0)
+    return axial / sinc[:, None]
+
+
+class RigidBubbles:
+    """The made balloon's bubbles as rigid bodies on their joints (module docstring: the settle).
+
+    x: (n, 3) the skin at rest, where the bodies' frames start (each body's rotation the identity,
+    its centre its rubber's centre of mass); rep: (n,) the vertex each vertex follows; faces,
+    chamber: the faces carrying rubber and each one's chamber (a body); mass: (n,) each vertex's
+    rubber (on the representatives); ball: the joints' stiffness against their bubbles' ends
+    parting; terms: the energies on the carried skin (value, gradient (n, 3), Hessian (3n, 3n),
+    max_step; the contact also ``free``); inertia: (n,) each vertex's m / h^2; length: the rest
+    mesh spacing.
+
+    A vertex of one body's faces is carried by it; a joint's vertex (a ring twisted shut, or a
+    lock's knot: faces of two bodies or more) is carried by each of them and seen at their mean,
+    each body's copy held to the others by the ball spring (its energy ball/2 |copy - mean|^2)."""
+
+    def __init__(self, x: np.ndarray, rep: np.ndarray, faces: np.ndarray, chamber: np.ndarray,
+                 mass: np.ndarray, ball: float, terms: tuple, inertia: np.ndarray, length: float):
+        n = len(x)
+        self.n, self.terms, self.ball, self.length = n, terms, ball, length
+        self.inertia = inertia
+        incidence = np.unique(np.stack([rep[faces].ravel(), np.repeat(chamber, 3)], axis=1), axis=0)
+        self.n_bodies = int(incidence[:, 1].max()) + 1
+        count = np.bincount(incidence[:, 0], minlength=n)
+        start = np.searchsorted(incidence[:, 0], np.arange(n))
+        owner = rep.copy()
+        lone = np.flatnonzero(count[owner] == 0)          # carrying no face: with the nearest that does
+        if len(lone):
+            used = np.flatnonzero(count > 0)
+            owner[lone] = used[np.argmin(np.linalg.norm(x[lone, None] - x[None, used], axis=2), axis=1)]
+        k = count[owner]
+        self.pair_v = np.repeat(np.arange(n), k)
+        first = np.repeat(start[owner], k)
+        offset = np.arange(len(self.pair_v)) - np.repeat(np.cumsum(k) - k, k)
+        self.pair_b = incidence[first + offset, 1]
+        self.pair_w = 1.0 / np.repeat(k, k)
+        m = self.pair_w * mass[self.pair_v]
+        self.body_mass = np.bincount(self.pair_b, m, minlength=self.n_bodies)
+        self.centre0 = np.stack([np.bincount(self.pair_b, m * x[self.pair_v, i], minlength=self.n_bodies)
+                                 for i in range(3)], axis=1) / self.body_mass[:, None]
+        self.r0 = x[self.pair_v] - self.centre0[self.pair_b]
+        self.reach = np.zeros(self.n_bodies)              # each body's farthest vertex from its centre
+        np.maximum.at(self.reach, self.pair_b, np.linalg.norm(self.r0, axis=1))
+        # the joints' copies: pairs of a vertex of two bodies or more (itself a representative)
+        self.shared = np.flatnonzero((k[self.pair_v] > 1) & (rep[self.pair_v] == self.pair_v))
+
+    # --- the carried skin -----------------------------------------------------
+
+    def copies(self, q: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(pairs, 3) each (vertex, body) pair's copy of the vertex and its offset from the centre."""
+        c, r = q
+        u = np.einsum("pij,pj->pi", r[self.pair_b], self.r0)
+        return c[self.pair_b] + u, u
+
+    def skin(self, q: tuple) -> np.ndarray:
+        """(n, 3) the skin the bodies carry in pose q = (centres (B, 3), rotations (B, 3, 3))."""
+        p, _ = self.copies(q)
+        return np.stack([np.bincount(self.pair_v, self.pair_w * p[:, i], minlength=self.n) for i in range(3)], axis=1)
+
+    def jacobian(self, q: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(3n, 6B) d(skin)/d(the bodies' moves: translation, then rotation vector, each), and
+        (pairs, 3, 6) each pair's block [I | -[u]x]."""
+        _, u = self.copies(q)
+        block = np.zeros((len(u), 3, 6))
+        block[:, :, :3] = np.eye(3)
+        block[:, 0, 4], block[:, 0, 5] = u[:, 2], -u[:, 1]
+        block[:, 1, 3], block[:, 1, 5] = -u[:, 2], u[:, 0]
+        block[:, 2, 3], block[:, 2, 4] = u[:, 1], -u[:, 0]
+        j = np.zeros((self.n, self.n_bodies, 3, 6))
+        np.add.at(j, (self.pair_v, self.pair_b), self.pair_w[:, None, None] * block)
+        return j.transpose(0, 2, 1, 3).reshape(3 * self.n, 6 * self.n_bodies), block
+
+    def moved(self, q: tuple, d: np.ndarray, alpha: float = 1.0) -> tuple:
+        """The pose q moved by alpha d ((B, 6): translations, rotation vectors), the turns composed exactly."""
+        c, r = q
+        return c + alpha * d[:, :3], _rotations(alpha * d[:, 3:]) @ r
+
+    # --- the energy and its derivatives in the bodies' coordinates ------------
+
+    def _ball(self, q: tuple, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """The ball springs' energy and each joint copy's difference from the vertex seen (k, 3)."""
+        p, _ = self.copies(q)
+        e = p[self.shared] - x[self.pair_v[self.shared]]
+        return 0.5 * self.ball * float(np.sum(e * e)), e
+
+    def energy(self, q: tuple, anchor: np.ndarray, x: np.ndarray | None = None) -> float:
+        """Every term on the carried skin, the inertia about the prediction ``anchor`` (n, 3) and the
+        ball springs."""
+        x = self.skin(q) if x is None else x
+        value = sum(term.value(x) for term in self.terms)
+        value += 0.5 * float(np.sum(self.inertia[:, None] * (x - anchor) ** 2))
+        return value + self._ball(q, x)[0]
+
+    def newton_system(self, q: tuple, anchor: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(gradient (6B,), Hessian (6B, 6B), the skin's Jacobian (3n, 6B)) of :meth:`energy` at q:
+        the terms' gradients and Hessians pulled back through the Jacobian (Gauss-Newton: the
+        rotations' own curvature left out), made positive on its eigenvalues."""
+        x = self.skin(q)
+        jac, block = self.jacobian(q)
+        g = sum(term.gradient(x) for term in self.terms) + self.inertia[:, None] * (x - anchor)
+        h = self.terms[0].hessian(x)
+        for term in self.terms[1:]:
+            h = h + term.hessian(x)
+        hj = h @ jac + np.repeat(self.inertia, 3)[:, None] * jac
+        grad, hess = jac.T @ g.ravel(), jac.T @ hj
+        _, e = self._ball(q, x)
+        if len(e):
+            # a copy's difference moves with its body's block less the vertex seen's row
+            rows = (3 * self.pair_v[self.shared][:, None] + np.arange(3)).ravel()
+            diff = -jac[rows].reshape(len(e), 3, -1)
+            cols = 6 * self.pair_b[self.shared][:, None] + np.arange(6)
+            np.add.at(diff, (np.arange(len(e))[:, None, None], np.arange(3)[None, :, None], cols[:, None, :]),
+                      block[self.shared])
+            diff = diff.reshape(3 * len(e), -1)
+            grad = grad + self.ball * diff.T @ e.ravel()
+            hess = hess + self.ball * diff.T @ diff
+        hess = 0.5 * (hess + hess.T)
+        w, v = np.linalg.eigh(hess)
+        floor = 1e-12 * max(float(w[-1]), 1e-300)
+        return grad, (v * np.maximum(w, floor)) @ v.T, jac
+
+
+def _contact(terms: tuple):
+    return next((t for t in terms if hasattr(t, "free")), None)
+
+
+def _free_move(bubbles: RigidBubbles, x0: np.ndarray, x1: np.ndarray) -> bool:
+    """The straight move x0 -> x1 keeps every vertex over the floor and passes no skin through another."""
+    for term in bubbles.terms:
         if isinstance(term, Floor) and np.min(term.heights(x1)) <= FLOOR_KEEP * np.min(term.heights(x0)):
             return False
-    return all(term.free(x0, x1) for term in solver.terms if hasattr(term, "free"))
+    contact = _contact(bubbles.terms)
+    return contact is None or contact.free(x0, x1)
 
 
-def settle_steps(solver, x: np.ndarray, p: np.ndarray, gas: tuple, inertia: np.ndarray,
-                 steps: int = FRAME_STEPS, watch=None, hand: Weight | None = None) -> tuple:
-    """At most ``steps`` settling steps of a chamber solver (whose terms hold the weight, the floor
-    and the springs) from (x, p) at rest: backward Euler with ``inertia`` (3n,) (m / h^2), each the
-    equilibrium of the energy plus the inertia about the step's inertial prediction (the pose
-    carried on at the last step's velocity); a step whose Newton fails is taken again at half
-    the time step (four times the inertia).  Stops after a step that moves no vertex
-    SETTLED_MOVE rest spacings.  ``watch``, if given, is called after each step taken with the
-    solver, the pose before the step, its state and its time step over h (bench/settling.py).
-    ``hand``, if given (a term of the solver's), is the hand's pull on the neck, let go over the
-    first RELEASE_STEPS steps (its forces eased linearly to nothing).
-    Returns (the state, the steps taken, the last step's largest move over the rest spacing)."""
-    weight = next(t for t in solver.terms if isinstance(t, Weight))
-    tol = FORCE_TOL * float(np.max(np.linalg.norm(weight.forces, axis=1))) / solver.force_scale
-    diag, solver.diag = solver.diag, inertia                # the proximal term is the mass's
+def _rigid_newton(bubbles: RigidBubbles, q: tuple, anchor: np.ndarray, d_hat: float) -> tuple[tuple, int]:
+    """The backward-Euler step's pose: Newton on the bodies' coordinates from q, each step's turn
+    kept small (its chord off the arc by at most TURN_CHORD d_hat on any vertex) and its share
+    bounded by the floor's and the contact's collision-free share of the carried skin's move,
+    then backtracked to a decrease of the energy.  Converged when a step moves no vertex
+    NEWTON_MOVE rest spacings.  Raises SolveError if a step is cut to nothing or the iterations
+    run out."""
+    contact = _contact(bubbles.terms)
+    floors = [t for t in bubbles.terms if isinstance(t, Floor)]
+    for it in range(1, RIGID_ITERATIONS + 1):
+        x = bubbles.skin(q)
+        grad, hess, jac = bubbles.newton_system(q, anchor)
+        d = np.linalg.solve(hess, -grad).reshape(-1, 6)
+        move = float(np.max(np.linalg.norm((jac @ d.ravel()).reshape(-1, 3), axis=1))) / bubbles.length
+        if move <= NEWTON_MOVE:
+            return q, it
+        turn = np.linalg.norm(d[:, 3:], axis=1)
+        allowed = np.sqrt(8.0 * TURN_CHORD * d_hat / np.maximum(bubbles.reach, 1e-300))
+        scale = float(min(1.0, np.min(np.where(turn > 0.0, allowed / np.where(turn > 0.0, turn, 1.0), np.inf))))
+        d = scale * d
+        dx = bubbles.skin(bubbles.moved(q, d)) - x
+        alpha = min([1.0] + [t.max_step(x, dx) for t in floors] + ([contact.max_step(x, dx)] if contact else []))
+        e0, slope = bubbles.energy(q, anchor, x), float(grad @ d.ravel())
+        while True:
+            if alpha < 1e-8:
+                raise SolveError("a settling step's line search came to nothing")
+            trial = bubbles.moved(q, d, alpha)
+            y = bubbles.skin(trial)
+            if (all(np.min(t.heights(y)) > 0.0 for t in floors) and bubbles.energy(trial, anchor, y) <= e0 + 1e-4 * alpha * slope
+                    and (contact is None or contact.free(x, y))):
+                break
+            alpha *= 0.5
+        q = trial
+    raise SolveError(f"no settling step converges in {RIGID_ITERATIONS} iterations")
+
+
+def settle_rigid(bubbles: RigidBubbles, d_hat: float, steps: int = FRAME_STEPS, watch=None) -> tuple:
+    """At most ``steps`` settling steps of the bubbles as rigid bodies from rest where they stand:
+    backward Euler (each step the minimum of :meth:`RigidBubbles.energy` about the inertial
+    prediction, the bodies carried on at the last step's velocities); a step whose Newton fails is
+    taken again at half the time step.  Stops after a step that moves no vertex SETTLED_MOVE rest
+    spacings.  ``watch``, if given, is called after each step taken with the bodies, the skin
+    before and after it, its time step over h and Newton's iterations (bench/settling.py).
+    Returns (the skin (n, 3), the steps taken, the last step's largest move over the rest spacing)."""
+    q = (bubbles.centre0.copy(), np.repeat(np.eye(3)[None], bubbles.n_bodies, axis=0))
+    inertia = bubbles.inertia
+    velocity, spin = np.zeros((bubbles.n_bodies, 3)), np.zeros((bubbles.n_bodies, 3))   # per step h
+    stiffness, taken, move = 1.0, 0, np.inf
+    a = bubbles.skin(q)
     try:
-        stiffness, taken, move, state = 1.0, 0, np.inf, None
-        a = x.copy()
-        velocity = np.zeros_like(a)                          # per time step h
-        pull = None if hand is None else hand.forces.copy()
         while taken < steps:
-            if pull is not None:
-                hand.forces = pull * max(0.0, 1.0 - (taken + 1) / RELEASE_STEPS)
             dt = 1.0 / np.sqrt(stiffness)                    # the step, times h
-            predicted = a + dt * velocity
-            start = predicted if _free(solver, a, predicted) else a
+            bubbles.inertia = inertia * stiffness
+            predicted = (q[0] + dt * velocity, _rotations(dt * spin) @ q[1])
+            anchor = bubbles.skin(predicted)
+            for term in bubbles.terms:
+                if isinstance(term, FloorFriction):
+                    term.lag(a)
+            start = predicted if taken and _free_move(bubbles, a, anchor) else q
             try:
-                state = solver._newton(start, p, gas, None, NEWTON_ITERATIONS, anchor=predicted, c=stiffness,
-                                       force_tol=tol, brisk=True, least=1)
+                after, iterations = _rigid_newton(bubbles, start, anchor, d_hat)
             except SolveError:
                 stiffness *= 4.0
                 if stiffness > 1e6:
                     raise SolveError(f"no settling step converges (inertia {stiffness:.3g} times the mass's)") from None
                 continue
+            x = bubbles.skin(after)
             taken += 1
             if watch is not None:
-                watch(solver, a, state, dt)
-            move = float(np.max(np.linalg.norm(state.x - a, axis=1))) / solver.length
-            velocity = (state.x - a) / dt
-            a, p = state.x.copy(), state.pressures
+                watch(bubbles, a, x, dt, iterations)
+            move = float(np.max(np.linalg.norm(x - a, axis=1))) / bubbles.length
+            velocity = (after[0] - q[0]) / dt
+            spin = _rotation_vectors(after[1] @ np.swapaxes(q[1], 1, 2)) / dt
+            q, a = after, x
             stiffness = max(1.0, stiffness / 4.0)
-            if move <= SETTLED_MOVE and (pull is None or taken >= RELEASE_STEPS):
+            if move <= SETTLED_MOVE:
                 break
-        return state, taken, move
     finally:
-        solver.diag = diag
+        bubbles.inertia = inertia
+    return a, taken, move

@@ -53,9 +53,10 @@ them a quarter turn about the axis from the knot to the loop's tip, the skin sol
 contact at every step (the bubbles at the knot pushed aside by the barrier), then let it go.
 
 Settling.  With a floor the made balloon is put down on it; under ``scene.dynamics`` it then
-settles there under its weight (``physics/settling.py``): the hand lets go, backward Euler with
-the rubber's mass, the floor a barrier, each joint a spring (the gas pressing its two bubbles'
-ends on each other), until a step moves no vertex SETTLED_MOVE mesh spacings.
+settles there under its weight (``physics/settling.py``): the hand lets go, its bubbles move as
+rigid bodies by backward Euler with the rubber's mass, the floor a barrier, each joint a spring
+(the gas pressing its two bubbles' ends on each other), until a step moves no vertex SETTLED_MOVE
+mesh spacings; the later frames hold that pose.
 
 Pressures and volumes are reported per chamber (``report``), counted from the neck.
 The model and its tests: docs/twisting.md.
@@ -78,9 +79,8 @@ from .balloon import rest_thickness
 from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
                        ring_radius_gradient)
 from .laws import Law, closed_tube_curve, maxwell_pressure
-from .settling import (FLOOR_KAPPA, FORCE_TOL as SETTLING_TOL, NEWTON_ITERATIONS, REST_ITERATIONS,
-                       SPRING_RING, STEP, Floor, Gravity, JointSprings, Spring, Weight, joint_stiffness,
-                       relative_frame, settle_steps)
+from .settling import (BALL, FLOOR_KAPPA, SETTLED_MOVE, SLIP, SPRING_RING, STEP, Floor, FloorFriction, Gravity,
+                       JointSprings, RigidBubbles, Spring, Weight, joint_stiffness, relative_frame, rope_stretch, settle_rigid)
 from .skin_contact import D_HAT, SkinContact
 
 #: radius the pinch brings the ring to before it is twisted shut, times its radius at the start
@@ -216,7 +216,7 @@ class Frame:
     springs: settling under gravity (physics/settling.py), by shut joint: (its stiffness, the far
              bubble's frame in the near one's as put down (9,))
     settling: settling under gravity: (the steps this frame took, the last one's largest move over
-             the rest mesh spacing); () otherwise
+             the rest mesh spacing; (0, 0.0) once at rest, the pose held); () otherwise
     """
 
     state: State
@@ -767,8 +767,10 @@ class TwistedBalloon:
 
     def _settle_frame(self, f: int, before: Frame, watch=None) -> Frame:
         """Frame ``f`` of the made balloon settling on the floor under gravity (physics/settling.py):
-        the neck let go, the skin's weight, the floor's barrier and the joints' springs, at most
-        FRAME_STEPS steps of the rubber's mass (``watch``: ``settle_steps``'s)."""
+        the neck let go, its bubbles as rigid bodies on their joints' springs under their weight, on the
+        floor's barrier, at most FRAME_STEPS steps of the rubber's mass (``watch``: ``settle_rigid``'s)."""
+        if before.settling and before.settling[1] <= SETTLED_MOVE:
+            return replace(before, settling=(0, 0.0))        # at rest by the settled rule: the pose holds
         sealed, shut, merged = before.sealed, before.shut, before.merged
         self.joints = dict(before.joints)
         topology = (sealed, shut, merged)
@@ -786,27 +788,18 @@ class TwistedBalloon:
                                       self._ring(self.joints[j].ring - SPRING_RING),
                                       self._ring(self.joints[j].ring + SPRING_RING), rest)
                                for j, (k, rest) in sorted(springs.items())], self.n)
-        terms = (self.contact(topology), weight, floor, joints)
-        x, p, hand = before.x, before.pressures, None
-        if not before.springs:
-            # the first settling frame: the hand still holds the neck while the made balloon comes to
-            # rest (the making's frames end by their pseudo-time's move rule, its soft modes, the
-            # bubbles turning on their joints and the tail, still moving), then lets go gradually
-            hand = Weight(np.zeros((self.n, 3)))
-            held = ChamberSolver(body, self.neck, terms + (hand,), max_iterations=NEWTON_ITERATIONS)
-            tol = SETTLING_TOL * float(np.max(np.linalg.norm(weight.forces, axis=1))) / held.force_scale
-            rest = held.minimise(x, p, before.gas, max_iterations=REST_ITERATIONS, force_tol=tol, partial=True)
-            self.factorisations += held.factorisations
-            x, p = rest.x, rest.pressures
-            free = ChamberSolver(body, np.zeros(self.n, dtype=bool), terms)
-            pull, _ = free._forces(x, p)                      # what the hand holds the neck against
-            hand.forces = np.where(self.neck[:, None], pull.reshape(-1, 3), 0.0)
-        solver = ChamberSolver(body, np.zeros(self.n, dtype=bool), terms + ((hand,) if hand else ()),
-                               max_iterations=NEWTON_ITERATIONS)
-        inertia = np.repeat(mass * self.gravity.unit ** 2 / STEP ** 2, 3)
-        before_factorisations = solver.factorisations
-        state, taken, move = settle_steps(solver, x, p, before.gas, inertia, watch=watch, hand=hand)
-        self.factorisations += solver.factorisations - before_factorisations
+        terms = (self.contact(topology), weight, floor, FloorFriction(floor, SLIP * self.spacing), joints)
+        # the joints' ball springs: the wound rope's stretch, from the rest tube about the first shut joint
+        k = self.joints[shut[0]].ring
+        rest_rings = self.rest.vertices[1:-1].reshape(self.R, self.A, 3)
+        centres = rest_rings[[k - 1, k, k + 1]].mean(axis=1)
+        ball = BALL * rope_stretch(self.law.mu, float(np.mean(np.linalg.norm(rest_rings[k] - centres[1], axis=1))),
+                            float(np.mean(self.face_thickness[self.band == k])),
+                            float(np.linalg.norm(centres[2] - centres[0])))
+        bubbles = RigidBubbles(before.x, body.rep, body.topology.faces, body.topology.chamber, mass, ball, terms,
+                               mass * self.gravity.unit ** 2 / STEP ** 2, self.spacing)
+        x, taken, move = settle_rigid(bubbles, D_HAT * self.spacing, watch=watch)
+        state = State(x, before.pressures, body.volumes(x))
         return replace(before, state=state, joints=dict(self.joints), springs=springs, settling=(taken, move))
 
     def _solve_frame(self, f: int, before: Frame) -> Frame:
