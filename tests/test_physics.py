@@ -339,6 +339,32 @@ def test_past_the_peak_the_newton_matrix_has_one_negative_eigenvalue_the_volume_
         assert solver._reduced_positive(factor, float(g @ factor(g)))
 
 
+def test_the_small_factoriser_tells_definite_from_indefinite_as_the_eigenvalues_do():
+    """The dynamics' factoriser (``small``: simplicial L D L^T on an AMD order) refuses an
+    indefinite matrix as its definite test, solves a definite one, and factorises either
+    otherwise, its negative pivots the matrix's negative eigenvalues (Sylvester)."""
+    if "cholmod" not in linear.available():
+        pytest.skip("scikit-sparse (CHOLMOD) is not installed")
+    rest, faces = uv_sphere(6, 10)
+    m = Membrane(rest, faces, 0.01, Law("neo-hookean", 1.0))
+    free = np.ones(3 * len(rest))
+    K = m.newton_matrix(rest * 1.3, 0.0, free, np.zeros(len(free)), natural=True)
+    rhs = np.random.default_rng(1).normal(size=K.shape[0])
+    seen = []
+    for shift in (1e-3, -0.02):
+        A = sp.csc_matrix(K + shift * sp.identity(K.shape[0]))
+        A.sort_indices()
+        negative = int(np.sum(np.linalg.eigvalsh(A.toarray()) < 0.0))
+        seen.append(negative)
+        small = linear.Factoriser("cholmod", small=True)
+        definite = small.definite(A)
+        factor = small.factor(A)
+        assert (definite is None) == (negative > 0)
+        assert factor.negative == negative
+        assert np.abs(A @ factor(rhs) - rhs).max() < 1e-8 * np.abs(rhs).max() * max(1.0, abs(1.0 / shift))
+    assert seen[0] == 0 and seen[1] > 0
+
+
 def _held_sphere(pressure_stretch: float):
     """A small neo-Hookean sphere held along a ring (no free turn), its solver (CHOLMOD) and the
     equilibrium at the stretch ``pressure_stretch`` (the pressure peaks at 7^(1/6) = 1.38)."""

@@ -106,9 +106,15 @@ class Factorisation:
 class Factoriser:
     """Factorises the Newton matrices of one membrane (one sparsity pattern) by one back end."""
 
-    def __init__(self, backend: str | None = None, schur: bool = False):
+    def __init__(self, backend: str | None = None, schur: bool = False, small: bool = False):
         self._asked = backend
         self.schur = schur              # an indefinite K by L L^T of K_FF and a Schur complement
+        #: ``small``: CHOLMOD's simplicial L D L^T on an AMD order for every matrix, definite or
+        #: not (the definite test: every pivot positive).  On the dynamics' ~1000-dof matrices
+        #: (specs/drop.yaml's contact frames) 1.9 ms a factorisation and 0.1 ms a solve against
+        #: the supernodal L L^T on METIS's order's 3.0 and 0.19, its analysis 0.4 ms for 1.2, the
+        #: same verdicts; METIS's supernodes pay off on the statics' larger meshes
+        self.small = small
         self._symbolic: dict[str, object] = {}
         self._indefinite = False        # the last K was indefinite (past the pressure peak)
         self._held: np.ndarray | None = None   # the Schur path's dofs S, while they serve
@@ -150,6 +156,8 @@ class Factoriser:
                 self._indefinite = factor.negative <= 1
                 return factor
             self._held = None            # they no longer hold K_FF definite: L L^T, or find others
+        if self.small:
+            return self.definite(matrix) if definite_only else self._cholmod(matrix, "simplicial")
         if not self._indefinite:
             factor = self._cholmod(matrix, "supernodal")
             if factor is not None or definite_only:
@@ -237,12 +245,17 @@ class Factoriser:
         """CHOLMOD's L L^T of ``matrix`` (natural dof order), or None where it is not positive
         definite (a negative or zero pivot): the test of a Newton matrix built without
         projection (the dynamics' project-on-demand step, ``physics/step.py``)."""
-        return self._cholmod(matrix, "supernodal")
+        if not self.small:
+            return self._cholmod(matrix, "supernodal")
+        factor = self._cholmod(matrix, "simplicial", definite=True)
+        return factor if factor is not None and factor.negative == 0 else None
 
-    def _cholmod(self, matrix: sp.csc_matrix, mode: str, negative_directions: bool = False) -> Factorisation | None:
+    def _cholmod(self, matrix: sp.csc_matrix, mode: str, negative_directions: bool = False,
+                 definite: bool = False) -> Factorisation | None:
+        """``definite`` (simplicial): None unless every pivot is positive."""
         cholmod = _cholmod_module()
         if mode not in self._symbolic:
-            self._symbolic[mode] = cholmod.analyze(matrix, mode=mode, ordering_method="metis")
+            self._symbolic[mode] = cholmod.analyze(matrix, mode=mode, ordering_method="amd" if self.small else "metis")
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("error", cholmod.CholmodWarning)
@@ -253,7 +266,7 @@ class Factoriser:
             negative = 0
         else:
             d = factor.D()
-            if not np.all(np.isfinite(d)) or np.min(np.abs(d)) == 0.0:
+            if not np.all(np.isfinite(d)) or np.min(np.abs(d)) == 0.0 or (definite and np.min(d) <= 0.0):
                 return None
             # pivots within rounding of zero are null directions (a turn about a pinned point
             # costs nothing), not a negative curvature

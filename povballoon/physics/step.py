@@ -911,8 +911,9 @@ class _Linear:
     skin) while the parts' indices stay the same.  (It summed every part's entries by one
     ``bincount`` over their concatenation, weighted by the free dofs' mask each time: 17.8 ms an
     assembly of specs/drop.yaml's 354 vertices, now 3.5 ms.)  The contacts' and strings' small
-    matrices are added to it.  The sum is factorised by CHOLMOD (``physics/linear.py``:
-    supernodal Cholesky; L D^T L where the matrix is indefinite), whose symbolic analysis is
+    matrices are added to it.  The sum is factorised by CHOLMOD (``physics/linear.py``'s
+    ``small`` path: simplicial L D L^T on an AMD order, definite where every pivot is positive;
+    it was the supernodal L L^T on METIS's order, 35% dearer at this size), whose symbolic analysis is
     redone only when the sum's pattern changes -- a contact made or lost -- or by SuperLU where
     CHOLMOD is not installed.  (Factorising every matrix on the union of the patterns seen, so
     that the analysis is redone only for entries never seen before, was tried: frames 2-30 of
@@ -922,7 +923,7 @@ class _Linear:
     def __init__(self, dynamics: "Dynamics"):
         self.n3 = 3 * dynamics.n
         self.order, self.position = dynamics.order, dynamics.position
-        self.factoriser = Factoriser()
+        self.factoriser = Factoriser(small=True)
         self._map: tuple | None = None
         self._keep: tuple | None = None
         self._pattern: tuple | None = None
