@@ -494,8 +494,9 @@ def test_reused_factorisations_reach_the_full_newton_equilibrium(monkeypatch):
     every iteration: the two land on the same states, and the reuse really saves factorisations."""
     import povballoon.physics.solver as solver_module
 
-    def inflate(chord_rate: float):
+    def inflate(chord_rate: float, chord_limit: float):
         monkeypatch.setattr(solver_module, "CHORD_RATE", chord_rate)
+        monkeypatch.setattr(solver_module, "CHORD_LIMIT", chord_limit)
         rest, faces = uv_sphere(12, 24)
         fixed = np.zeros(len(rest), dtype=bool)
         fixed[0] = True
@@ -510,8 +511,8 @@ def test_reused_factorisations_reach_the_full_newton_equilibrium(monkeypatch):
             states.append(state)
         return solver.membrane, states, solver.factorisations
 
-    m, reused, reused_count = inflate(solver_module.CHORD_RATE)
-    _, full, full_count = inflate(0.0)                   # no reused step is ever good enough
+    m, reused, reused_count = inflate(solver_module.CHORD_RATE, solver_module.CHORD_LIMIT)
+    _, full, full_count = inflate(0.0, 0.0)              # no reused step is ever good enough
     assert reused_count < 0.7 * full_count
     for a, b in zip(reused, full):
         # equal up to a turn about the axis through the held pole (no energy; only the

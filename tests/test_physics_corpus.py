@@ -32,6 +32,44 @@ def solve_all(name: str):
     return board, builder, board.balloons[0]
 
 
+def back_at_rest(last, physics, noise):
+    """Let down to its rest volume the skin is back at rest: what the physics fixes there, to
+    what the solve's tolerances fix it.
+
+    The gas at the rest volume, the pressure within the solve's noise of 0, the energy and the
+    shape to the force tolerance tol = FORCE_TOL * force scale (the solve's |r_x|_inf; its
+    2-norm at most sqrt(N) tol over the N free dofs).  Near the rest shape the residual is
+    K u for the displacement u = x - rest, K the stiffness at rest on the volume surface's
+    tangent space (every element there at zero strain, where the relaxed and the plain law
+    agree).  K is far from uniform: a stress-free skin resists a move across itself only
+    through its curvature, and the softest modes (the lip and neck swaying, the sides
+    rippling) are 1e-5 of the vertex stiffness D = mu H A / L^2 (this mesh: 1.2e-5 D, 8 modes
+    below 1e-3 D, 26 below 1e-2 D of 1155).  So a tolerance on the positions alone is no
+    physics: the force tolerance fixes the softest mode only to tol / (1.2e-5 D), ~1e-3 m
+    here, and the stiff ones to 1e-9 m.  Mode by mode, then: u's part along K's eigenvector
+    v_i is (v_i . r) / k_i, at most sqrt(N) tol / k_i; and the energy, (1/2) u . K u =
+    (1/2) r . K^-1 r, at most N tol^2 / (2 k_min).  Where the deflate goes wrong -- a
+    crumpled skin, a solve stopped short, the wrong gas -- the stiff modes (the skin's
+    stretching) move by far more than their bound."""
+    m, solver = physics.membrane, physics.solver
+    assert last.volume == pytest.approx(m.volume(m.rest), rel=1e-8)
+    assert last.pressure == pytest.approx(0.0, abs=noise)
+    free = np.flatnonzero(solver.free)
+    k = m.newton_matrix(m.rest, 0.0, solver.free, np.zeros(len(solver.free)), natural=True).toarray()
+    k = k[np.ix_(free, free)]
+    g = m.volume_gradient(m.rest).ravel()[free]
+    w = g / np.linalg.norm(g)
+    w[0] -= 1.0                                   # the reflection taking g to the first axis: its
+    reflection = np.eye(len(free)) - 2.0 * np.outer(w, w) / np.dot(w, w)
+    tangent = reflection[:, 1:]                   # other columns span the tangent space (orthonormal)
+    stiffness, modes = np.linalg.eigh(tangent.T @ k @ tangent)
+    assert stiffness[0] > 0.0                                # K positive on the tangent space
+    tol = FORCE_TOL * solver.force_scale
+    u = (last.x - m.rest).ravel()[free]
+    assert np.all(np.abs(modes.T @ (tangent.T @ u)) <= np.sqrt(len(free)) * tol / stiffness)
+    assert m.energy(last.x) <= len(free) * tol ** 2 / (2.0 * stiffness[0])
+
+
 @pytest.mark.parametrize("name", SOLVABLE)
 def test_the_corpus_solves(name):
     board, builder, red = solve_all(name)
@@ -49,10 +87,7 @@ def test_the_corpus_solves(name):
             distance = np.linalg.norm(state.x - dent.centre, axis=1)
             assert distance.min() >= dent.radius * (1.0 - 1e-9)             # never inside a finger
     if name == "deflate":
-        # let down to its rest volume the skin is back at rest: no pressure, the rest shape
-        last = builder.equilibrium(red, board.output.frames)
-        assert last.pressure == pytest.approx(0.0, abs=noise)
-        np.testing.assert_allclose(last.x, physics.membrane.rest, atol=1e-4)
+        back_at_rest(builder.equilibrium(red, board.output.frames), physics, noise)
     if name == "joined_peaks":
         # joined, the gas only moves between them, from the higher pressure to the lower,
         # and both end near the pressure peak (a sphere's: 7^(1/2) times its rest volume)

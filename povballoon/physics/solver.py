@@ -66,8 +66,23 @@ MAX_VOLUME_STEP = 0.12
 MIN_VOLUME_STEP = 1e-3
 #: warm starts tried for one continuation step before it is halved
 MAX_STARTS = 2
-#: a step from a reused (older) factorisation is kept only if the residual norm shrinks to this share
+#: a step from a reused (older) factorisation is kept if the residual norm shrinks to this share ...
 CHORD_RATE = 0.5
+#: ... or if it contracts at all (rate rho < CHORD_LIMIT) and the chord steps still needed at that
+#: rate, log(tolerance / |r_x|) / log(rho), cost less than a fresh factorisation and its Newton step:
+#: one factorisation costs about this many chord steps (a back-substitution with the kept factor, a
+#: residual, an energy).  Measured (CHOLMOD, specs/membrane.yaml frames 1-8, 2026-12-18, load 0.2-1.8):
+#: 96 x 72 a factorisation 0.17-0.19 s against a chord step's 5 + 2.3 ms, 192 x 144 0.74-0.82 s
+#: against 22 + 8 ms: 24-26 steps on both (nested dissection's factor and solve grow alike here)
+FACTOR_CHORDS = 25
+CHORD_LIMIT = 0.9
+#: the rate the chord steps after a fresh factorisation contract at (measured on the same frames:
+#: 0.03-0.35), for the steps a refactorisation would still need
+FRESH_RATE = 0.3
+#: a chord step's convergence is declared on the estimated distance to the equilibrium, not on the
+#: residual alone: for a fixed-point iteration contracting at rho the distance left is at most
+#: rho / (1 - rho) times the last step, and it must be within this share of the mesh spacing
+POSITION_TOL = 1e-6
 #: earlier steps mixed into a reused factorisation's step (Anderson acceleration)
 ANDERSON_DEPTH = 8
 #: active-set rounds of a finger's contact (each takes the vertices the last solve pushed in
@@ -386,10 +401,14 @@ class VolumeSolver:
         eps = EPS_START
         tangent = None
         history: list = []           # (state, step) pairs since the factorisation, for Anderson
+        # the distance to the equilibrium the last chord step leaves (``_chord_kept``: 0 after a
+        # Newton step, whose convergence is quadratic, and at the start, where the test is the
+        # residual's alone) and that step's length (None: no chord step since the factorisation)
+        estimate, chord_step = 0.0, None
         self.last_iterations = 0
         for iteration in range(1, self.max_iterations + 1):
             self.last_iterations = iteration
-            if self._converged(rx, rp, target):
+            if self._converged(rx, rp, target) and estimate <= POSITION_TOL * self.length:
                 if polish:
                     x, p = self._polish(x, p, rx, rp, merit, target)
                 return Equilibrium(self._unturned(x), p, m.volume(x), iteration - 1, tangent)
@@ -436,6 +455,7 @@ class VolumeSolver:
                 if accepted:
                     xt, pt, rxt, rpt, gvt, merit_t = trial
                 history = [(np.append(x.ravel(), p), np.append(dx.ravel(), dp))]
+                estimate, chord_step = 0.0, None
             else:
                 # a reused factorisation's step is taken whole, and only if it contracts well;
                 # Anderson mixing of the last steps corrects the older model (multisecant)
@@ -452,9 +472,11 @@ class VolumeSolver:
                     rxt, rpt, gvt = self._residual(xt, pt, target)
                     merit_t = self._merit(rxt, rpt, target)
                     downhill = m.energy(xt) - p * rpt <= energy - p * rp + self.energy_noise
-                    accepted = (merit_t <= CHORD_RATE ** 2 * merit and downhill) or self._converged(rxt, rpt, target)
+                    accepted, estimate = self._chord_kept(rxt, merit, merit_t, d, chord_step, downhill)
+                    chord_step = float(np.max(np.abs(d[:-1])))
             if not accepted:
                 self._lu = None
+                estimate, chord_step = 0.0, None
                 if fresh:
                     eps = self._raise(eps, target, iteration)
                 continue
@@ -474,10 +496,45 @@ class VolumeSolver:
                     eps = max(eps * 0.1, EPS_FLOOR)
                 elif step < SHORT_STEP:
                     eps *= 10.0
-        if self._converged(rx, rp, target):
+        if self._converged(rx, rp, target) and estimate <= POSITION_TOL * self.length:
             return Equilibrium(self._unturned(x), p, m.volume(x), self.max_iterations, tangent)
         raise _stalled(f"Newton did not converge at volume {target:.6g} in {self.max_iterations} iterations",
                        x, p, rx.reshape(-1, 3))
+
+    def _chord_kept(self, rxt, merit, merit_t, step, last_step, downhill):
+        """Is a chord step (``step``: (dx, dp) from the kept factorisation, taking the residual
+        to ``rxt`` and the merit from ``merit`` to ``merit_t``) kept, and the distance it leaves
+        to the equilibrium (an estimate; inf where it gives none), for ``solve``'s test.
+
+        The chord iteration is a fixed-point iteration with an older matrix: near an
+        equilibrium it contracts linearly, at the rate rho of the mode the older K misjudges
+        most (a slack skin's soft modes, whose stiffness moves most).  The rate is the larger
+        of the residual's contraction and the step's (|dx| against the last chord step's).
+        Kept while it contracts by CHORD_RATE; or, contracting more slowly (rho < CHORD_LIMIT),
+        while the steps it still needs at that rate, log(tol / |r_x|) / log(rho) for the
+        residual and as many as bring the estimate below POSITION_TOL, cost less than a
+        factorisation, its Newton step and the chord steps after it (FACTOR_CHORDS + 1 chord
+        steps and as many as that share takes at FRESH_RATE).  The distance left
+        after a step contracting at rho is at most rho / (1 - rho) |dx| (the a-posteriori bound
+        of a contraction): ``solve`` declares convergence where that is within POSITION_TOL of
+        the mesh spacing as well as the residual within its tolerance, so the answer is within
+        tolerance of the equilibrium whichever path of steps reached it."""
+        length = float(np.max(np.abs(step[:-1])))
+        rate = float(np.sqrt(merit_t / merit)) if merit > 0.0 else 0.0
+        if last_step is not None:
+            rate = max(rate, length / last_step) if last_step > 0.0 else np.inf
+        if not (downhill and rate < CHORD_LIMIT):
+            return False, np.inf
+        estimate = rate / (1.0 - rate) * length
+        if rate <= CHORD_RATE:
+            return True, estimate
+        # the residual's and the distance's shares still to go, and the steps that takes at this
+        # rate against a factorisation, its Newton step and its own chord steps (at FRESH_RATE)
+        left, tolerance = float(np.max(np.abs(rxt))), self.force_tol * self.force_scale
+        share = min(1.0, tolerance / left if left > 0.0 else 1.0,
+                    POSITION_TOL * self.length / estimate if estimate > 0.0 else 1.0)
+        needed = np.log(share) / np.log(rate)
+        return bool(needed <= FACTOR_CHORDS + 1 + np.log(share) / np.log(FRESH_RATE)), estimate
 
     def _polish(self, x, p, rx, rp, merit, target):
         """One more step from the factorisation at hand, kept if it shrinks the residual: a
@@ -746,6 +803,10 @@ class VolumeSolver:
         # order of the predictors still breaks ties)
         for index in reversed(range(len(predicted))):
             guess, p, fitted = predicted[index]
+            # the held vertices stay where they are held: a solve never moves them (its steps are
+            # zero there), so a start that did would carry its extrapolation's error on to every
+            # state after it (the deflate of tests/fixtures/physics/deflate.yaml: 2e-5 m by frame 12)
+            guess = np.where(self.pinned[:, None], state.x, guess)
             if m.admissible(guess):
                 rx, rp, gv = self._residual(guess, p, target)
                 if fitted:
@@ -797,8 +858,11 @@ class VolumeSolver:
         dv = target - state.volume
         if state.past:
             points = ((state.volume, state.x, state.pressure),)
-            for past in state.past:              # (a flow may come back to a volume it passed)
-                if all(abs(past[0] - v) > 1e-12 * abs(v) for v, _, _ in points):
+            # (a flow may come back to a volume it passed): states closer than the smallest
+            # continuation step are one state to the polynomial -- two solves of one volume differ
+            # by their tolerances, 1e-10 relative, and through both the weights were 3e9
+            for past in state.past:
+                if all(abs(past[0] - v) > MIN_VOLUME_STEP * abs(v) for v, _, _ in points):
                     points += (past,)
             volumes = [v for v, _, _ in points]
             weights = [np.prod([(target - vj) / (vi - vj) for j, vj in enumerate(volumes) if j != i])
