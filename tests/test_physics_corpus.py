@@ -46,7 +46,7 @@ def back_at_rest(last, physics, noise):
     rippling) are 1e-5 of the vertex stiffness D = mu H A / L^2 (this mesh: 1.2e-5 D, 8 modes
     below 1e-3 D, 26 below 1e-2 D of 1155).  So a tolerance on the positions alone is no
     physics: the force tolerance fixes the softest mode only to tol / (1.2e-5 D), ~1e-3 m
-    here, and the stiff ones to 1e-9 m.  Mode by mode, then: u's part along K's eigenvector
+    here, and the stiffest (116 D) to 1e-10 m.  Mode by mode, then: u's part along K's eigenvector
     v_i is (v_i . r) / k_i, at most sqrt(N) tol / k_i; and the energy, (1/2) u . K u =
     (1/2) r . K^-1 r, at most N tol^2 / (2 k_min).  Where the deflate goes wrong -- a
     crumpled skin, a solve stopped short, the wrong gas -- the stiff modes (the skin's

@@ -27,9 +27,13 @@ the path's tangent dx/dV* = b / (dV . b)), whichever has the smaller residual.
 Factorising K is most of the cost, so the solver is a modified Newton: it keeps
 the last factorisation with its border (dV, b) and reuses it, across iterations
 and frames, for whole steps that shrink the residual norm by at least
-CHORD_RATE; a step that does not is dropped and K is refactorised at the same
-state.  Only the linear model is older: the convergence test is on the exact
-residual, so the equilibrium meets the same tolerances as full Newton.
+CHORD_RATE, or that contract more slowly where the steps still needed at their
+rate cost less than a factorisation and its steps (``_chord_kept``); a step
+that does not is dropped and K is refactorised at the same state.  Only the
+linear model is older: the convergence test is on the exact residual and,
+after a reused factorisation's step, on the distance left to the equilibrium
+(rho / (1 - rho) times the last step, for steps contracting at rho), so the
+equilibrium meets the same tolerances as full Newton whatever path reached it.
 
 A finger pressed into the skin (:meth:`VolumeSolver.press`) is a rigid ball
 that grips what it touches, as a fingertip grips rubber: the vertices it holds
@@ -382,9 +386,10 @@ class VolumeSolver:
         on the surface's tangent space (its inertia, ``_reduced_positive``), raises the
         Levenberg shift.  Modified Newton: the factorisation of the last Newton matrix is
         kept (across calls) and reused while each step it gives still shrinks the residual by
-        CHORD_RATE; when it does not, K is assembled and factorised afresh at the current
-        state.  The test for convergence is always on the exact residual, so the result meets
-        the same tolerances as full Newton.
+        CHORD_RATE, or contracts cheaply enough (``_chord_kept``); when it does not, K is
+        assembled and factorised afresh at the current state.  The test for convergence is on
+        the exact residual and, after a reused factorisation's step, on the estimated distance
+        left (``_chord_kept``), so the result meets the same tolerances as full Newton.
 
         ``probe``: a warm start that another may replace -- where its first Newton matrix is
         not positive definite (and not known to be past the pressure peak), raise
@@ -508,10 +513,10 @@ class VolumeSolver:
 
         The chord iteration is a fixed-point iteration with an older matrix: near an
         equilibrium it contracts linearly, at the rate rho of the mode the older K misjudges
-        most (a slack skin's soft modes, whose stiffness moves most).  The rate is the larger
-        of the residual's contraction and the step's (|dx| against the last chord step's).
-        Kept while it contracts by CHORD_RATE; or, contracting more slowly (rho < CHORD_LIMIT),
-        while the steps it still needs at that rate, log(tol / |r_x|) / log(rho) for the
+        most (a slack skin's soft modes, whose stiffness moves most).  Two rates: the
+        residual's contraction, and the iterate's, rho = |dx| against the last chord step's.
+        Kept while both contract by CHORD_RATE; or, contracting more slowly (< CHORD_LIMIT),
+        while the steps still needed at those rates, log(tol / |r_x|) / log(rate) for the
         residual and as many as bring the estimate below POSITION_TOL, cost less than a
         factorisation, its Newton step and the chord steps after it (FACTOR_CHORDS + 1 chord
         steps and as many as that share takes at FRESH_RATE).  The distance left
@@ -520,21 +525,23 @@ class VolumeSolver:
         the mesh spacing as well as the residual within its tolerance, so the answer is within
         tolerance of the equilibrium whichever path of steps reached it."""
         length = float(np.max(np.abs(step[:-1])))
-        rate = float(np.sqrt(merit_t / merit)) if merit > 0.0 else 0.0
-        if last_step is not None:
-            rate = max(rate, length / last_step) if last_step > 0.0 else np.inf
-        if not (downhill and rate < CHORD_LIMIT):
+        rate = float(np.sqrt(merit_t / merit)) if merit > 0.0 else 0.0       # the residual's
+        # the iterate's (the first chord step after a factorisation has no step before it: the
+        # residual's rate stands in)
+        moved = rate if last_step is None else length / last_step if last_step > 0.0 else np.inf
+        if not (downhill and rate < CHORD_LIMIT and moved < CHORD_LIMIT):
             return False, np.inf
-        estimate = rate / (1.0 - rate) * length
-        if rate <= CHORD_RATE:
+        estimate = moved / (1.0 - moved) * length
+        if rate <= CHORD_RATE and moved <= CHORD_RATE:
             return True, estimate
-        # the residual's and the distance's shares still to go, and the steps that takes at this
-        # rate against a factorisation, its Newton step and its own chord steps (at FRESH_RATE)
+        # the steps still needed at these rates, for the residual's share still to go and the
+        # distance's, against a factorisation, its Newton step and its own chord steps (those
+        # shares at FRESH_RATE)
         left, tolerance = float(np.max(np.abs(rxt))), self.force_tol * self.force_scale
-        share = min(1.0, tolerance / left if left > 0.0 else 1.0,
-                    POSITION_TOL * self.length / estimate if estimate > 0.0 else 1.0)
-        needed = np.log(share) / np.log(rate)
-        return bool(needed <= FACTOR_CHORDS + 1 + np.log(share) / np.log(FRESH_RATE)), estimate
+        force = min(1.0, tolerance / left) if left > 0.0 else 1.0
+        distance = min(1.0, POSITION_TOL * self.length / estimate) if estimate > 0.0 else 1.0
+        needed = max(np.log(force) / np.log(rate) if rate > 0.0 else 0.0, np.log(distance) / np.log(moved))
+        return bool(needed <= FACTOR_CHORDS + 1 + np.log(min(force, distance)) / np.log(FRESH_RATE)), estimate
 
     def _polish(self, x, p, rx, rp, merit, target):
         """One more step from the factorisation at hand, kept if it shrinks the residual: a
