@@ -109,7 +109,8 @@ def bench(spec: Path, frames: int, folder: Path) -> dict:
         print(f"  frame {r.frame}: {r.cpu:.3f} CPU s, {r.substeps} substeps kept of {w.substeps} tried, "
               f"{w.iterations} Newton, {w.factorisations} factorised, {w.halvings} halvings, {w.ccd_cuts} CCD cuts")
     ratio = sum(r.cpu for r in touching) / len(touching) / pov
-    print(f"  POV-Ray CPU for frame {sample[0]}: {pov:.3f} s;  dynamics / POV-Ray (with contact): {ratio:.2f}  "
+    which = "with contact" if touching is not rows else "no frame has contact: all frames"
+    print(f"  POV-Ray CPU for frame {sample[0]}: {pov:.3f} s;  dynamics / POV-Ray ({which}): {ratio:.2f}  "
           f"{'ok' if ratio <= TARGET_RATIO else 'SLOW'} (target <= {TARGET_RATIO:g})")
     return {"ratio": ratio}
 

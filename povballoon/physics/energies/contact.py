@@ -144,7 +144,7 @@ class Contact(Energy):
         """The pairs within d_hat at x.  Where every vertex of x lies in the box its move over
         the last :meth:`max_step`'s step swept (the line search's trials along it), from that
         step's candidates: a pair within d_hat at x has its boxes within d_hat of each other,
-        and the swept ones were inflated by d_hat each (the broad phase, ~1.5 ms, skipped:
+        and the swept ones were inflated by d_hat / 2 each (the broad phase, ~1.5 ms, skipped:
         specs/drop.yaml's 704 triangles, ~0.7 ms from the candidates)."""
         key = x.tobytes()
         if self._cache is None or self._cache[0] != key:
@@ -198,11 +198,15 @@ class Contact(Energy):
         """The largest fraction of the step x -> x + dx (and of the obstacles' move from
         ``obstacles_from`` to ``obstacles_to``, if given; else they stand) that no collision
         interrupts (CCD): the candidates are the pairs whose boxes swept along the step come
-        within d_hat (one broad phase), each tested by additive CCD (:data:`NARROW_PHASE`)."""
+        within d_hat of each other (one broad phase), each tested by additive CCD
+        (:data:`NARROW_PHASE`)."""
         end = x + dx
         v0, v1 = self.full(x, obstacles_from), self.full(end, obstacles_to)
         candidates = ipctk.Candidates()
-        candidates.build(self.mesh, v0, v1, self.d_hat)
+        # each box inflated by d_hat / 2: two primitives within d_hat anywhere along the step have
+        # overlapping boxes (ipctk's own inflation for the pairs at one state), and CCD needs none
+        # (by d_hat: specs/drop.yaml frame 26, 6,400 candidates for 4,800, CCD 2.3 ms for 1.7)
+        candidates.build(self.mesh, v0, v1, 0.5 * self.d_hat)
         # the obstacles standing where they are, the trials along the step find their pairs here
         self._swept = (np.minimum(x, end), np.maximum(x, end), candidates) \
             if obstacles_from is None and obstacles_to is None else None
