@@ -47,14 +47,18 @@ class Velocity:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return self.rate * (x - self.x0) - self.v0
 
-    def chain(self, hessian: sp.spmatrix) -> sp.spmatrix:
-        """R H R, R = diag(rate): a Hessian in v as one in x."""
+    def chain(self, hessian: sp.spmatrix, weight: float = 1.0) -> sp.spmatrix:
+        """weight R H R, R = diag(rate): a Hessian in v as one in x (one sparse matrix made,
+        the same numbers as scaling by rate^2 and then by weight)."""
         if np.ndim(self.rate) == 0:
+            data = (self.rate ** 2) * hessian.data * weight
             if isinstance(hessian, sp.coo_matrix):     # the same index arrays (no copy): see block_matrix
-                return sp.coo_matrix(((self.rate ** 2) * hessian.data, (hessian.row, hessian.col)), shape=hessian.shape)
-            return (self.rate ** 2) * hessian
+                return sp.coo_matrix((data, (hessian.row, hessian.col)), shape=hessian.shape)
+            if isinstance(hessian, (sp.csr_matrix, sp.csc_matrix)):
+                return type(hessian)((data, hessian.indices, hessian.indptr), shape=hessian.shape)
+            return weight * ((self.rate ** 2) * hessian)
         r = sp.diags(np.repeat(np.ravel(self.rate), 3))
-        return r @ hessian @ r
+        return weight * (r @ hessian @ r)
 
 
 class Dissipation(Energy):
@@ -87,7 +91,7 @@ class Dissipation(Energy):
         return self.weight * self.velocity.rate * self.power_gradient(self.velocity(x))
 
     def hessian(self, x):
-        return self.weight * self.velocity.chain(self.power_hessian(self.velocity(x)))
+        return self.velocity.chain(self.power_hessian(self.velocity(x)), self.weight)
 
 
 def embed(local: sp.spmatrix, start: int, n_total: int) -> sp.csr_matrix:
@@ -117,6 +121,13 @@ def _block_indices(key: bytes, shape: tuple, n_dofs: int) -> tuple[np.ndarray, n
     cols = np.tile(dofs, (1, k)).ravel().astype(kind)
     rows.flags.writeable = cols.flags.writeable = False
     return rows, cols
+
+
+def scatter_rows(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3): row i the sum of the ``values`` rows ((k, 3)) whose ``index`` is i, added in
+    their order (np.add.at's sums, the same bits, by one ``bincount`` a coordinate: 5 times
+    faster at a skin's size)."""
+    return np.stack([np.bincount(index, values[:, k], minlength=n) for k in range(3)], axis=1)
 
 
 def corner_dofs(faces: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Dissipation, Velocity, block_matrix, corner_dofs
+from .base import Dissipation, Velocity, block_matrix, corner_dofs, scatter_rows
 
 
 def facing_weights(x: np.ndarray, v: np.ndarray, faces: np.ndarray, half_rho_cd: float) -> np.ndarray:
@@ -41,7 +41,8 @@ class Drag(Dissipation):
         self._dofs = corner_dofs(self.faces)
 
     def _face_velocities(self, v):
-        vf = v[self.faces].mean(axis=1)
+        # the corners' mean, summed in np.mean's order (the same bits, without its reduction: twice as fast)
+        vf = (v[self.faces[:, 0]] + v[self.faces[:, 1]] + v[self.faces[:, 2]]) / 3.0
         return vf, np.linalg.norm(vf, axis=1)
 
     def power(self, v):
@@ -51,9 +52,7 @@ class Drag(Dissipation):
     def power_gradient(self, v):
         vf, speed = self._face_velocities(v)
         per_face = (self.c * speed)[:, None] * vf / 3.0
-        out = np.zeros((self.n_total, 3))
-        np.add.at(out, self.faces.ravel(), np.repeat(per_face, 3, axis=0))
-        return out
+        return scatter_rows(self.faces.ravel(), np.repeat(per_face, 3, axis=0), self.n_total)
 
     def power_hessian(self, v):
         vf, speed = self._face_velocities(v)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Energy, block_matrix, corner_dofs
+from .base import Energy, block_matrix, corner_dofs, scatter_rows
 from ...lazy import lazy_module
 
 sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
@@ -70,9 +70,7 @@ class VolumeMoment(Energy):
     def gradient(self, x):
         _, normals, u, s = self._parts(x)
         per_corner = (self.g[None, None, :] * u[:, None, None] + s[:, None, None] * normals) * (self.k / 24.0)
-        out = np.zeros((self.n_total, 3))
-        np.add.at(out, self.faces.ravel(), per_corner.reshape(-1, 3))
-        return out
+        return scatter_rows(self.faces.ravel(), per_corner.reshape(-1, 3), self.n_total)
 
     def hessian(self, x):
         (a, b, c), normals, u, s = self._parts(x)
