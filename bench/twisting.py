@@ -70,7 +70,7 @@ def main(argv: list[str]) -> int:
             break
         cpu = time.process_time() - cpu0
         total += cpu
-        name = phase(tracks, f)
+        name = "settling" if frame.settling else phase(tracks, f)     # under scene.dynamics, put down
         by_phase[name].append(cpu)
         contacts = twisted.active_contacts(frame)
         print(f"{f:>6}  {name:<10}{cpu:>8.2f}{twisted.factorisations - factor0:>9d}{len(frame.gas):>10d}"

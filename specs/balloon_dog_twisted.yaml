@@ -1,22 +1,23 @@
 # The classic balloon dog, made as a balloon artist makes it: one 260 modelling balloon
 # (5 cm x 1.5 m blown) pumped with a tail left empty, twisted into nine bubbles (each twist
 # seals its bubble's air) and locked three times: the ears, the front legs, the back legs, each
-# pair then turned across the body (docs/twisting.md), then put down on the floor. 10 points
-# around: about 8 CPU-minutes to make (bench/twisting.py).
+# pair then turned across the body (docs/twisting.md), then put down on the floor, where it
+# settles under its weight (its rubber in Pa under dynamics). 10 points around: about 9
+# CPU-minutes to make (bench/twisting.py).
 version: 1
 title: a balloon dog, twisted
-output: {width: 480, height: 360, frames: 51, fps: 12, antialias: 0.3}
+output: {width: 480, height: 360, frames: 54, fps: 12, antialias: 0.3}
 camera: {location: [-0.55, 0.2, -1.3], look_at: [0.08, -0.12, 0], angle: 36}   # three quarters, the head
 lights:
   - {location: [-4, 7, -6], color: [1, 1, 1], intensity: 1.0}
   - {location: [5, 3, -3], color: [0.8, 0.85, 1.0], intensity: 0.4}
 background: {color: [0.96, 0.94, 0.9]}
-scene: {floor: {height: -0.3}}                      # put down on it once made
+scene: {floor: {height: -0.3}, dynamics: {}}       # put down on it once made, settles on it
 balloons:
   - id: dog
     modelling: {length: 1.5, diameter: 0.05}       # a 260, held at its neck
     resolution: {around: 10}
-    physics: {model: gent, shear_modulus: 1.0, thickness: 0.0004, jm: 50}
+    physics: {model: gent, shear_modulus: 3.0e5, thickness: 0.0004, jm: 50}
     thinning: {strength: 0.35}                      # its rubber thins 12-fold blown: pale less
     material: {color: [0.85, 0.1, 0.12], filter: 0.1, phong: 0.9, phong_size: 90, reflection: 0.05}
 timeline:
