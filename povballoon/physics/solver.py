@@ -849,7 +849,8 @@ class VolumeSolver:
 
     def _predictors(self, state: Equilibrium, target: float):
         """Warm starts (x, p, fitted) for ``target``: the polynomial in volume through this state
-        and the ones before it (Lagrange; error O(dV^(k+1)) for k past states), the tangent
+        and the ones before it (Lagrange; error O(dV^(k+1)) for k past states; the rest state
+        left out where two loaded states remain), the tangent
         predictor, and from the rest state a uniform push along the vertex normals.
 
         ``fitted``: the start's pressure is to be fitted to its forces (``_substep``).  The
@@ -871,17 +872,32 @@ class VolumeSolver:
             for past in state.past:
                 if all(abs(past[0] - v) > MIN_VOLUME_STEP * abs(v) for v, _, _ in points):
                     points += (past,)
-            volumes = [v for v, _, _ in points]
-            weights = [np.prod([(target - vj) / (vi - vj) for j, vj in enumerate(volumes) if j != i])
-                       for i, vi in enumerate(volumes)]
-            yield (sum(w * xi for w, (_, xi, _) in zip(weights, points)),
-                   float(sum(w * pi for w, (_, _, pi) in zip(weights, points))), self._rising(state))
+            # the rest state (pressure 0: its stress-free shape) only while there are not two
+            # loaded states: the path bends hardest leaving it, and a polynomial through it
+            # carries that bend on (frame 4 of specs/membrane.yaml, through frames 3, 2 and the
+            # rest state: merit 9.7e-3 and its first chord step uphill; through frames 3 and 2:
+            # 5.7e-4, its first chord steps downhill and frame 5's refactorisation spared -- frame 4
+            # still refactorises, where a later chord step on frame 2's factor stops contracting)
+            loaded = tuple(point for point in points if point[2] != 0.0)
+            if len(loaded) >= 2:
+                points = loaded
+            yield self._polynomial(points, target) + (self._rising(state),)
         if state.tangent is not None:
             yield state.x + dv * state.tangent, state.pressure, False
         else:
             gv = self.membrane.volume_gradient(state.x) * self.free.reshape(-1, 3)
             normals = gv / np.maximum(np.linalg.norm(gv, axis=1, keepdims=True), 1e-300)
             yield state.x + normals * (dv / float(np.sum(gv * normals))), state.pressure, False
+
+    @staticmethod
+    def _polynomial(points: tuple, target: float) -> tuple[np.ndarray, float]:
+        """The Lagrange polynomial in volume through ``points`` ((V, x, p) each) at ``target``:
+        its shape and pressure."""
+        volumes = [v for v, _, _ in points]
+        weights = [np.prod([(target - vj) / (vi - vj) for j, vj in enumerate(volumes) if j != i])
+                   for i, vi in enumerate(volumes)]
+        return (sum(w * xi for w, (_, xi, _) in zip(weights, points)),
+                float(sum(w * pi for w, (_, _, pi) in zip(weights, points))))
 
     @staticmethod
     def _rising(state: Equilibrium) -> bool:
