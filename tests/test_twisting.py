@@ -449,24 +449,6 @@ def test_a_start_past_the_rubbers_limit_is_refused_without_evaluating_the_law():
         assert solver.factorisations == 0
 
 
-def test_the_energy_descent_finds_the_equilibrium_newton_finds():
-    """ChamberSolver.minimise (Newton globalised on the energy, docs/twisting.md#state) blows the
-    rest tube to the same equilibrium as the solve does (positions and pressure), from the same start."""
-    from povballoon.physics.chambers import ChamberSolver
-
-    b = board("  - {balloon: b, action: inflate, frames: [1, 2], volume: [1, 2]}\n", 2)
-    tube = FrameBuilder(b).twisted(b.balloons[0])
-    solver = ChamberSolver(tube._body((), (), ()), tube.neck)
-    target = (1.5 * tube.rest_volume,)
-    x0 = tube.rest.vertices.copy()
-    newton = solver.solve(x0, np.zeros(1), target)
-    descent = solver.minimise(x0, np.zeros(1), target, max_iterations=80, force_tol=solver.force_tol)
-    assert 0 < descent.iterations < 80
-    assert abs(descent.volumes[0] / target[0] - 1.0) < 1e-8
-    assert abs(descent.pressures[0] / newton.pressures[0] - 1.0) < 1e-4, (descent.pressures, newton.pressures)
-    assert np.max(np.linalg.norm(descent.x - newton.x, axis=1)) < 1e-4 * tube.spacing
-
-
 # --- a head and a pair of legs, put down on the floor --------------------------------------------
 
 STANDING = """\

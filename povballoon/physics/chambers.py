@@ -78,8 +78,6 @@ RELAX_ITERATIONS = 12
 #: a brisk Newton (ChamberSolver._newton) gives up after this many halvings without descent, or
 #: after two steps running cut below this share
 BRISK_BACKTRACKS = 8
-#: ChamberSolver.minimise: a step cut below this share stiffens the next (its Levenberg term x10)
-MINIMISE_SHORT = 0.25
 BRISK_STEP = 1.0 / 16
 
 
@@ -432,70 +430,6 @@ class ChamberSolver:
             return 1.0
         move = self.body.sync(x + dx, offsets) - x
         return min([1.0] + [term.max_step(x, move) for term in self.terms])
-
-    def minimise(self, x: np.ndarray, p: np.ndarray, targets: tuple, *, max_iterations: int,
-                 force_tol: float, anchor: np.ndarray | None = None, c: float = 0.0,
-                 partial: bool = False) -> State:
-        """The equilibrium with each chamber at its target volume, from (x, p), by Newton steps
-        globalised on the energy: the exact-penalty merit phi = E + terms + mu sum_k |h_k| (mu twice
-        the largest pressure), on which the step is a descent wherever the Hessian is positive on
-        what the constraints leave free, however far it goes.  :meth:`_newton`'s merit, the
-        residual's norm, is no descent there once the step runs many mesh spacings along a soft
-        mode (a bubble turning on its joint's spring, a bulge's front): its steps are cut to
-        nothing (docs/twisting.md#settling-under-gravity).  A step that is no descent, or finds
-        none, takes a Levenberg term eps D (from 1e-4, times 100 each time), a step cut below
-        MINIMISE_SHORT ten times it (a trust region: the model held only a short way); a full step
-        eases it.  Forces to ``force_tol`` of the force scale, every volume to VOLUME_TOL; with an
-        ``anchor``, the proximal term c/2 |x - anchor|_D^2 is part of the energy (a backward-Euler
-        step's inertia).  Returns the equilibrium; where none is reached (``max_iterations``, or
-        no Levenberg term finds a descent) raises SolveError, or with ``partial`` returns where
-        the steps end (a pose of lower merit than the start)."""
-        x = self.body.sync(np.array(x, dtype=np.float64))
-        p = np.array(p, dtype=np.float64)
-        targets_ = np.asarray(targets, dtype=np.float64)
-
-        def energy(y: np.ndarray) -> float:
-            e = self.body.membrane.energy(y) + sum(term.value(y) for term in self.terms)
-            if anchor is not None:
-                e += 0.5 * c * float(np.sum(self.diag * self.free * (y - anchor).ravel() ** 2))
-            return e
-
-        eps = 0.0
-        for iteration in range(max_iterations):
-            rx, _ = self._forces(x, p, anchor, c)
-            _, G = self._forces(x, p)
-            h, H, scales = self._constraints(x, targets)
-            if self._converged(rx, h, scales, force_tol):
-                return State(x, p, self.body.volumes(x), iteration)
-            dx, dp = self._step(x, p, rx, G, h, H, max(eps, 1e-9) + c, False)
-            mu = 2.0 * float(np.max(np.abs(p + dp)))
-            phi = energy(x) + mu * float(np.sum(np.abs(h)))
-            slope = float((rx + G @ p) @ dx.ravel()) - mu * float(np.sum(np.abs(h)))
-            step = 0.0
-            if slope < 0.0:
-                step = self._longest(x, dx, None)
-                for _ in range(30):
-                    xt = self.body.sync(x + step * dx)
-                    if self.body.membrane.admissible(xt):
-                        ht = self.body.volumes(xt) - targets_
-                        if energy(xt) + mu * float(np.sum(np.abs(ht))) <= phi + 1e-4 * step * slope:
-                            break
-                    step *= 0.5
-                else:
-                    step = 0.0
-            if step == 0.0:
-                eps = 1e-4 if eps == 0.0 else 100.0 * eps
-                if eps > 1e3:
-                    break
-                continue
-            x, p = xt, p + step * dp
-            if step == 1.0:
-                eps = 0.0 if eps <= 1e-4 else 0.1 * eps
-            elif step < MINIMISE_SHORT:          # the model ran far past where it holds: a shorter one
-                eps = max(10.0 * eps, 1e-4)
-        if not partial:
-            raise SolveError(f"no equilibrium in {max_iterations} energy-descent steps")
-        return State(x, p, self.body.volumes(x), max_iterations)
 
     def _newton(self, x: np.ndarray, p: np.ndarray, targets: tuple, offsets, max_iterations: int,
                 anchor: np.ndarray | None = None, c: float = 0.0, force_tol: float | None = None,
