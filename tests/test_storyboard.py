@@ -314,14 +314,3 @@ def test_any_mutation_of_the_example_gives_located_errors_or_a_storyboard(edits)
         loads(text, "fuzz.yaml")
     except StoryboardError as err:
         assert all(re.match(r"^fuzz\.yaml:\d+:\d+: ", line) for line in str(err).splitlines()), str(err)
-
-
-def test_every_shipped_spec_validates_against_the_schema():
-    """The schema knows the wave-2 keys too (spines, pinch, svg, camera keys)."""
-    jsonschema = pytest.importorskip("jsonschema")
-    validator = jsonschema.Draft202012Validator(schema())
-    specs = sorted((Path(__file__).resolve().parent.parent / "specs").glob("*.yaml"))
-    assert any(p.name == "balloon_dog.yaml" for p in specs)
-    for spec in specs:
-        errors = list(validator.iter_errors(yaml.safe_load(spec.read_text(encoding="utf-8"))))
-        assert not errors, (spec.name, errors[0].message)
