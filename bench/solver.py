@@ -18,7 +18,8 @@ machine changes them little.
    unpressed ones it starts from; the mean per pressed frame against POV-Ray's -- target
    <= 100%;
 4. growth: 8 frames of specs/membrane.yaml at 96 x 72 and at 192 x 144 (4x the vertices);
-   the ratio of their solve CPU -- target <= 4.5x.
+   the ratio of their solve CPU, each the least of GROWTH_REPEATS interleaved runs (each
+   run's own ratio printed beside it) -- target <= 4.5x.
 5. parallel: two independent copies of specs/membrane.yaml's balloon, frames 1-16, solved
    as ``render`` solves them before its frames (``Workspace.rehearse``), in one process and
    in two (``scene/parallel.py``); wall seconds (the figure that parallelism changes), with
@@ -60,6 +61,11 @@ PRESS_SPEC = ROOT / "specs" / "membrane_squash.yaml"
 DEFAULT_RESOLUTION = "resolution: {around: 96, along: 72}"
 FINE_RESOLUTION = "resolution: {around: 192, along: 144}"
 TARGETS = {"unpressed": 0.25, "pressed": 1.00, "first_s": 1.0, "growth": 4.5}
+#: part 4 solves each mesh's 8 frames this many times and takes the least CPU of each: the coarse
+#: mesh's 1.3-1.7 s are short, and on a shared VM one run's ratio moved 4.15-4.69x between runs of
+#: the same commit with the same iterations and factorisations (2026-12-18); the least is what the
+#: work costs, the rest is the machine's interference (as Python's timeit advises)
+GROWTH_REPEATS = 3
 
 
 def verdict(ok: bool) -> str:
@@ -189,8 +195,10 @@ def main(argv: list[str] | None = None) -> int:
         if not args.quick:
             fine = load(with_resolution(MEMBRANE_SPEC, FINE_RESOLUTION, work))
             for b in backends:
-                results[b]["coarse8"] = solve_frames(board, list(range(1, 9)), b)
-                results[b]["fine8"] = solve_frames(fine, list(range(1, 9)), b)
+                # interleaved, so a drift of the machine's load weighs on both meshes alike
+                for _ in range(GROWTH_REPEATS):
+                    results[b].setdefault("coarse8", []).append(solve_frames(board, list(range(1, 9)), b))
+                    results[b].setdefault("fine8", []).append(solve_frames(fine, list(range(1, 9)), b))
             text = two_balloons(frames)
             serial, serial_states = rehearsal_wall(text, frames, 1, work / "serial")
             parallel, parallel_states = rehearsal_wall(text, frames, 2, work / "parallel")
@@ -219,9 +227,15 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quick:
         print(f"  4. 4x the vertices: 8 frames at 96 x 72 and 192 x 144 (target <= {TARGETS['growth']:g}x)")
         for b in backends:
-            coarse, fine = sum(results[b]["coarse8"].seconds), sum(results[b]["fine8"].seconds)
-            growth = fine / coarse
-            print(f"     {b:8s} {coarse:6.1f} s -> {fine:6.1f} s: {growth:.2f}x  {verdict(growth <= TARGETS['growth'])}")
+            coarse = [sum(f.seconds) for f in results[b]["coarse8"]]
+            fine = [sum(f.seconds) for f in results[b]["fine8"]]
+            growth = min(fine) / min(coarse)
+            pairs = ", ".join(f"{f / c:.2f}" for c, f in zip(coarse, fine))
+            same = all(r.iterations == runs[0].iterations and r.factorisations == runs[0].factorisations
+                       for runs in (results[b]["coarse8"], results[b]["fine8"]) for r in runs)
+            print(f"     {b:8s} {min(coarse):6.1f} s -> {min(fine):6.1f} s (the least of {GROWTH_REPEATS}): "
+                  f"{growth:.2f}x  {verdict(growth <= TARGETS['growth'])}; each run's {pairs}; "
+                  f"iterations and factorisations {'the same in every run' if same else 'DIFFER between runs'}")
         print(f"  5. two independent balloons, frames 1-{frames} (specs/membrane.yaml's twice; wall seconds, "
               f"{available_cores()} cores here)")
         print(f"     1 process {serial:6.1f} s, 2 processes {parallel:6.1f} s: {serial / parallel:.2f}x; "
