@@ -27,7 +27,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from povballoon.physics.settling import STEP, Floor, FloorFriction, JointSprings, Weight   # noqa: E402
+from povballoon.physics.energies.gravity import Gravity   # noqa: E402
+from povballoon.physics.settling import STEP, Floor, FloorFriction, JointSprings   # noqa: E402
 
 
 def save(path: Path, spec: Path) -> int:
@@ -58,7 +59,7 @@ def probe(path: Path) -> int:
     def energies(bubbles, x: np.ndarray) -> dict:
         terms = {}
         for term in bubbles.terms:
-            terms[{Weight: "weight", Floor: "floor", FloorFriction: "friction", JointSprings: "springs"}.get(type(term), "contact")] = term.value(x)
+            terms[{Gravity: "weight", Floor: "floor", FloorFriction: "friction", JointSprings: "springs"}.get(type(term), "contact")] = term.value(x)
         return terms
 
     def watch(bubbles, a: np.ndarray, x: np.ndarray, dt: float, iterations: int) -> None:

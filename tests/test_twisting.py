@@ -605,8 +605,9 @@ def test_a_bubble_dropped_as_a_rigid_body_falls_freely_then_comes_to_rest_on_the
     side, its lowest point within the barrier's reach of the floor and never below it.  A step of
     h / 10: the fall's 129 steps keep the integrator's 1 / k within 1%."""
     from scipy.spatial import ConvexHull
+    from povballoon.physics.energies.gravity import Gravity
     from povballoon.physics.settling import (FLOOR_KAPPA, SETTLED_MOVE, SLIP, Floor, FloorFriction, JointSprings,
-                                             RigidBubbles, Weight, settle_rigid)
+                                             RigidBubbles, settle_rigid)
 
     k = np.arange(120) + 0.5                                  # a Fibonacci sphere
     phi, theta = np.arccos(1.0 - 2.0 * k / 120), np.pi * (1.0 + 5.0 ** 0.5) * k
@@ -620,7 +621,7 @@ def test_a_bubble_dropped_as_a_rigid_body_falls_freely_then_comes_to_rest_on_the
     length = float(np.mean(np.linalg.norm(x[faces[:, 1]] - x[faces[:, 0]], axis=1)))
     d_hat = D_HAT * length
     floor = Floor(np.array([0.0, 1.0, 0.0]), 0.0, np.arange(n), d_hat, FLOOR_KAPPA * g * mass.sum())
-    terms = (Weight(mass[:, None] * [0.0, -g, 0.0]), floor, FloorFriction(floor, SLIP * length), JointSprings([], n))
+    terms = (Gravity(mass, [0.0, -g, 0.0]), floor, FloorFriction(floor, SLIP * length), JointSprings([], n))
     bubble = RigidBubbles(x, np.arange(n), faces, np.zeros(len(faces), dtype=np.int64), mass, 1.0, terms,
                           mass / h ** 2, length)
     centres, lowest = [], []

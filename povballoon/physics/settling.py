@@ -139,25 +139,6 @@ class Gravity:
     density: float
 
 
-class Weight:
-    """The rubber's weight as a term of the chamber solve: W = -sum_i w_i . x_i."""
-
-    def __init__(self, forces: np.ndarray):
-        self.forces = forces                               # (n, 3)
-
-    def value(self, x: np.ndarray) -> float:
-        return -float(np.sum(self.forces * x))
-
-    def gradient(self, x: np.ndarray) -> np.ndarray:
-        return -self.forces
-
-    def hessian(self, x: np.ndarray):
-        return sp.csr_matrix((x.size, x.size))
-
-    def max_step(self, x: np.ndarray, dx: np.ndarray) -> float:
-        return 1.0
-
-
 class Floor:
     """A plane's log barrier on the ``vertices``' heights d = x . normal + offset (module docstring)."""
 

@@ -78,9 +78,10 @@ from ..storyboard.model import Balloon, Storyboard
 from .balloon import rest_thickness
 from .chambers import (ChamberMembrane, ChamberSolver, Control, State, Topology, grid_order, ring_radius,
                        ring_radius_gradient)
+from .energies.gravity import Gravity as Weight
 from .laws import Law, closed_tube_curve, maxwell_pressure
 from .settling import (BALL, FLOOR_KAPPA, SETTLED_MOVE, SLIP, SPRING_RING, STEP, Floor, FloorFriction, Gravity,
-                       JointSprings, RigidBubbles, Spring, Weight, joint_stiffness, relative_frame, rope_stretch, settle_rigid)
+                       JointSprings, RigidBubbles, Spring, joint_stiffness, relative_frame, rope_stretch, settle_rigid)
 from .skin_contact import D_HAT, SkinContact
 
 #: radius the pinch brings the ring to before it is twisted shut, times its radius at the start
@@ -780,10 +781,10 @@ class TwistedBalloon:
         membrane = body.membrane
         rubber = np.bincount(body.rep[membrane.faces].ravel(), np.repeat(membrane.weight, 3), minlength=self.n) / 3.0
         mass = self.gravity.density * rubber                    # per storyboard unit cubed
-        weight = Weight(mass[:, None] * self.gravity.unit * (turn.T @ np.asarray(self.gravity.g, dtype=float)))
+        weight = Weight(mass * self.gravity.unit, turn.T @ np.asarray(self.gravity.g, dtype=float))
         used = np.unique(body.rep[body.topology.faces])
         floor = Floor(turn[1], float(at[1]) - self.floor, used, D_HAT * self.spacing,
-                      FLOOR_KAPPA * float(np.linalg.norm(weight.forces.sum(axis=0))))
+                      FLOOR_KAPPA * float(np.linalg.norm(weight.gradient(before.x).sum(axis=0))))
         joints = JointSprings([Spring(k, int(self._ring(self.joints[j].ring)[0]),
                                       self._ring(self.joints[j].ring - SPRING_RING),
                                       self._ring(self.joints[j].ring + SPRING_RING), rest)

@@ -26,6 +26,11 @@ class Energy:
         """(3N, 3N) sparse; positive semi-definite where the term's docstring says so."""
         raise NotImplementedError
 
+    def max_step(self, x: np.ndarray, dx: np.ndarray) -> float:
+        """The largest share of the step dx the term allows (a barrier's collision-free bound; 1:
+        any), as the chamber solve's terms say (``physics/chambers.py`` Term)."""
+        return 1.0
+
     def rank_one(self, x: np.ndarray) -> list[tuple[float, np.ndarray]]:
         """Parts c g g^T of the Hessian kept out of :meth:`hessian`: [(c, g (N, 3))]."""
         return []
