@@ -65,7 +65,7 @@ def probe(path: Path) -> int:
     def watch(bubbles, a: np.ndarray, x: np.ndarray, dt: float, iterations: int) -> None:
         if not start:
             start.update(energies(bubbles, a), cpu=time.process_time())
-        mass = bubbles.inertia * STEP ** 2 * dt ** 2     # the settling's inertia, m / (dt h)^2 a vertex
+        mass = bubbles.inertia * STEP ** 2               # the settling's inertia, m / h^2 a vertex
         v = (x - a) / (dt * STEP)
         kinetic = 0.5 * float(np.sum(mass[:, None] * v * v))
         now = energies(bubbles, x)

@@ -501,25 +501,30 @@ class RigidBubbles:
         e = p[self.shared] - x[self.pair_v[self.shared]]
         return 0.5 * self.ball * float(np.sum(e * e)), e
 
-    def energy(self, q: tuple, anchor: np.ndarray, x: np.ndarray | None = None) -> float:
+    def energy(self, q: tuple, anchor: np.ndarray, x: np.ndarray | None = None,
+               inertia: np.ndarray | None = None) -> float:
         """Every term on the carried skin, the inertia about the prediction ``anchor`` (n, 3) and the
-        ball springs."""
+        ball springs.  ``inertia``: (n,) the step's m / dt^2 a vertex (``self.inertia``, the full
+        step's, if None)."""
         x = self.skin(q) if x is None else x
+        inertia = self.inertia if inertia is None else inertia
         value = sum(term.value(x) for term in self.terms)
-        value += 0.5 * float(np.sum(self.inertia[:, None] * (x - anchor) ** 2))
+        value += 0.5 * float(np.sum(inertia[:, None] * (x - anchor) ** 2))
         return value + self._ball(q, x)[0]
 
-    def newton_system(self, q: tuple, anchor: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(gradient (6B,), Hessian (6B, 6B), the skin's Jacobian (3n, 6B)) of :meth:`energy` at q:
-        the terms' gradients and Hessians pulled back through the Jacobian (Gauss-Newton: the
-        rotations' own curvature left out), made positive on its eigenvalues."""
+    def newton_system(self, q: tuple, anchor: np.ndarray,
+                      inertia: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(gradient (6B,), Hessian (6B, 6B), the skin's Jacobian (3n, 6B)) of :meth:`energy` at q
+        (``inertia`` as there): the terms' gradients and Hessians pulled back through the Jacobian
+        (Gauss-Newton: the rotations' own curvature left out), made positive on its eigenvalues."""
+        inertia = self.inertia if inertia is None else inertia
         x = self.skin(q)
         jac, block = self.jacobian(q)
-        g = sum(term.gradient(x) for term in self.terms) + self.inertia[:, None] * (x - anchor)
+        g = sum(term.gradient(x) for term in self.terms) + inertia[:, None] * (x - anchor)
         h = self.terms[0].hessian(x)
         for term in self.terms[1:]:
             h = h + term.hessian(x)
-        hj = h @ jac + np.repeat(self.inertia, 3)[:, None] * jac
+        hj = h @ jac + np.repeat(inertia, 3)[:, None] * jac
         grad, hess = jac.T @ g.ravel(), jac.T @ hj
         _, e = self._ball(q, x)
         if len(e):
@@ -551,8 +556,10 @@ def _free_move(bubbles: RigidBubbles, x0: np.ndarray, x1: np.ndarray) -> bool:
     return contact is None or contact.free(x0, x1)
 
 
-def _rigid_newton(bubbles: RigidBubbles, q: tuple, anchor: np.ndarray, d_hat: float) -> tuple[tuple, int]:
-    """The backward-Euler step's pose: Newton on the bodies' coordinates from q, each step's turn
+def _rigid_newton(bubbles: RigidBubbles, q: tuple, anchor: np.ndarray, d_hat: float,
+                  inertia: np.ndarray) -> tuple[tuple, int]:
+    """The backward-Euler step's pose (``inertia``: (n,) the step's m / dt^2 a vertex): Newton on
+    the bodies' coordinates from q, each step's turn
     kept small (its chord off the arc by at most TURN_CHORD d_hat on any vertex) and its share
     bounded by the floor's and the contact's collision-free share of the carried skin's move,
     then backtracked to a decrease of the energy.  Converged when a step moves no vertex
@@ -562,7 +569,7 @@ def _rigid_newton(bubbles: RigidBubbles, q: tuple, anchor: np.ndarray, d_hat: fl
     floors = [t for t in bubbles.terms if isinstance(t, Floor)]
     for it in range(1, RIGID_ITERATIONS + 1):
         x = bubbles.skin(q)
-        grad, hess, jac = bubbles.newton_system(q, anchor)
+        grad, hess, jac = bubbles.newton_system(q, anchor, inertia)
         d = np.linalg.solve(hess, -grad).reshape(-1, 6)
         move = float(np.max(np.linalg.norm((jac @ d.ravel()).reshape(-1, 3), axis=1))) / bubbles.length
         if move <= NEWTON_MOVE:
@@ -573,13 +580,13 @@ def _rigid_newton(bubbles: RigidBubbles, q: tuple, anchor: np.ndarray, d_hat: fl
         d = scale * d
         dx = bubbles.skin(bubbles.moved(q, d)) - x
         alpha = min([1.0] + [t.max_step(x, dx) for t in floors] + ([contact.max_step(x, dx)] if contact else []))
-        e0, slope = bubbles.energy(q, anchor, x), float(grad @ d.ravel())
+        e0, slope = bubbles.energy(q, anchor, x, inertia), float(grad @ d.ravel())
         while True:
             if alpha < 1e-8:
                 raise SolveError("a settling step's line search came to nothing")
             trial = bubbles.moved(q, d, alpha)
             y = bubbles.skin(trial)
-            if (all(np.min(t.heights(y)) > 0.0 for t in floors) and bubbles.energy(trial, anchor, y) <= e0 + 1e-4 * alpha * slope
+            if (all(np.min(t.heights(y)) > 0.0 for t in floors) and bubbles.energy(trial, anchor, y, inertia) <= e0 + 1e-4 * alpha * slope
                     and (contact is None or contact.free(x, y))):
                 break
             alpha *= 0.5
@@ -596,38 +603,34 @@ def settle_rigid(bubbles: RigidBubbles, d_hat: float, steps: int = FRAME_STEPS, 
     before and after it, its time step over h and Newton's iterations (bench/settling.py).
     Returns (the skin (n, 3), the steps taken, the last step's largest move over the rest spacing)."""
     q = (bubbles.centre0.copy(), np.repeat(np.eye(3)[None], bubbles.n_bodies, axis=0))
-    inertia = bubbles.inertia
     velocity, spin = np.zeros((bubbles.n_bodies, 3)), np.zeros((bubbles.n_bodies, 3))   # per step h
     stiffness, taken, move = 1.0, 0, np.inf
     a = bubbles.skin(q)
-    try:
-        while taken < steps:
-            dt = 1.0 / np.sqrt(stiffness)                    # the step, times h
-            bubbles.inertia = inertia * stiffness
-            predicted = (q[0] + dt * velocity, _rotations(dt * spin) @ q[1])
-            anchor = bubbles.skin(predicted)
-            for term in bubbles.terms:
-                if isinstance(term, FloorFriction):
-                    term.lag(a)
-            start = predicted if taken and _free_move(bubbles, a, anchor) else q
-            try:
-                after, iterations = _rigid_newton(bubbles, start, anchor, d_hat)
-            except SolveError:
-                stiffness *= 4.0
-                if stiffness > 1e6:
-                    raise SolveError(f"no settling step converges (inertia {stiffness:.3g} times the mass's)") from None
-                continue
-            x = bubbles.skin(after)
-            taken += 1
-            if watch is not None:
-                watch(bubbles, a, x, dt, iterations)
-            move = float(np.max(np.linalg.norm(x - a, axis=1))) / bubbles.length
-            velocity = (after[0] - q[0]) / dt
-            spin = _rotation_vectors(after[1] @ np.swapaxes(q[1], 1, 2)) / dt
-            q, a = after, x
-            stiffness = max(1.0, stiffness / 4.0)
-            if move <= SETTLED_MOVE:
-                break
-    finally:
-        bubbles.inertia = inertia
+    while taken < steps:
+        dt = 1.0 / np.sqrt(stiffness)                    # the step, times h
+        inertia = bubbles.inertia * stiffness            # m / (dt h)^2 a vertex
+        predicted = (q[0] + dt * velocity, _rotations(dt * spin) @ q[1])
+        anchor = bubbles.skin(predicted)
+        for term in bubbles.terms:
+            if isinstance(term, FloorFriction):
+                term.lag(a)
+        start = predicted if taken and _free_move(bubbles, a, anchor) else q
+        try:
+            after, iterations = _rigid_newton(bubbles, start, anchor, d_hat, inertia)
+        except SolveError:
+            stiffness *= 4.0
+            if stiffness > 1e6:
+                raise SolveError(f"no settling step converges (inertia {stiffness:.3g} times the mass's)") from None
+            continue
+        x = bubbles.skin(after)
+        taken += 1
+        if watch is not None:
+            watch(bubbles, a, x, dt, iterations)
+        move = float(np.max(np.linalg.norm(x - a, axis=1))) / bubbles.length
+        velocity = (after[0] - q[0]) / dt
+        spin = _rotation_vectors(after[1] @ np.swapaxes(q[1], 1, 2)) / dt
+        q, a = after, x
+        stiffness = max(1.0, stiffness / 4.0)
+        if move <= SETTLED_MOVE:
+            break
     return a, taken, move
