@@ -93,6 +93,7 @@ import numpy as np
 
 from ..errors import SolveError
 from ..lazy import lazy_module
+from .linear import one_blas_thread
 
 sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
@@ -601,7 +602,16 @@ def settle_rigid(bubbles: RigidBubbles, d_hat: float, steps: int = FRAME_STEPS, 
     taken again at half the time step.  Stops after a step that moves no vertex SETTLED_MOVE rest
     spacings.  ``watch``, if given, is called after each step taken with the bodies, the skin
     before and after it, its time step over h and Newton's iterations (bench/settling.py).
-    Returns (the skin (n, 3), the steps taken, the last step's largest move over the rest spacing)."""
+    Returns (the skin (n, 3), the steps taken, the last step's largest move over the rest spacing).
+    BLAS runs on one thread (physics/linear.py): the Newton systems are 6B square and the pull-backs
+    3n x 6B, and threads spinning on them cost (on the test tube of tests/test_twisting.py, at a
+    load of 3-4 on 2 cores) 54 ms a product of 0.35 ms, and its frames 31-33's settle 37 CPU-s
+    against 8."""
+    with one_blas_thread():
+        return _settle_rigid(bubbles, d_hat, steps, watch)
+
+
+def _settle_rigid(bubbles: RigidBubbles, d_hat: float, steps: int, watch) -> tuple:
     q = (bubbles.centre0.copy(), np.repeat(np.eye(3)[None], bubbles.n_bodies, axis=0))
     velocity, spin = np.zeros((bubbles.n_bodies, 3)), np.zeros((bubbles.n_bodies, 3))   # per step h
     stiffness, taken, move = 1.0, 0, np.inf
