@@ -596,6 +596,23 @@ def test_under_dynamics_the_made_balloon_settles_on_the_floor_under_gravity(stan
     assert all(back.springs[j][0] == k and np.array_equal(back.springs[j][1], rest) for j, (k, rest) in springs.items())
 
 
+def test_the_joint_springs_jacobian_is_the_frames_derivative():
+    """The joints' springs (physics/settling.py) differentiate the far bubble's frame in the near
+    one's analytically: within 1e-8 of central differences (a step of 1e-6 of each arm) on random
+    coordinates and on a joint near straight."""
+    from povballoon.physics.settling import relative_frame, relative_frame_jacobian
+
+    rng = np.random.default_rng(23)
+    q = rng.normal(size=(6, 15))
+    q[0] = [0, 0, 0, -1, 0, 0, -1, 0.3, 0, 1, 1e-3, 0, 1, 0.3, 0.1]      # straight but for 1e-3
+    h = 1e-6 * np.linalg.norm(q[:, 3:6] - q[:, 0:3], axis=1)
+    step = h[:, None, None] * np.eye(15)
+    v = relative_frame(np.concatenate([q[:, None] + step, q[:, None] - step], axis=1))
+    central = np.swapaxes((v[:, :15] - v[:, 15:]) / (2.0 * h[:, None, None]), 1, 2)
+    analytic = relative_frame_jacobian(q)
+    assert analytic.shape == (6, 9, 15)
+    assert np.max(np.abs(analytic - central)) < 1e-8 * np.max(np.abs(analytic))
+
 def test_a_bubble_dropped_as_a_rigid_body_falls_freely_then_comes_to_rest_on_the_floor():
     """The settle's rigid bodies (physics/settling.py): one bubble (an ellipsoid of 0.1 x 0.04 x
     0.03 m, 120 points) dropped from 1.5 m, tilted 30 degrees, under its weight, on the floor's

@@ -76,7 +76,7 @@ k/4 |F - F0|_F^2, F the far bubble's frame in the near one's (each bubble's fram
 from the joint to the centroid of its ring SPRING_RING rings away, and a vertex of that ring made
 square to it), F0 as put down: k/2 theta^2 for a small turn by theta about any axis, nothing for
 a rigid motion of the whole.  Its Hessian is Gauss-Newton's (exact at the pose put down,
-positive), its Jacobian central differences of the 15 coordinates.
+positive), its Jacobian analytic (:func:`relative_frame_jacobian`).
 
 The floor is IPC's log barrier on every vertex's height over it, b(d) = -kappa (d - d_hat)^2
 ln(d / d_hat) within d_hat (the twisting contact's reach; physics/skin_contact.py), each step cut
@@ -285,6 +285,50 @@ def relative_frame(q: np.ndarray) -> np.ndarray:
     return np.matmul(near, np.swapaxes(far, -1, -2)).reshape(*q.shape[:-1], 9)
 
 
+def _cross_matrix(v: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) [v]x."""
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    return out - np.swapaxes(out, -1, -2)
+
+
+def _frame_derivative(centre: np.ndarray, vertex: np.ndarray, joint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(..., 3, 3) the frame (:func:`_frame`) and (..., 3, 3, 9) its derivative by (joint, centre,
+    vertex): e1 = a / |a| (a = centre - joint) moves by (I - e1 e1^T) / |a| da; e2 = u / |u|, u = w -
+    (w . e1) e1 (w = vertex - centre), by (I - e2 e2^T) / |u| du; e3 = e1 x e2 by de1 x e2 + e1 x de2."""
+    eye = np.eye(3)
+    a = centre - joint
+    length = np.linalg.norm(a, axis=-1, keepdims=True)
+    e1 = a / length
+    p1 = (eye - e1[..., :, None] * e1[..., None, :]) / length[..., None]
+    w = vertex - centre
+    t = np.sum(w * e1, axis=-1, keepdims=True)
+    u = w - t * e1
+    size = np.linalg.norm(u, axis=-1, keepdims=True)
+    e2 = u / size
+    p2 = (eye - e2[..., :, None] * e2[..., None, :]) / size[..., None]
+    du_da = -(e1[..., :, None] * w[..., None, :] + t[..., None] * eye) @ p1
+    du_dw = eye - e1[..., :, None] * e1[..., None, :]
+    d1 = np.concatenate([-p1, p1, np.zeros_like(p1)], axis=-1)                 # (..., 3, 9)
+    d2 = p2 @ np.concatenate([-du_da, du_da - du_dw, du_dw], axis=-1)
+    d3 = -_cross_matrix(e2) @ d1 + _cross_matrix(e1) @ d2
+    return np.stack([e1, e2, np.cross(e1, e2)], axis=-2), np.stack([d1, d2, d3], axis=-3)
+
+
+def relative_frame_jacobian(q: np.ndarray) -> np.ndarray:
+    """(..., 9, 15) d(:func:`relative_frame`)/dq: the near frame N and the far one F differentiated
+    (:func:`_frame_derivative`), d(N F^T) = dN F^T + N dF^T (the joint in both)."""
+    j = q[..., 0:3]
+    near, dnear = _frame_derivative(q[..., 3:6], q[..., 6:9], j)
+    far, dfar = _frame_derivative(q[..., 9:12], q[..., 12:15], j)
+    dn = np.zeros(dnear.shape[:-1] + (15,))
+    dn[..., 0:9] = dnear
+    df = np.zeros(dfar.shape[:-1] + (15,))
+    df[..., 0:3], df[..., 9:15] = dfar[..., 0:3], dfar[..., 3:9]
+    d = np.einsum("...akq,...bk->...abq", dn, far) + np.einsum("...ak,...bkq->...abq", near, df)
+    return d.reshape(*q.shape[:-1], 9, 15)
+
+
 class JointSprings:
     """The joints' springs as a term of the chamber solve (module docstring), all at once."""
 
@@ -325,11 +369,8 @@ class JointSprings:
         return (relative_frame(q) - self.rest) / np.sqrt(2.0)
 
     def _jacobians(self, q: np.ndarray) -> np.ndarray:
-        """(springs, 9, 15) d(residual)/dq by central differences (a step of 1e-6 of each arm)."""
-        h = 1e-6 * np.linalg.norm(q[:, 3:6] - q[:, 0:3], axis=1)
-        step = h[:, None, None] * np.eye(15)
-        v = relative_frame(np.concatenate([q[:, None] + step, q[:, None] - step], axis=1)) / np.sqrt(2.0)
-        return np.swapaxes((v[:, :15] - v[:, 15:]) / (2.0 * h[:, None, None]), 1, 2)
+        """(springs, 9, 15) d(residual)/dq (:func:`relative_frame_jacobian`)."""
+        return relative_frame_jacobian(q) / np.sqrt(2.0)
 
     def value(self, x: np.ndarray) -> float:
         if not self.springs:
