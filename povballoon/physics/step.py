@@ -68,6 +68,7 @@ Units: SI throughout (metres, seconds, kilograms, pascals); the scene converts.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -76,6 +77,7 @@ import numpy as np
 
 from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
                        PrescribedVolume, VolumeMoment)
+from .energies.base import block_indices
 from .energies.contact import PARKED, Friction, plane_mesh
 from .energies.drag import facing_weights
 from .energies.tether import stiffness_for
@@ -617,6 +619,28 @@ class Dynamics:
         touching = self.contact.active(after) or self.contact.active(before)
         return (CONTACT_ACCURACY if touching else ACCURACY) * self.size
 
+    def _impact_level(self, state: State, h: float, controls: Controls) -> int:
+        """The level a whole frame's step from ``state`` starts at where its free flight meets
+        something it does not touch yet (0: it does not): the first level whose step ends before the
+        contact (CCD's collision-free share s of the move h v: T / 2^k <= s T).  Without it such a step's first stage
+        was solved to the end and then refused by its error (specs/drop.yaml frame 26: 13 Newton
+        iterations, CCD cutting 8 of them as the skin reached the floor, refused at 12 times the
+        allowed and refined to an eighth, the level this gives).  Only from whole frames: from the
+        finer steps after it the contact is within reach again and again (each would refine the next),
+        and the error rule takes over there.  Not where the scene moves an obstacle or the hand."""
+        contact = self.contact
+        if self.pinned(controls, hands_only=True).any() or not np.array_equal(state.obstacles,
+                                                                               self.obstacles(controls)):
+            return 0
+        contact.place_obstacles(state.obstacles)
+        if contact.active(state.x):
+            return 0
+        move = np.where(self.pinned(controls)[:, None], 0.0, h * state.v)
+        share = contact.max_step(state.x, move)
+        if share >= 1.0:
+            return 0
+        return min(MAX_LEVEL, max(1, math.ceil(math.log2(1.0 / max(share, 2.0 ** -MAX_LEVEL)))))
+
     def local_error(self, previous: tuple | None, current: tuple, h: float) -> float:
         """The local error of the bodies' motion as a whole (m): h^2/6 |a - a_prev|, the change
         of each body's mean acceleration from the last step to this one (its jerk times h),
@@ -649,6 +673,11 @@ class Dynamics:
                 continue
             h = duration * size / whole
             controls = controls_at(t0 + duration * (done + size) / whole)
+            if level == 0 and state.accelerations is not None:
+                ahead = self._impact_level(state, h, controls)
+                if ahead:                          # a whole frame's step would meet something
+                    level = ahead
+                    continue
             self.work.substeps += 1
             try:
                 after = self.step(state, h, controls_at, early=level < MAX_LEVEL)
@@ -691,6 +720,7 @@ class _Problem:
         self._hessians: tuple | None = None          # (x's bytes, {term index: its Hessian at x})
         self._factored: tuple | None = None          # (solve, A, active pairs) of the last matrix factorised
         self._majorised = False                       # friction's Hessian the majorising one (Friction)
+        self._value: tuple | None = None             # (what Phi depends on, Phi) of the last value asked
 
     def terms(self):
         yield 1.0, self.inertia
@@ -702,7 +732,17 @@ class _Problem:
             yield self.weight, t
 
     def value(self, x: np.ndarray) -> float:
-        return float(sum(w * t.value(x) for w, t in self.terms()))
+        """Phi(x).  The last value is kept with what it depends on besides x (the barrier's
+        stiffness, the obstacles' places, the multipliers): a line search's accepted trial is the
+        next iteration's start, whose value it needs again (specs/drop.yaml frames 26-27: 414
+        evaluations for 223 iterations)."""
+        key = (x.tobytes(), self.contact.kappa, self.contact.obstacles.tobytes(),
+               tuple(float(c.mu) for c in self.constraints))
+        if self._value is not None and self._value[0] == key:
+            return self._value[1]
+        value = float(sum(w * t.value(x) for w, t in self.terms()))
+        self._value = (key, value)
+        return value
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
         return sum(w * t.gradient(x) for w, t in self.terms())
@@ -876,7 +916,10 @@ class _Problem:
 
     def _matrix(self, x, free, shift, project: bool) -> sp.csc_matrix:
         """H's sparse part (:meth:`_Linear.matrix`); ``project``: the membranes' slack elements
-        and the barrier's pairs clamped to their positive parts (projected Newton), else exact."""
+        and the barrier's pairs clamped to their positive parts (projected Newton), else exact.
+        The terms made of element blocks (``element_blocks``: the membranes, gases, buoyancy,
+        drag, viscosity) and the inertia's diagonal go to the assembly as arrays, no sparse
+        matrix made of them; the others' (contacts, friction, strings) as sparse matrices."""
         fixed: list = []
         varying: list = []
         # the terms that have no projection are the same at the same x (and multipliers): the
@@ -885,15 +928,29 @@ class _Problem:
         if self._hessians is None or self._hessians[0] != key:
             self._hessians = (key, {})
         made = self._hessians[1]
+        n3 = len(free)
         for k, (w, t) in enumerate(self.terms()):
-            if isinstance(t, (Elastic, Contact)):
+            if isinstance(t, Inertia):
+                if k not in made:
+                    made[k] = (*_diagonal_indices(n3), t.diagonal())
+                fixed.append((w, *made[k]))
+                continue
+            if isinstance(t, Elastic):
+                dofs, blocks = t.element_blocks(x, project)
+                fixed.append((w, *block_indices(dofs, n3), blocks.ravel()))
+                continue
+            if isinstance(t, Contact):
                 m = t.hessian(x, project)
             else:
                 if k not in made:
-                    made[k] = t.hessian(x)
+                    blocks = t.element_blocks(x)
+                    made[k] = t.hessian(x) if blocks is None else (*block_indices(blocks[0], n3), blocks[1].ravel())
                 m = made[k]
+                if isinstance(m, tuple):
+                    fixed.append((w, *m))
+                    continue
             if m.nnz:
-                (varying if isinstance(t, VARYING) else fixed).append((w, m))
+                varying.append((w, m))
         return self.d.linear.matrix(fixed, varying, free, shift * self.inertia.mass.repeat(3))
 
 
@@ -933,21 +990,22 @@ class _Linear:
         """The sum of w H over the terms (natural dof order), the pinned dofs' rows and columns
         replaced by the identity, ``shift`` (n3,) added to the free diagonal.
 
-        The fixed terms over the same index arrays (the membrane's, the buoyancy's, the
-        viscosity's and the drag's: one pair per skin, energies/base.py ``block_matrix``) are
-        summed as arrays first, each group scattered once by its map."""
+        ``fixed``: (w, rows, cols, values) of the terms of a fixed pattern -- element blocks over
+        the same index arrays (the membrane's, the gas's, the buoyancy's, the viscosity's and the
+        drag's: one pair per skin, energies/base.py ``block_indices``) and the inertia's diagonal
+        -- summed as arrays first, each group scattered once by its map; ``varying``: (w, sparse
+        matrix) of the others, added."""
         n3 = self.n3
-        parts = [(w, m if isinstance(m, sp.coo_matrix) else m.tocoo()) for w, m in fixed]
-        if self._map is None or not self._fits(parts):
-            self._map = self._scatter_map(parts)
+        if self._map is None or not self._fits(fixed):
+            self._map = self._scatter_map(fixed)
             self._keep = None
         groups, belongs, inverses, diagonal, indices, indptr = self._map
         if self._keep is None or not np.array_equal(self._keep[0], free):
             # the pinned dofs' rows and columns out: each group's entries weighted by free x free
             self._keep = (free.copy(), [free[r] * free[c] for r, c in groups])
         sums: list = [None] * len(groups)
-        for (w, m), g in zip(parts, belongs):
-            sums[g] = w * m.data if sums[g] is None else sums[g] + w * m.data
+        for (w, _, _, values), g in zip(fixed, belongs):
+            sums[g] = w * values if sums[g] is None else sums[g] + w * values
         data = np.zeros(len(indices))
         for g, total in enumerate(sums):
             if total is not None:
@@ -963,27 +1021,27 @@ class _Linear:
             A.sort_indices()
         return A
 
-    def _fits(self, parts: list) -> bool:
+    def _fits(self, fixed: list) -> bool:
         """Do the parts have the index arrays the scatter map was made for (the same objects, or
         equal ones)?"""
         groups, belongs = self._map[0], self._map[1]
-        if len(parts) != len(belongs):
+        if len(fixed) != len(belongs):
             return False
-        return all(_same_indices(m, *groups[g]) for (_, m), g in zip(parts, belongs))
+        return all(_same_indices(rows, cols, *groups[g]) for (_, rows, cols, _), g in zip(fixed, belongs))
 
-    def _scatter_map(self, parts: list) -> tuple:
+    def _scatter_map(self, fixed: list) -> tuple:
         """(groups: the distinct (row, col) pairs, belongs: each part's group, inverses: each
         group's entries' places in the CSC data, the diagonal's places, indices, indptr)."""
         n3 = self.n3
         groups: list = []
         belongs = []
-        for _, m in parts:
-            for g, (rows, cols) in enumerate(groups):
-                if _same_indices(m, rows, cols):
+        for _, rows, cols, _ in fixed:
+            for g, group in enumerate(groups):
+                if _same_indices(rows, cols, *group):
                     belongs.append(g)
                     break
             else:
-                groups.append((m.row, m.col))
+                groups.append((rows, cols))
                 belongs.append(len(groups) - 1)
         diagonal = np.arange(n3)
         keys = np.concatenate([c.astype(np.int64) * n3 + r for r, c in groups] + [diagonal * (n3 + 1)])
@@ -1016,10 +1074,18 @@ class _Linear:
         return factor
 
 
-def _same_indices(m: sp.coo_matrix, rows: np.ndarray, cols: np.ndarray) -> bool:
-    """Has the COO matrix these index arrays (the same objects, energies/base.py ``block_matrix``'s
-    shared ones, or equal ones)?"""
-    return (m.row is rows or np.array_equal(m.row, rows)) and (m.col is cols or np.array_equal(m.col, cols))
+def _same_indices(rows: np.ndarray, cols: np.ndarray, rows_of: np.ndarray, cols_of: np.ndarray) -> bool:
+    """Are these index arrays those of a group (the same objects, energies/base.py
+    ``block_indices``' shared ones, or equal ones)?"""
+    return (rows is rows_of or np.array_equal(rows, rows_of)) and (cols is cols_of or np.array_equal(cols, cols_of))
+
+
+@functools.lru_cache(maxsize=8)
+def _diagonal_indices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (row, col) arrays of an (n, n) diagonal's entries (one read-only object, shared)."""
+    rows = np.arange(n, dtype=np.int32)
+    rows.flags.writeable = False
+    return rows, rows
 
 
 def _refined(level: int, over: float) -> int:

@@ -26,6 +26,12 @@ class Energy:
         """(3N, 3N) sparse; positive semi-definite where the term's docstring says so."""
         raise NotImplementedError
 
+    def element_blocks(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The Hessian as element blocks: (dofs (m, k) int, blocks (m, k, k)), the matrix
+        :func:`block_matrix` makes of them; None where it is not made so (the step's assembly
+        sums the blocks of terms over the same dofs and scatters them once, ``physics/step.py``)."""
+        return None
+
     def max_step(self, x: np.ndarray, dx: np.ndarray) -> float:
         """The largest share of the step dx the term allows (a barrier's collision-free bound; 1:
         any), as the chamber solve's terms say (``physics/chambers.py`` Term)."""
@@ -85,6 +91,10 @@ class Dissipation(Energy):
     def power_hessian(self, v: np.ndarray) -> sp.spmatrix:
         raise NotImplementedError
 
+    def power_blocks(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """:meth:`power_hessian` as element blocks (:meth:`Energy.element_blocks`), or None."""
+        return None
+
     def force(self, v: np.ndarray) -> np.ndarray:
         """The force (N, 3) at velocity v."""
         return -self.power_gradient(v)
@@ -97,6 +107,17 @@ class Dissipation(Energy):
 
     def hessian(self, x):
         return self.velocity.chain(self.power_hessian(self.velocity(x)), self.weight)
+
+    def element_blocks(self, x):
+        """weight rate^2 d2P/dv2's blocks (:meth:`power_blocks`; the numbers of :meth:`hessian`'s
+        :meth:`Velocity.chain`), where the rate is one number."""
+        if np.ndim(self.velocity.rate) != 0:
+            return None
+        made = self.power_blocks(self.velocity(x))
+        if made is None:
+            return None
+        dofs, blocks = made
+        return dofs, (self.velocity.rate ** 2) * blocks * self.weight
 
 
 def embed(local: sp.spmatrix, start: int, n_total: int) -> sp.csr_matrix:
@@ -111,8 +132,20 @@ def block_matrix(blocks: np.ndarray, dofs: np.ndarray, n_dofs: int) -> sp.coo_ma
     duplicates are summed when the step assembles all its terms at once).  Terms over the same
     dofs share one pair of index arrays (:func:`_block_indices`), which the step's assembly
     knows again by identity."""
-    rows, cols = _block_indices(np.ascontiguousarray(dofs, dtype=np.int64).tobytes(), dofs.shape, n_dofs)
+    rows, cols = block_indices(dofs, n_dofs)
     return sp.coo_matrix((blocks.ravel(), (rows, cols)), shape=(n_dofs, n_dofs))
+
+
+def element_matrix(made: tuple[np.ndarray, np.ndarray], n_dofs: int) -> sp.coo_matrix:
+    """The matrix of an ``element_blocks`` result (dofs, blocks): :func:`block_matrix`'s."""
+    dofs, blocks = made
+    return block_matrix(blocks, dofs, n_dofs)
+
+
+def block_indices(dofs: np.ndarray, n_dofs: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (row, col) arrays of :func:`block_matrix`'s entries for blocks over ``dofs`` ((m, k)):
+    the same two (read-only) objects for equal dofs."""
+    return _block_indices(np.ascontiguousarray(dofs, dtype=np.int64).tobytes(), dofs.shape, n_dofs)
 
 
 @functools.lru_cache(maxsize=64)

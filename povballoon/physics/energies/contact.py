@@ -314,8 +314,9 @@ class Friction(Dissipation):
             ids = np.zeros((len(self), 4), np.int64)
             B = np.zeros((len(self), 2, 12))
             coefficient = np.zeros(len(self))
+            edges, faces = mesh.edges, mesh.faces      # (each a copy out of ipctk: once, not per pair)
             for k, c in enumerate(self.tangential):
-                vertices = [i for i in c.vertex_ids(mesh.edges, mesh.faces) if i >= 0]
+                vertices = [i for i in c.vertex_ids(edges, faces) if i >= 0]
                 ids[k, :len(vertices)] = vertices
                 B[k, :, :3 * len(vertices)] = c.tangent_basis.T @ c.relative_velocity_jacobian()
                 coefficient[k] = c.weight * c.mu_k * c.normal_force_magnitude

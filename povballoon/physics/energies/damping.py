@@ -45,7 +45,8 @@ class Viscosity(Dissipation):
         # to the corners' dofs as the membrane's own Hessian: K[a i, b j] = sum_kl G[a,k] G[b,l] hf[k i, l j]
         left = np.matmul(membrane.G, hf.reshape(m, 2, 18)).reshape(m, 9, 2, 3)
         blocks = np.matmul(membrane.G[:, None], left).reshape(m, 9, 9)
-        self.D = block_matrix(blocks, corner_dofs(membrane.faces + start), 3 * n_total)
+        self.blocks = (corner_dofs(membrane.faces + start), blocks)      # D's, for the step's assembly
+        self.D = block_matrix(blocks, self.blocks[0], 3 * n_total)
 
     def power(self, v):
         flat = v.ravel()
@@ -56,3 +57,6 @@ class Viscosity(Dissipation):
 
     def power_hessian(self, v):
         return self.D
+
+    def power_blocks(self, v):
+        return self.blocks

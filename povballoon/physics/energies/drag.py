@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Dissipation, Velocity, block_matrix, corner_dofs, scatter_rows
+from .base import Dissipation, Velocity, corner_dofs, element_matrix, scatter_rows
 
 
 def facing_weights(x: np.ndarray, v: np.ndarray, faces: np.ndarray, half_rho_cd: float) -> np.ndarray:
@@ -55,8 +55,11 @@ class Drag(Dissipation):
         return scatter_rows(self.faces.ravel(), np.repeat(per_face, 3, axis=0), self.n_total)
 
     def power_hessian(self, v):
+        return element_matrix(self.power_blocks(v), 3 * self.n_total)
+
+    def power_blocks(self, v):
         vf, speed = self._face_velocities(v)
         unit = vf / np.maximum(speed, 1e-300)[:, None]
         h = self.c[:, None, None] * (speed[:, None, None] * np.eye(3) + speed[:, None, None] * unit[:, :, None] * unit[:, None, :])
         blocks = np.tile(h / 9.0, (1, 3, 3))                                  # (m, 9, 9): every corner pair
-        return block_matrix(blocks, self._dofs, 3 * self.n_total)
+        return self._dofs, blocks

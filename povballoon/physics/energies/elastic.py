@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..membrane import Membrane
-from .base import Energy, block_matrix, corner_dofs
+from .base import Energy, corner_dofs, element_matrix
 
 #: an element whose smaller principal stretch is below this is not in biaxial tension
 SLACK_STRETCH = 1.0 + 1e-3
@@ -34,8 +34,10 @@ class Elastic(Energy):
         return g
 
     def hessian(self, x, project: bool | None = None):
-        return block_matrix(self.element_hessians(x, self.project if project is None else project), self._dofs,
-                            3 * self.n_total)
+        return element_matrix(self.element_blocks(x, project), 3 * self.n_total)
+
+    def element_blocks(self, x, project: bool | None = None):
+        return self._dofs, self.element_hessians(x, self.project if project is None else project)
 
     def element_hessians(self, x: np.ndarray, project: bool = True) -> np.ndarray:
         """(m, 9, 9) float; with ``project``, slack elements' clamped to their positive part.

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..membrane import Membrane
-from .base import Energy, block_matrix, corner_dofs
+from .base import Energy, corner_dofs, element_matrix
 
 
 class _OnSkin(Energy):
@@ -42,8 +42,15 @@ class _OnSkin(Energy):
         return g
 
     def volume_hessian(self, x: np.ndarray):
-        blocks = self.membrane.element_volume_hessians(x[self.start:self.stop])
-        return block_matrix(blocks, self._dofs, 3 * self.n_total)
+        return element_matrix(self._volume_blocks(x), 3 * self.n_total)
+
+    def _volume_blocks(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._dofs, self.membrane.element_volume_hessians(x[self.start:self.stop])
+
+    def _scaled_volume_blocks(self, x: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+        """(dofs, blocks) of scale d2V: the numbers of ``scale * volume_hessian(x)``."""
+        dofs, blocks = self._volume_blocks(x)
+        return dofs, blocks * scale
 
 
 class SealedGas(_OnSkin):
@@ -78,6 +85,9 @@ class SealedGas(_OnSkin):
     def hessian(self, x):
         return (self.p_atm - self.pressure(self.volume(x))) * self.volume_hessian(x)
 
+    def element_blocks(self, x):
+        return self._scaled_volume_blocks(x, self.p_atm - self.pressure(self.volume(x)))
+
     def rank_one(self, x):
         volume = self.volume(x)
         return [(self.gamma * self.pressure(volume) / volume, self.volume_gradient(x))]
@@ -98,6 +108,9 @@ class VolumeConstraint(_OnSkin):
 
     def hessian(self, x):
         return self.volume_hessian(x)
+
+    def element_blocks(self, x):
+        return self._volume_blocks(x)
 
 
 class PrescribedVolume(VolumeConstraint):
@@ -127,6 +140,9 @@ class PrescribedVolume(VolumeConstraint):
 
     def hessian(self, x):
         return (self.rho * self.residual(x) - self.mu) * self.volume_hessian(x)
+
+    def element_blocks(self, x):
+        return self._scaled_volume_blocks(x, self.rho * self.residual(x) - self.mu)
 
     def rank_one(self, x):
         return [(self.rho, self.volume_gradient(x))]

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Energy, block_matrix, corner_dofs, scatter_rows
+from .base import Energy, corner_dofs, element_matrix, scatter_rows
 from ...lazy import lazy_module
 
 sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
@@ -73,6 +73,9 @@ class VolumeMoment(Energy):
         return scatter_rows(self.faces.ravel(), per_corner.reshape(-1, 3), self.n_total)
 
     def hessian(self, x):
+        return element_matrix(self.element_blocks(x), 3 * self.n_total)
+
+    def element_blocks(self, x):
         (a, b, c), normals, u, s = self._parts(x)
         g9 = np.tile(self.g, 3)
         flat = normals.reshape(-1, 9)
@@ -83,7 +86,7 @@ class VolumeMoment(Energy):
         # and s dn_a/db = -s [c]x in block (a, b), its transpose s [c]x in (b, a) (cyclic): linear
         # in s (a, b, c), one product with a constant (9, 81) map
         h += (s[:, None] * np.concatenate([a, b, c], axis=1) @ _SKEW_MAP).reshape(-1, 9, 9)
-        return block_matrix(h * (self.k / 24.0), self._dofs, 3 * self.n_total)
+        return self._dofs, h * (self.k / 24.0)
 
 
 def _skew_map() -> np.ndarray:

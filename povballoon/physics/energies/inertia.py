@@ -35,6 +35,10 @@ class Inertia(Energy):
     def gradient(self, x):
         return self.c * self.mass[:, None] * (x - self.predictor)
 
+    def diagonal(self) -> np.ndarray:
+        """(3N,): the Hessian's diagonal (it is diagonal), the numbers of :meth:`hessian`."""
+        return np.repeat(self.c * self.mass, 3)
+
     def hessian(self, x):
         # the same at every x: made once (a Newton solve asks at every iteration)
         if self._hessian is None:
