@@ -475,8 +475,14 @@ class Dynamics:
         c1, c0 = 1.0 / (GAMMA * (2.0 - GAMMA)), (1.0 - GAMMA) ** 2 / (GAMMA * (2.0 - GAMMA))
         k = (1.0 - GAMMA) / (2.0 - GAMMA) * h
         X, W = c1 * x_mid - c0 * state.x, c1 * v_mid - c0 * state.v
+        # Newton's start: the quadratic through x0 (with v0) and the stage-1 end, extrapolated to
+        # t + h (where the shape's error estimate measures x1 from, below; exact in free fall).  It
+        # was x_mid + k v(x_mid), a line: specs/drop.yaml frames 2-45 took 1078 -> 939 Newton
+        # iterations, frames 26-27 210 -> 190, the bounce's top 139.21 -> 139.27 mm (docs/dynamics.md)
+        curve = (x_mid - state.x - GAMMA * h * state.v) / (GAMMA * h) ** 2
+        extrapolated = state.x + h * state.v + curve * h * h
         x1, v1, p1, n2 = self._stage(x_mid, W, p_mid, self.obstacles(mid),
-                                     k, end, sealed, mass, trapezoidal=False, base=X)
+                                     k, end, sealed, mass, trapezoidal=False, base=X, guess=extrapolated)
         pinned = self.pinned(end)
         v1 = np.where(pinned[:, None], (x1 - state.x) / h, v1)
         pressure = list(p1)
@@ -487,17 +493,18 @@ class Dynamics:
                     - self.world.air_pressure
         # the shape's local error: x1 against the quadratic through x0 (with v0) and the stage-1 end,
         # extrapolated to t + h; both are second order, their difference O(h^3)
-        curve = (x_mid - state.x - GAMMA * h * state.v) / (GAMMA * h) ** 2
-        departure = np.where(pinned[:, None], 0.0, x1 - (state.x + h * state.v + curve * h * h))
+        departure = np.where(pinned[:, None], 0.0, x1 - extrapolated)
         self.last_shape_error = float(np.sqrt(np.mean(np.einsum("ni,ni->n", departure, departure))))
         return State(state.t + h, x1, v1, tuple(pressure), sealed, self.obstacles(end), state.level,
                      state.substeps + 1, state.newton + n1 + n2, state.accelerations)
 
     def _stage(self, x0: np.ndarray, v0: np.ndarray, pressure0: tuple, obstacles0: np.ndarray, h: float,
-               controls: Controls, sealed: tuple, mass: np.ndarray, trapezoidal: bool, base: np.ndarray | None = None):
+               controls: Controls, sealed: tuple, mass: np.ndarray, trapezoidal: bool, base: np.ndarray | None = None,
+               guess: np.ndarray | None = None):
         """One implicit stage of length h from positions x0 (velocities v0) to ``controls``:
         the trapezoidal rule (forces at both ends), or backward Euler from the virtual start
-        (base, v0) (x0 is then only where Newton starts, the stage-1 end).  Returns (x, v,
+        (base, v0) (x0 is then only where Newton starts, the stage-1 end).  ``guess``: where
+        Newton heads from x0 (as far as CCD lets it), x0 + h v(x0) if None.  Returns (x, v,
         pressures, Newton iterations)."""
         w = self.world
         start_x = x0
@@ -561,7 +568,9 @@ class Dynamics:
                 start[self.body_slice(i)][body.held] = controls.hands[i]
         obstacles1 = self.obstacles(controls)
         moving = None
-        guess = np.where(freev[:, None], start_x + h * (v0 if trapezoidal else velocity(start_x)), start)
+        if guess is None:
+            guess = start_x + h * (v0 if trapezoidal else velocity(start_x))
+        guess = np.where(freev[:, None], guess, start)
         if not self.pinned(controls, hands_only=True).any() and np.array_equal(obstacles0, obstacles1):
             # nothing moved by the scene: Newton starts as far along the guess as the line search's
             # CCD lets a step go (a skin falling onto the floor starts at it, not a step above it;
