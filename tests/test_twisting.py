@@ -398,6 +398,21 @@ def test_every_frame_goes_to_disk_and_back_to_the_bit(twisted):
     assert np.array_equal(decode(_unpack(_pack(encode(replace(frames[LAST], placed=placed))))).placed, placed)
 
 
+def test_the_made_balloon_pickles_without_its_contacts_and_makes_them_again(twisted):
+    """bench/settling.py --save pickles the balloon: its contacts' ipctk meshes do not pickle, so
+    they are left out and made again on demand, with the same active pairs."""
+    import pickle
+
+    b, builder, frames = twisted
+    balloon = builder._modelling(b.balloons[0]).value
+    last = frames[LAST]
+    active = balloon.active_contacts(last)
+    assert active > 0 and balloon._contacts
+    back = pickle.loads(pickle.dumps(balloon))
+    assert back._contacts == {} and balloon._contacts                # the original keeps its cache
+    assert back.active_contacts(last) == active
+
+
 def test_a_solve_that_fails_is_placed_at_the_track_under_way_and_exits_2(tmp_path, capsys, monkeypatch):
     """The twisting solve's SolveError names the track asking for the frame it cannot make (a lock's
     frames, as slower tracks are the way on): FILE:LINE:COL, exit 2, no traceback, nothing written."""

@@ -323,6 +323,13 @@ class TwistedBalloon:
         self.untouched[SkinContact(rest.vertices, self.faces, self.spacing, self.force_scale).touching(rest.vertices)] = True
         self.factorisations = 0
 
+    def __getstate__(self) -> dict:
+        """What pickles (bench/settling.py --save): all but the contacts' cache, whose ipctk
+        meshes do not pickle; :meth:`contact` makes them again on demand."""
+        state = self.__dict__.copy()
+        state["_contacts"] = {}
+        return state
+
     # --- the timeline ----------------------------------------------------------
 
     def gas_volume(self, frame: int) -> float:
