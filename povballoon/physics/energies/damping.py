@@ -47,13 +47,21 @@ class Viscosity(Dissipation):
         blocks = np.matmul(membrane.G[:, None], left).reshape(m, 9, 9)
         self.blocks = (corner_dofs(membrane.faces + start), blocks)      # D's, for the step's assembly
         self.D = block_matrix(blocks, self.blocks[0], 3 * n_total)
+        self._last: tuple | None = None               # (v's bytes, D v)
+
+    def _product(self, v):
+        """D v (3N,) (the last v's kept: the value at the line search's accepted trial and the next
+        gradient there ask for the same product; read only)."""
+        key = v.tobytes()
+        if self._last is None or self._last[0] != key:
+            self._last = (key, self.D @ v.ravel())
+        return self._last[1]
 
     def power(self, v):
-        flat = v.ravel()
-        return 0.5 * float(flat @ (self.D @ flat))
+        return 0.5 * float(v.ravel() @ self._product(v))
 
     def power_gradient(self, v):
-        return (self.D @ v.ravel()).reshape(-1, 3)
+        return self._product(v).reshape(-1, 3).copy()
 
     def power_hessian(self, v):
         return self.D

@@ -39,11 +39,19 @@ class Drag(Dissipation):
         super().__init__(velocity, weight)
         self.faces, self.n_total, self.c = np.asarray(faces, dtype=np.int64), n_total, weights
         self._dofs = corner_dofs(self.faces)
+        self._last: tuple | None = None               # (v's bytes, _face_velocities there)
 
     def _face_velocities(self, v):
+        """(vf, |vf|) per face (the last v's kept: the line search's accepted trial is where the next
+        gradient and Hessian are asked; read only)."""
+        key = v.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
         # the corners' mean, summed in np.mean's order (the same bits, without its reduction: twice as fast)
         vf = (v[self.faces[:, 0]] + v[self.faces[:, 1]] + v[self.faces[:, 2]]) / 3.0
-        return vf, np.linalg.norm(vf, axis=1)
+        made = vf, np.linalg.norm(vf, axis=1)
+        self._last = (key, made)
+        return made
 
     def power(self, v):
         _, speed = self._face_velocities(v)
