@@ -154,6 +154,27 @@ def test_a_dropped_balloon_never_goes_below_the_floor_bounces_and_comes_to_rest_
     assert abs(speeds[-1]) < 0.01 and np.abs(state.v).max() < 0.05
 
 
+def test_a_whole_frames_step_that_would_meet_the_floor_starts_at_the_level_ending_before_the_contact():
+    # the skin 16 mm above the floor, falling at 2.7 m/s: its free flight meets the floor a seventh of
+    # the way through a frame at 24 fps, so the first step is an eighth (level 3), not a whole frame
+    # solved and refused (physics/step.py Dynamics._impact_level)
+    body = balloon_body(offset=(0.0, 0.25, 0.0))
+    d = Dynamics((body,), World(gravity=G, air_density=1.2,
+                                planes=((np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 0.0])),)))
+    script = Script(d)
+    free = script(1.0)                                         # let go
+    state = d.rest_state(free)
+    state = dataclasses.replace(state, x=state.x - [0.0, state.x[:, 1].min() - 0.016, 0.0],
+                                v=np.tile([0.0, -2.7, 0.0], (d.n, 1)), accelerations=(np.zeros(3),))
+    h = 1.0 / FPS
+    assert d._impact_level(state, h, free) == 3
+    assert d._impact_level(dataclasses.replace(state, v=-state.v), h, free) == 0     # flying away
+    assert d._impact_level(state, h / 16.0, free) == 0                             # ends before it
+    assert d._impact_level(state, h, script(0.0)) == 0                             # held by the hand
+    touching = dataclasses.replace(state, x=state.x - [0.0, 0.016 - 0.5 * d.contact.d_hat, 0.0])
+    assert d._impact_level(touching, h, free) == 0                                 # touching already
+
+
 def _degrees_from(up: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The angle (degrees) of each row of v from the unit direction ``up``."""
     v = np.atleast_2d(v)
