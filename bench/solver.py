@@ -236,6 +236,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"     {b:8s} {min(coarse):6.1f} s -> {min(fine):6.1f} s (the least of {GROWTH_REPEATS}): "
                   f"{growth:.2f}x  {verdict(growth <= TARGETS['growth'])}; each run's {pairs}; "
                   f"iterations and factorisations {'the same in every run' if same else 'DIFFER between runs'}")
+            # frame by frame (the first run's): where the two meshes part (a factorisation in
+            # another frame, a few chord steps more) is where the ratio's last per cent is
+            for name, runs in (("96 x 72", results[b]["coarse8"]), ("192 x 144", results[b]["fine8"])):
+                f = runs[0]
+                print(f"       {name:9s} frames 1-8: iterations {' '.join(map(str, f.iterations))}, "
+                      f"factorisations {' '.join(map(str, f.factorisations))}")
         print(f"  5. two independent balloons, frames 1-{frames} (specs/membrane.yaml's twice; wall seconds, "
               f"{available_cores()} cores here)")
         print(f"     1 process {serial:6.1f} s, 2 processes {parallel:6.1f} s: {serial / parallel:.2f}x; "

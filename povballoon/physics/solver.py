@@ -89,6 +89,9 @@ FRESH_RATE = 0.3
 POSITION_TOL = 1e-6
 #: earlier steps mixed into a reused factorisation's step (Anderson acceleration)
 ANDERSON_DEPTH = 8
+#: a mixing direction whose share of the scaled history's Gram matrix is below this is dropped
+#: (``_mixing``: the history's steps within 1e-6 of a combination of the others)
+MIX_RCOND = 1e-12
 #: active-set rounds of a finger's contact (each takes the vertices the last solve pushed in
 #: and lets go of those the finger pulls)
 MAX_CONTACT_ROUNDS = 20
@@ -114,6 +117,28 @@ RESTORE_SHARE = 1e-3
 #: the polynomial warm start's pressure is fitted to its forces where the pressure still rises
 #: at least this steeply with the volume (d ln p / d ln V between the last two states)
 FIT_SLOPE = 0.5
+
+
+def _mixing(dd: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The Anderson weights: gamma minimising |d - dd^T gamma| for the k step differences dd
+    ((k, n), n >> k), by the k x k normal equations of dd's rows scaled to unit length (the
+    solution is the same as unscaled where they are independent), eigen-decomposed, and the
+    directions below MIX_RCOND of the largest eigenvalue dropped.
+
+    numpy's lstsq (an SVD through a QR of the n x k matrix) reads the history some ten times
+    over and was most of the mixing's cost: 8 steps deep 2.5 ms at 96 x 72 and 9.7 ms at
+    192 x 144, where the history no longer fits the cache (the chord solve is 5 and 23 ms);
+    the Gram matrix reads it once.  Its squared condition is harmless here: the rows are
+    scaled, the directions it drops are those lstsq would have made huge weights of, and a
+    mixed step is kept only on its exact residual (``_chord_kept``).  The same iterations and
+    factorisations on specs/membrane.yaml frames 1-8 at both meshes and its squash's pressed
+    frames 25-32; the states within 3e-9 of lstsq's."""
+    gram = dd @ dd.T
+    scale = np.sqrt(np.diag(gram))
+    scale = np.where(scale > 0.0, scale, 1.0)
+    w, v = np.linalg.eigh(gram / np.outer(scale, scale))
+    kept = w > MIX_RCOND * w[-1]
+    return (v[:, kept] @ ((v[:, kept].T @ ((dd @ d) / scale)) / w[kept])) / scale
 
 
 def _stalled(message: str, x: np.ndarray, p: float, residual: np.ndarray) -> SolveError:
@@ -405,7 +430,9 @@ class VolumeSolver:
         energy = m.energy(x)
         eps = EPS_START
         tangent = None
-        history: list = []           # (state, step) pairs since the factorisation, for Anderson
+        # for Anderson: the last (state, step) pair since the factorisation, and the differences of
+        # consecutive pairs (the step's, and the state's plus the step's), made once each
+        last, differences = None, []
         # the distance to the equilibrium the last chord step leaves (``_chord_kept``: 0 after a
         # Newton step, whose convergence is quadratic, and at the start, where the test is the
         # residual's alone) and that step's length (None: no chord step since the factorisation)
@@ -459,19 +486,23 @@ class VolumeSolver:
                     accepted, step, trial = self._line_search(x, p, dx, dp, None, target, merit)
                 if accepted:
                     xt, pt, rxt, rpt, gvt, merit_t = trial
-                history = [(np.append(x.ravel(), p), np.append(dx.ravel(), dp))]
+                last, differences = (np.append(x.ravel(), p), np.append(dx.ravel(), dp)), []
                 estimate, chord_step = 0.0, None
             else:
                 # a reused factorisation's step is taken whole, and only if it contracts well;
                 # Anderson mixing of the last steps corrects the older model (multisecant)
-                history.append((np.append(x.ravel(), p), np.append(dx.ravel(), dp)))
-                del history[:-ANDERSON_DEPTH - 1]
-                z, d = history[-1]
-                if len(history) > 1:
-                    dz = np.stack([h[0] for h in history[1:]]) - np.stack([h[0] for h in history[:-1]])
-                    dd = np.stack([h[1] for h in history[1:]]) - np.stack([h[1] for h in history[:-1]])
-                    gamma = np.linalg.lstsq(dd[:, :-1].T, d[:-1], rcond=None)[0]
-                    d = d - (dz + dd).T @ gamma
+                # (each difference made once, not the whole history restacked and differenced at
+                # every step; the weights by ``_mixing``)
+                z, d = np.append(x.ravel(), p), np.append(dx.ravel(), dp)
+                if last is not None:
+                    dd = d - last[1]
+                    differences.append((dd, (z - last[0]) + dd))
+                    del differences[:-ANDERSON_DEPTH]
+                last = (z, d)
+                if differences:
+                    dd = np.stack([step for step, _ in differences])
+                    gamma = _mixing(dd[:, :-1], d[:-1])
+                    d = d - np.stack([both for _, both in differences]).T @ gamma
                 xt, pt = x + d[:-1].reshape(-1, 3), p + d[-1]
                 if m.admissible(xt):
                     rxt, rpt, gvt = self._residual(xt, pt, target)
