@@ -551,21 +551,22 @@ class _Pattern:
     def __init__(self, dofs: np.ndarray, order: np.ndarray):
         n = len(order)
         self.order = order
-        position = np.empty(n, dtype=np.int64)
-        position[order] = np.arange(n)
-        placed = position[dofs]                                                      # (m, 9)
-        rows = np.repeat(placed, 9, axis=1).ravel()
-        cols = np.tile(placed, (1, 9)).ravel()
-        if np.array_equal(order, np.arange(n)):           # (6 times faster than np.unique's)
-            self.slot = _natural_slots(dofs[:, 0::3] // 3, n // 3)
-            key = np.empty(int(self.slot.max()) + 1, dtype=np.int64)
-            key[self.slot] = rows * n + cols
-        else:
-            key, self.slot = np.unique(rows * n + cols, return_inverse=True)
         self.n = n
-        self.rows = key // n
-        self.indices = (key % n).astype(np.int32)
-        self.indptr = np.searchsorted(self.rows, np.arange(n + 1)).astype(np.int32)
+        if np.array_equal(order, np.arange(n)):
+            # from the vertex pairs, not the 81 dof pairs of every element (``_natural_layout``)
+            self.slot, self._slot_csc, self.indices, self.indptr = _natural_layout(dofs[:, 0::3] // 3, n // 3)
+            self.rows = np.repeat(np.arange(n), np.diff(self.indptr))
+        else:
+            position = np.empty(n, dtype=np.int64)
+            position[order] = np.arange(n)
+            placed = position[dofs]                                                  # (m, 9)
+            rows = np.repeat(placed, 9, axis=1).ravel()
+            cols = np.tile(placed, (1, 9)).ravel()
+            key, self.slot = np.unique(rows * n + cols, return_inverse=True)
+            self._slot_csc = None
+            self.rows = key // n
+            self.indices = (key % n).astype(np.int32)
+            self.indptr = np.searchsorted(self.rows, np.arange(n + 1)).astype(np.int32)
         self.diagonal = np.flatnonzero(self.rows == self.indices)                   # every dof has one
         self.dof_of_row = order[self.rows]
         self.dof_of_col = order[self.indices]
@@ -574,6 +575,8 @@ class _Pattern:
     @functools.cached_property
     def slot_csc(self) -> np.ndarray:
         """Element entry (row, col) -> the CSC slot of that entry: the CSR slot of (col, row)."""
+        if self._slot_csc is not None:
+            return self._slot_csc
         # an element's entry (c, r) is the transpose of its (r, c)
         return self.slot.reshape(-1, 9, 9).transpose(0, 2, 1).ravel()
 
@@ -594,23 +597,37 @@ class _Pattern:
         return kind((data, self.indices, self.indptr), shape=(self.n, self.n))
 
 
-def _natural_slots(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """(m * 81,) int: the CSR slot of each element entry in the natural dof order (dof 3 v + a),
-    as np.unique of the entries' keys would give it, found from the vertex pairs instead of the
-    81 times as many dof pairs.  Entry (r, c) = (3 i + a, 3 j + b) of face f couples its corners
-    i and j; row 3 v + a (v = faces[f, i]) holds, for each vertex w paired with v (ascending),
-    the three columns 3 w + b, so the slot is 9 start(v) + 3 degree(v) a + 3 rank(w) + b."""
+def _natural_layout(faces: np.ndarray, n_vertices: int):
+    """The natural dof order's (dof 3 v + a) pattern of the element matrices, found from the
+    vertex pairs instead of the 81 times as many dof pairs: the CSR slot of each element entry
+    (m * 81,) as np.unique of the entries' keys would give it, the CSC one (the slot of the
+    transposed entry), and the CSR indices and indptr.  Entry (r, c) = (3 i + a, 3 j + b) of face
+    f couples its corners i and j; row 3 v + a (v = faces[f, i]) holds, for each vertex w paired
+    with v (ascending, pair p), the three columns 3 w + b, so the slot is
+    9 start(v) + 3 degree(v) a + 3 (p - start(v)) + b = 6 start(v) + 3 p + 3 degree(v) a + b."""
     m = len(faces)
     first = np.repeat(faces, 3, axis=1)                            # (m, 9): corner pair (i, j)
     second = np.tile(faces, (1, 3))
     pairs, pair = np.unique(first * np.int64(n_vertices) + second, return_inverse=True)
-    start = np.searchsorted(pairs // n_vertices, np.arange(n_vertices + 1))
-    pair = pair.reshape(m, 3, 1, 3, 1)                               # (f, i, a, j, b)
-    v = faces[:, :, None, None, None]
-    a = np.arange(3)[None, None, :, None, None]
-    b = np.arange(3)[None, None, None, None, :]
-    slot = 9 * start[v] + 3 * (start[v + 1] - start[v]) * a + 3 * (pair - start[v]) + b
-    return slot.reshape(-1)
+    owner, other = pairs // n_vertices, pairs % n_vertices
+    start = np.searchsorted(owner, np.arange(n_vertices + 1))
+    degree = np.diff(start)
+    pair = pair.reshape(m, 3, 3)
+    ab = np.arange(3)
+    # (f, i, a, j, b): the part of (i, j), plus that of (i, a, b)
+    head = 6 * start[faces]                                        # (m, 3)
+    slot = (head[:, :, None, None, None] + 3 * pair[:, :, None, :, None]
+            + ((3 * degree[faces])[:, :, None, None] * ab[:, None] + ab)[:, :, :, None, :])
+    # the transposed entry (3 j + b, 3 i + a): slot of pair (j, i), row b of v_j, column a
+    csc = (head[:, None, None, :, None] + 3 * np.ascontiguousarray(pair.transpose(0, 2, 1))[:, :, None, :, None]
+           + (3 * degree[faces])[:, None, None, :, None] * ab + ab[:, None, None])
+    # the CSR layout: row 3 v + a holds the pairs of v in turn, three columns each
+    p = np.arange(len(pairs))
+    place = np.empty(3 * len(pairs), dtype=np.int64)
+    place[(3 * start[owner] + (p - start[owner]))[:, None] + degree[owner][:, None] * ab] = p[:, None]
+    indices = (3 * other[place][:, None] + ab).ravel().astype(np.int32)
+    indptr = np.append((9 * start[:-1, None] + 3 * degree[:, None] * ab).ravel(), 9 * len(pairs)).astype(np.int32)
+    return slot.reshape(-1), csc.reshape(-1), indices, indptr
 
 
 def _is_closed(faces: np.ndarray) -> bool:
