@@ -433,9 +433,11 @@ class VolumeSolver:
         # for Anderson: the last (state, step) pair since the factorisation, and the differences of
         # consecutive pairs (the step's, and the state's plus the step's), made once each
         last, differences = None, []
-        # the distance to the equilibrium the last chord step leaves (``_chord_kept``: 0 after a
-        # Newton step, whose convergence is quadratic, and at the start, where the test is the
-        # residual's alone) and that step's length (None: no chord step since the factorisation)
+        # the distance to the equilibrium from x, the state (``_chord_kept``'s estimate of the chord
+        # step that reached it: 0 after a Newton step, whose convergence is quadratic, and at the
+        # start, where the test is the residual's alone; a refused step leaves it as it is, so a
+        # state a chord step left short of the tolerance is not returned as converged) and the last
+        # chord step's length (None: no chord step since the factorisation)
         estimate, chord_step = 0.0, None
         self.last_iterations = 0
         for iteration in range(1, self.max_iterations + 1):
@@ -487,7 +489,7 @@ class VolumeSolver:
                 if accepted:
                     xt, pt, rxt, rpt, gvt, merit_t = trial
                 last, differences = (np.append(x.ravel(), p), np.append(dx.ravel(), dp)), []
-                estimate, chord_step = 0.0, None
+                reached, chord_step = 0.0, None
             else:
                 # a reused factorisation's step is taken whole, and only if it contracts well;
                 # Anderson mixing of the last steps corrects the older model (multisecant)
@@ -508,15 +510,17 @@ class VolumeSolver:
                     rxt, rpt, gvt = self._residual(xt, pt, target)
                     merit_t = self._merit(rxt, rpt, target)
                     downhill = m.energy(xt) - p * rpt <= energy - p * rp + self.energy_noise
-                    accepted, estimate = self._chord_kept(rxt, merit, merit_t, d, chord_step, downhill)
+                    accepted, reached = self._chord_kept(rxt, merit, merit_t, d, chord_step, downhill)
                     chord_step = float(np.max(np.abs(d[:-1])))
             if not accepted:
                 self._lu = None
-                estimate, chord_step = 0.0, None
+                chord_step = None
+                if fresh and self._converged(rx, rp, target):
+                    estimate = 0.0        # Newton's own step no better than x, at its noise: x it is
                 if fresh:
                     eps = self._raise(eps, target, iteration)
                 continue
-            x, p, rx, rp, gv, merit = xt, pt, rxt, rpt, gvt, merit_t
+            x, p, rx, rp, gv, merit, estimate = xt, pt, rxt, rpt, gvt, merit_t, reached
             if fresh and not feasible:
                 # a step from off the volume surface (the rest state, a far warm start) lands
                 # near it: put it on it, along the step's own K^-1 g
