@@ -36,7 +36,6 @@ gradient and eliminates the border through solves with K (a Schur complement, in
 from __future__ import annotations
 
 import functools
-import os
 import warnings
 
 import numpy as np
@@ -60,22 +59,10 @@ def _cholmod_module():
 @functools.cache
 def _blas_controller():
     """threadpoolctl's view of the BLAS libraries loaded, made once (a scan of the process's
-    libraries costs 4-7 ms; it was made at every frame), after CHOLMOD's is loaded.  Only the
-    libraries whose names threadpoolctl's controllers know are looked at: its scan resolved every
-    path /proc/self/maps lists (about 150 here, 1250 lstat calls, 40-60 ms of the first frame)
-    before matching their names, and those paths are the files themselves already."""
-    import threadpoolctl
+    libraries costs 4-7 ms; it was made at every frame), after CHOLMOD's is loaded."""
+    from threadpoolctl import ThreadpoolController
     _cholmod_module()
-    try:
-        prefixes = tuple(p for c in threadpoolctl._ALL_CONTROLLERS for p in c.filename_prefixes)
-    except AttributeError:           # pragma: no cover - another threadpoolctl: its whole scan
-        return threadpoolctl.ThreadpoolController()
-
-    class Known(threadpoolctl.ThreadpoolController):
-        def _make_controller_from_path(self, filepath):
-            if os.path.basename(filepath).lower().startswith(prefixes):
-                super()._make_controller_from_path(filepath)
-    return Known()
+    return ThreadpoolController()
 
 
 def one_blas_thread():
