@@ -12,6 +12,25 @@ from ...lazy import lazy_module
 sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
 
 
+class Last:
+    """One value kept with the bytes of the array it was made of (read only): a Newton step asks
+    for the gradient and the Hessian at one x, and the line search's accepted trial is the next
+    iteration's start."""
+
+    __slots__ = ("_key", "_value")
+
+    def __init__(self):
+        self._key: bytes | None = None
+        self._value = None
+
+    def of(self, a: np.ndarray, make):
+        """The value made of ``a``: ``make()``'s, made again only where ``a`` is not the last."""
+        key = a.tobytes()
+        if key != self._key:
+            self._key, self._value = key, make()
+        return self._value
+
+
 class Energy:
     """One term of the incremental potential, over positions x: (N, 3) float (metres)."""
 

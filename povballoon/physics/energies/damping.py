@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..membrane import Membrane
-from .base import Dissipation, Velocity, block_matrix, corner_dofs
+from .base import Dissipation, Last, Velocity, block_matrix, corner_dofs
 
 _Q = np.array([[2.0, 1.0, 0.0], [1.0, 2.0, 0.0], [0.0, 0.0, 2.0]])
 
@@ -47,15 +47,12 @@ class Viscosity(Dissipation):
         blocks = np.matmul(membrane.G[:, None], left).reshape(m, 9, 9)
         self.blocks = (corner_dofs(membrane.faces + start), blocks)      # D's, for the step's assembly
         self.D = block_matrix(blocks, self.blocks[0], 3 * n_total)
-        self._last: tuple | None = None               # (v's bytes, D v)
+        self._product_at = Last()                     # D v of the last v
 
     def _product(self, v):
         """D v (3N,) (the last v's kept: the value at the line search's accepted trial and the next
         gradient there ask for the same product; read only)."""
-        key = v.tobytes()
-        if self._last is None or self._last[0] != key:
-            self._last = (key, self.D @ v.ravel())
-        return self._last[1]
+        return self._product_at.of(v, lambda: self.D @ v.ravel())
 
     def power(self, v):
         return 0.5 * float(v.ravel() @ self._product(v))

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Dissipation, Velocity, corner_dofs, element_matrix, scatter_rows
+from .base import Dissipation, Last, Velocity, corner_dofs, element_matrix, scatter_rows
 
 
 def facing_weights(x: np.ndarray, v: np.ndarray, faces: np.ndarray, half_rho_cd: float) -> np.ndarray:
@@ -39,19 +39,16 @@ class Drag(Dissipation):
         super().__init__(velocity, weight)
         self.faces, self.n_total, self.c = np.asarray(faces, dtype=np.int64), n_total, weights
         self._dofs = corner_dofs(self.faces)
-        self._last: tuple | None = None               # (v's bytes, _face_velocities there)
+        self._at = Last()                             # _face_velocities of the last v
 
     def _face_velocities(self, v):
         """(vf, |vf|) per face (the last v's kept: the line search's accepted trial is where the next
         gradient and Hessian are asked; read only)."""
-        key = v.tobytes()
-        if self._last is not None and self._last[0] == key:
-            return self._last[1]
-        # the corners' mean, summed in np.mean's order (the same bits, without its reduction: twice as fast)
-        vf = (v[self.faces[:, 0]] + v[self.faces[:, 1]] + v[self.faces[:, 2]]) / 3.0
-        made = vf, np.linalg.norm(vf, axis=1)
-        self._last = (key, made)
-        return made
+        def make():
+            # the corners' mean, summed in np.mean's order (the same bits, without its reduction: twice as fast)
+            vf = (v[self.faces[:, 0]] + v[self.faces[:, 1]] + v[self.faces[:, 2]]) / 3.0
+            return vf, np.linalg.norm(vf, axis=1)
+        return self._at.of(v, make)
 
     def power(self, v):
         _, speed = self._face_velocities(v)

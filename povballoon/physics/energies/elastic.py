@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..membrane import Membrane
-from .base import Energy, corner_dofs, element_matrix
+from .base import Energy, Last, corner_dofs, element_matrix
 
 #: an element whose smaller principal stretch is below this is not in biaxial tension
 SLACK_STRETCH = 1.0 + 1e-3
@@ -23,7 +23,7 @@ class Elastic(Energy):
         self.membrane, self.start, self.n_total, self.project = membrane, start, n_total, project
         self.stop = start + len(membrane.rest)
         self._dofs = corner_dofs(membrane.faces + start)
-        self._last: tuple | None = None              # (x's bytes, the exact element blocks there)
+        self._exact = Last()                          # the exact element blocks of the last x
 
     def value(self, x):
         return self.membrane.energy(x[self.start:self.stop])
@@ -44,10 +44,7 @@ class Elastic(Energy):
         The exact blocks of the last x are kept: a step that finds the exact matrix indefinite
         asks for the projected one at the same x next (physics/step.py)."""
         local = x[self.start:self.stop]
-        key = local.tobytes()
-        if self._last is None or self._last[0] != key:
-            self._last = (key, self.membrane.element_hessians(local))
-        blocks = self._last[1].copy()
+        blocks = self._exact.of(local, lambda: self.membrane.element_hessians(local)).copy()
         if project:
             slack = np.flatnonzero(self.membrane.principal_stretches(local)[:, 1] < SLACK_STRETCH)
             if len(slack):

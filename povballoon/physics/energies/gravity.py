@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Energy, corner_dofs, element_matrix, scatter_rows
+from .base import Energy, Last, corner_dofs, element_matrix, scatter_rows
 from ...lazy import lazy_module
 
 sp = lazy_module("scipy.sparse")   # at the first matrix (povballoon/lazy.py)
@@ -56,19 +56,16 @@ class VolumeMoment(Energy):
         self.faces, self.n_total, self.k = np.asarray(faces, dtype=np.int64), n_total, k
         self.g = np.asarray(g, dtype=np.float64)
         self._dofs = corner_dofs(self.faces)
-        self._last: tuple | None = None               # (x's bytes, _parts there)
+        self._at = Last()                             # _parts of the last x
 
     def _parts(self, x):
         """The corners, their cross products, u and s at x (the last x's kept: a Newton step asks
         for the gradient and the Hessian at the same x; read only)."""
-        key = x.tobytes()
-        if self._last is not None and self._last[0] == key:
-            return self._last[1]
-        a, b, c = (x[self.faces[:, j]] for j in range(3))
-        normals = np.stack([_cross(b, c), _cross(c, a), _cross(a, b)], axis=1)     # (m, 3, 3)
-        parts = (a, b, c), normals, np.einsum("mi,mi->m", a, normals[:, 0]), (a + b + c) @ self.g
-        self._last = (key, parts)
-        return parts
+        def make():
+            a, b, c = (x[self.faces[:, j]] for j in range(3))
+            normals = np.stack([_cross(b, c), _cross(c, a), _cross(a, b)], axis=1)     # (m, 3, 3)
+            return (a, b, c), normals, np.einsum("mi,mi->m", a, normals[:, 0]), (a + b + c) @ self.g
+        return self._at.of(x, make)
 
     def value(self, x):
         a, b, c = (x[self.faces[:, j]] for j in range(3))
