@@ -658,11 +658,12 @@ def test_the_natural_pattern_is_np_unique_s():
         assert np.array_equal(pattern.slot_csc, np.searchsorted(key, cols * n + rows))
 
 
-def test_a_solve_from_a_far_start_returns_the_tangent_at_its_equilibrium():
+def test_a_solve_from_a_far_start_owes_the_tangent_at_its_equilibrium():
     """advance from a given start (``balloon.py``'s coarse twin's) makes its factorisation at
-    that start and converges on chord steps; the tangent it returns, dx/dV*, is then made at the
-    equilibrium it reached (an L L^T more there), as a continuation's is: it agrees with the
-    secant of two equilibria close by (the start's K: 1.8% off here)."""
+    that start and converges on chord steps; the tangent dx/dV* at the equilibrium it reached
+    (an L L^T more there) is owed (``Equilibrium.refresh``), made by ``refreshed`` (or the next
+    solve from the state), as a continuation's is: it agrees with the secant of two equilibria
+    close by (the start's K: 1.8% off here)."""
     if "cholmod" not in linear.available():
         pytest.skip("scikit-sparse (CHOLMOD) is not installed")
     solver, state = _held_sphere(1.15)
@@ -672,7 +673,10 @@ def test_a_solve_from_a_far_start_returns_the_tangent_at_its_equilibrium():
     fresh = VolumeSolver(solver.membrane, solver.pinned, linear="cholmod")
     solved = fresh.advance(state, target, start=far)
     np.testing.assert_allclose(solved.x, exact.x, atol=1e-7)
-    assert fresh.factorisations == 2                       # at the start, and at the equilibrium
+    assert fresh.factorisations == 1 and solved.refresh is not None     # at the start; one owed
+    solved = fresh.refreshed(solved)
+    assert fresh.factorisations == 2 and solved.refresh is None         # ... and at the equilibrium
+    assert fresh.warm().x is solved.x                                   # kept for the next solve
     dv = 1e-5 * target
     ahead = VolumeSolver(solver.membrane, solver.pinned, linear="cholmod").advance(exact, target + dv)
     secant = (ahead.x - exact.x) / dv

@@ -8,7 +8,8 @@ read, so a frame built through a workspace that has seen any edits is the frame 
   a second workspace reading the first one's stored states) is byte-identical to a
   fresh build;
 - the chain of membrane solves resumes from a stored state with the same bits as one
-  that never stopped (the solver's warm data travels with the state);
+  that never stopped (the solver's warm data travels with the state), from a frame that
+  still owes the next its factorisation too;
 - a second command reuses the first one's solves, and a changed input never picks up
   an old one.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import random
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,6 +31,8 @@ from povballoon.storyboard import loads
 from povballoon.workspace import STATES_DIR, Workspace
 
 from test_physics_join import two
+
+ROOT = Path(__file__).resolve().parent.parent
 
 # --- keys ------------------------------------------------------------------------------------
 
@@ -93,6 +97,29 @@ def test_the_membrane_chain_resumes_from_a_stored_state_with_the_same_bits(tmp_p
     assert second.cache.made["equilibria"] == 2              # 1..3 read back, 4..5 solved
     for f, (a, b) in enumerate(zip(expected, got), start=1):
         assert np.array_equal(a, b), f"frame {f}"
+
+
+@pytest.mark.parametrize("stored", [2, 3])
+def test_the_chain_resumes_with_the_same_bits_from_a_state_that_owes_its_refresh(tmp_path, stored):
+    """The first frame from rest starts from the coarse twin (48 x 36 has one) and owes the
+    factorisation at its equilibrium to the next frame (``Equilibrium.refresh``): stored then,
+    or one frame on, and read back by a fresh builder, frames 3..4 come out with the bits of
+    frames 1..4 solved in one go."""
+    text = (ROOT / "specs" / "membrane.yaml").read_text(encoding="utf-8")
+    board = loads(text.replace("resolution: {around: 96, along: 72}", "resolution: {around: 48, along: 36}"))
+    balloon = board.balloons[0]
+    straight = FrameBuilder(board)
+    expected = [straight.equilibrium(balloon, f) for f in range(1, 5)]
+    assert expected[1].refresh is not None and expected[2].refresh is None
+    store = Store(tmp_path / "states", salt="test")
+    first = FrameBuilder(board, StageCache((store,)))
+    for f in range(1, stored + 1):
+        first.equilibrium(balloon, f)
+    second = FrameBuilder(board, StageCache((store,)))
+    got = [second.equilibrium(balloon, f) for f in range(1, 5)]
+    assert second.cache.made["equilibria"] == 4 - stored
+    for f, (a, b) in enumerate(zip(expected, got), start=1):
+        assert np.array_equal(a.x, b.x) and a.pressure == b.pressure, f"frame {f}"
 
 
 def test_a_stored_result_comes_back_to_the_bit_and_a_damaged_file_is_a_miss(tmp_path):

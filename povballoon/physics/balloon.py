@@ -193,7 +193,7 @@ class BalloonPhysics:
                                                            self._gent_bound / self.rest_volume))
         if solver is None:
             solver = self.solver
-            solver.resume(state.warm)
+            solver.resume(state.warm, state.eq)
         start = self._coarse_start(ratio) if self._at_rest(state.eq) else None
         try:
             eq = solver.advance(state.eq, target, start)

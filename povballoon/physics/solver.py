@@ -141,6 +141,11 @@ def _mixing(dd: np.ndarray, d: np.ndarray) -> np.ndarray:
     return (v[:, kept] @ ((v[:, kept].T @ ((dd @ d) / scale)) / w[kept])) / scale
 
 
+def _same_refresh(a: "Refresh", b: "Refresh") -> bool:
+    return (a.eps == b.eps and a.target == b.target and (a.held is None) == (b.held is None)
+            and (a.held is None or np.array_equal(a.held, b.held)))
+
+
 def _stalled(message: str, x: np.ndarray, p: float, residual: np.ndarray) -> SolveError:
     """A SolveError that keeps where it stopped: ``state`` (x, p) and ``residual`` ((n, 3), the
     force left on each vertex), for the diagnosis (``diagnose.py``)."""
@@ -162,6 +167,9 @@ class Equilibrium:
                 first (the next warm start extrapolates through them)
     held:       (n,) int — for a pressed state, the finger holding each vertex (-1: none;
                 PEELED: none, let go of in the press's last step)
+    refresh:    a factorisation at x still to be made (:class:`Refresh`), and ``tangent`` the
+                solve's own until it is: :meth:`VolumeSolver.refreshed` makes both (the next
+                solve from this state does); None: nothing owed
     """
 
     x: np.ndarray
@@ -170,6 +178,20 @@ class Equilibrium:
     iterations: int
     tangent: np.ndarray | None = None
     past: tuple = ()
+    held: np.ndarray | None = None
+    refresh: "Refresh | None" = None
+
+
+@dataclass(frozen=True)
+class Refresh:
+    """The factorisation of K at an equilibrium that a solve from a far start owes the next
+    solve (``VolumeSolver._refreshed``), not made yet: made when that solve first needs it,
+    so a frame rendered alone never pays it.  eps: the Levenberg shift; target: the volume
+    the residual is taken at; held: the Schur path's dofs the factoriser was on then (None:
+    plain L L^T first, ``Factoriser.carry``)."""
+
+    eps: float
+    target: float
     held: np.ndarray | None = None
 
 
@@ -215,6 +237,7 @@ class VolumeSolver:
         self.min_volume_step = min_volume_step      # the continuation's smallest step (relative volume)
         self.factoriser = Factoriser(linear, schur=True)
         self.force_tol, self.max_iterations = force_tol, max_iterations
+        self.position_tol = POSITION_TOL        # (times the mesh spacing: ``_chord_kept``)
         n = len(membrane.rest)
         fixed = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
         self.pinned = fixed                                         # (n,) bool
@@ -232,6 +255,10 @@ class VolumeSolver:
         self._lu = None              # the last factorisation (modified Newton reuses it) ...
         self._border = None          # ... and its volume gradient g, K^-1 g and g . K^-1 g
         self._warm: Warm | None = None   # ... and where it was made
+        #: the refresh owed at an equilibrium this solver returned, (x, Refresh), and the Warm to
+        #: resume should it fail where no factorisation is at hand (a chain resumed from a store)
+        self._pending: tuple | None = None
+        self._fallback: Warm | None = None
         self.factorisations = 0
         self.last_inertia: bool | None = None    # the last K positive on the volume surface's tangents?
 
@@ -239,9 +266,18 @@ class VolumeSolver:
         """Where the kept factorisation was made (None: none kept; the next solve makes one)."""
         return self._warm if self._lu is not None else None
 
-    def resume(self, warm: Warm | None) -> None:
+    def resume(self, warm: Warm | None, state: Equilibrium | None = None) -> None:
         """Take up the kept factorisation of a solver whose :meth:`warm` gave ``warm``:
-        the next solve then runs exactly as that solver's would have."""
+        the next solve then runs exactly as that solver's would have.  ``state``: the
+        equilibrium that solver returned last; where it still owes its refresh
+        (``Equilibrium.refresh``) nothing is factorised here: the refresh is made when the
+        next solve needs it, as that solver would have made it (``warm`` only if it fails)."""
+        self._pending = self._fallback = None
+        if state is not None and state.refresh is not None:
+            self._lu = None
+            self.factoriser.carry(state.refresh.held)
+            self._pending, self._fallback = (state.x, state.refresh), warm
+            return
         if warm is None:
             self._lu = None
             return
@@ -274,6 +310,8 @@ class VolumeSolver:
             return
         before = next((past for past in state.past if past[0] != state.volume), None)
         if before is not None and (state.pressure - before[2]) / (state.volume - before[0]) < 0.0:
+            if state.refresh is not None:
+                state = self.refreshed(state)      # (its tangent, made as the chain's solver would)
             tangent = state.tangent if state.tangent is not None else (state.x - before[1]) / (state.volume - before[0])
             self.factoriser.expect_indefinite(tangent.ravel() * self.free)
 
@@ -442,7 +480,7 @@ class VolumeSolver:
         self.last_iterations = 0
         for iteration in range(1, self.max_iterations + 1):
             self.last_iterations = iteration
-            if self._converged(rx, rp, target) and estimate <= POSITION_TOL * self.length:
+            if self._converged(rx, rp, target) and estimate <= self.position_tol * self.length:
                 if polish:
                     x, p = self._polish(x, p, rx, rp, merit, target)
                 return Equilibrium(self._unturned(x), p, m.volume(x), iteration - 1, tangent)
@@ -536,7 +574,7 @@ class VolumeSolver:
                     eps = max(eps * 0.1, EPS_FLOOR)
                 elif step < SHORT_STEP:
                     eps *= 10.0
-        if self._converged(rx, rp, target) and estimate <= POSITION_TOL * self.length:
+        if self._converged(rx, rp, target) and estimate <= self.position_tol * self.length:
             return Equilibrium(self._unturned(x), p, m.volume(x), self.max_iterations, tangent)
         raise _stalled(f"Newton did not converge at volume {target:.6g} in {self.max_iterations} iterations",
                        x, p, rx.reshape(-1, 3))
@@ -574,7 +612,7 @@ class VolumeSolver:
         # shares at FRESH_RATE)
         left, tolerance = float(np.max(np.abs(rxt))), self.force_tol * self.force_scale
         force = min(1.0, tolerance / left) if left > 0.0 else 1.0
-        distance = min(1.0, POSITION_TOL * self.length / estimate) if estimate > 0.0 else 1.0
+        distance = min(1.0, self.position_tol * self.length / estimate) if estimate > 0.0 else 1.0
         needed = max(np.log(force) / np.log(rate) if rate > 0.0 else 0.0, np.log(distance) / np.log(moved))
         return bool(needed <= FACTOR_CHORDS + 1 + np.log(min(force, distance)) / np.log(FRESH_RATE)), estimate
 
@@ -765,6 +803,8 @@ class VolumeSolver:
         if abs(target - state.volume) <= VOLUME_TOL * target:
             return state
         with one_blas_thread():                    # (linear.py)
+            if state.refresh is not None:
+                state = self.refreshed(state)
             if start is not None and self.membrane.admissible(start[0]):
                 try:
                     solved = self.solve(start[0], start[1], target)
@@ -774,13 +814,48 @@ class VolumeSolver:
                     # (the rest state stays in the past: the next frame's polynomial warm start
                     # runs through it, as after the continuation)
                     if tangent:
-                        solved = self._refreshed(solved, target)
+                        solved = self._owe_refresh(solved, target)
                     return replace(solved, past=((state.volume, state.x, state.pressure),) + state.past[:PREDICTOR_ORDER - 1])
             return self._advance(state, target)
 
-    def _refreshed(self, solved: Equilibrium, target: float) -> Equilibrium:
+    def _owe_refresh(self, solved: Equilibrium, target: float) -> Equilibrium:
+        """``solved`` owing its refresh (``_refreshed``): what it needs is kept here and in the
+        state (``Equilibrium.refresh``), the factorisation is made by the next solve from it."""
+        refresh = Refresh(self._warm.eps if self._warm is not None else EPS_START, target, self.factoriser.held)
+        self._pending, self._fallback = (solved.x, refresh), None
+        return replace(solved, refresh=refresh)
+
+    def refreshed(self, state: Equilibrium) -> Equilibrium:
+        """``state`` with the refresh it owes made (``_refreshed``): its tangent at its own
+        state, and, where this solver returned it (or resumed from it), that factorisation kept
+        for the chord steps to come.  Another solver's state gets its tangent from a solver of
+        its own (the same bits as the solver that owes it would make) and this one keeps what
+        it has."""
+        if state.refresh is None:
+            return state
+        pending = self._pending
+        own = (pending is not None and np.array_equal(pending[0], state.x)
+               and _same_refresh(pending[1], state.refresh))
+        if not own:
+            helper = VolumeSolver(self.membrane, self.pinned, force_tol=self.force_tol,
+                                  max_iterations=self.max_iterations, linear=self.factoriser.backend,
+                                  min_volume_step=self.min_volume_step)
+            helper.resume(None, state)
+            return helper.refreshed(state)
+        self._pending, fallback = None, self._fallback
+        self._fallback = None
+        with one_blas_thread():
+            done = self._refreshed(state, state.refresh.eps, state.refresh.target)
+            if done is None:
+                if self._lu is None and fallback is not None:
+                    self.resume(fallback)          # (resumed from a store: the solve's own, as it kept it)
+                return replace(state, refresh=None)
+        return done
+
+    def _refreshed(self, solved: Equilibrium, eps: float, target: float) -> Equilibrium | None:
         """``solved`` with its tangent dx/dV* = K^-1 g / (g . K^-1 g) from K at its own state, and
-        that factorisation kept (the next frame's chord steps reuse it).
+        that factorisation kept (the next frame's chord steps reuse it); None where K has no
+        L L^T there (the tangent and the factorisation kept stay the solve's).
 
         A solve from a far start (the coarse twin's, ``balloon.py``) makes its one factorisation
         at that start and converges on chord steps, so the tangent it returns is the start's.
@@ -790,18 +865,19 @@ class VolumeSolver:
         eigenvalues -1e-6 of the Levenberg scale, +1e-6 at the equilibrium): its L L^T failed
         and the tangent start took two factorisations more.  One factorisation here (where the
         solve converged; L L^T only, else the tangent stays the start's) spares those two
-        (bench/solver.py)."""
-        eps = self._warm.eps if self._warm is not None else EPS_START
+        (bench/solver.py).  It is owed, not made, when the solve returns (``_owe_refresh``): the
+        next solve from the state makes it first thing, with the same bits as if it had been
+        made then, and a frame rendered alone (or a scrub to it) never pays it."""
         factor = self._factor(solved.x, solved.pressure, eps, definite_only=True)
         if factor is None:
-            return solved
+            return None
         _, _, gv = self._residual(solved.x, solved.pressure, target)
         b = self._rigid_free(factor(gv), solved.x)
         gb = float(np.dot(gv, b))
         if gb == 0.0 or not np.isfinite(gb):
-            return solved
+            return None
         self._keep(factor, (gv, b, gb), solved.x, solved.pressure, eps, target)
-        return replace(solved, tangent=(b / gb).reshape(-1, 3))
+        return replace(solved, tangent=(b / gb).reshape(-1, 3), refresh=None)
 
     def _advance(self, state: Equilibrium, target: float) -> Equilibrium:
         """Continuation in volume with adaptive steps: at most MAX_VOLUME_STEP (relative) each;

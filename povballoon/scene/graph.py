@@ -79,7 +79,7 @@ from ..memo import Chain, Codec, Stage
 from ..physics.balloon import BalloonPhysics, MembraneState, PressState, rest_thickness
 from ..physics.join import Flow, solve_flow
 from ..errors import SolveError
-from ..physics.solver import Equilibrium, Finger, Warm
+from ..physics.solver import Equilibrium, Finger, Refresh, Warm
 from ..storyboard.model import Balloon, Storyboard
 
 if TYPE_CHECKING:     # imported by the stages that use them (see scene/build.py)
@@ -116,6 +116,11 @@ def _eq_encode(eq: Equilibrium, prefix: str = "") -> dict:
         out[prefix + "past_pressure"] = np.array([p for _, _, p in eq.past], dtype=np.float64)
     if eq.held is not None:
         out[prefix + "held"] = eq.held
+    if eq.refresh is not None:
+        out[prefix + "refresh_eps"] = np.float64(eq.refresh.eps)
+        out[prefix + "refresh_target"] = np.float64(eq.refresh.target)
+        if eq.refresh.held is not None:
+            out[prefix + "refresh_held"] = eq.refresh.held
     return out
 
 
@@ -124,8 +129,13 @@ def _eq_decode(data: dict, prefix: str = "") -> Equilibrium:
     if prefix + "past_x" in data:
         past = tuple((float(v), x, float(p)) for v, x, p in
                      zip(data[prefix + "past_volume"], data[prefix + "past_x"], data[prefix + "past_pressure"]))
+    refresh = None
+    if prefix + "refresh_eps" in data:
+        refresh = Refresh(float(data[prefix + "refresh_eps"]), float(data[prefix + "refresh_target"]),
+                          data.get(prefix + "refresh_held"))
     return Equilibrium(data[prefix + "x"], float(data[prefix + "pressure"]), float(data[prefix + "volume"]),
-                       int(data[prefix + "iterations"]), data.get(prefix + "tangent"), past, data.get(prefix + "held"))
+                       int(data[prefix + "iterations"]), data.get(prefix + "tangent"), past, data.get(prefix + "held"),
+                       refresh)
 
 
 def _warm_encode(w: Warm | None) -> dict:
