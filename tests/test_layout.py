@@ -119,8 +119,8 @@ def _imported_by(code: str) -> list[str]:
     import subprocess
     import sys
 
-    costly = ("scipy.sparse", "ipctk", "jinja2", "povballoon.physics.motion", "povballoon.physics.twisting",
-              "povballoon.physics.step")
+    costly = ("scipy.sparse", "scipy.interpolate", "ipctk", "jinja2", "povballoon.physics.motion",
+              "povballoon.physics.twisting", "povballoon.physics.step")
     probe = f"import sys\n{code}\nprint(' '.join(m for m in {costly!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
                          cwd=PACKAGE.parent)
@@ -138,6 +138,16 @@ def test_reading_stored_states_imports_no_solver():
                                  "b = FrameBuilder(load('specs/helium.yaml'))\n"
                                  "b.moves(b.storyboard.balloons[0]) and b.motion_system()")
     assert {"ipctk", "povballoon.physics.motion", "scipy.sparse"} <= set(from_dynamics)
+
+
+def test_a_membrane_s_set_up_imports_no_scipy_interpolate():
+    """The sweep's moduli and thickness go through ``geometry.splines.pchip`` (numpy, scipy's bits):
+    importing scipy.interpolate was ~0.5 s of a membrane's ~0.8 s set-up before its first frame."""
+    imported = _imported_by("from povballoon.storyboard import load\n"
+                            "from povballoon.scene.build import FrameBuilder\n"
+                            "b = FrameBuilder(load('specs/membrane.yaml'))\n"
+                            "b.physics(b.storyboard.balloons[0])")
+    assert "scipy.interpolate" not in imported
 
 
 def test_a_lazy_module_is_imported_at_its_first_attribute():

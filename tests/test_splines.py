@@ -22,6 +22,7 @@ from povballoon.geometry.splines import (
     hermite_eval,
     open_profile,
     open_profile_slopes,
+    pchip,
     periodic_pchip,
     resample_equal_arc,
     resample_section,
@@ -350,6 +351,30 @@ def test_control_arc_fractions_are_the_u_of_the_control_points():
 
 
 # --- moduli interpolation ---------------------------------------------------
+
+
+def test_pchip_is_scipy_s_to_the_bit():
+    """``pchip`` (numpy) against scipy's PchipInterpolator, and ``periodic_pchip`` against it on
+    the data wrapped once each side: random knots and values (1-, 2- and 3-d), flat spans, ties
+    and zero slopes, inside, at and beyond the knots -- the same bits, so the sweep's moduli are
+    what they were."""
+    from scipy.interpolate import PchipInterpolator
+
+    rng = np.random.default_rng(7)
+    for trial in range(300):
+        k = int(rng.integers(2, 10))
+        x = np.cumsum(rng.uniform(0.05, 1.0, k))
+        y = rng.normal(size=[(k,), (k, 3), (k, 2, 2)][trial % 3])
+        if trial % 4 == 0:
+            y = np.round(y)                                # zero slopes, ties, sign changes
+        u = np.concatenate([rng.uniform(x[0] - 0.5, x[-1] + 0.5, 30), x])
+        np.testing.assert_array_equal(pchip(x, y, u), PchipInterpolator(x, y, axis=0)(u))
+        xp = rng.permutation(np.sort(rng.choice(1000, k, replace=False)) / 1000.0)
+        order = np.argsort(xp, kind="stable")
+        xs, ys = xp[order], y[order]
+        u = rng.random(30)
+        wrapped = PchipInterpolator(np.concatenate([xs - 1, xs, xs + 1]), np.concatenate([ys, ys, ys]), axis=0)
+        np.testing.assert_array_equal(periodic_pchip(xp, y, u), wrapped(u % 1.0))
 
 
 def test_periodic_pchip_interpolates_stays_in_range_and_wraps():

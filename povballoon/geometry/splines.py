@@ -47,6 +47,7 @@ __all__ = [
     "open_profile",
     "open_profile_slopes",
     "hermite_eval",
+    "pchip",
     "periodic_pchip",
 ]
 
@@ -409,6 +410,58 @@ def hermite_eval(
 # --- moduli: shape-preserving interpolation --------------------------------
 
 
+def pchip(x: np.ndarray, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Shape-preserving piecewise cubic Hermite interpolation (PCHIP, Fritsch-Carlson slopes
+    with Fritsch-Butland's weighted harmonic mean, Moler's one-sided three-point ends):
+    scipy's ``PchipInterpolator(x, y, axis=0)(u)``, extrapolating, in numpy.
+
+    x: (k,) float, strictly increasing, k >= 2; y: (k, ...) float; u: (n,).  Returns (n, ...).
+    The same operations in the same order as scipy's (its slopes, its PPoly coefficients, its
+    power sum c3 + c2 s + c1 s^2 + c0 s^3), so the same bits (a test holds it to scipy's):
+    the sweep's moduli and thickness go through it, and importing ``scipy.interpolate`` cost
+    a command ~0.5 CPU-s, half of a membrane's set-up."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    shape = y.shape
+    y = y.reshape(len(x), -1)
+    h = (x[1:] - x[:-1])[:, None]                              # (k - 1, 1)
+    m = (y[1:] - y[:-1]) / h
+    d = np.zeros_like(y)
+    if len(x) == 2:
+        d[0] = d[1] = m[0]
+    else:
+        sign = np.sign(m)
+        flat = (sign[1:] != sign[:-1]) | (m[1:] == 0) | (m[:-1] == 0)
+        w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            mean = (w1 / m[:-1] + w2 / m[1:]) / (w1 + w2)
+        inner = d[1:-1]
+        inner[~flat] = 1.0 / mean[~flat]
+        d[0] = _pchip_end(h[0], h[1], m[0], m[1])
+        d[-1] = _pchip_end(h[-1], h[-2], m[-1], m[-2])
+    # scipy's CubicHermiteSpline coefficients (powers of s = u - x_i, highest first)
+    t = (d[:-1] + d[1:] - 2 * m) / h
+    c0, c1, c2, c3 = t / h, (m - d[:-1]) / h - t, d[:-1], y[:-1]
+    u = np.asarray(u, dtype=np.float64)
+    i = np.clip(np.searchsorted(x, u, side="right") - 1, 0, len(x) - 2)
+    s = (u - x[i])[:, None]
+    s2 = s * s
+    out = ((c3[i] + c2[i] * s) + c1[i] * s2) + c0[i] * (s2 * s)
+    return out.reshape((len(u),) + shape[1:])
+
+
+def _pchip_end(h0, h1, m0, m1):
+    """PCHIP's end slope (scipy's ``PchipInterpolator._edge_case``): the one-sided three-point
+    estimate, zero where its sign is not the first span's, three times that span's slope where
+    it would overshoot."""
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    wrong = np.sign(d) != np.sign(m0)
+    over = (np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3.0 * np.abs(m0)) & ~wrong
+    d[wrong] = 0.0
+    d[over] = 3.0 * m0[over]
+    return d
+
+
 def periodic_pchip(x: np.ndarray, y: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Periodic shape-preserving (PCHIP) interpolation on [0, 1).
 
@@ -424,8 +477,6 @@ def periodic_pchip(x: np.ndarray, y: np.ndarray, u: np.ndarray) -> np.ndarray:
     x, y = x[order], y[order]
     if len(x) == 1:
         return np.broadcast_to(y[0], (len(u),) + y.shape[1:]).copy()
-    from scipy.interpolate import PchipInterpolator
-
     xx = np.concatenate([x - 1.0, x, x + 1.0])
     yy = np.concatenate([y, y, y])
-    return PchipInterpolator(xx, yy, axis=0)(np.asarray(u, dtype=np.float64) % 1.0)
+    return pchip(xx, yy, np.asarray(u, dtype=np.float64) % 1.0)

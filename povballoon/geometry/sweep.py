@@ -47,7 +47,7 @@ from typing import Protocol, Sequence
 import numpy as np
 
 from .spine import Spine, first_normal
-from .splines import hermite_eval, open_profile_slopes, periodic_pchip, resample_section
+from .splines import hermite_eval, open_profile_slopes, pchip, periodic_pchip, resample_section
 from .surface import Surface, unit
 
 __all__ = [
@@ -384,9 +384,7 @@ def sweep(balloon: SweepBalloon) -> Surface:
                 rings.append(hermite_eval(t, body, slopes, k - int(base_pole), f))
             x_rings.append(x_knots[k] + f * lengths[k])
     x_rings = np.concatenate(x_rings)
-    from scipy.interpolate import PchipInterpolator     # here: importing it takes ~0.7 s
-
-    moduli = (PchipInterpolator(x_knots, M, axis=0)(x_rings) if K > 1 else M.copy())  # thesis: around, then along
+    moduli = pchip(x_knots, M, x_rings) if K > 1 else M.copy()       # thesis: around, then along
 
     # 5. poles, or neck lips closing the open ends
     if base_pole:
