@@ -546,7 +546,9 @@ def _cyclic(v: np.ndarray) -> np.ndarray:
 class _Pattern:
     """The sparsity of the element matrices in one dof order, computed once: element entry ->
     slot of the CSR data (duplicates summed by bincount), and of the CSC data (the pattern is
-    symmetric: the same index arrays, the slots of the transposed entries)."""
+    symmetric: the same index arrays, the slots of the transposed entries).  In the natural
+    order each is made at the first matrix that reads it (the solver's are all CSC: the CSR
+    slots, 10 MB at 96 x 72, were made and never read, ~10 ms of a fresh process's frame)."""
 
     def __init__(self, dofs: np.ndarray, order: np.ndarray):
         n = len(order)
@@ -554,7 +556,8 @@ class _Pattern:
         self.n = n
         if np.array_equal(order, np.arange(n)):
             # from the vertex pairs, not the 81 dof pairs of every element (``_natural_layout``)
-            self.slot, self._slot_csc, self.indices, self.indptr = _natural_layout(dofs[:, 0::3] // 3, n // 3)
+            self._parts, self.indices, self.indptr = _natural_layout(dofs[:, 0::3] // 3, n // 3)
+            self._slot = None
             self.rows = np.repeat(np.arange(n), np.diff(self.indptr))
         else:
             position = np.empty(n, dtype=np.int64)
@@ -562,21 +565,27 @@ class _Pattern:
             placed = position[dofs]                                                  # (m, 9)
             rows = np.repeat(placed, 9, axis=1).ravel()
             cols = np.tile(placed, (1, 9)).ravel()
-            key, self.slot = np.unique(rows * n + cols, return_inverse=True)
-            self._slot_csc = None
+            key, self._slot = np.unique(rows * n + cols, return_inverse=True)
+            self._parts = None
             self.rows = key // n
             self.indices = (key % n).astype(np.int32)
             self.indptr = np.searchsorted(self.rows, np.arange(n + 1)).astype(np.int32)
         self.diagonal = np.flatnonzero(self.rows == self.indices)                   # every dof has one
-        self.dof_of_row = order[self.rows]
-        self.dof_of_col = order[self.indices]
+        natural = self._parts is not None                  # (the dofs themselves: no copies)
+        self.dof_of_row = self.rows if natural else order[self.rows]
+        self.dof_of_col = self.indices if natural else order[self.indices]
         self._pinned: tuple[np.ndarray, np.ndarray] | None = None     # free, and its mask of the entries
+
+    @functools.cached_property
+    def slot(self) -> np.ndarray:
+        """Element entry (m * 81,) -> the slot of the CSR data it is summed into."""
+        return self._slot if self._parts is None else _natural_slots(*self._parts, transposed=False)
 
     @functools.cached_property
     def slot_csc(self) -> np.ndarray:
         """Element entry (row, col) -> the CSC slot of that entry: the CSR slot of (col, row)."""
-        if self._slot_csc is not None:
-            return self._slot_csc
+        if self._parts is not None:
+            return _natural_slots(*self._parts, transposed=True)
         # an element's entry (c, r) is the transpose of its (r, c)
         return self.slot.reshape(-1, 9, 9).transpose(0, 2, 1).ravel()
 
@@ -599,9 +608,9 @@ class _Pattern:
 
 def _natural_layout(faces: np.ndarray, n_vertices: int):
     """The natural dof order's (dof 3 v + a) pattern of the element matrices, found from the
-    vertex pairs instead of the 81 times as many dof pairs: the CSR slot of each element entry
-    (m * 81,) as np.unique of the entries' keys would give it, the CSC one (the slot of the
-    transposed entry), and the CSR indices and indptr.  Entry (r, c) = (3 i + a, 3 j + b) of face
+    vertex pairs instead of the 81 times as many dof pairs: the parts of the slots each element
+    entry is summed into (``_natural_slots``: the CSR one as np.unique of the entries' keys would
+    give it, the CSC one, the slot of the transposed entry), and the CSR indices and indptr.  Entry (r, c) = (3 i + a, 3 j + b) of face
     f couples its corners i and j; row 3 v + a (v = faces[f, i]) holds, for each vertex w paired
     with v (ascending, pair p), the three columns 3 w + b, so the slot is
     9 start(v) + 3 degree(v) a + 3 (p - start(v)) + b = 6 start(v) + 3 p + 3 degree(v) a + b."""
@@ -614,20 +623,29 @@ def _natural_layout(faces: np.ndarray, n_vertices: int):
     degree = np.diff(start)
     pair = pair.reshape(m, 3, 3)
     ab = np.arange(3)
-    # (f, i, a, j, b): the part of (i, j), plus that of (i, a, b)
-    head = 6 * start[faces]                                        # (m, 3)
-    slot = (head[:, :, None, None, None] + 3 * pair[:, :, None, :, None]
-            + ((3 * degree[faces])[:, :, None, None] * ab[:, None] + ab)[:, :, :, None, :])
-    # the transposed entry (3 j + b, 3 i + a): slot of pair (j, i), row b of v_j, column a
-    csc = (head[:, None, None, :, None] + 3 * np.ascontiguousarray(pair.transpose(0, 2, 1))[:, :, None, :, None]
-           + (3 * degree[faces])[:, None, None, :, None] * ab + ab[:, None, None])
     # the CSR layout: row 3 v + a holds the pairs of v in turn, three columns each
     p = np.arange(len(pairs))
     place = np.empty(3 * len(pairs), dtype=np.int64)
     place[(3 * start[owner] + (p - start[owner]))[:, None] + degree[owner][:, None] * ab] = p[:, None]
     indices = (3 * other[place][:, None] + ab).ravel().astype(np.int32)
     indptr = np.append((9 * start[:-1, None] + 3 * degree[:, None] * ab).ravel(), 9 * len(pairs)).astype(np.int32)
-    return slot.reshape(-1), csc.reshape(-1), indices, indptr
+    return (6 * start[faces], pair, 3 * degree[faces]), indices, indptr
+
+
+def _natural_slots(head: np.ndarray, pair: np.ndarray, width: np.ndarray, transposed: bool) -> np.ndarray:
+    """(m * 81,): the CSR slot of each element entry (f, i, a, j, b) from ``_natural_layout``'s
+    parts (head 6 start(v), the pair index p of each corner pair (i, j), 3 degree(v); each (m, 3)
+    or (m, 3, 3)), or with ``transposed`` the CSC one (the CSR slot of the entry (3 j + b, 3 i + a):
+    the pair (j, i), row b of v_j, column a)."""
+    ab = np.arange(3)
+    if not transposed:
+        # (f, i, a, j, b): the part of (i, j), plus that of (i, a, b)
+        slot = (head[:, :, None, None, None] + 3 * pair[:, :, None, :, None]
+                + (width[:, :, None, None] * ab[:, None] + ab)[:, :, :, None, :])
+    else:
+        slot = (head[:, None, None, :, None] + 3 * np.ascontiguousarray(pair.transpose(0, 2, 1))[:, :, None, :, None]
+                + width[:, None, None, :, None] * ab + ab[:, None, None])
+    return slot.reshape(-1)
 
 
 def _is_closed(faces: np.ndarray) -> bool:
