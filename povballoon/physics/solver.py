@@ -237,7 +237,6 @@ class VolumeSolver:
         self.min_volume_step = min_volume_step      # the continuation's smallest step (relative volume)
         self.factoriser = Factoriser(linear, schur=True)
         self.force_tol, self.max_iterations = force_tol, max_iterations
-        self.position_tol = POSITION_TOL        # (times the mesh spacing: ``_chord_kept``)
         n = len(membrane.rest)
         fixed = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
         self.pinned = fixed                                         # (n,) bool
@@ -480,7 +479,7 @@ class VolumeSolver:
         self.last_iterations = 0
         for iteration in range(1, self.max_iterations + 1):
             self.last_iterations = iteration
-            if self._converged(rx, rp, target) and estimate <= self.position_tol * self.length:
+            if self._converged(rx, rp, target) and estimate <= POSITION_TOL * self.length:
                 if polish:
                     x, p = self._polish(x, p, rx, rp, merit, target)
                 return Equilibrium(self._unturned(x), p, m.volume(x), iteration - 1, tangent)
@@ -574,7 +573,7 @@ class VolumeSolver:
                     eps = max(eps * 0.1, EPS_FLOOR)
                 elif step < SHORT_STEP:
                     eps *= 10.0
-        if self._converged(rx, rp, target) and estimate <= self.position_tol * self.length:
+        if self._converged(rx, rp, target) and estimate <= POSITION_TOL * self.length:
             return Equilibrium(self._unturned(x), p, m.volume(x), self.max_iterations, tangent)
         raise _stalled(f"Newton did not converge at volume {target:.6g} in {self.max_iterations} iterations",
                        x, p, rx.reshape(-1, 3))
@@ -612,7 +611,7 @@ class VolumeSolver:
         # shares at FRESH_RATE)
         left, tolerance = float(np.max(np.abs(rxt))), self.force_tol * self.force_scale
         force = min(1.0, tolerance / left) if left > 0.0 else 1.0
-        distance = min(1.0, self.position_tol * self.length / estimate) if estimate > 0.0 else 1.0
+        distance = min(1.0, POSITION_TOL * self.length / estimate) if estimate > 0.0 else 1.0
         needed = max(np.log(force) / np.log(rate) if rate > 0.0 else 0.0, np.log(distance) / np.log(moved))
         return bool(needed <= FACTOR_CHORDS + 1 + np.log(min(force, distance)) / np.log(FRESH_RATE)), estimate
 
