@@ -27,8 +27,9 @@ machine changes them little.
 
 Newton iterations and sparse factorisations per frame are printed beside the seconds (the
 iterations are the render mesh's; the factorisations of the first frame include those of the
-coarse twin it starts from, ``physics/balloon.py``, and the one at its equilibrium that the next
-frame's warm start and chord steps read, ``VolumeSolver._refreshed``).
+coarse twin it starts from, ``physics/balloon.py``; the one at its equilibrium that the next
+frame's warm start and chord steps read, ``VolumeSolver._refreshed``, is owed to the next frame
+and counted in frame 3, which makes it: a render of frame 2 alone never pays it).
 """
 
 from __future__ import annotations
