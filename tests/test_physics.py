@@ -674,9 +674,12 @@ def test_a_solve_from_a_far_start_owes_the_tangent_at_its_equilibrium():
     solved = fresh.advance(state, target, start=far)
     np.testing.assert_allclose(solved.x, exact.x, atol=1e-7)
     assert fresh.factorisations == 1 and solved.refresh is not None     # at the start; one owed
+    other = VolumeSolver(solver.membrane, solver.pinned, linear="cholmod")
+    theirs = other.refreshed(solved)                   # another solver's use: a helper makes it
     solved = fresh.refreshed(solved)
     assert fresh.factorisations == 2 and solved.refresh is None         # ... and at the equilibrium
     assert fresh.warm().x is solved.x                                   # kept for the next solve
+    assert np.array_equal(theirs.tangent, solved.tangent) and other.warm() is None
     dv = 1e-5 * target
     ahead = VolumeSolver(solver.membrane, solver.pinned, linear="cholmod").advance(exact, target + dv)
     secant = (ahead.x - exact.x) / dv

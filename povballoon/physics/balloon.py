@@ -283,7 +283,8 @@ class BalloonPhysics:
         if state.eq.held is None:
             # a run's first press, from the unpressed chain's equilibrium: afresh, on the path
             # K takes there (past the pressure peak: the Schur path, ``VolumeSolver.start_from``)
-            solver.start_from(state.eq)
+            # (a tangent it still owes is made by a solver of the unpressed chain, as that would)
+            solver.start_from(state.eq, self.solver if state.eq.refresh is not None else None)
         elif state.warm is None or solver.warm() is not state.warm:
             solver.resume(state.warm)
         try:

@@ -181,11 +181,18 @@ class Factoriser:
         """The Schur path's dofs the next factorisation starts from (None: plain L L^T first)."""
         return self._held if self._indefinite else None
 
-    def carry(self, held: np.ndarray | None) -> None:
+    @property
+    def indefinite(self) -> bool:
+        """Was the last K indefinite (the next factorisation skips plain L L^T)?"""
+        return self._indefinite
+
+    def carry(self, held: np.ndarray | None, indefinite: bool | None = None) -> None:
         """Start from the Schur path on ``held`` (a kept factorisation's ``held``), as the
-        factoriser that made it did: the same matrix is then factorised the same way."""
+        factoriser that made it did: the same matrix is then factorised the same way.
+        ``indefinite``: that factoriser's :attr:`indefinite` where it is known (None: held is
+        not None; True with no ``held``: L D L^T first)."""
         self._held = None if held is None else np.asarray(held, dtype=np.int64)
-        self._indefinite = held is not None
+        self._indefinite = held is not None if indefinite is None else bool(indefinite)
 
     def expect_indefinite(self, direction: np.ndarray) -> None:
         """The next K is past the pressure peak, its negative curvature about along ``direction``

@@ -142,8 +142,8 @@ def _mixing(dd: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 
 def _same_refresh(a: "Refresh", b: "Refresh") -> bool:
-    return (a.eps == b.eps and a.target == b.target and (a.held is None) == (b.held is None)
-            and (a.held is None or np.array_equal(a.held, b.held)))
+    return (a.eps == b.eps and a.target == b.target and a.indefinite == b.indefinite
+            and (a.held is None) == (b.held is None) and (a.held is None or np.array_equal(a.held, b.held)))
 
 
 def _stalled(message: str, x: np.ndarray, p: float, residual: np.ndarray) -> SolveError:
@@ -187,12 +187,13 @@ class Refresh:
     """The factorisation of K at an equilibrium that a solve from a far start owes the next
     solve (``VolumeSolver._refreshed``), not made yet: made when that solve first needs it,
     so a frame rendered alone never pays it.  eps: the Levenberg shift; target: the volume
-    the residual is taken at; held: the Schur path's dofs the factoriser was on then (None:
-    plain L L^T first, ``Factoriser.carry``)."""
+    the residual is taken at; held and indefinite: the factoriser's path then (the Schur
+    path's dofs, None: none; the last K indefinite, ``Factoriser.carry``)."""
 
     eps: float
     target: float
     held: np.ndarray | None = None
+    indefinite: bool = False
 
 
 @dataclass(frozen=True)
@@ -274,7 +275,7 @@ class VolumeSolver:
         self._pending = self._fallback = None
         if state is not None and state.refresh is not None:
             self._lu = None
-            self.factoriser.carry(state.refresh.held)
+            self.factoriser.carry(state.refresh.held, state.refresh.indefinite)
             self._pending, self._fallback = (state.x, state.refresh), warm
             return
         if warm is None:
@@ -295,22 +296,24 @@ class VolumeSolver:
         self._warm = warm
         self.last_inertia = self._reduced_positive(self._lu, self._border[2])
 
-    def start_from(self, state: Equilibrium) -> None:
+    def start_from(self, state: Equilibrium, chain: "VolumeSolver | None" = None) -> None:
         """Solve next from ``state``, an equilibrium of another solver (a press's start: the
         unpressed chain's), with no factorisation kept.  Past the pressure peak (the pressure
         falls as the volume grows, the newest of ``state.past`` to ``state``) K has one negative
         eigenvalue, the blowing mode, and the path's tangent dx/dV* = K^-1 g / (g . K^-1 g) is
         about along it (g . K^-1 g is dominated by that small eigenvalue): the factoriser starts
         on the Schur path held where the tangent moves most (``linear.py``; the secant from
-        that past state where the solve kept no tangent, one that needed no step)."""
+        that past state where the solve kept no tangent, one that needed no step).  ``chain``:
+        a solver of the chain ``state`` is from, which makes a tangent the state still owes
+        (``Equilibrium.refresh``; None: this one's pinned vertices are that chain's)."""
         self._lu = None
         self.factoriser.carry(None)
         if self.factoriser.backend != "cholmod":
             return
         before = next((past for past in state.past if past[0] != state.volume), None)
         if before is not None and (state.pressure - before[2]) / (state.volume - before[0]) < 0.0:
-            if state.refresh is not None:
-                state = self.refreshed(state)      # (its tangent, made as the chain's solver would)
+            if state.refresh is not None:          # its tangent, made by (a solver of) its chain
+                state = (chain or self).refreshed(state)
             tangent = state.tangent if state.tangent is not None else (state.x - before[1]) / (state.volume - before[0])
             self.factoriser.expect_indefinite(tangent.ravel() * self.free)
 
@@ -820,7 +823,8 @@ class VolumeSolver:
     def _owe_refresh(self, solved: Equilibrium, target: float) -> Equilibrium:
         """``solved`` owing its refresh (``_refreshed``): what it needs is kept here and in the
         state (``Equilibrium.refresh``), the factorisation is made by the next solve from it."""
-        refresh = Refresh(self._warm.eps if self._warm is not None else EPS_START, target, self.factoriser.held)
+        refresh = Refresh(self._warm.eps if self._warm is not None else EPS_START, target,
+                          self.factoriser.held, self.factoriser.indefinite)
         self._pending, self._fallback = (solved.x, refresh), None
         return replace(solved, refresh=refresh)
 

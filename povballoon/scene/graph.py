@@ -119,6 +119,7 @@ def _eq_encode(eq: Equilibrium, prefix: str = "") -> dict:
     if eq.refresh is not None:
         out[prefix + "refresh_eps"] = np.float64(eq.refresh.eps)
         out[prefix + "refresh_target"] = np.float64(eq.refresh.target)
+        out[prefix + "refresh_indefinite"] = np.bool_(eq.refresh.indefinite)
         if eq.refresh.held is not None:
             out[prefix + "refresh_held"] = eq.refresh.held
     return out
@@ -132,7 +133,7 @@ def _eq_decode(data: dict, prefix: str = "") -> Equilibrium:
     refresh = None
     if prefix + "refresh_eps" in data:
         refresh = Refresh(float(data[prefix + "refresh_eps"]), float(data[prefix + "refresh_target"]),
-                          data.get(prefix + "refresh_held"))
+                          data.get(prefix + "refresh_held"), bool(data[prefix + "refresh_indefinite"]))
     return Equilibrium(data[prefix + "x"], float(data[prefix + "pressure"]), float(data[prefix + "volume"]),
                        int(data[prefix + "iterations"]), data.get(prefix + "tangent"), past, data.get(prefix + "held"),
                        refresh)
