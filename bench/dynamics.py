@@ -10,9 +10,10 @@ Storyboards: specs/drop.yaml (one balloon, falling onto the floor: contact from 
 24 on) and specs/helium.yaml (a string), at their own mesh and picture resolution.  Frames
 are integrated in order from the start, one process, one BLAS thread, as a render does.
 Target: the integration's CPU per frame with contact at most 2x POV-Ray's for that frame.
-Measured (2026-12-18 08:13-08:34, load 3.5-5.1, specs/drop.yaml --frames 30): frames 26-27
-1.79-2.08 CPU s a frame, 6.5 substeps kept of 7.0 tried, 95 Newton iterations tried, 82
-factorised; 2.8-4.3 times POV-Ray's 0.44-0.76 s measured in the same runs (docs/dynamics.md 'Cost').
+Measured (2026-12-18 11:15-11:17, load 3.6-4.2, specs/drop.yaml --frames 30, the floor a plane):
+frames 26-27 1.77-1.84 CPU s a frame, 6.5 substeps kept of 7.0 tried, 105.5 Newton iterations
+tried, 87 factorised; 3.95-4.20 times POV-Ray's 0.44-0.45 s measured in the same runs
+(docs/dynamics.md 'Cost').
 Usage: python bench/dynamics.py [SPEC ...] [--frames N]
 """
 

@@ -78,7 +78,7 @@ import numpy as np
 from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, SealedGas, Tether, Velocity, Viscosity,
                        PrescribedVolume, VolumeMoment)
 from .energies.base import block_indices
-from .energies.contact import PARKED, Friction, plane_mesh
+from .energies.contact import PARKED, Friction
 from .energies.drag import facing_weights
 from .energies.tether import stiffness_for
 from .linear import Factoriser, one_blas_thread
@@ -128,9 +128,13 @@ MAX_LEVEL = 12
 CONTACT_DISTANCE = 1e-3
 #: the barrier's stiffness doubles whenever a contact comes closer than this share of d_hat
 CLOSE = 1e-2
-#: a plane (the floor) is one still triangle whose inscribed circle's radius is this many times the
-#: system's size (and at least this many metres): its edges and corners far from the scene
-PLANE_SIZE = 20.0
+#: IPC's starting barrier stiffness has a floor that grows with the square of the scene's bounding
+#: box's diagonal (``ipctk.initial_barrier_stiffness``); a plane has no box, and the floor's
+#: stiffness was found with the plane a still triangle whose inscribed circle's radius was 20 times
+#: the system's size (at least 20 m), its box's diagonal sqrt(21) times that: a scene with a plane
+#: keeps that diagonal (specs/drop.yaml: 91.7 m, kappa 2.1e8 through the impact; from the skin's
+#: 0.47 m it would be ~5e5, and a tenth of 2.1e8 did not finish frame 26 in ten minutes)
+PLANE_DIAGONAL = 20.0 * math.sqrt(21.0)
 #: a body gone (burst) is parked this far (m) from the obstacles out of play and from the next one
 PARK_SPACING = 100.0
 #: the string's barrier acts on the last this many metres of its slack
@@ -300,16 +304,16 @@ class Dynamics:
         self.position = np.empty_like(self.order)
         self.position[self.order] = np.arange(len(self.order))
         self.size = float(np.linalg.norm(self.rest.max(axis=0) - self.rest.min(axis=0)))
-        # planes are still obstacles (energies/contact.py), before the ones the scene moves
-        centre = self.rest.mean(axis=0)
-        planes = [plane_mesh(n, p, centre, max(PLANE_SIZE, PLANE_SIZE * self.size)) for n, p in world.planes]
-        planes += [(o, np.asarray(v, dtype=np.float64)) for o, v in world.meshes]
-        self.still = np.vstack([pos for _, pos in planes]) if planes else np.zeros((0, 3))
-        obstacles = tuple(o for o, _ in planes) + tuple(world.obstacles)
+        # the planes are the contact's own (energies/contact.py); the still meshes are obstacles,
+        # before the ones the scene moves
+        still = [(o, np.asarray(v, dtype=np.float64)) for o, v in world.meshes]
+        self.still = np.vstack([pos for _, pos in still]) if still else np.zeros((0, 3))
+        obstacles = tuple(o for o, _ in still) + tuple(world.obstacles)
         moving = np.zeros((sum(o.n_vertices for o in world.obstacles), 3))
         rest_all = np.vstack([self.rest, self.still, moving])
         d_hat = min(CONTACT_DISTANCE, 0.5 * _closest_rest_distance(self))
-        self.contact = Contact(rest_all, self.faces, self.n, obstacles, (), d_hat=d_hat)
+        self.contact = Contact(rest_all, self.faces, self.n, obstacles, tuple(world.planes), d_hat=d_hat)
+        self.contact.extent = PLANE_DIAGONAL * max(1.0, self.size) if world.planes else 0.0
         self.linear = _Linear(self)
         self._started = False                       # the first advance checks its start (_check_start)
         #: the work done by this object, that of steps refused and retried smaller too (State.newton

@@ -13,9 +13,13 @@ by construction, not by a tolerance.
 The collision mesh holds the N moving skin vertices first, then the K vertices
 of the obstacles (props, fingers: triangle meshes whose positions the scene
 prescribes; they are not unknowns).  Obstacles do not collide with each
-other (``ipctk.make_static_obstacle_filter``).  Planes (the floor) are still
-obstacles too, each one triangle much larger than the scene, its edges far
-from it (:func:`plane_mesh`).
+other (``ipctk.make_static_obstacle_filter``).  Planes (the floor, planar props)
+are ipctk's plane-vertex pairs (``ipctk.PlaneVertexCandidate``), added to the
+candidates here for the skins' vertices (:meth:`Contact._add_planes`): a
+vertex's distance n . x + c, its barrier's Hessian along n alone, its CCD along
+a straight step a division.  (They were one still triangle 20 times the
+scene's size: its point-triangle pairs, a 91.7 m box in the barrier's stiffness,
+and the triangle's corners' share of the barrier's gradient in it.)
 
 Friction is IPC's lagged smooth Coulomb friction: the normal forces and the
 tangent bases are taken at the step's start (``ipctk.TangentialCollisions``),
@@ -23,8 +27,8 @@ and the friction is a dissipation in the velocities (``ipctk.FrictionPotential``
 eps_v the slip speed below which it is static, smoothly).
 
 The barrier is IPC's original one, each contact pair weighted alike (the
-convergent formulation's area weights would make a plane's few huge triangles,
-whose vertices stand under the scene, outweigh the skin), its stiffness kappa
+convergent formulation's area weights would weigh a prop's few large triangles,
+whose vertices stand far from the skin, against its small ones), its stiffness kappa
 started from the balance of forces and raised while contacts come closer than
 a small share of d_hat (``physics/step.py``).
 """
@@ -60,6 +64,11 @@ NARROW_PHASE = ipctk.AdditiveCCD()
 PARKED = np.array([0.0, -1.0e6, 0.0])
 
 
+def _in_play(x: np.ndarray) -> np.ndarray:
+    """(n,) bool: which of the points ((n, 3)) are not parked (:data:`PARKED`)."""
+    return np.abs(x[:, 1] - PARKED[1]) > 0.5 * abs(PARKED[1])
+
+
 @dataclass(frozen=True)
 class Obstacle:
     """A triangle mesh the scene moves (or keeps still): faces (k, 3) int, local indices."""
@@ -68,38 +77,12 @@ class Obstacle:
     n_vertices: int
 
 
-def plane_mesh(normal, point, centre, half_size: float) -> tuple[Obstacle, np.ndarray]:
-    """A plane as one triangle (an obstacle and its vertex positions) whose inscribed circle,
-    of radius ``half_size``, is centred on the foot of ``centre`` in it.  (ipctk's own
-    plane-vertex contacts are not found by its broad phase in 1.6.1, so a plane is a still
-    mesh.)  One triangle, not a grid: a grid's edges and vertices lie under the scene (a balloon
-    dropped straight down lands on the centre vertex of a 4 x 4 grid, where eight edges meet),
-    and a skin lying on them meets them in edge-edge and point-edge pairs whose barrier is
-    curved and mollified, where over a face it is the distance to the plane, the Hessian
-    along the normal alone.  Measured on specs/drop.yaml's frame 26, the bottom squashed on the
-    floor (docs/dynamics.md 'Cost'): 74 edge-edge and 12 edge-vertex pairs among 190, and the
-    Newton steps of the exact matrix cut to an eighth by the line search, stage after stage."""
-    n = np.asarray(normal, dtype=np.float64)
-    n = n / np.linalg.norm(n)
-    p = np.asarray(point, dtype=np.float64)
-    c = np.asarray(centre, dtype=np.float64)
-    foot = c - np.dot(c - p, n) * n
-    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    u /= np.linalg.norm(u)
-    w = np.cross(n, u)
-    angles = np.pi / 2.0 + 2.0 * np.pi / 3.0 * np.arange(3)
-    corners = foot + 2.0 * half_size * (np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * w)
-    return Obstacle(np.array([[0, 1, 2]]), 3), corners
-
-
-def _mesh(rest: np.ndarray, faces: np.ndarray, n_dynamic: int, planes) -> ipctk.CollisionMesh:
+def _mesh(rest: np.ndarray, faces: np.ndarray, n_dynamic: int) -> ipctk.CollisionMesh:
     faces = np.ascontiguousarray(faces, dtype=np.int32)
     edges = ipctk.edges(faces)
     mesh = ipctk.CollisionMesh(np.asfortranarray(rest), np.asfortranarray(edges), np.asfortranarray(faces))
     if len(rest) > n_dynamic:
         mesh.can_collide = ipctk.make_static_obstacle_filter(n_dynamic)
-    mesh.planes = [ipctk.Hyperplane(np.asarray(n, dtype=np.float64), np.asarray(p, dtype=np.float64))
-                   for n, p in planes]
     return mesh
 
 
@@ -114,9 +97,16 @@ class Contact(Energy):
         offsets = np.cumsum([n_dynamic] + [o.n_vertices for o in obstacles])
         all_faces = [np.asarray(faces)] + [o.faces + offsets[i] for i, o in enumerate(obstacles)]
         self.faces = np.concatenate(all_faces).astype(np.int64) if all_faces else np.zeros((0, 3), np.int64)
-        self.mesh = _mesh(np.asarray(rest, dtype=np.float64), self.faces, n_dynamic, planes)
+        self.mesh = _mesh(np.asarray(rest, dtype=np.float64), self.faces, n_dynamic)
+        #: the planes, unit normal n and offset c (a point y is n . y + c above it), and ipctk's
+        #: (:meth:`_add_planes`: their pairs with the skins' vertices only, not the obstacles')
+        self.normals = np.array([np.asarray(n, np.float64) / np.linalg.norm(n) for n, _ in planes]).reshape(-1, 3)
+        self.offsets = np.array([-float(m @ np.asarray(q, np.float64)) for m, (_, q) in zip(self.normals, planes)])
+        self._planes = [ipctk.Hyperplane(m, -c * m) for m, c in zip(self.normals, self.offsets)]
         self.d_hat = d_hat
         self.kappa = 1.0
+        #: the least bounding-box diagonal IPC's starting stiffness is scaled by (m; :meth:`initial_stiffness`)
+        self.extent = 0.0
         #: the barrier's Hessian clamped to its positive part (tests read the exact one: NONE)
         self.projection = ipctk.PSDProjectionMethod.CLAMP
         self.obstacles = np.asarray(rest, dtype=np.float64)[n_dynamic:].copy()   # where they stand now
@@ -152,10 +142,35 @@ class Contact(Energy):
             swept = self._swept
             if swept is not None and np.all(x >= swept[0]) and np.all(x <= swept[1]):
                 c.build(swept[2], self.mesh, self.full(x), self.d_hat)
+            elif self._planes:
+                candidates = ipctk.Candidates()
+                candidates.build(self.mesh, self.full(x), 0.5 * self.d_hat)   # as c.build(mesh, ...) does
+                self._add_planes(candidates, x, x)
+                c.build(candidates, self.mesh, self.full(x), self.d_hat)
             else:
                 c.build(self.mesh, self.full(x), self.d_hat)
             self._cache = (key, c)
         return self._cache[1]
+
+    def _add_planes(self, candidates: ipctk.Candidates, low: np.ndarray, high: np.ndarray) -> None:
+        """Add to ``candidates`` a plane-vertex pair for each plane and each skin vertex whose box
+        (corners ``low``, ``high``, (N, 3)) comes within d_hat of it, but a parked one's (PARKED:
+        a burst skin, under the floor).  ipctk finds a mesh's planes' pairs itself, but with every
+        vertex, the obstacles' too (a finger's tip under the floor would stop it), and within the
+        inflation, not d_hat, so they are found here; a plane is then no mesh: the distance
+        n . x + c, its CCD along a straight step a division."""
+        pairs = []
+        play = _in_play(low)
+        for plane, n, c in zip(self._planes, self.normals, self.offsets):
+            lowest = np.minimum(low * n, high * n).sum(axis=1) + c
+            pairs += [ipctk.PlaneVertexCandidate(plane, int(i)) for i in np.flatnonzero((lowest < self.d_hat) & play)]
+        candidates.pv_candidates = pairs
+
+    def heights(self, x: np.ndarray) -> np.ndarray:
+        """(P, n): each skin vertex's signed distance to each plane (m; positive on its free side),
+        the parked ones' left out."""
+        x = np.asarray(x, dtype=np.float64)
+        return self.normals @ x[_in_play(x)].T + self.offsets[:, None]
 
     # --- the barrier as a term -------------------------------------------------------
 
@@ -207,6 +222,8 @@ class Contact(Energy):
         # overlapping boxes (ipctk's own inflation for the pairs at one state), and CCD needs none
         # (by d_hat: specs/drop.yaml frame 26, 6,400 candidates for 4,800, CCD 2.3 ms for 1.7)
         candidates.build(self.mesh, v0, v1, 0.5 * self.d_hat)
+        if self._planes:
+            self._add_planes(candidates, np.minimum(x, end), np.maximum(x, end))
         # the obstacles standing where they are, the trials along the step find their pairs here
         self._swept = (np.minimum(x, end), np.maximum(x, end), candidates) \
             if obstacles_from is None and obstacles_to is None else None
@@ -216,24 +233,43 @@ class Contact(Energy):
         """Is the straight move of skins x0 -> x1 and obstacles before -> after free of collisions?
         (Additive CCD first; where it finds a contact on the way, which it reports early by
         design, the exact tight-inclusion CCD decides.)"""
-        v0, v1 = self.full(x0, before), self.full(x1, after)
+        if len(self._planes) and self.heights(x1).min(initial=np.inf) <= 0.0:
+            return False                            # (planes do not move: a straight move is above
+        v0, v1 = self.full(x0, before), self.full(x1, after)   # one where its ends are)
         if ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, 0.0, None, NARROW_PHASE) >= 1.0:
             return True
         return ipctk.compute_collision_free_stepsize(self.mesh, v0, v1) >= 1.0
 
     def intersects(self, x: np.ndarray) -> bool:
-        """An exact test (robust predicates): does any edge pierce any triangle?"""
+        """An exact test (robust predicates): does any edge pierce any triangle, or any skin vertex
+        lie on or under a plane?"""
+        if len(self._planes) and self.heights(x).min(initial=np.inf) <= 0.0:
+            return True
         return bool(ipctk.has_intersections(self.mesh, self.full(x)))
 
     def initial_stiffness(self, x: np.ndarray, energy_gradient: np.ndarray, mass: float) -> tuple[float, float]:
         """IPC's starting kappa (and its cap) for the state x: one that balances the other
-        forces' gradient against the barrier's (``ipctk.initial_barrier_stiffness``)."""
+        forces' gradient against the barrier's (``ipctk.initial_barrier_stiffness``), over every
+        vertex of the collision mesh, the obstacles' too, and each plane's reaction (the sum of its
+        pairs' barrier forces, on the plane as on a rigid obstacle: when the floor was a triangle its
+        corners took it; left out, kappa rose to 1.1 times its floor in the squashed stages of
+        specs/drop.yaml's frame 26, 3% more iterations and a bounce 1% lower)."""
         full = self.full(x)
-        here = full[np.abs(full[:, 1] - PARKED[1]) > 0.5 * abs(PARKED[1])]   # not the parked obstacles
-        diagonal = float(np.linalg.norm(here.max(axis=0) - here.min(axis=0)))
+        here = full[_in_play(full)]                                            # not the parked ones
+        diagonal = max(self.extent, float(np.linalg.norm(here.max(axis=0) - here.min(axis=0))) if len(here) else 1.0)
         c = self.collisions(x)
-        barrier_gradient = ipctk.BarrierPotential(self.d_hat, 1.0).gradient(c, self.mesh, full)
+        unit = ipctk.BarrierPotential(self.d_hat, 1.0)
+        barrier_gradient = unit.gradient(c, self.mesh, full)
         grad = np.concatenate([energy_gradient.ravel(), np.zeros(3 * (len(full) - self.n_dynamic))])
+        planes: dict = {}
+        for pair in c.pv_collisions:
+            planes.setdefault((*pair.plane.normal(), pair.plane.offset()), []).append(pair)
+        for pairs in planes.values():
+            own = ipctk.NormalCollisions()
+            own.pv_collisions = pairs
+            reaction = -unit.gradient(own, self.mesh, full).reshape(-1, 3).sum(axis=0)
+            barrier_gradient = np.concatenate([barrier_gradient, reaction])
+            grad = np.concatenate([grad, np.zeros(3)])
         return ipctk.initial_barrier_stiffness(diagonal, self.potential().barrier, self.d_hat, mass,
                                                grad, barrier_gradient)
 
