@@ -45,6 +45,7 @@ any energy's largest safe step (continuous collision detection of a contact).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
@@ -52,7 +53,8 @@ import numpy as np
 
 from ..geometry.surface import cross3
 from .laws import Law
-from .membrane import Membrane
+from .linear import one_blas_thread
+from .membrane import Membrane, _Pattern
 from .ordering import dof_order, nested_dissection
 from .solver import FORCE_TOL, VOLUME_TOL, SolveError
 from ..lazy import lazy_module
@@ -226,9 +228,20 @@ class ChamberMembrane:
     def energy_gradient(self, x: np.ndarray) -> np.ndarray:
         return self.reduce(self.membrane.energy_gradient(x))
 
-    def hessian(self, x: np.ndarray, pressures: np.ndarray, project: bool = False) -> sp.csr_matrix:
-        """d2(E - sum p_k V_k) in the merged dofs (3n, 3n); ``project``: slack elements' Hessians
-        projected onto their positive part."""
+    @functools.cached_property
+    def pattern(self) -> _Pattern:
+        """The element blocks' sparsity on the merged dofs in the solve order (``membrane.py``'s),
+        found at the first matrix and kept for every Newton step after: each entry summed in the
+        order scipy's COO -> CSR conversion summed it when every step made its matrix so (the
+        same matrices, to the bit)."""
+        return _Pattern(self.dofs, self.order, _coo_summing_order(self._rows, self._cols, 3 * self.n))
+
+    def newton_matrix(self, x: np.ndarray, pressures: np.ndarray, free: np.ndarray, shift: np.ndarray,
+                      project: bool = False, extra: tuple = ()) -> sp.csc_matrix:
+        """d2(E - sum p_k V_k) (+ each of ``extra``, (3n, 3n) in the merged dofs: the further terms') in
+        the solve order (row/column k is dof order[k]), the rows and columns of the held dofs
+        (free == 0) the identity's, ``shift`` (3n,) on the free diagonal, no zero entries kept;
+        ``project``: slack elements' Hessians projected onto their positive part."""
         m = self.membrane
         blocks = m.element_hessians(x)
         slack = np.flatnonzero(m.principal_stretches(x)[:, 1] < SLACK_STRETCH) if project else []
@@ -236,7 +249,18 @@ class ChamberMembrane:
             w, v = np.linalg.eigh(blocks[slack])
             blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
         blocks -= pressures[self.topology.chamber][:, None, None] * m.element_volume_hessians(x)
-        return sp.csr_matrix((blocks.ravel(), (self._rows, self._cols)), shape=(3 * self.n, 3 * self.n))
+        if not extra:
+            k = self.pattern.matrix(blocks, free, shift, csc=True)
+        else:
+            # the terms' entries added in turn before the diagonal's, as the sums have always been made
+            k = self.pattern.matrix(blocks, csc=True)
+            for term in extra:
+                k = k + term.tocsr()[self.order][:, self.order]
+            mask = sp.diags(free[self.order])
+            k = mask @ k @ mask + sp.diags(((1.0 - free) + shift)[self.order])
+        k = k.tocsc(copy=True)
+        k.eliminate_zeros()
+        return k
 
 
 class ChamberSolver:
@@ -304,16 +328,12 @@ class ChamberSolver:
     def _factor(self, x: np.ndarray, p: np.ndarray, shift: float, project: bool):
         """A solver for the Newton matrix with ``shift`` D on the free diagonal."""
         body = self.body
-        k = body.hessian(x, p, project)
-        for term in self.terms:
-            k = k + _reduced(term.hessian(x), body.rep)
+        extra = tuple(_reduced(term.hessian(x), body.rep) for term in self.terms)
         f = self.free
-        d = sp.diags(f)
-        k = (d @ k @ d + sp.diags((1.0 - f) + shift * self.diag * f)).tocsc()
+        k = body.newton_matrix(x, p, f, shift * self.diag * f, project, extra)
         order = body.order
         from scipy.sparse.linalg import splu   # here: a command that only reads states does not import it
-        lu = splu(k[order][:, order].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=PIVOT,
-                  options={"SymmetricMode": True})
+        lu = splu(k, permc_spec="NATURAL", diag_pivot_thresh=PIVOT, options={"SymmetricMode": True})
         self.factorisations += 1
 
         def solve(rhs: np.ndarray) -> np.ndarray:
@@ -335,10 +355,11 @@ class ChamberSolver:
         self.offsets = offsets
         x = self.body.sync(np.array(x, dtype=np.float64), offsets)
         p = np.array(p, dtype=np.float64)
-        try:
-            return self._newton(x, p, targets, offsets, self.max_iterations)
-        except SolveError:
-            return self._relax(x, p, targets, offsets)
+        with one_blas_thread():                  # (linear.py): SuperLU's and the projection's small eigh
+            try:
+                return self._newton(x, p, targets, offsets, self.max_iterations)
+            except SolveError:
+                return self._relax(x, p, targets, offsets)
 
     def _relax(self, x: np.ndarray, p: np.ndarray, targets: tuple, offsets) -> State:
         """Proximal-point relaxation: each step the equilibrium of the energy plus c/2 |x - a|_D^2
@@ -387,22 +408,23 @@ class ChamberSolver:
         iterations, taken, stiffness = 0, 0, c
         state = None
         a = x.copy() if anchor is None else self.body.sync(np.array(anchor, dtype=np.float64), offsets)
-        while taken < steps:
-            try:
-                state = self._newton(x, p, targets, offsets, RELAX_ITERATIONS, anchor=a, c=stiffness,
-                                     force_tol=force_tol, brisk=True)
-            except SolveError:
-                stiffness *= 4.0
-                if stiffness > RELAX_MAX:
-                    raise SolveError(f"no pseudo-time step settles (stiffness {stiffness:.3g})") from None
-                continue
-            iterations += state.iterations
-            taken += 1
-            move = float(np.max(np.linalg.norm(state.x - a, axis=1)))
-            x, p, a = state.x, state.pressures, state.x.copy()
-            stiffness = max(c, stiffness / 4.0)
-            if move <= move_tol * self.length:
-                break
+        with one_blas_thread():                  # (linear.py)
+            while taken < steps:
+                try:
+                    state = self._newton(x, p, targets, offsets, RELAX_ITERATIONS, anchor=a, c=stiffness,
+                                         force_tol=force_tol, brisk=True)
+                except SolveError:
+                    stiffness *= 4.0
+                    if stiffness > RELAX_MAX:
+                        raise SolveError(f"no pseudo-time step settles (stiffness {stiffness:.3g})") from None
+                    continue
+                iterations += state.iterations
+                taken += 1
+                move = float(np.max(np.linalg.norm(state.x - a, axis=1)))
+                x, p, a = state.x, state.pressures, state.x.copy()
+                stiffness = max(c, stiffness / 4.0)
+                if move <= move_tol * self.length:
+                    break
         if state is None:                                    # (steps == 0)
             return State(x, p, self.body.volumes(x), 0)
         return State(x, p, state.volumes, iterations)
@@ -487,6 +509,19 @@ class ChamberSolver:
         if self._converged(rx, h, scales, force_tol):
             return State(x, p, body.volumes(x), max_iterations)
         raise SolveError(f"Newton did not converge in {max_iterations} iterations")
+
+
+def _coo_summing_order(rows: np.ndarray, cols: np.ndarray, n: int) -> np.ndarray:
+    """The entries (rows, cols) of an (n, n) COO matrix in the order its conversion to CSR sums
+    each entry's duplicates: bucketed by row in turn, then each row sorted by column
+    (scipy's csr_sort_indices, a std::sort: not stable, but the same moves for the same columns),
+    found by converting the entries' numbers."""
+    by_row = np.argsort(rows, kind="stable")
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    numbered = sp.csr_matrix((by_row.astype(np.float64), cols[by_row], indptr), shape=(n, n))
+    numbered.has_sorted_indices = False
+    numbered.sort_indices()
+    return numbered.data.astype(np.int64)
 
 
 def _reduced(k: sp.spmatrix, rep: np.ndarray) -> sp.csr_matrix:

@@ -548,12 +548,17 @@ class _Pattern:
     slot of the CSR data (duplicates summed by bincount), and of the CSC data (the pattern is
     symmetric: the same index arrays, the slots of the transposed entries).  In the natural
     order each is made at the first matrix that reads it (the solver's are all CSC: the CSR
-    slots, 10 MB at 96 x 72, were made and never read, ~10 ms of a fresh process's frame)."""
+    slots, 10 MB at 96 x 72, were made and never read, ~10 ms of a fresh process's frame).
 
-    def __init__(self, dofs: np.ndarray, order: np.ndarray):
+    ``summed``: the element entries (m * 81, the blocks' own order) in the order each slot's are
+    summed in (None: the elements' order) -- ``chambers.py`` keeps the sums its matrices had when
+    scipy's COO -> CSR conversion made them, to the bit."""
+
+    def __init__(self, dofs: np.ndarray, order: np.ndarray, summed: np.ndarray | None = None):
         n = len(order)
         self.order = order
         self.n = n
+        self.summed = summed
         if np.array_equal(order, np.arange(n)):
             # from the vertex pairs, not the 81 dof pairs of every element (``_natural_layout``)
             self._parts, self.indices, self.indptr = _natural_layout(dofs[:, 0::3] // 3, n // 3)
@@ -565,7 +570,10 @@ class _Pattern:
             placed = position[dofs]                                                  # (m, 9)
             rows = np.repeat(placed, 9, axis=1).ravel()
             cols = np.tile(placed, (1, 9)).ravel()
-            key, self._slot = np.unique(rows * n + cols, return_inverse=True)
+            # every dof's diagonal, whether an element has it or not (a merged vertex's dofs, in
+            # ``chambers.py``, are in none: its row is the identity's)
+            key, slot = np.unique(np.concatenate([rows * n + cols, np.arange(n) * (n + 1)]), return_inverse=True)
+            self._slot = slot[:len(rows)]
             self._parts = None
             self.rows = key // n
             self.indices = (key % n).astype(np.int32)
@@ -575,6 +583,7 @@ class _Pattern:
         self.dof_of_row = self.rows if natural else order[self.rows]
         self.dof_of_col = self.indices if natural else order[self.indices]
         self._pinned: tuple[np.ndarray, np.ndarray] | None = None     # free, and its mask of the entries
+        self._summed_slot: dict[bool, np.ndarray] = {}
 
     @functools.cached_property
     def slot(self) -> np.ndarray:
@@ -589,13 +598,21 @@ class _Pattern:
         # an element's entry (c, r) is the transpose of its (r, c)
         return self.slot.reshape(-1, 9, 9).transpose(0, 2, 1).ravel()
 
+    def _summed_slots(self, csc: bool) -> np.ndarray:
+        """The slots of the entries in ``summed``'s order (made once each way)."""
+        if csc not in self._summed_slot:
+            self._summed_slot[csc] = (self.slot_csc if csc else self.slot).ravel()[self.summed]
+        return self._summed_slot[csc]
+
     def matrix(self, blocks: np.ndarray, free: np.ndarray | None = None,
                shift: np.ndarray | None = None, csc: bool = False) -> sp.csr_matrix | sp.csc_matrix:
         """The sum of ``blocks`` ((m, 9, 9)) as CSR (or ``csc``): each entry the same sum, in the
         same order, either way.  With ``free``: rows and columns of pinned dofs (free == 0) as
         the identity's, plus ``shift`` on the diagonal."""
-        data = np.bincount((self.slot_csc if csc else self.slot).ravel(), blocks.ravel(),
-                           minlength=len(self.indices))
+        slot, values = (self.slot_csc if csc else self.slot).ravel(), blocks.ravel()
+        if self.summed is not None:
+            slot, values = self._summed_slots(csc), values[self.summed]
+        data = np.bincount(slot, values, minlength=len(self.indices))
         if free is not None:
             pinned = self._pinned
             if pinned is None or not np.array_equal(pinned[0], free):
