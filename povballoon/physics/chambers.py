@@ -249,18 +249,48 @@ class ChamberMembrane:
             w, v = np.linalg.eigh(blocks[slack])
             blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
         blocks -= pressures[self.topology.chamber][:, None, None] * m.element_volume_hessians(x)
-        if not extra:
-            k = self.pattern.matrix(blocks, free, shift, csc=True)
-        else:
-            # the terms' entries added in turn before the diagonal's, as the sums have always been made
-            k = self.pattern.matrix(blocks, csc=True)
-            for term in extra:
-                k = k + term.tocsr()[self.order][:, self.order]
-            mask = sp.diags(free[self.order])
-            k = mask @ k @ mask + sp.diags(((1.0 - free) + shift)[self.order])
-        k = k.tocsc(copy=True)
+        if extra:
+            return self._with_terms(self.pattern.matrix(blocks, csc=True).data, extra, free, shift)
+        k = self.pattern.matrix(blocks, free, shift, csc=True).copy()     # (its index arrays are the pattern's)
         k.eliminate_zeros()
         return k
+
+    @functools.cached_property
+    def _keys(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the pattern's entries as keys column * 3n + row, ascending: its CSC order; each dof's
+        place in the solve order)."""
+        p = self.pattern
+        position = np.empty(p.n, dtype=np.int64)
+        position[self.order] = np.arange(p.n)
+        return np.repeat(np.arange(p.n, dtype=np.int64), np.diff(p.indptr)) * p.n + p.indices, position
+
+    def _with_terms(self, data: np.ndarray, extra: tuple, free: np.ndarray, shift: np.ndarray) -> sp.csc_matrix:
+        """The element sums ``data`` (the pattern's CSC entries) plus each term of ``extra`` in turn
+        (its entries where the pattern has none), the held rows and columns zeroed, then the
+        diagonal ((1 - free) + shift) added, in the solve order, zeros dropped: the additions
+        scipy's sparse sums (A + B, D A D + diag) made in turn, on the arrays (their pattern
+        changes with the contacts)."""
+        n = 3 * self.n
+        keys, position = self._keys
+        for term in extra:
+            t = term.tocoo()                                  # (one entry a place: a summed matrix)
+            at_keys = position[t.col] * n + position[t.row]
+            by_key = np.argsort(at_keys)
+            at_keys, values = at_keys[by_key], t.data[by_key]
+            at = np.searchsorted(keys, at_keys)
+            hit = at < len(keys)
+            hit[hit] = keys[at[hit]] == at_keys[hit]
+            data[at[hit]] += values[hit]
+            new = ~hit
+            keys, data = np.insert(keys, at[new], at_keys[new]), np.insert(data, at[new], values[new])
+        rows, cols = keys % n, keys // n
+        kept = free[self.order]
+        data *= kept[rows] * kept[cols]
+        diagonal = np.flatnonzero(rows == cols)
+        data[diagonal] += ((1.0 - free) + shift)[self.order][rows[diagonal]]
+        nonzero = data != 0.0
+        return sp.csc_matrix((data[nonzero], rows[nonzero].astype(np.int32),
+                              np.searchsorted(cols[nonzero], np.arange(n + 1)).astype(np.int32)), shape=(n, n))
 
 
 class ChamberSolver:
