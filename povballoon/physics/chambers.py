@@ -69,9 +69,13 @@ PIVOT = 0.1
 #: the relaxation (ChamberSolver._relax): its first proximal stiffness (times the Levenberg scale
 #: D, a vertex's share of the skin's stiffness), how it eases after a converged step and stiffens
 #: after a failed one, where it ends, its bounds in steps and in stiffness, and the Newton
-#: iterations each step may take
+#: iterations each step may take.  (It eased by 0.3, 0.09 after a step of three iterations: the
+#: settling test's tube, blown through its bulge's snap (tests/test_twisting.py ``standing``, frame 2),
+#: then ran 20 times over one cycle -- 0.09 too far, 12 iterations failed, 10 times as stiff -- for
+#: a net 0.9, 324 of the frame's 688 Newton steps failed; easing by 0.5 (0.25) it takes 539, to the
+#: same equilibria within 1e-8 spacings over the test's 36 frames)
 RELAX_START = 1.0
-RELAX_EASE = 0.3
+RELAX_EASE = 0.5
 RELAX_STIFFEN = 10.0
 RELAX_END = 1e-4
 RELAX_MAX = 1e6
