@@ -277,3 +277,34 @@ balloons:
     assert volume["b", 16] + volume["c", 16] == pytest.approx(volume["b", 11] + volume["c", 11], rel=1e-8)
     # c (1.2, below the peak) has less pressure than the big b: b gives, c takes
     assert volume["c", 16] > volume["c", 11] and volume["b", 16] < volume["b", 11]
+
+
+@pytest.mark.parametrize("stored", [2, 3])
+def test_a_join_from_states_that_owe_their_refresh_has_the_same_bits_resumed_from_the_store(tmp_path, stored):
+    """Both balloons at 40 x 24 (a coarse twin each) blown from rest in one frame (frame 2,
+    the coarse twin's start: both states owe the factorisation at them, ``Equilibrium.refresh``),
+    the valve open from frame 3 (the flow starts from frame 2's states; frame 3's are those,
+    owing still).  Stored at frame 2 (the flow not made) or 3 (made) and read back by a fresh
+    builder, frames 1-8 of both come out with the bits of a run that never stopped.  Against
+    main before the owed refresh (b54209e, checked by hand on 2026-12-18): frames 1-8's x and
+    pressure of both bit-identical."""
+    from povballoon.memo import StageCache, Store
+
+    text = (two(frames=8).replace("around: 16, along: 10", "around: 40, along: 24")
+            .replace("frames: [1, 4]", "frames: [1, 2]").replace("frames: [6, 8]", "frames: [3, 8]"))
+    board = loads(text)
+    balloons = board.balloons
+    straight = FrameBuilder(board)
+    expected = [[straight.equilibrium(b, f) for b in balloons] for f in range(1, 9)]
+    assert all(e.refresh is not None for e in expected[1] + expected[2])
+    assert expected[7][0].volume < 0.6 * expected[2][0].volume          # the gas has flowed
+    store = Store(tmp_path / "states", salt="test")
+    first = FrameBuilder(board, StageCache((store,)))
+    for b in balloons:
+        first.equilibrium(b, stored)
+    second = FrameBuilder(board, StageCache((store,)))             # another process: only the disk
+    got = [[second.equilibrium(b, f) for b in balloons] for f in range(1, 9)]
+    assert second.cache.made["flow"] == (stored == 2)
+    for f, (row_a, row_b) in enumerate(zip(expected, got), start=1):
+        for a, c in zip(row_a, row_b):
+            assert np.array_equal(a.x, c.x) and a.pressure == c.pressure, f"frame {f}"

@@ -177,3 +177,104 @@ def test_a_press_resumed_from_a_stored_state_has_the_same_bits(tmp_path):
     assert second.cache.made["pressed"] == 2                  # 5, 6 read back; 7, 8 pressed on
     for f, (a, c) in enumerate(zip(expected, got), start=5):
         assert np.array_equal(a.x, c.x) and a.pressure == c.pressure, f"frame {f}"
+
+
+def owing_board():
+    """``board()`` at 40 x 24 (the smallest mesh with a coarse twin, balloon.py's COARSE_SHARE),
+    blown from rest to 3 times its rest volume in one frame (frame 2: a solve from the coarse
+    twin's start, which owes its refresh, ``Equilibrium.refresh``; past the pressure peak, K
+    indefinite there: ``Refresh.indefinite``), pressed at frames 3-6 (frame 3 only touches: the
+    press's run starts at frame 4, from the unpressed chain's state there, frame 2's, owing
+    still) and let go at frames 7-10 (frame 10 unpressed again), blown on at frames 11-12
+    (frame 11's solve makes the refresh frame 2 owes)."""
+    more = "  - {balloon: red, action: inflate, frames: [10, 12], volume: [3, 3.3]}\n"
+    text = (BOARD.format(burst="null", more=more).replace("around: 32, along: 24", "around: 40, along: 24")
+            .replace("frames: [1, 4], volume: [1, 3]", "frames: [1, 2], volume: [1, 3]")
+            .replace("frames: [5, 8], depth: [0, 0.36]", "frames: [3, 6], depth: [0, 0.36]")
+            .replace("frames: [9, 12], depth: [0.36, 0]", "frames: [7, 10], depth: [0.36, 0]"))
+    return loads(text)
+
+
+@pytest.mark.parametrize("stored", [2, 4])
+def test_a_press_from_a_state_that_owes_its_refresh_has_the_same_bits_resumed_from_the_store(tmp_path, stored):
+    """The press's first frame (4) starts from the unpressed equilibrium that still owes the
+    factorisation at it (frame 2's, from rest by the coarse twin's start, past the peak: its
+    refresh on the factoriser's L D L^T path).  Stored at frame 2 (the unpressed chain only)
+    or 4 (the press's first frame too) and read back by a fresh builder, frames 1-12 (pressed
+    in, held, let go of, unpressed, blown on) come out with the bits of frames 1-12 solved in
+    one go.  Against main before the owed refresh (b54209e, checked by hand on 2026-12-18):
+    frames 1-12's x and pressure bit-identical (``start_from`` sees the pressure rise from
+    the rest state, the newest of the start's past, so the press reads no tangent from it: a
+    press past the peak from an owing state is the next test's)."""
+    from povballoon.memo import StageCache, Store
+
+    b = owing_board()
+    red = b.balloons[0]
+    straight = FrameBuilder(b)
+    expected = [straight.membrane_state(red, f) for f in range(1, 13)]
+    owed = straight.equilibrium(red, 4).refresh
+    assert straight.equilibrium(red, 2).refresh is not None and owed is not None and owed.indefinite
+    assert expected[2].held is None and (expected[3].held >= 0).any() and expected[9].held is None
+    assert straight.equilibrium(red, 10).refresh is not None and straight.equilibrium(red, 11).refresh is None
+    store = Store(tmp_path / "states", salt="test")
+    first = FrameBuilder(b, StageCache((store,)))
+    (first.equilibrium if stored == 2 else first.membrane_state)(red, stored)
+    second = FrameBuilder(b, StageCache((store,)))             # another process: only the disk
+    got = [second.membrane_state(red, f) for f in range(1, 13)]
+    assert second.cache.made["pressed"] == 6 - (stored == 4)       # frames 4-9
+    for f, (a, c) in enumerate(zip(expected, got), start=1):
+        assert np.array_equal(a.x, c.x) and a.pressure == c.pressure, f"frame {f}"
+
+
+def test_a_press_past_the_peak_from_a_state_that_owes_its_refresh_starts_as_from_the_made_one():
+    """Past the pressure peak a press starts on the Schur path held where the start's tangent
+    moves most (``VolumeSolver.start_from``); a start that still owes its refresh (a solve
+    from a far start: here the neo-Hookean sphere at 5 times its rest volume from its own
+    state at 4, past the peak at 2.65) has its tangent made by a solver of the unpressed
+    chain (``start_from(state, chain)``).  As it is, read back from the store's codec, or
+    made first by the solver that owes it (main before the owed refresh made it so, in the
+    solve): the same tangent to the bit (the start's own, from the far start, is another),
+    so the same Schur dofs, and the same pressed bits.  Against main before the owed refresh
+    (b54209e, checked by hand on 2026-12-18): the pressed x and pressure bit-identical."""
+    from dataclasses import replace
+
+    from povballoon.physics.balloon import PressState
+    from povballoon.physics.solver import Finger
+    from povballoon.scene.graph import _eq_decode, _eq_encode
+    from test_physics_join import two
+
+    b = loads(two())
+    physics = FrameBuilder(b).physics(b.balloons[0])
+    chain = physics.solver
+    four = chain.advance(physics.rest_state().eq, 4 * physics.rest_volume)
+    five = chain.advance(four, 5 * physics.rest_volume, start=(four.x, four.pressure))
+    assert five.refresh is not None and (five.pressure - four.pressure) / (five.volume - four.volume) < 0.0
+    k = int(np.argmax(five.x[:, 0]))
+    touch = Finger(five.x[k] + np.array([0.3, 0.0, 0.0]), 0.3)
+    inward = Finger(touch.centre - np.array([0.15, 0.0, 0.0]), 0.3)
+
+    factoriser = physics.press_solver.factoriser
+
+    def pressed(start):
+        """The direction the press's start held the Schur path along, and the pressed state."""
+        seen = []
+
+        def expect_indefinite(direction):
+            seen.append(direction.copy())
+            type(factoriser).expect_indefinite(factoriser, direction)
+
+        factoriser.expect_indefinite = expect_indefinite
+        try:
+            eq = physics.press(PressState(start, (touch,)), (inward,), five.volume, 3).eq
+        finally:
+            del factoriser.expect_indefinite
+        assert len(seen) == 1
+        return seen[0], eq
+
+    starts = (five, _eq_decode(_eq_encode(five)), replace(five, refresh=None))
+    owing, decoded, unmade = (pressed(s) for s in starts)
+    made = pressed(chain.refreshed(five))                      # the owner's, as main made it
+    assert not np.array_equal(unmade[0], made[0]) and (made[1].held >= 0).any()
+    for direction, eq in (owing, decoded):
+        assert np.array_equal(direction, made[0])
+        assert np.array_equal(eq.x, made[1].x) and eq.pressure == made[1].pressure
