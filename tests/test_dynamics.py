@@ -536,3 +536,57 @@ def test_a_finger_moving_on_its_track_pushes_a_free_balloon_away_and_dents_a_hel
     assert all(np.array_equal(f[5], rest_held) for f in kept)
     assert kept[-1][1][0] > free[len(kept) - 1][1][0] + 0.02
     assert kept[7][1][0] < -0.03                             # but it is pushed: by 3 cm or more
+
+
+
+
+def test_the_newton_matrix_is_scipys_sum_to_the_bit():
+    """physics/step.py's _Linear.matrix sums the fixed terms in buffers and merges the contacts'
+    entries by their keys: the same numbers and pattern as scipy's A + sum(w m) (zeros dropped,
+    cancellations, explicit zeros, pinned dofs; CSR, CSC and COO terms)."""
+    import scipy.sparse as sp
+
+    from povballoon.physics.energies.base import block_indices
+    from povballoon.physics.step import _diagonal_indices, _Linear
+
+    rng = np.random.default_rng(1)
+    n = 20
+    n3 = 3 * n
+    system = dataclasses.make_dataclass("System", ["n", "order", "position"])(n, None, None)
+    faces = np.array([[i, (i + 1) % n, (i + 2) % n] for i in range(0, n, 2)])
+    rows, cols = block_indices((3 * faces[:, :, None] + np.arange(3)).reshape(-1, 9), n3)
+    diagonal = _diagonal_indices(n3)
+    for trial in range(60):
+        a, b = rng.standard_normal((2, len(faces) * 81))
+        a[rng.random(a.shape) < 0.2] = 0.0
+        b[rng.random(b.shape) < 0.5] = 0.0
+        fixed = [(1.0, *diagonal, rng.random(n3)), (0.5, rows, cols, a), (1.0, rows, cols, b), (0.25, rows, cols, -b)]
+        varying = []
+        for k in range(trial % 4):
+            m = sp.random(n3, n3, density=0.02, random_state=trial * 7 + k, format=("csr", "csc", "coo")[k % 3])
+            if k == 2:
+                m = sp.csr_matrix(-varying[0][0] * varying[0][1])         # cancels the first
+            elif trial % 5 == 0:
+                m.data[:3] = 0.0
+            varying.append((1.0 if k == 2 else float(rng.choice([1.0, 0.5, 3.0])), m))
+        free = np.ones(n3) if trial % 5 else (rng.random(n3) < 0.9).astype(float)
+        shift = rng.random(n3) if trial % 3 == 0 else np.zeros(n3)
+        linear = _Linear(system)
+        got = linear.matrix(fixed, varying, free, shift)
+        # the sums as scipy made them (main before 2026-12-18 14:00): each group's w values summed,
+        # masked, bincount into the CSC data, then + sum(w m) by scipy's sparse sums
+        groups, belongs, inverses, places, indices, indptr = linear._scatter_map(fixed)[:6]
+        sums = [None] * len(groups)
+        for (w, _, _, values), g in zip(fixed, belongs):
+            sums[g] = w * values if sums[g] is None else sums[g] + w * values
+        data = np.zeros(len(indices))
+        for g, (r, c) in enumerate(groups):
+            data += np.bincount(inverses[g], weights=sums[g] * (free[r] * free[c]), minlength=len(indices))
+        data[places] += (1.0 - free) + shift * free
+        want = sp.csc_matrix((data, indices, indptr), shape=(n3, n3))
+        if varying:
+            mask = sp.diags(free)
+            want = want + (mask @ sum(w * m for w, m in varying) @ mask).tocsc()
+            want.sort_indices()
+        assert np.array_equal(got.indptr, want.indptr) and np.array_equal(got.indices, want.indices), trial
+        assert got.data.tobytes() == want.data.tobytes(), trial

@@ -154,12 +154,12 @@ class Membrane:
     def gradients(self, x: np.ndarray) -> np.ndarray:
         """F's columns per element: (m, 2, 3) float, f[:, k] = sum_a G[a, k] x_a (read only:
         the last state's are kept, a solve asks for them in admissible, E and dE/dx in turn)."""
-        last = self._last_gradients
-        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+        last, key = self._last_gradients, _state_key(x)
+        if last is not None and last[0] == key:
             return last[1]
         f = (self._S @ x).reshape(-1, 2, 3)
         f.flags.writeable = False
-        self._last_gradients = (np.array(x, dtype=np.float64), f)
+        self._last_gradients = (key, f)
         return f
 
     def invariants(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -219,11 +219,11 @@ class Membrane:
 
     def _energy_terms(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """psi (m,) and dpsi/df (m, 2, 3) at x (the last state's kept: the same numbers again)."""
-        last = self._last_energy
-        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+        last, key = self._last_energy, _state_key(x)
+        if last is not None and last[0] == key:
             return last[1], last[2]
         psi, dw_df = self._response(self.gradients(x))
-        self._last_energy = (np.array(x, dtype=np.float64), psi, dw_df)
+        self._last_energy = (key, psi, dw_df)
         return psi, dw_df
 
     def energy(self, x: np.ndarray) -> float:
@@ -409,8 +409,8 @@ class Membrane:
         The area vector comes from F's columns, which the energy has made at x already:
         [b - a, c - a] = F Dm, Dm upper triangular, so (b - a) x (c - a) = det(Dm) f1 x f2 =
         2 A0 f1 x f2 (A0 the rest area)."""
-        last = self._last_faces
-        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+        last, key = self._last_faces, _state_key(x)
+        if last is not None and last[0] == key:
             return last[1:]
         f = self.gradients(x) if keep else (self._S @ x).reshape(-1, 2, 3)
         p, q = f[:, 0], f[:, 1]
@@ -421,7 +421,7 @@ class Membrane:
         area2 *= (2.0 * self.rest_area)[:, None]
         a = x[self.faces[:, 0]]
         if keep:
-            self._last_faces = (np.array(x, dtype=np.float64), a, area2)
+            self._last_faces = (key, a, area2)
         return a, area2
 
     def volume(self, x: np.ndarray, keep: bool = True) -> float:
@@ -519,6 +519,12 @@ class Membrane:
         a, area2 = self._face_terms(y, keep=False)
         return (c0, c1, float(np.sum(x * (self._incidence @ area2))) / 6.0,
                 float(np.einsum("mi,mi->", a, area2)) / 6.0)
+
+
+def _state_key(x: np.ndarray) -> tuple:
+    """What the last-state memos compare: x's shape and its float64 bytes (one bytes compare: a
+    tenth of np.array_equal's cost at a skin's size, and exact where it took -0 for 0)."""
+    return x.shape, np.ascontiguousarray(x, dtype=np.float64).tobytes()
 
 
 def _add_cyclic_skew(blocks: np.ndarray, vectors: np.ndarray) -> np.ndarray:

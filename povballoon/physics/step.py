@@ -734,6 +734,7 @@ class _Problem:
         self._factored: tuple | None = None          # (solve, A, active pairs) of the last matrix factorised
         self._majorised = False                       # friction's Hessian the majorising one (Friction)
         self._value: tuple | None = None             # (what Phi depends on, Phi) of the last value asked
+        self._indices: dict = {}                      # id(dofs) -> (dofs, their block_indices)
 
     def terms(self):
         yield 1.0, self.inertia
@@ -948,16 +949,19 @@ class _Problem:
                     made[k] = (*_diagonal_indices(n3), t.diagonal())
                 fixed.append((w, *made[k]))
                 continue
+            if isinstance(t, Gravity):
+                continue                                  # (linear in x: no Hessian)
             if isinstance(t, Elastic):
                 dofs, blocks = t.element_blocks(x, project)
-                fixed.append((w, *block_indices(dofs, n3), blocks.ravel()))
+                fixed.append((w, *self._block_indices(dofs, n3), blocks.ravel()))
                 continue
             if isinstance(t, Contact):
-                m = t.hessian(x, project)
+                m = t.skins_hessian(x, project)
             else:
                 if k not in made:
                     blocks = t.element_blocks(x)
-                    made[k] = t.hessian(x) if blocks is None else (*block_indices(blocks[0], n3), blocks[1].ravel())
+                    made[k] = t.hessian(x) if blocks is None else (*self._block_indices(blocks[0], n3),
+                                                                   blocks[1].ravel())
                 m = made[k]
                 if isinstance(m, tuple):
                     fixed.append((w, *m))
@@ -965,6 +969,14 @@ class _Problem:
             if m.nnz:
                 varying.append((w, m))
         return self.d.linear.matrix(fixed, varying, free, shift * self.inertia.mass.repeat(3))
+
+    def _block_indices(self, dofs: np.ndarray, n3: int) -> tuple[np.ndarray, np.ndarray]:
+        """energies/base.py ``block_indices`` of a term's dofs array, known again by identity (a
+        term's own, made once: no 50 kB key hashed at every matrix)."""
+        known = self._indices.get(id(dofs))
+        if known is None or known[0] is not dofs:
+            known = self._indices[id(dofs)] = (dofs, block_indices(dofs, n3))
+        return known[1]
 
 
 #: the terms whose Hessian's pattern changes from one Newton iteration to the next (the contacts
@@ -1006,32 +1018,99 @@ class _Linear:
         ``fixed``: (w, rows, cols, values) of the terms of a fixed pattern -- element blocks over
         the same index arrays (the membrane's, the gas's, the buoyancy's, the viscosity's and the
         drag's: one pair per skin, energies/base.py ``block_indices``) and the inertia's diagonal
-        -- summed as arrays first, each group scattered once by its map; ``varying``: (w, sparse
-        matrix) of the others, added."""
-        n3 = self.n3
+        -- summed as arrays first (into buffers kept with the map, a weight of 1 and a mask of
+        nothing pinned not multiplied: the same numbers), each group scattered once by its map;
+        ``varying``: (w, sparse matrix) of the others, added (:meth:`_add_varying`)."""
         if self._map is None or not self._fits(fixed):
             self._map = self._scatter_map(fixed)
             self._keep = None
-        groups, belongs, inverses, diagonal, indices, indptr = self._map
+        groups, belongs, inverses, diagonal, indices, indptr, keys, unique_at, buffers = self._map
         if self._keep is None or not np.array_equal(self._keep[0], free):
             # the pinned dofs' rows and columns out: each group's entries weighted by free x free
-            self._keep = (free.copy(), [free[r] * free[c] for r, c in groups])
+            # (nothing pinned: no weights, x 1 being x)
+            self._keep = (free.copy(), None if free.all() else [free[r] * free[c] for r, c in groups])
+        masks = self._keep[1]
         sums: list = [None] * len(groups)
         for (w, _, _, values), g in zip(fixed, belongs):
-            sums[g] = w * values if sums[g] is None else sums[g] + w * values
-        data = np.zeros(len(indices))
+            total = sums[g]
+            if total is None:
+                # w * values, or values itself where w is 1 (read only: not written to here)
+                sums[g] = values if w == 1.0 else np.multiply(values, w, out=buffers[g][0])
+                continue
+            if total is not buffers[g][0]:            # (a term's own values: into the buffer)
+                np.copyto(buffers[g][0], total)
+                total = buffers[g][0]
+            np.add(total, values if w == 1.0 else np.multiply(values, w, out=buffers[g][1]), out=total)
+            sums[g] = total
+        data = None
         for g, total in enumerate(sums):
-            if total is not None:
-                data += np.bincount(inverses[g], weights=total * self._keep[1][g], minlength=len(indices))
+            if total is None:
+                continue
+            if masks is not None:
+                total = total * masks[g]
+            if unique_at[g]:                          # (the diagonal's: one entry a place, + as bincount's)
+                if data is None:
+                    data = np.zeros(len(indices))
+                data[inverses[g]] += total
+            elif data is None:                        # (bincount's sums from 0: 0 + s is s, never -0)
+                data = np.bincount(inverses[g], weights=total, minlength=len(indices))
+            else:
+                data += np.bincount(inverses[g], weights=total, minlength=len(indices))
+        if data is None:
+            data = np.zeros(len(indices))
         data[diagonal] += (1.0 - free) + shift * free
-        A = sp.csc_matrix((data, indices, indptr), shape=(n3, n3))
         if varying:
+            if masks is None:
+                return self._add_varying(data, indices, indptr, keys, varying)
             extra = sum(w * m for w, m in varying)
-            if not free.all():                    # (nothing pinned, as once let go: no mask to apply)
-                mask = sp.diags(free)
-                extra = mask @ extra @ mask
-            A = A + extra.tocsc()
+            mask = sp.diags(free)
+            extra = mask @ extra @ mask
+            A = sp.csc_matrix((data, indices, indptr), shape=(self.n3, self.n3)) + extra.tocsc()
             A.sort_indices()
+            return A
+        return sp.csc_matrix((data, indices, indptr), shape=(self.n3, self.n3))
+
+    def _add_varying(self, data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, keys: np.ndarray,
+                     varying: list) -> sp.csc_matrix:
+        """The fixed part (CSC ``data`` over the map's pattern, ``keys`` its entries' col * n3 + row,
+        sorted) plus sum(w m) of the varying terms, nothing pinned: the numbers and the pattern
+        scipy's ``A + sum(w m)`` made (each binary sum a + b entry by entry, a lone entry as it is,
+        exact zeros dropped after each), merged by the entries' keys instead of four sparse
+        operations (sum, CSR -> CSC, the sum with the fixed part, its sort)."""
+        n3 = self.n3
+        ekeys, evalues = None, None
+        for w, m in varying:
+            k, v = _csc_entries(m, n3)
+            v = v * w
+            if ekeys is None:
+                ekeys, evalues = k, v
+                continue
+            ekeys, evalues = _merged(ekeys, evalues, k, v)
+            nonzero = evalues != 0.0
+            if not nonzero.all():
+                ekeys, evalues = ekeys[nonzero], evalues[nonzero]
+        at = np.searchsorted(keys, ekeys)
+        found = at < len(keys)
+        found[found] = keys[at[found]] == ekeys[found]
+        if found.all():
+            data[at] += evalues
+        else:
+            data[at[found]] += evalues[found]
+            new = ~found
+            # the new entries in their places (sorted keys: CSC's order), their values 0 + e = e
+            place = at[new]
+            data = np.insert(data, place, evalues[new])
+            indices = np.insert(indices, place, (ekeys[new] % n3).astype(indices.dtype))
+            per_column = np.bincount(ekeys[new] // n3, minlength=n3)
+            indptr = indptr + np.concatenate([[0], np.cumsum(per_column)]).astype(indptr.dtype)
+        zero = data == 0.0
+        if zero.any():                              # (scipy's sum keeps no zeros)
+            keep = ~zero
+            counts = np.diff(indptr) - np.bincount(np.repeat(np.arange(n3), np.diff(indptr))[zero], minlength=n3)
+            data, indices = data[keep], indices[keep]
+            indptr = np.concatenate([[0], np.cumsum(counts)]).astype(indptr.dtype)
+        A = sp.csc_matrix((data, indices, indptr), shape=(n3, n3))
+        A.has_sorted_indices = True
         return A
 
     def _fits(self, fixed: list) -> bool:
@@ -1044,7 +1123,9 @@ class _Linear:
 
     def _scatter_map(self, fixed: list) -> tuple:
         """(groups: the distinct (row, col) pairs, belongs: each part's group, inverses: each
-        group's entries' places in the CSC data, the diagonal's places, indices, indptr)."""
+        group's entries' places in the CSC data, the diagonal's places, indices, indptr, the
+        entries' keys col * n3 + row (sorted), whether each group puts one entry a place, each
+        group's two buffers for its sum)."""
         n3 = self.n3
         groups: list = []
         belongs = []
@@ -1063,7 +1144,10 @@ class _Linear:
         bounds = np.cumsum([0] + [len(r) for r, _ in groups])
         inverses = [inverse[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
         indptr = np.searchsorted(unique // n3, np.arange(n3 + 1)).astype(np.int32)
-        return groups, belongs, inverses, inverse[bounds[-1]:], (unique % n3).astype(np.int32), indptr
+        unique_at = [len(np.unique(i)) == len(i) for i in inverses]
+        buffers = [(np.empty(len(r)), np.empty(len(r))) for r, _ in groups]
+        return (groups, belongs, inverses, inverse[bounds[-1]:], (unique % n3).astype(np.int32), indptr, unique,
+                unique_at, buffers)
 
     def factor(self, A: sp.csc_matrix, definite_only: bool = False):
         """A solve(rhs) in the natural dof order; ``definite_only`` (CHOLMOD): L L^T, None where
@@ -1091,6 +1175,34 @@ def _same_indices(rows: np.ndarray, cols: np.ndarray, rows_of: np.ndarray, cols_
     """Are these index arrays those of a group (the same objects, energies/base.py
     ``block_indices``' shared ones, or equal ones)?"""
     return (rows is rows_of or np.array_equal(rows, rows_of)) and (cols is cols_of or np.array_equal(cols, cols_of))
+
+
+def _csc_entries(m, n3: int) -> tuple[np.ndarray, np.ndarray]:
+    """A sparse matrix's entries as (keys col * n3 + row, sorted; values), its explicit zeros
+    kept (a CSR or CSC one without duplicates, as the terms give; else by scipy's CSC)."""
+    if isinstance(m, sp.csr_matrix) and m.has_canonical_format:
+        rows = np.repeat(np.arange(m.shape[0], dtype=np.int64), np.diff(m.indptr))
+        k = m.indices.astype(np.int64) * n3 + rows
+        order = np.argsort(k, kind="stable")
+        return k[order], m.data[order]
+    if not (isinstance(m, sp.csc_matrix) and m.has_canonical_format):
+        m = m.tocsc()
+        m.sum_duplicates()
+    cols = np.repeat(np.arange(m.shape[1], dtype=np.int64), np.diff(m.indptr))
+    return cols * n3 + m.indices, m.data
+
+
+def _merged(ka: np.ndarray, va: np.ndarray, kb: np.ndarray, vb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two sorted entry lists' sum (keys, values): a + b where both have a key, else the lone value."""
+    at = np.searchsorted(ka, kb)
+    found = at < len(ka)
+    found[found] = ka[at[found]] == kb[found]
+    values = va.copy()
+    values[at[found]] += vb[found]
+    if found.all():
+        return ka, values
+    new = ~found
+    return np.insert(ka, at[new], kb[new]), np.insert(values, at[new], vb[new])
 
 
 @functools.lru_cache(maxsize=8)

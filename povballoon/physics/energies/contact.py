@@ -103,6 +103,7 @@ class Contact(Energy):
         self.normals = np.array([np.asarray(n, np.float64) / np.linalg.norm(n) for n, _ in planes]).reshape(-1, 3)
         self.offsets = np.array([-float(m @ np.asarray(q, np.float64)) for m, (_, q) in zip(self.normals, planes)])
         self._planes = [ipctk.Hyperplane(m, -c * m) for m, c in zip(self.normals, self.offsets)]
+        self._pv: list | None = None                  # each plane's pair with each skin vertex, made once
         self.d_hat = d_hat
         self.kappa = 1.0
         #: the least bounding-box diagonal IPC's starting stiffness is scaled by (m; :meth:`initial_stiffness`)
@@ -125,7 +126,10 @@ class Contact(Energy):
 
     def full(self, x: np.ndarray, obstacles: np.ndarray | None = None) -> np.ndarray:
         """The collision mesh's vertices: the skins' x, then the obstacles'."""
-        return np.asfortranarray(np.vstack([x, self.obstacles if obstacles is None else obstacles]))
+        others = self.obstacles if obstacles is None else obstacles
+        if not len(others):                           # (no obstacles: x's copy, no stack)
+            return np.array(x, dtype=np.float64, order="F")
+        return np.asfortranarray(np.vstack([x, others]))
 
     def potential(self) -> ipctk.BarrierPotential:
         return ipctk.BarrierPotential(self.d_hat, self.kappa)
@@ -161,9 +165,11 @@ class Contact(Energy):
         n . x + c, its CCD along a straight step a division."""
         pairs = []
         play = _in_play(low)
-        for plane, n, c in zip(self._planes, self.normals, self.offsets):
+        if self._pv is None:                          # (each pair made once: ~1 us a pair a call)
+            self._pv = [[ipctk.PlaneVertexCandidate(plane, i) for i in range(self.n_dynamic)] for plane in self._planes]
+        for made, n, c in zip(self._pv, self.normals, self.offsets):
             lowest = np.minimum(low * n, high * n).sum(axis=1) + c
-            pairs += [ipctk.PlaneVertexCandidate(plane, int(i)) for i in np.flatnonzero((lowest < self.d_hat) & play)]
+            pairs += [made[i] for i in np.flatnonzero((lowest < self.d_hat) & play).tolist()]
         candidates.pv_candidates = pairs
 
     def heights(self, x: np.ndarray) -> np.ndarray:
@@ -182,10 +188,15 @@ class Contact(Energy):
         return g[:3 * self.n_dynamic].reshape(-1, 3)
 
     def hessian(self, x, project: bool | None = None):
+        return sp.csr_matrix(self.skins_hessian(x, project))
+
+    def skins_hessian(self, x, project: bool | None = None):
+        """:meth:`hessian`'s numbers in ipctk's own format (CSC), the skins' rows and columns (the
+        step's assembly merges the entries by their keys: no CSR made, ``physics/step.py``)."""
         method = self.projection if project is None or project else ipctk.PSDProjectionMethod.NONE
         h = self.potential().hessian(self.collisions(x), self.mesh, self.full(x), method)
         n = 3 * self.n_dynamic
-        return sp.csr_matrix(h)[:n, :n] if h.shape[0] > n else sp.csr_matrix(h)
+        return sp.csr_matrix(h)[:n, :n] if h.shape[0] > n else h
 
     def active(self, x: np.ndarray) -> int:
         return len(self.collisions(x))
@@ -262,8 +273,12 @@ class Contact(Energy):
         barrier_gradient = unit.gradient(c, self.mesh, full)
         grad = np.concatenate([energy_gradient.ravel(), np.zeros(3 * (len(full) - self.n_dynamic))])
         planes: dict = {}
-        for pair in c.pv_collisions:
-            planes.setdefault((*pair.plane.normal(), pair.plane.offset()), []).append(pair)
+        if len(self._planes) == 1:                    # (one plane: every pair its own, no ~50 us a pair
+            if len(c.pv_collisions):                  # reading each pair's plane back out of ipctk)
+                planes[0] = c.pv_collisions
+        else:
+            for pair in c.pv_collisions:
+                planes.setdefault((*pair.plane.normal(), pair.plane.offset()), []).append(pair)
         for pairs in planes.values():
             own = ipctk.NormalCollisions()
             own.pv_collisions = pairs
@@ -294,6 +309,7 @@ class Friction(Dissipation):
             self.tangential.build(contact.mesh, contact.full(x0), normal, contact.potential(), mu)
         self.obstacle_velocity = obstacle_velocity
         self._stencil = None
+        self._majorant_parts = None
         self.majorise = False                         # power_hessian: the majorising Hessian
 
     def __len__(self) -> int:
@@ -329,18 +345,28 @@ class Friction(Dissipation):
             return sp.csr_matrix((n, n))
         if not self.majorise:
             h = self.potential.hessian(self.tangential, self.contact.mesh, self._full(v), self.contact.projection)
-            return sp.csr_matrix(h)[:n, :n]
-        ids, B, coefficient = self._stencils()
+            return sp.csr_matrix(h)[:n, :n] if h.shape[0] > n else h      # (ipctk's CSC where it is the skins')
+        ids, B, coefficient, BtB, rows, cols, inside = self._majorant()
         u = np.einsum("kij,kj->ki", B, self._full(v)[ids].reshape(len(ids), -1))
         y = np.linalg.norm(u, axis=1)
         eps = self.potential.eps_v
         over_y = np.where(y < eps, 2.0 / eps - y / eps ** 2, 1.0 / np.maximum(y, eps))
-        blocks = (coefficient * over_y)[:, None, None] * np.einsum("kai,kaj->kij", B, B)
-        dofs = (3 * ids[:, :, None] + np.arange(3)).reshape(len(ids), -1)
-        rows, cols = np.repeat(dofs, dofs.shape[1], axis=1), np.tile(dofs, (1, dofs.shape[1]))
-        keep = ((rows < n) & (cols < n)).ravel() & (blocks.ravel() != 0.0)
-        return sp.coo_matrix((blocks.ravel()[keep], (rows.ravel()[keep], cols.ravel()[keep])),
-                             shape=(n, n)).tocsr()
+        blocks = ((coefficient * over_y)[:, None, None] * BtB).ravel()
+        keep = inside & (blocks != 0.0)
+        return sp.coo_matrix((blocks[keep], (rows[keep], cols[keep])), shape=(n, n)).tocsr()
+
+    def _majorant(self):
+        """:meth:`_stencils` and what the majorising Hessian makes of them the same at every
+        call of the step (lagged): B^T B (K, 12, 12), its entries' rows and columns and which of
+        them are the skins' (not the obstacles')."""
+        if self._majorant_parts is None:
+            n = 3 * self.contact.n_dynamic
+            ids, B, coefficient = self._stencils()
+            BtB = np.einsum("kai,kaj->kij", B, B)
+            dofs = (3 * ids[:, :, None] + np.arange(3)).reshape(len(ids), -1)
+            rows, cols = np.repeat(dofs, dofs.shape[1], axis=1).ravel(), np.tile(dofs, (1, dofs.shape[1])).ravel()
+            self._majorant_parts = ids, B, coefficient, BtB, rows, cols, (rows < n) & (cols < n)
+        return self._majorant_parts
 
     def _stencils(self):
         """Each pair's vertices (K, 4; a pair of fewer padded with vertex 0 and zero columns),

@@ -63,8 +63,18 @@ class Drag(Dissipation):
         return element_matrix(self.power_blocks(v), 3 * self.n_total)
 
     def power_blocks(self, v):
+        return self._dofs, np.tile(self._face_block(v), (1, 3, 3))               # (m, 9, 9): every corner pair
+
+    def _face_block(self, v):
+        """(m, 3, 3): each face's d2P/dvf2 / 9, a corner pair's block."""
         vf, speed = self._face_velocities(v)
         unit = vf / np.maximum(speed, 1e-300)[:, None]
         h = self.c[:, None, None] * (speed[:, None, None] * np.eye(3) + speed[:, None, None] * unit[:, :, None] * unit[:, None, :])
-        blocks = np.tile(h / 9.0, (1, 3, 3))                                  # (m, 9, 9): every corner pair
-        return self._dofs, blocks
+        return h / 9.0
+
+    def element_blocks(self, x):
+        """Dissipation.element_blocks' numbers, each face's block scaled before it is tiled to its
+        nine corner pairs (a ninth of the products)."""
+        if np.ndim(self.velocity.rate) != 0:
+            return None
+        return self._dofs, np.tile((self.velocity.rate ** 2) * self._face_block(self.velocity(x)) * self.weight, (1, 3, 3))

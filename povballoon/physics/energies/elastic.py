@@ -42,15 +42,24 @@ class Elastic(Energy):
     def element_hessians(self, x: np.ndarray, project: bool = True) -> np.ndarray:
         """(m, 9, 9) float; with ``project``, slack elements' clamped to their positive part.
         The exact blocks of the last x are kept: a step that finds the exact matrix indefinite
-        asks for the projected one at the same x next (physics/step.py)."""
+        asks for the projected one at the same x next (physics/step.py); where none is projected, they are
+        those kept (read only)."""
         local = x[self.start:self.stop]
-        blocks = self._exact.of(local, lambda: self.membrane.element_hessians(local)).copy()
-        if project:
-            slack = np.flatnonzero(self.membrane.principal_stretches(local)[:, 1] < SLACK_STRETCH)
-            if len(slack):
-                w, v = np.linalg.eigh(blocks[slack])
-                blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+        blocks = self._exact.of(local, lambda: _read_only(self.membrane.element_hessians(local)))
+        if not project:
+            return blocks
+        slack = np.flatnonzero(self.membrane.principal_stretches(local)[:, 1] < SLACK_STRETCH)
+        if not len(slack):
+            return blocks
+        blocks = blocks.copy()
+        w, v = np.linalg.eigh(blocks[slack])
+        blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
         return blocks
 
     def stretches(self, x: np.ndarray) -> np.ndarray:
         return self.membrane.principal_stretches(x[self.start:self.stop])
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a

@@ -50,7 +50,8 @@ class _OnSkin(Energy):
     def _scaled_volume_blocks(self, x: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
         """(dofs, blocks) of scale d2V: the numbers of ``scale * volume_hessian(x)``."""
         dofs, blocks = self._volume_blocks(x)
-        return dofs, blocks * scale
+        blocks *= scale                               # (made afresh: scaled in place)
+        return dofs, blocks
 
 
 class SealedGas(_OnSkin):

@@ -91,7 +91,8 @@ class VolumeMoment(Energy):
         # and s dn_a/db = -s [c]x in block (a, b), its transpose s [c]x in (b, a) (cyclic): linear
         # in s (a, b, c), one product with a constant (9, 81) map
         h += (s[:, None] * np.concatenate([a, b, c], axis=1) @ _SKEW_MAP).reshape(-1, 9, 9)
-        return self._dofs, h * (self.k / 24.0)
+        h *= self.k / 24.0
+        return self._dofs, h
 
 
 def _skew_map() -> np.ndarray:
