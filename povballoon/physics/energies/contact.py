@@ -378,7 +378,9 @@ class Friction(Dissipation):
             coefficient = np.zeros(len(self))
             edges, faces = mesh.edges, mesh.faces      # (each a copy out of ipctk: once, not per pair)
             for k, c in enumerate(self.tangential):
-                vertices = [i for i in c.vertex_ids(edges, faces) if i >= 0]
+                # (a plane's pair has its one vertex: read alone, a quarter of vertex_ids' cost)
+                vertices = [c.vertex_id] if isinstance(c, ipctk.PlaneVertexTangentialCollision) else \
+                    [i for i in c.vertex_ids(edges, faces) if i >= 0]
                 ids[k, :len(vertices)] = vertices
                 B[k, :, :3 * len(vertices)] = c.tangent_basis.T @ c.relative_velocity_jacobian()
                 coefficient[k] = c.weight * c.mu_k * c.normal_force_magnitude
