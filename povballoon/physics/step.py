@@ -79,6 +79,7 @@ from .energies import (Contact, Drag, Elastic, Gravity, Inertia, Obstacle, Seale
                        PrescribedVolume, VolumeMoment)
 from .energies.base import block_indices
 from .energies.contact import PARKED, Friction
+from .energies.elastic import Skins, joined
 from .energies.drag import facing_weights
 from .energies.tether import stiffness_for
 from .linear import Factoriser, one_blas_thread
@@ -320,6 +321,8 @@ class Dynamics:
         #: counts the kept steps' iterations only): what the bench reports (:class:`Work`)
         self.work = Work()
         self._kappa_max = None
+        self._joined: dict = {}                     # (first, stop) -> a run of bodies' joined membrane
+        self._all_runs: list | None = None          # every body's runs (:meth:`admissible`)
 
     # --- the state ------------------------------------------------------------------
 
@@ -406,7 +409,7 @@ class Dynamics:
         bodies not gone at ``controls``)."""
         w = self.world
         here = [controls is None or not self.gone(controls, i) for i in range(len(self.bodies))]
-        terms: list = [Elastic(b.membrane, int(s), self.n) for b, s, k in zip(self.bodies, self.starts, here) if k]
+        terms: list = [self._elastic(first, stop) for first, stop in self._runs(here)]
         for i, (body, s) in enumerate(zip(self.bodies, self.starts)):
             if sealed[i] is not None and here[i]:
                 terms.append(SealedGas(body.membrane, int(s), self.n, sealed[i][0], sealed[i][1], body.gamma,
@@ -423,6 +426,46 @@ class Dynamics:
             if faces:
                 terms.append(VolumeMoment(np.concatenate(faces), self.n, w.air_density, w.gravity))
         return terms
+
+    def _runs(self, here: list) -> list[tuple[int, int]]:
+        """The bodies ``here`` in runs (first, stop) of neighbours in x whose skins share a law
+        (one :class:`Skins` term each, :meth:`_elastic`)."""
+        runs: list = []
+        for i, k in enumerate(here):
+            if not k:
+                continue
+            m = self.bodies[i].membrane
+            if runs and runs[-1][1] == i and self.bodies[runs[-1][0]].membrane.law == m.law \
+                    and self.bodies[runs[-1][0]].membrane.relaxed == m.relaxed:
+                runs[-1] = (runs[-1][0], i + 1)
+            else:
+                runs.append((i, i + 1))
+        return runs
+
+    def _elastic(self, first: int, stop: int):
+        """The strain energy of the bodies first..stop - 1: one skin's :class:`Elastic`, or several
+        skins' :class:`Skins` (one pass over all their triangles: specs/crowd.yaml's six skins, an
+        evaluation per skin cost about one of a 704-triangle skin, the numpy calls' own cost)."""
+        if stop - first == 1:
+            return Elastic(self.bodies[first].membrane, int(self.starts[first]), self.n)
+        return Skins(*self._membrane(first, stop), int(self.starts[first]), self.n)
+
+    def _membrane(self, first: int, stop: int) -> tuple:
+        """(the membrane of the bodies first..stop - 1, joined where several: energies/elastic.py
+        ``joined``, made once; per skin its vertex start and triangles there)."""
+        if stop - first == 1:
+            return self.bodies[first].membrane, None
+        if (first, stop) not in self._joined:
+            self._joined[first, stop] = joined(tuple(b.membrane for b in self.bodies[first:stop]))
+        return self._joined[first, stop]
+
+    def admissible(self, x: np.ndarray) -> bool:
+        """Is every skin's law defined at x (``Membrane.admissible``), the gone ones' too?  One
+        pass per run of skins of one law (:meth:`_runs`)."""
+        if self._all_runs is None:
+            self._all_runs = self._runs([True] * len(self.bodies))
+        return all(self._membrane(first, stop)[0].admissible(x[self.starts[first]:self.starts[stop]])
+                   for first, stop in self._all_runs)
 
     def strings(self, controls: Controls, mass: np.ndarray) -> list[Tether]:
         """The strings tied at ``controls``, each barrier as stiff as its body's weight and
@@ -446,7 +489,7 @@ class Dynamics:
         mass = self.masses(state, controls)
         sealed = self.sealed_for(state, controls)
         out = {"kinetic": 0.5 * float(np.dot(mass, np.einsum("ni,ni->n", state.v, state.v)))}
-        names = {Elastic: "elastic", SealedGas: "gas", Gravity: "gravity", VolumeMoment: "buoyancy", Tether: "string"}
+        names = {Elastic: "elastic", Skins: "elastic", SealedGas: "gas", Gravity: "gravity", VolumeMoment: "buoyancy", Tether: "string"}
         for term in self.conservative(mass, sealed, controls) + self.strings(controls, mass):
             key = names[type(term)]
             out[key] = out.get(key, 0.0) + term.value(state.x)
@@ -754,7 +797,9 @@ class _Problem:
                tuple(float(c.mu) for c in self.constraints))
         if self._value is not None and self._value[0] == key:
             return self._value[1]
-        value = float(sum(w * t.value(x) for w, t in self.terms()))
+        # (several skins' strain energies one term, each skin's value added in turn as its own term's was)
+        value = float(sum(w * v for w, t in self.terms() for v in (t.values(x) if isinstance(t, Skins)
+                                                                    else (t.value(x),))))
         self._value = (key, value)
         return value
 
@@ -762,7 +807,7 @@ class _Problem:
         return sum(w * t.gradient(x) for w, t in self.terms())
 
     def admissible(self, x: np.ndarray) -> bool:
-        return all(b.membrane.admissible(x[self.d.body_slice(i)]) for i, b in enumerate(self.d.bodies))
+        return self.d.admissible(x)
 
     def minimise(self, x: np.ndarray, h: float, kappa_max: float, moving: tuple | None = None):
         """Newton with the CCD-filtered line search, the prescribed volumes' multipliers updated
@@ -951,6 +996,10 @@ class _Problem:
                 continue
             if isinstance(t, Gravity):
                 continue                                  # (linear in x: no Hessian)
+            if isinstance(t, Skins):                      # (per skin: its own term's groups)
+                fixed.extend((w, *self._block_indices(dofs, n3), blocks.ravel())
+                             for dofs, blocks in t.parts(x, project))
+                continue
             if isinstance(t, Elastic):
                 dofs, blocks = t.element_blocks(x, project)
                 fixed.append((w, *self._block_indices(dofs, n3), blocks.ravel()))

@@ -63,3 +63,51 @@ class Elastic(Energy):
 def _read_only(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
+
+
+class Skins(Elastic):
+    """The strain energies of several skins of one law, one after the other in x (a scene's
+    balloons), as one term: one membrane of all their triangles (:func:`joined`), so that each
+    evaluation is one pass over them, not one per skin.  A skin's pass costs about the numpy
+    calls' own cost at a balloon's size (specs/crowd.yaml's six 320-triangle skins: the exact
+    element blocks 6.7 ms per skin for 4.2 ms at once, Phi's value 1.8 for 0.5, the gradient 1.9
+    for 0.6).  Every skin's numbers are its own term's, to the bit: the values per skin
+    (:meth:`values`, summed in order by the step), the element blocks per skin over its own dofs
+    (:meth:`parts`, the assembly's groups), the gradient's rows each from its skin's triangles."""
+
+    def __init__(self, membrane: Membrane, skins: tuple, start: int, n_total: int, project: bool = True):
+        super().__init__(membrane, start, n_total, project)
+        #: per skin: (its vertices' start in x, its first and last triangle + 1 in ``membrane``)
+        self.skins = skins
+        self._parts = [self._dofs[a:b] for _, a, b in skins]
+
+    def values(self, x) -> list[float]:
+        """Each skin's strain energy, in order (what its own :class:`Elastic` gives)."""
+        psi, _ = self.membrane._energy_terms(x[self.start:self.stop])
+        weight = self.membrane.weight
+        return [float(np.dot(weight[a:b], psi[a:b])) for _, a, b in self.skins]
+
+    def value(self, x):
+        return sum(self.values(x))
+
+    def parts(self, x, project: bool | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(dofs, blocks) per skin: :meth:`element_blocks` split at the skins."""
+        blocks = self.element_hessians(x, self.project if project is None else project)
+        return [(dofs, blocks[a:b]) for dofs, (_, a, b) in zip(self._parts, self.skins)]
+
+
+def joined(membranes: tuple[Membrane, ...]) -> tuple[Membrane, tuple]:
+    """One membrane of ``membranes`` (one law, relaxed alike), their vertices one after the other,
+    and per membrane (its first vertex, its first and last triangle + 1); each triangle's rest
+    constants copied from its own membrane (the same bits)."""
+    law, relaxed = membranes[0].law, membranes[0].relaxed
+    assert all(m.law == law and m.relaxed == relaxed for m in membranes)
+    vertex = np.cumsum([0] + [len(m.rest) for m in membranes])
+    face = np.cumsum([0] + [len(m.faces) for m in membranes])
+    rest = np.concatenate([m.rest for m in membranes])
+    faces = np.concatenate([m.faces + v for m, v in zip(membranes, vertex)])
+    out = Membrane(rest, faces, np.ones(len(faces)), law, relaxed=relaxed)
+    out.G = np.concatenate([m.G for m in membranes])
+    out.rest_area = np.concatenate([m.rest_area for m in membranes])
+    out.weight = np.concatenate([m.weight for m in membranes])
+    return out, tuple((int(v), int(a), int(b)) for v, a, b in zip(vertex[:-1], face[:-1], face[1:]))
