@@ -489,7 +489,8 @@ class Dynamics:
         mass = self.masses(state, controls)
         sealed = self.sealed_for(state, controls)
         out = {"kinetic": 0.5 * float(np.dot(mass, np.einsum("ni,ni->n", state.v, state.v)))}
-        names = {Elastic: "elastic", Skins: "elastic", SealedGas: "gas", Gravity: "gravity", VolumeMoment: "buoyancy", Tether: "string"}
+        names = {Elastic: "elastic", Skins: "elastic", SealedGas: "gas", Gravity: "gravity", VolumeMoment: "buoyancy",
+                 Tether: "string"}
         for term in self.conservative(mass, sealed, controls) + self.strings(controls, mass):
             key = names[type(term)]
             out[key] = out.get(key, 0.0) + term.value(state.x)
