@@ -168,20 +168,25 @@ def test_contact_barrier_ccd_and_friction(system):
     assert len(friction) > 0
     xs = x + np.random.default_rng(2).normal(scale=1e-4, size=x.shape)
     check_derivatives(friction, xs, rtol=1e-4, step=1e-10)
-    # the majorising Hessian (Friction.power_hessian, after a line search's halving): positive
-    # semi-definite, ipctk's own at rest, and its quadratic never under the friction's power
-    friction.majorise = True
+    # its Hessian (Friction.power_hessian): ipctk's exact one at the first call, then positive
+    # semi-definite, the exact one for the pairs whose slip goes on the same way, the majorising one
+    # (whose quadratic never lies under the friction's power) for those whose slip turned back
     rng = np.random.default_rng(3)
-    rest_v = np.zeros_like(x)
-    exact_at_rest = friction.potential.hessian(friction.tangential, contact.mesh, friction._full(rest_v),
-                                               ipctk.PSDProjectionMethod.NONE)[:6 * n, :6 * n].toarray()
-    assert np.allclose(friction.power_hessian(rest_v).toarray(), exact_at_rest, rtol=1e-9, atol=1e-12)
     for scale in (3e-4, 3e-3, 3e-2):                      # inside, across and beyond the static zone
         v = rng.normal(scale=scale, size=x.shape)
-        H = friction.power_hessian(v).toarray()
+        fresh = contact.friction(x, 0.5, 1e-3, velocity, 1 / 48, np.zeros_like(finger))
+        exact = fresh.potential.hessian(fresh.tangential, contact.mesh, fresh._full(v),
+                                        ipctk.PSDProjectionMethod.NONE)[:6 * n, :6 * n].toarray()
+        fresh.power_hessian(0.5 * v)                       # the first call
+        H = fresh.power_hessian(v).toarray()               # every pair's slip the same way: exact
+        assert np.allclose(H, exact, rtol=1e-9, atol=1e-9 * np.abs(exact).max())
         assert np.linalg.eigvalsh(H).min() > -1e-9 * np.abs(H).max()
-        p, g = friction.power(v), friction.power_gradient(v).ravel()
+        H = fresh.power_hessian(-v).toarray()              # every pair's slip turned back: majorised
+        assert np.linalg.eigvalsh(H).min() > -1e-9 * np.abs(H).max()
+        p, g = fresh.power(-v), fresh.power_gradient(-v).ravel()
         for _ in range(5):
             d = rng.normal(scale=10 * scale, size=x.shape)
             model = p + g @ d.ravel() + 0.5 * d.ravel() @ H @ d.ravel()
-            assert friction.power(v + d) <= model + 1e-12 * max(1.0, abs(model))
+            assert fresh.power(-v + d) <= model + 1e-12 * max(1.0, abs(model))
+        first = contact.friction(x, 0.5, 1e-3, velocity, 1 / 48, np.zeros_like(finger))
+        assert np.allclose(first.power_hessian(v).toarray(), exact, rtol=1e-9, atol=1e-12)   # ipctk's own

@@ -43,7 +43,9 @@ continuous collision detection (and the string's own limit) proves free of
 collisions, then backtracked on Phi.  Its matrix is projected on demand
 (Longva et al. 2023): the exact Hessian wherever CHOLMOD's L L^T finds it
 positive definite, else the projected one (slack membrane elements and barrier
-pairs clamped to their positive parts).  Projecting where it is not needed slows
+pairs clamped to their positive parts); friction's curvature along a
+pair's slip is the majorising one where the slip turned back (energies/contact.py
+``Friction.power_hessian``).  Projecting where it is not needed slows
 Newton to a linear crawl: the sum of clamped element Hessians is stiffer than the
 system, and a skin leaving the floor took twice the iterations with it.  The barrier's
 stiffness starts and adapts as IPC's does.  Converged when the Newton step moves
@@ -776,7 +778,6 @@ class _Problem:
         self.contact = dynamics.contact
         self._hessians: tuple | None = None          # (x's bytes, {term index: its Hessian at x})
         self._factored: tuple | None = None          # (solve, A, active pairs) of the last matrix factorised
-        self._majorised = False                       # friction's Hessian the majorising one (Friction)
         self._value: tuple | None = None             # (what Phi depends on, Phi) of the last value asked
         self._indices: dict = {}                      # id(dofs) -> (dofs, their block_indices)
 
@@ -877,15 +878,6 @@ class _Problem:
             else:
                 raise _StepFailed("the line search found no decrease")
             self.d.work.halvings += halvings
-            # a step halved by the line search: from here on in this stage friction's Hessian is
-            # the majorising one (Friction.power_hessian), its model no longer aiming a sliding
-            # contact past rest (specs/drop.yaml frames 26-27: 99 -> 26 halvings, 203 -> 188
-            # factorisations, the same iterations; docs/dynamics.md 'Cost')
-            if halvings and not self._majorised:
-                self._majorised = True
-                for _, t in self.terms():
-                    if isinstance(t, Friction):
-                        t.majorise = True
             x = trial
             # the next step on this one's matrix where Newton crawls in a contact's tail: a full
             # step, small, the contacts the same (and some), and if lagged itself shrinking by

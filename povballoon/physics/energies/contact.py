@@ -310,7 +310,8 @@ class Friction(Dissipation):
         self.obstacle_velocity = obstacle_velocity
         self._stencil = None
         self._majorant_parts = None
-        self.majorise = False                         # power_hessian: the majorising Hessian
+        #: the velocities of power_hessian's first call, then each pair's slip u at its last
+        self._last: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.tangential)
@@ -329,29 +330,47 @@ class Friction(Dissipation):
         g = self.potential.gradient(self.tangential, self.contact.mesh, self._full(v))
         return g[:3 * self.contact.n_dynamic].reshape(-1, 3)
 
+    def slips(self, v: np.ndarray) -> np.ndarray:
+        """(K, 2): each pair's tangential relative velocity u = B v at the velocities v."""
+        ids, B, _ = self._stencils()
+        return np.einsum("kij,kj->ki", B, self._full(v)[ids].reshape(len(ids), -1))
+
     def power_hessian(self, v):
-        """ipctk's Hessian of the friction's power (projected), or once ``majorise`` is set (the
-        step does it at its stage's first step the line search had to halve) the majorising one
-        (IRLS): each pair's w mu N (f1(y)/y) B^T B, B = T^T Gamma its tangential relative
-        velocity's matrix (u = B v, y = |u|).  ipctk's radial curvature w mu N f1'(y) is 0 where
-        a pair slides (y >= eps_v), so Newton's model, flat along u, aims a sliding pair past rest
-        and the friction's power rises where the model has it fall: the line search halved the
-        step (specs/drop.yaml frames 26-27: 99 halvings in 223 iterations).  The power is
-        w mu N f0(y) with f0 concave in y^2: the quadratic of curvature f1(y)/y lies above it, so
-        the model never overshoots (26 halvings).  The same gradient, the same minimum; from the
-        start it took frame 27's sliding tails 75 -> 98 iterations (docs/dynamics.md 'Cost')."""
+        """The Hessian of the friction's power: at the step's first call ipctk's (exact: a pair's is
+        positive semi-definite), then each pair's w mu N B^T (c_r u u^T / y^2 + (f1(y)/y)
+        (I - u u^T / y^2)) B, B = T^T Gamma its tangential relative velocity's matrix (u = B v,
+        y = |u|): across the slip the exact curvature f1(y)/y, along it c_r the exact f1'(y) (0 where
+        the pair slides, y >= eps_v), but f1(y)/y (the majorising quadratic's, IRLS: f0 is concave in
+        y^2, so it lies above the power) for a pair whose slip has turned back since the last call
+        (u . u_last <= 0).  The exact Hessian's model, flat along a sliding pair's slip, aims a pair
+        that comes to rest past it, where the power rises again: the line search halved such steps
+        (specs/drop.yaml frames 26-27: 99 halvings in 223 iterations).  The majorising one for every
+        pair (it was, from a stage's first halving on: 26 halvings) is stiffer than the power along
+        the slip of every pair that goes on sliding, and Newton's tail crawled on it (the step
+        shrinking by 0.8-0.95 an iteration).  Only the pairs that turn back: frames 26-27, 38-40,
+        47-48 from stored states 487 -> 441 Newton iterations, 427 -> 402 factorisations
+        (docs/dynamics.md 'Cost').  The same gradient, the same minimum."""
         n = 3 * self.contact.n_dynamic
         if not len(self):
             return sp.csr_matrix((n, n))
-        if not self.majorise:
+        if self._last is None:                    # (the first: no slip to compare, no stencils made)
+            self._last = np.array(v, dtype=np.float64)
             h = self.potential.hessian(self.tangential, self.contact.mesh, self._full(v), self.contact.projection)
             return sp.csr_matrix(h)[:n, :n] if h.shape[0] > n else h      # (ipctk's CSC where it is the skins')
         ids, B, coefficient, BtB, rows, cols, inside = self._majorant()
-        u = np.einsum("kij,kj->ki", B, self._full(v)[ids].reshape(len(ids), -1))
+        u = self.slips(v)
+        last = self._last if self._last.shape == u.shape else self.slips(self._last)
+        self._last = u
         y = np.linalg.norm(u, axis=1)
         eps = self.potential.eps_v
-        over_y = np.where(y < eps, 2.0 / eps - y / eps ** 2, 1.0 / np.maximum(y, eps))
-        blocks = ((coefficient * over_y)[:, None, None] * BtB).ravel()
+        static = y < eps
+        across = np.where(static, 2.0 / eps - y / eps ** 2, 1.0 / np.maximum(y, eps))      # f1(y) / y
+        along = np.where(static, 2.0 / eps - 2.0 * y / eps ** 2, 0.0)                       # f1'(y)
+        along = np.where(np.einsum("ki,ki->k", u, last) <= 0.0, across, along)
+        # B^T (along P + across (I - P)) B = across B^T B + (along - across) (B^T u/y)(B^T u/y)^T
+        radial = np.einsum("kai,ka->ki", B, u / np.maximum(y, np.finfo(float).tiny)[:, None])
+        blocks = (coefficient[:, None, None] * (across[:, None, None] * BtB + (along - across)[:, None, None]
+                                                 * np.einsum("ki,kj->kij", radial, radial))).ravel()
         keep = inside & (blocks != 0.0)
         return sp.coo_matrix((blocks[keep], (rows[keep], cols[keep])), shape=(n, n)).tocsr()
 
