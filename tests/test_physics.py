@@ -201,6 +201,71 @@ def test_the_newton_matrix_is_the_lagrangian_hessian_with_pinned_dofs_as_the_ide
     np.testing.assert_allclose(k, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
 
 
+def _clamp_9(blocks):
+    """The reference: each 9 x 9 block's negative eigenvalues clamped to zero by its own eigh."""
+    w, v = np.linalg.eigh(blocks)
+    return np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+
+
+def test_the_projection_in_the_range_of_g_is_the_nine_by_nine_clamp():
+    """positive_part (membrane.py) clamps a block that annihilates the translations in the 6 x 6
+    reduction Q^T K Q: the same clamp as the 9 x 9 eigh's, within rounding, on random reduced
+    blocks (indefinite, definite, rank-deficient, exactly singular, zero) and on the membrane's
+    own blocks (taut, wrinkled, slack, the law's own where the skin is compressed), each of
+    which does annihilate the translations; a block that does not (a pressure's volume Hessian
+    added) takes the 9 x 9 eigh itself, to the bit."""
+    from povballoon.physics.membrane import _Q, _QT, NULL_TOLERANCE, _definite, positive_part
+
+    def moved(b):                      # |K t| of the translations t, the largest entry a block
+        return np.abs(b[:, :, 0:3] + b[:, :, 3:6] + b[:, :, 6:9]).max(axis=(1, 2))
+
+    def close(a, b, tol=1e-13):
+        scale = np.maximum(np.abs(b).max(axis=(1, 2)), 1e-300)
+        return np.abs(a - b).max(axis=(1, 2)) <= tol * scale
+
+    rng = np.random.default_rng(19)
+    c = rng.standard_normal((300, 6, 6))
+    c = c + np.transpose(c, (0, 2, 1))                                         # indefinite
+    c[:60] = np.matmul(c[:60], np.transpose(c[:60], (0, 2, 1)))                # definite
+    r = rng.standard_normal((60, 6, 2))
+    c[60:120] = np.matmul(r, np.transpose(r, (0, 2, 1)))                       # rank 2, semi-definite
+    c[120:140] = np.diag([2.0, 0.0, -1.0, 0.0, 3.0, 0.0])                      # exactly singular
+    c[140:150] = np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 0.0])                       # singular, semi-definite
+    c[150:160] = 0.0
+    k = np.matmul(np.matmul(_Q, c), _Q.T)
+    k = 0.5 * (k + np.transpose(k, (0, 2, 1)))
+    projected = positive_part(k)
+    assert np.all(close(projected, _clamp_9(k)))
+    assert np.all(np.abs(projected[150:160]) == 0.0)
+    np.testing.assert_array_equal(projected[:60], k[:60])                    # definite: as it was
+    assert np.all(np.linalg.eigvalsh(projected) >= -1e-13 * np.abs(k).max(axis=(1, 2))[:, None])
+
+    rest, faces = uv_sphere(4, 6)
+    seen = {TAUT: 0, WRINKLED: 0, SLACK: 0}
+    indefinite = 0                                     # the law's own blocks that take the 6 x 6 eigh
+    for law in LAWS:
+        for relaxed in (False, True):
+            m = Membrane(rest, faces, np.linspace(0.01, 0.02, len(faces)), law, relaxed=relaxed)
+            states = [_three_regimes(rest)]
+            states += [rest * rng.uniform(0.6, 1.3, size=(1, 3)) + rng.normal(scale=0.1, size=rest.shape)
+                       for _ in range(6)]
+            for x in states:
+                if not m.admissible(x):
+                    continue
+                blocks = m.element_hessians(x)
+                for regime in seen:
+                    seen[regime] += int(np.sum(m.regimes(x) == regime)) if relaxed else 0
+                assert np.all(moved(blocks) <= 1e-14 * np.abs(blocks).max(axis=(1, 2)))
+                projected = positive_part(blocks)
+                assert np.all(close(projected, _clamp_9(blocks)))
+                indefinite += int(np.sum(~_definite(np.matmul(np.matmul(_QT, blocks), _Q))))
+                # with -p d2V added the blocks do not annihilate the translations: the 9 x 9 path
+                pressured = blocks - 0.37 * m.element_volume_hessians(x)
+                assert np.all(moved(pressured) > NULL_TOLERANCE * np.abs(pressured).max(axis=(1, 2)))
+                np.testing.assert_array_equal(positive_part(pressured), _clamp_9(pressured))
+    assert min(seen.values()) > 0 and indefinite > 0
+
+
 def test_volume_gradient_and_hessian_match_finite_differences(perturbed):
     rest, faces, x = perturbed
     m = Membrane(rest, faces, 0.01, LAWS[0])

@@ -54,7 +54,7 @@ import numpy as np
 from ..geometry.surface import cross3
 from .laws import Law
 from .linear import one_blas_thread
-from .membrane import Membrane, _Pattern
+from .membrane import Membrane, _Pattern, positive_part
 from .ordering import dof_order, nested_dissection
 from .solver import FORCE_TOL, VOLUME_TOL, SolveError
 from ..lazy import lazy_module
@@ -250,8 +250,7 @@ class ChamberMembrane:
         blocks = m.element_hessians(x)
         slack = np.flatnonzero(m.principal_stretches(x)[:, 1] < SLACK_STRETCH) if project else []
         if len(slack):
-            w, v = np.linalg.eigh(blocks[slack])
-            blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+            blocks[slack] = positive_part(blocks[slack])      # (the elastic blocks alone: 6 x 6)
         blocks -= pressures[self.topology.chamber][:, None, None] * m.element_volume_hessians(x)
         if extra:
             return self._with_terms(self.pattern.matrix(blocks, csc=True).data, extra, free, shift)

@@ -46,6 +46,78 @@ MODEL_MIN_AREA = 0.2
 TAUT_TOLERANCE = 1e-6
 
 
+#: Q_G: an orthonormal basis (3 x 2) of the vectors orthogonal to (1, 1, 1); Q = Q_G (x) I_3 (9 x 6)
+#: spans the corner displacements that are not translations (``positive_part``)
+_QG = np.array([[1.0 / np.sqrt(2.0), 1.0 / np.sqrt(6.0)],
+                [-1.0 / np.sqrt(2.0), 1.0 / np.sqrt(6.0)],
+                [0.0, -2.0 / np.sqrt(6.0)]])
+_Q = np.kron(_QG, np.eye(3))
+_QT = np.ascontiguousarray(_Q.T)
+#: a block counts as annihilating the translations where |K t| stays below this share of its
+#: largest entry (a constant-strain triangle's: ~1e-16, the rounding of G's rows' zero sums)
+NULL_TOLERANCE = 1e-10
+#: a reduced block C counts as positive definite where each pivot of its Cholesky (Gaussian
+#: elimination without pivoting) is above this share of its diagonal entry
+DEFINITE_MARGIN = 1e-8
+
+
+def positive_part(blocks: np.ndarray) -> np.ndarray:
+    """Element Hessian blocks (k, 9, 9) clamped to their positive parts (negative eigenvalues to
+    zero; a new array): the projection of projected Newton.
+
+    A constant-strain triangle's energy does not change when the three corners move together,
+    so its Hessian K annihilates the translations: K = Q C Q^T with Q = Q_G (x) I (``_Q``: the
+    corner displacements orthogonal to the translations) and C = Q^T K Q (6 x 6), whose
+    eigenvalues are K's six others (K's three more are the translations' zeros).  K's clamp is
+    then Q clamp(C) Q^T: a C found positive definite (``_definite``) leaves K as it is, the
+    others are clamped by numpy's batched ``eigh`` of C, 6 x 6 (about a third of a 9 x 9's
+    work).  Blocks that do not annihilate the translations (|K t| above NULL_TOLERANCE of
+    their largest entry: none of this module's element Hessians, but a block with a pressure's
+    volume Hessian added would be one) take the 9 x 9 ``eigh``.  Within ~1e-14 of the 9 x 9
+    clamp (relative to the block's largest entry; tests/test_physics.py)."""
+    k = len(blocks)
+    out = np.empty_like(blocks)
+    if not k:
+        return out
+    scale = np.abs(blocks).max(axis=(1, 2))
+    residual = np.abs(blocks[:, :, 0:3] + blocks[:, :, 3:6] + blocks[:, :, 6:9]).max(axis=(1, 2))
+    reducible = residual <= NULL_TOLERANCE * scale
+    if not reducible.all():
+        full = np.flatnonzero(~reducible)
+        w, v = np.linalg.eigh(blocks[full])
+        out[full] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+        if not reducible.any():
+            return out
+    which = np.flatnonzero(reducible)
+    kept = blocks[which] if len(which) < k else blocks
+    c = np.matmul(np.matmul(_QT, kept), _Q)                                    # (k', 6, 6)
+    definite = _definite(c)
+    out[which[definite]] = kept[definite]
+    if not definite.all():
+        w, v = np.linalg.eigh(c[~definite])
+        u = np.matmul(_Q, v)                                                   # K's eigenvectors
+        out[which[~definite]] = np.matmul(u * np.maximum(w, 0.0)[:, None, :], np.transpose(u, (0, 2, 1)))
+    return out
+
+
+def _definite(c: np.ndarray) -> np.ndarray:
+    """(k,) bool: each of the symmetric c (k, 6, 6) positive definite, by Gaussian elimination
+    without pivoting (its pivots are the Cholesky factor's squared diagonal), every pivot above
+    DEFINITE_MARGIN of its diagonal entry; batched with the blocks along the last axis (numpy's
+    ``cholesky`` raises for the whole batch where one block is not definite)."""
+    n = c.shape[1]
+    a = np.ascontiguousarray(c.transpose(1, 2, 0))                               # (6, 6, k)
+    bound = DEFINITE_MARGIN * np.abs(np.diagonal(a).T)
+    ok = np.ones(len(c), dtype=bool)
+    for j in range(n):
+        pivot = a[j, j]
+        ok &= pivot > bound[j]
+        if j < n - 1:
+            row = a[j, j + 1:] / np.where(ok, pivot, 1.0)
+            a[j + 1:, j + 1:] -= a[j + 1:, j, None] * row
+    return ok
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     """[v]x for every row of v: (m, 3) -> (m, 3, 3), [v]x w = v x w."""
     z = np.zeros(len(v))
@@ -491,13 +563,10 @@ class Membrane:
                 changed = _add_cyclic_skew(blocks[slack], _cyclic(skew[slack]))
                 skew[slack] = 0.0
                 if self.relaxed:
-                    own = self._element_hessians_of(x, modelled, relaxed=False)
-                    w, v = np.linalg.eigh(own)
-                    own = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+                    own = positive_part(self._element_hessians_of(x, modelled, relaxed=False))
                     changed += MODEL_SHARE * (own - changed)
                 else:
-                    w, v = np.linalg.eigh(changed)
-                    changed = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+                    changed = positive_part(changed)
                 blocks[slack] = changed
         # the energy's skew part and the pressure's volume Hessian (-p d2V: the block of corners
         # (i, j) -[-p c / 6]x, c the third corner) in one pass

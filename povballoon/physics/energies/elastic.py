@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..membrane import Membrane
+from ..membrane import Membrane, positive_part
 from .base import Energy, Last, corner_dofs, element_matrix
 
 #: an element whose smaller principal stretch is below this is not in biaxial tension
@@ -52,8 +52,7 @@ class Elastic(Energy):
         if not len(slack):
             return blocks
         blocks = blocks.copy()
-        w, v = np.linalg.eigh(blocks[slack])
-        blocks[slack] = np.matmul(v * np.maximum(w, 0.0)[:, None, :], np.transpose(v, (0, 2, 1)))
+        blocks[slack] = positive_part(blocks[slack])
         return blocks
 
     def stretches(self, x: np.ndarray) -> np.ndarray:
