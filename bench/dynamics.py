@@ -21,13 +21,16 @@ figure, 'ok'/'SLOW'), their median and the dearest frame (for drop.yaml and crow
 impact), and the whole run's CPU a frame; POV-Ray's CPU is timed on up to four of the
 storyboard's frames at its own final settings, one thread (the first with contact, the dearest,
 the middle one with contact and the middle one without), and every ratio is against their mean.
-Measured (2026-12-18 13:50-13:54, main 618d51e, nice 10, load 2.2-2.9 beside two helpers'
-physics; the ratios, CPU s in docs/dynamics.md 'Cost'):
+Measured (2026-12-18 15:25-15:29, main eb0224b, nice 5, load 1.5-2.4; the ratios, CPU s in
+docs/dynamics.md 'Cost'):
 
   storyboard   frames with contact: mean (target <= 2)  median  dearest      whole run
-  drop.yaml    28 of 71             1.06 ok             0.68    4.22 (f26)   0.75
-  helium.yaml  none                 0.82 (all frames)   0.48    7.13 (f2)    0.82
-  crowd.yaml   50 of 59             2.10 SLOW           1.20    9.05 (f13)   1.96
+  drop.yaml    37 of 71             1.22 ok             0.92    4.70 (f26)   0.95
+  helium.yaml  none                 0.84 (all frames)   0.53    6.33 (f2)    0.84
+  crowd.yaml   50 of 59             1.95 ok             1.30    11.10 (f13)  1.86
+
+(main 618d51e, 13:50, before the session's cheaper iteration and friction Hessian: drop 1.06,
+helium 0.82, crowd 2.10 SLOW.)
 
 Usage: python bench/dynamics.py [SPEC ...] [--frames N]   (frames 2-N of each, at most its own)
 """
