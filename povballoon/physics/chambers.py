@@ -53,7 +53,7 @@ import numpy as np
 
 from ..geometry.surface import cross3
 from .laws import Law
-from .linear import one_blas_thread
+from .linear import merged_entries, one_blas_thread
 from .membrane import Membrane, _Pattern, positive_part
 from .ordering import dof_order, nested_dissection
 from .solver import FORCE_TOL, VOLUME_TOL, SolveError
@@ -280,12 +280,7 @@ class ChamberMembrane:
             at_keys = position[t.col] * n + position[t.row]
             by_key = np.argsort(at_keys)
             at_keys, values = at_keys[by_key], t.data[by_key]
-            at = np.searchsorted(keys, at_keys)
-            hit = at < len(keys)
-            hit[hit] = keys[at[hit]] == at_keys[hit]
-            data[at[hit]] += values[hit]
-            new = ~hit
-            keys, data = np.insert(keys, at[new], at_keys[new]), np.insert(data, at[new], values[new])
+            keys, data = merged_entries(keys, data, at_keys, values)
         rows, cols = keys % n, keys // n
         kept = free[self.order]
         data *= kept[rows] * kept[cols]

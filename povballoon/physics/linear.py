@@ -89,6 +89,28 @@ def default_backend() -> str:
     return available()[0]
 
 
+def key_positions(keys: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each of the sorted ``query`` keys is, or would go, in the sorted ``keys``, and
+    whether it is there."""
+    at = np.searchsorted(keys, query)
+    found = at < len(keys)
+    found[found] = keys[at[found]] == query[found]
+    return at, found
+
+
+def merged_entries(ka: np.ndarray, va: np.ndarray, kb: np.ndarray, vb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two sorted sparse entry lists' sum (keys, values; a new values array): a + b where both
+    have a key, else the lone value in its place (the dynamics' and the chambers' Newton
+    matrices: a varying term's entries into a fixed pattern's)."""
+    at, found = key_positions(ka, kb)
+    values = va.copy()
+    values[at[found]] += vb[found]
+    if found.all():
+        return ka, values
+    new = ~found
+    return np.insert(ka, at[new], kb[new]), np.insert(values, at[new], vb[new])
+
+
 class Factorisation:
     """A factorised K: ``solve(rhs)`` for rhs (n,) or (n, k); ``negative``: the number of its
     negative eigenvalues (Sylvester's law of inertia on the pivots), None if unknown."""

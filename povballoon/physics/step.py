@@ -84,7 +84,7 @@ from .energies.contact import PARKED, Friction
 from .energies.elastic import Skins, joined
 from .energies.drag import facing_weights
 from .energies.tether import stiffness_for
-from .linear import Factoriser, one_blas_thread
+from .linear import Factoriser, key_positions, merged_entries, one_blas_thread
 from .membrane import Membrane
 from .solver import SolveError
 from ..lazy import lazy_module
@@ -1127,13 +1127,11 @@ class _Linear:
             if ekeys is None:
                 ekeys, evalues = k, v
                 continue
-            ekeys, evalues = _merged(ekeys, evalues, k, v)
+            ekeys, evalues = merged_entries(ekeys, evalues, k, v)
             nonzero = evalues != 0.0
             if not nonzero.all():
                 ekeys, evalues = ekeys[nonzero], evalues[nonzero]
-        at = np.searchsorted(keys, ekeys)
-        found = at < len(keys)
-        found[found] = keys[at[found]] == ekeys[found]
+        at, found = key_positions(keys, ekeys)
         if found.all():
             data[at] += evalues
         else:
@@ -1232,19 +1230,6 @@ def _csc_entries(m, n3: int) -> tuple[np.ndarray, np.ndarray]:
         m.sum_duplicates()
     cols = np.repeat(np.arange(m.shape[1], dtype=np.int64), np.diff(m.indptr))
     return cols * n3 + m.indices, m.data
-
-
-def _merged(ka: np.ndarray, va: np.ndarray, kb: np.ndarray, vb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two sorted entry lists' sum (keys, values): a + b where both have a key, else the lone value."""
-    at = np.searchsorted(ka, kb)
-    found = at < len(ka)
-    found[found] = ka[at[found]] == kb[found]
-    values = va.copy()
-    values[at[found]] += vb[found]
-    if found.all():
-        return ka, values
-    new = ~found
-    return np.insert(ka, at[new], kb[new]), np.insert(values, at[new], vb[new])
 
 
 @functools.lru_cache(maxsize=8)
